@@ -1,0 +1,120 @@
+"""Errors raised by ttcaf-pin.
+
+Every error says what was wrong and, where there is a finite set of valid
+choices (robots, frames, controllers, ...), lists them. The CLI turns any
+:class:`TTCAFError` into one ``error: ...`` line and exit code 2
+(:class:`SimulationDiverged`: exit code 3).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+
+__all__ = [
+    "TTCAFError",
+    "RobotNotFound",
+    "FrameNotFound",
+    "URDFError",
+    "ConfigurationError",
+    "ScenarioError",
+    "UnknownName",
+    "UnreachablePath",
+    "UnstableStep",
+    "SimulationDiverged",
+]
+
+
+def _choices(valid: Iterable[str], limit: int = 40) -> str:
+    valid = list(valid)
+    shown = ", ".join(valid[:limit])
+    if len(valid) > limit:
+        shown += f", ... ({len(valid) - limit} more)"
+    return shown
+
+
+class TTCAFError(Exception):
+    """Base class of every error this library raises on purpose."""
+
+
+class UnknownName(TTCAFError, KeyError):
+    """A name (robot, frame, controller, estimator, contact model) is not known.
+
+    Attributes:
+        kind: What was looked up, e.g. ``"controller"``.
+        name: The name given.
+        valid: The names that would have worked.
+    """
+
+    def __init__(self, kind: str, name: str, valid: Iterable[str]):
+        self.kind = kind
+        self.name = name
+        self.valid = list(valid)
+        super().__init__(f"unknown {kind} {name!r}; valid: {_choices(self.valid)}")
+
+    def __str__(self) -> str:  # KeyError would quote the message
+        return str(self.args[0])
+
+
+class RobotNotFound(UnknownName):
+    """The robot is neither bundled, nor in example-robot-data, nor a file."""
+
+    def __init__(self, name: str, valid: Iterable[str]):
+        super().__init__("robot", name, valid)
+        self.args = (
+            f"unknown robot {name!r} (not a bundled robot, not an example-robot-data "
+            f"robot, not an existing .urdf file); valid names: {_choices(self.valid)}",
+        )
+
+
+class FrameNotFound(UnknownName):
+    """The contact frame is not a frame of the robot."""
+
+    def __init__(self, name: str, valid: Iterable[str], robot: str = ""):
+        super().__init__("frame", name, valid)
+        where = f" of robot {robot!r}" if robot else ""
+        self.args = (f"unknown frame {name!r}{where}; valid frames: {_choices(self.valid, 80)}",)
+
+
+class URDFError(TTCAFError):
+    """A URDF file is missing, unreadable or malformed."""
+
+
+class ConfigurationError(TTCAFError, ValueError):
+    """A parameter has a wrong type or value (negative stiffness, zero normal, ...)."""
+
+
+class ScenarioError(ConfigurationError):
+    """A scenario (or sweep) file is invalid; the message names the key and the file."""
+
+    def __init__(self, message: str, key: str | None = None, file: str | None = None):
+        self.key = key
+        self.file = file
+        where = []
+        if key:
+            where.append(f"key {key!r}")
+        if file:
+            where.append(f"in {file}")
+        prefix = (" ".join(where) + ": ") if where else ""
+        super().__init__(prefix + message)
+
+
+class UnreachablePath(ConfigurationError):
+    """The reference path leaves the workspace or the joint limits."""
+
+
+class UnstableStep(ConfigurationError):
+    """The plant step is too large for the contact stiffness to be integrated stably."""
+
+
+class SimulationDiverged(TTCAFError):
+    """The closed loop produced a non-finite or runaway state.
+
+    Attributes:
+        time: Simulated time (s) at which divergence was detected.
+        reason: What was detected.
+    """
+
+    def __init__(self, time: float, reason: str):
+        self.time = float(time)
+        self.reason = reason
+        super().__init__(f"simulation diverged at t = {self.time:.4f} s: {reason}")

@@ -1,0 +1,534 @@
+"""Load a URDF arm into Pinocchio and evaluate, per state, what a controller needs.
+
+A :class:`Robot` wraps one Pinocchio model (reduced to the joints that move the
+contact frame), its visual and collision models (for display) and one
+preallocated :class:`RobotTerms` that :meth:`Robot.compute` fills in place:
+``M``, ``h``, ``Mdot = C + C^T``, the linear contact Jacobian ``J``
+(``LOCAL_WORLD_ALIGNED``), ``Jdot_v``, the contact point ``p``, its rotation
+``R`` and velocity ``pdot``. That call is the hot path of every controller.
+
+Joint positions seen by users are *angles*: one number per degree of freedom,
+continuous joints included (Pinocchio stores those as ``(cos, sin)``, so its
+``nq`` differs from ``nv``). :meth:`Robot.q_from_angles` and
+:meth:`Robot.angles_from_q` convert; internally everything is Pinocchio's ``q``.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from .exceptions import ConfigurationError, FrameNotFound, RobotNotFound, URDFError
+
+__all__ = [
+    "Robot",
+    "RobotTerms",
+    "load_robot",
+    "available_robots",
+    "bundled_urdf_dir",
+    "inspect_urdf",
+    "BUNDLED_ROBOTS",
+    "ERD_ROBOTS",
+]
+
+
+@dataclass(frozen=True)
+class _Bundled:
+    urdf: str
+    frame: str
+    gravity: tuple[float, float, float]
+    posture: tuple[float, ...]
+    description: str
+
+
+#: Robots shipped with this package (``urdf/``), by name.
+BUNDLED_ROBOTS: dict[str, _Bundled] = {
+    "planar-2link": _Bundled(
+        urdf="planar_2link.urdf",
+        frame="tip",
+        gravity=(0.0, 0.0, -9.8),
+        # Seed of the inverse kinematics: elbow bent on the q2 > 0 side.
+        posture=(0.0, 1.5),
+        description="the TTCAF paper's 2-link planar arm (point masses, x-z plane)",
+    ),
+}
+
+#: example-robot-data arms this library knows a default contact frame for.
+#: Any other example-robot-data name loads too, with ``frame`` given explicitly.
+ERD_ROBOTS: dict[str, str] = {
+    "ur3": "tool0",
+    "ur5": "tool0",
+    "ur10": "tool0",
+    "panda": "panda_hand_tcp",
+    "kinova": "j2s6s200_end_effector",
+    "xarm7": "link_eef",
+    "z1": "gripperStator",
+    "so100": "Fixed_Jaw_tip",
+}
+
+
+def bundled_urdf_dir() -> Path:
+    """Folder holding the bundled URDF files (installed or in a source checkout)."""
+    here = Path(__file__).resolve().parent
+    for candidate in (here / "urdf", here.parent / "urdf"):
+        if (candidate / "planar_2link.urdf").is_file():
+            return candidate
+    raise URDFError(f"bundled URDF folder not found next to {here}")  # broken install
+
+
+def available_robots() -> dict[str, str]:
+    """Names that :func:`load_robot` accepts, with a one-line description."""
+    out = {name: b.description for name, b in BUNDLED_ROBOTS.items()}
+    for name, frame in ERD_ROBOTS.items():
+        out[name] = f"example-robot-data arm, contact frame {frame!r}"
+    return out
+
+
+def _erd_names() -> list[str]:
+    try:
+        from example_robot_data.robots_loader import ROBOTS
+    except ImportError:  # pragma: no cover - a dependency, but be clear if broken
+        return []
+    return sorted(ROBOTS)
+
+
+def inspect_urdf(path: str | os.PathLike) -> dict:
+    """Tolerant parse of a URDF for inspection, with ``yourdfpy``.
+
+    Returns ``{"name", "links": [...], "joints": [{"name", "type", "parent",
+    "child", "lower", "upper", "effort", "velocity"}, ...]}``. Meshes are not
+    loaded. A missing or malformed file raises :class:`URDFError` naming it.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise URDFError(f"URDF file not found: {path}")
+    import yourdfpy
+
+    try:
+        urdf = yourdfpy.URDF.load(
+            str(path), build_scene_graph=False, load_meshes=False, load_collision_meshes=False
+        )
+    except Exception as exc:  # yourdfpy raises lxml / ValueError / KeyError
+        raise URDFError(f"malformed URDF {path}: {exc}") from None
+    joints = []
+    for j in urdf.robot.joints:
+        lim = j.limit
+        joints.append(
+            {
+                "name": j.name,
+                "type": j.type,
+                "parent": j.parent,
+                "child": j.child,
+                "lower": None if lim is None else lim.lower,
+                "upper": None if lim is None else lim.upper,
+                "effort": None if lim is None else lim.effort,
+                "velocity": None if lim is None else lim.velocity,
+            }
+        )
+    return {"name": urdf.robot.name, "links": [lk.name for lk in urdf.robot.links], "joints": joints}
+
+
+@dataclass
+class RobotTerms:
+    """Everything a controller needs at one state, in preallocated arrays.
+
+    Attributes:
+        M: Joint-space inertia matrix (nv x nv), kg m^2.
+        h: Nonlinear effects ``C v + g`` (nv), N m.
+        Mdot: Time derivative of ``M``, ``C + C^T`` (nv x nv).
+        J: Linear Jacobian of the contact point, world axes (3 x nv), m/rad.
+        Jdot_v: ``Jdot v``, the contact point's acceleration at zero joint
+            acceleration (3), m/s^2.
+        p: Contact point position in world (3), m.
+        R: Contact frame orientation in world (3 x 3).
+        pdot: Contact point velocity in world (3), m/s.
+        J6: Full 6 x nv frame Jacobian (linear; angular), LOCAL_WORLD_ALIGNED.
+    """
+
+    M: np.ndarray
+    h: np.ndarray
+    Mdot: np.ndarray
+    J: np.ndarray
+    Jdot_v: np.ndarray
+    p: np.ndarray
+    R: np.ndarray
+    pdot: np.ndarray
+    J6: np.ndarray = field(repr=False)
+
+    @classmethod
+    def empty(cls, nv: int) -> RobotTerms:
+        J6 = np.zeros((6, nv))
+        return cls(
+            M=np.zeros((nv, nv)),
+            h=np.zeros(nv),
+            Mdot=np.zeros((nv, nv)),
+            J=J6[:3],  # a view: filling J6 fills J
+            Jdot_v=np.zeros(3),
+            p=np.zeros(3),
+            R=np.eye(3),
+            pdot=np.zeros(3),
+            J6=J6,
+        )
+
+
+class Robot:
+    """A Pinocchio arm with one contact frame.
+
+    Build it with :func:`load_robot`. Attributes: ``model``, ``data``,
+    ``visual_model``, ``collision_model`` (may be ``None``), ``frame`` (contact
+    frame name), ``frame_id``, ``name``, ``nq``, ``nv``, ``joint_names``,
+    ``effort_limit`` (N m or N, per dof; ``inf`` where the URDF gives none),
+    ``lower``/``upper`` (angle limits per dof, ``+-inf`` for continuous joints),
+    ``posture`` (a reference configuration, Pinocchio ``q``), ``urdf_path``,
+    ``package_dirs``, ``locked_joints``.
+    """
+
+    def __init__(
+        self,
+        model: pin.Model,
+        visual_model: pin.GeometryModel | None,
+        collision_model: pin.GeometryModel | None,
+        frame: str,
+        name: str,
+        posture: np.ndarray | None = None,
+        urdf_path: Path | None = None,
+        package_dirs: list[str] | None = None,
+        locked_joints: list[str] | None = None,
+    ):
+        self.model = model
+        self.data = model.createData()
+        self.visual_model = visual_model
+        self.collision_model = collision_model
+        self.name = name
+        self.urdf_path = urdf_path
+        self.package_dirs = list(package_dirs or [])
+        self.locked_joints = list(locked_joints or [])
+        if not model.existFrame(frame):
+            raise FrameNotFound(frame, [f.name for f in model.frames][1:], name)
+        self.frame = frame
+        self.frame_id = model.getFrameId(frame)
+        self.nq = model.nq
+        self.nv = model.nv
+        self.joint_names = [model.names[j] for j in range(1, model.njoints) if model.nvs[j] > 0]
+        self._setup_joint_maps()
+        self.posture = (
+            pin.neutral(model) if posture is None else np.asarray(posture, dtype=float).copy()
+        )
+        self.terms = RobotTerms.empty(self.nv)
+        self._zero_v = np.zeros(self.nv)
+
+    # ------------------------------------------------------------------ joints
+    def _setup_joint_maps(self) -> None:
+        m = self.model
+        self._angle_idx: list[tuple[int, int, int]] = []  # (idx_q, idx_v, kind) kind 0: same, 1: cos/sin
+        lower = np.full(self.nv, -np.inf)
+        upper = np.full(self.nv, np.inf)
+        for j in range(1, m.njoints):
+            nq, nv, iq, iv = m.nqs[j], m.nvs[j], m.idx_qs[j], m.idx_vs[j]
+            if nv == 0:
+                continue
+            if nq == nv:
+                for k in range(nv):
+                    self._angle_idx.append((iq + k, iv + k, 0))
+                    lower[iv + k] = m.lowerPositionLimit[iq + k]
+                    upper[iv + k] = m.upperPositionLimit[iq + k]
+            elif nq == 2 and nv == 1:  # continuous (unbounded revolute) joint
+                self._angle_idx.append((iq, iv, 1))
+            else:
+                raise ConfigurationError(
+                    f"joint {m.names[j]!r} ({m.joints[j].shortname()}) has nq={nq}, nv={nv}: "
+                    "only revolute, prismatic and continuous joints are supported"
+                )
+        self._all_plain = all(k == 0 for _, _, k in self._angle_idx)
+        self.lower = lower
+        self.upper = upper
+        eff = np.asarray(m.effortLimit, dtype=float).copy()
+        eff[~np.isfinite(eff) | (eff <= 0)] = np.inf
+        self.effort_limit = eff
+
+    def q_from_angles(self, angles) -> np.ndarray:
+        """Pinocchio configuration (nq) from one angle/position per dof (nv)."""
+        a = np.asarray(angles, dtype=float).reshape(-1)
+        if a.size != self.nv:
+            raise ConfigurationError(
+                f"expected {self.nv} joint values for {self.name} ({', '.join(self.joint_names)}), "
+                f"got {a.size}"
+            )
+        if self._all_plain:
+            return a.copy()
+        q = np.zeros(self.nq)
+        for iq, iv, kind in self._angle_idx:
+            if kind == 0:
+                q[iq] = a[iv]
+            else:
+                q[iq], q[iq + 1] = np.cos(a[iv]), np.sin(a[iv])
+        return q
+
+    def angles_from_q(self, q) -> np.ndarray:
+        """One angle/position per dof (nv) from a Pinocchio configuration (nq)."""
+        q = np.asarray(q, dtype=float)
+        if self._all_plain:
+            return q.copy()
+        a = np.zeros(self.nv)
+        for iq, iv, kind in self._angle_idx:
+            a[iv] = q[iq] if kind == 0 else np.arctan2(q[iq + 1], q[iq])
+        return a
+
+    def difference(self, q0, q1) -> np.ndarray:
+        """Tangent vector ``q1 - q0`` (nv), ``pin.difference``."""
+        if self._all_plain:
+            return q1 - q0
+        return pin.difference(self.model, q0, q1)
+
+    def integrate(self, q, dv) -> np.ndarray:
+        """Configuration ``q + dv`` (nq), ``pin.integrate``."""
+        if self._all_plain:
+            return q + dv
+        return pin.integrate(self.model, q, dv)
+
+    # --------------------------------------------------------------- hot path
+    def compute(self, q: np.ndarray, v: np.ndarray) -> RobotTerms:
+        """Evaluate all per-state terms at ``(q, v)`` into :attr:`terms` and return it.
+
+        One ``computeAllTerms`` (M, h, joint Jacobians, kinematics with the
+        bias acceleration), one ``computeCoriolisMatrix`` (for ``Mdot``), and
+        the frame quantities read from those passes: nothing is computed twice.
+        The returned object is reused: copy what you keep.
+        """
+        m, d, t, fid = self.model, self.data, self.terms, self.frame_id
+        pin.computeAllTerms(m, d, q, v)
+        t.M[:] = d.M
+        t.h[:] = d.nle
+        pin.computeCoriolisMatrix(m, d, q, v)
+        np.add(d.C, d.C.T, out=t.Mdot)
+        pin.updateFramePlacement(m, d, fid)
+        t.J6[:] = pin.getFrameJacobian(m, d, fid, pin.LOCAL_WORLD_ALIGNED)
+        # data.a holds the bias accelerations of computeAllTerms (zero ddq):
+        # the frame's classical acceleration there is exactly Jdot v.
+        t.Jdot_v[:] = pin.getFrameClassicalAcceleration(m, d, fid, pin.LOCAL_WORLD_ALIGNED).linear
+        oMf = d.oMf[fid]
+        t.p[:] = oMf.translation
+        t.R[:] = oMf.rotation
+        np.dot(t.J, v, out=t.pdot)
+        return t
+
+    def contact_kinematics(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(p, pdot, J)`` of the contact point only (cheaper than :meth:`compute`).
+
+        Used by the plant at every integrator stage. Arrays are fresh copies
+        for ``p``/``pdot``; ``J`` is the (3 x nv) linear Jacobian.
+        """
+        m, d, fid = self.model, self.data, self.frame_id
+        pin.computeJointJacobians(m, d, q)
+        pin.updateFramePlacement(m, d, fid)
+        J = pin.getFrameJacobian(m, d, fid, pin.LOCAL_WORLD_ALIGNED)[:3]
+        return d.oMf[fid].translation.copy(), J @ v, J
+
+    def forward_dynamics(self, q, v, tau, f=None, J=None) -> np.ndarray:
+        """Joint acceleration of ``M a + h = tau - J^T f`` (``aba``).
+
+        ``f`` is the world force the contact point applies to the environment
+        (SPEC convention (1')). ``J`` is the linear contact Jacobian at ``q``
+        (computed if not given).
+        """
+        if f is not None:
+            if J is None:
+                J = self.frame_jacobian(q)
+            tau = tau - J.T @ f
+        return pin.aba(self.model, self.data, q, v, tau)
+
+    def frame_jacobian(self, q) -> np.ndarray:
+        """Linear contact Jacobian (3 x nv) at ``q``, world axes."""
+        return pin.computeFrameJacobian(
+            self.model, self.data, q, self.frame_id, pin.LOCAL_WORLD_ALIGNED
+        )[:3]
+
+    def frame_pose(self, q) -> pin.SE3:
+        """Placement of the contact frame in world at ``q`` (a copy)."""
+        pin.framesForwardKinematics(self.model, self.data, q)
+        return pin.SE3(self.data.oMf[self.frame_id])
+
+    def frame_position(self, q) -> np.ndarray:
+        """Position of the contact point in world at ``q`` (m)."""
+        return self.frame_pose(q).translation.copy()
+
+    def gravity_torque(self, q) -> np.ndarray:
+        """Generalised gravity ``g(q)`` (nv)."""
+        return pin.computeGeneralizedGravity(self.model, self.data, q).copy()
+
+    @property
+    def gravity(self) -> np.ndarray:
+        """Gravity vector in world (m/s^2)."""
+        return self.model.gravity.linear.copy()
+
+    def __repr__(self) -> str:
+        return (
+            f"Robot({self.name!r}, frame={self.frame!r}, nq={self.nq}, nv={self.nv}, "
+            f"joints={self.joint_names})"
+        )
+
+
+# --------------------------------------------------------------------- loading
+def _resolve(spec: str | os.PathLike):
+    """Return ``("bundled"|"erd"|"file", name_or_path)``."""
+    s = os.fspath(spec)
+    if s in BUNDLED_ROBOTS:
+        return "bundled", s
+    if s.endswith(".urdf") or os.sep in s or Path(s).is_file():
+        p = Path(s)
+        if not p.is_file():
+            raise URDFError(f"URDF file not found: {p}")
+        return "file", p
+    names = _erd_names()
+    if s in names:
+        return "erd", s
+    raise RobotNotFound(s, list(BUNDLED_ROBOTS) + names)
+
+
+def _build_from_urdf(path: Path, package_dirs: list[str]):
+    try:
+        model = pin.buildModelFromUrdf(str(path))
+    except Exception as exc:
+        # Pinocchio's message is terse; yourdfpy says more about what is broken.
+        detail = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        try:
+            inspect_urdf(path)
+        except URDFError as uerr:
+            raise URDFError(str(uerr)) from None
+        raise URDFError(f"malformed URDF {path}: {detail}") from None
+    geoms = []
+    for kind in (pin.GeometryType.VISUAL, pin.GeometryType.COLLISION):
+        try:
+            geoms.append(pin.buildGeomFromUrdf(model, str(path), kind, package_dirs=package_dirs))
+        except Exception:
+            # Missing meshes only cost the display; dynamics do not need them.
+            geoms.append(None)
+    return model, geoms[0], geoms[1]
+
+
+def _reduce_posture(full: pin.Model, reduced: pin.Model, q_full: np.ndarray) -> np.ndarray:
+    """The part of a full-model configuration that the reduced model keeps."""
+    parts = []
+    for j in range(1, reduced.njoints):
+        jf = full.getJointId(reduced.names[j])
+        parts.append(q_full[full.idx_qs[jf] : full.idx_qs[jf] + full.nqs[jf]])
+    return np.concatenate(parts) if parts else np.zeros(0)
+
+
+def _default_locked(model: pin.Model, frame_id: int) -> list[int]:
+    """Joints that do not move the contact frame (gripper fingers, ...)."""
+    parent = model.frames[frame_id].parentJoint
+    support = set(model.supports[parent])
+    return [j for j in range(1, model.njoints) if j not in support and model.nvs[j] > 0]
+
+
+def load_robot(
+    spec: str | os.PathLike,
+    frame: str | None = None,
+    *,
+    package_dirs: list[str | os.PathLike] | None = None,
+    locked_joints: list[str] | None = None,
+    gravity=None,
+) -> Robot:
+    """Load an arm by bundled name, example-robot-data name, or URDF path.
+
+    Args:
+        spec: ``"planar-2link"``, an example-robot-data name (``"ur5"``,
+            ``"panda"``, ``"kinova"``, ...) or a path to a ``.urdf`` file.
+        frame: Contact frame name; default: the robot's known tool frame, or
+            the last frame of the model for a URDF path.
+        package_dirs: Folders that contain the packages of ``package://`` mesh
+            URIs (the *parent* of the package folder).
+        locked_joints: Joint names to lock at the reference posture. Default:
+            every joint that does not move the contact frame. ``[]`` keeps all.
+        gravity: World gravity (m/s^2, 3 values); default ``(0, 0, -9.81)``,
+            ``(0, 0, -9.8)`` for the bundled paper arm.
+
+    Raises:
+        RobotNotFound: ``spec`` is no known robot and no existing file.
+        URDFError: The file is missing or malformed.
+        FrameNotFound: ``frame`` is not a frame of the model (lists the valid ones).
+    """
+    kind, what = _resolve(spec)
+    pdirs = [os.fspath(p) for p in (package_dirs or [])]
+    posture = None
+    default_gravity = (0.0, 0.0, -9.81)
+    urdf_path: Path | None = None
+    if kind == "bundled":
+        b = BUNDLED_ROBOTS[what]
+        urdf_path = bundled_urdf_dir() / b.urdf
+        model, vis, col = _build_from_urdf(urdf_path, pdirs)
+        frame = frame or b.frame
+        default_gravity = b.gravity
+        posture = np.array(b.posture)
+        name = what
+    elif kind == "erd":
+        import example_robot_data as erd
+        from example_robot_data.robots_loader import ROBOTS
+
+        loader = ROBOTS[what]
+        wrapper = erd.load(what)
+        model, vis, col = wrapper.model, wrapper.visual_model, wrapper.collision_model
+        frame = frame or ERD_ROBOTS.get(what) or model.frames[len(model.frames) - 1].name
+        posture = np.asarray(wrapper.q0, dtype=float).copy()
+        rel = loader.path + "/" + loader.urdf_subpath + "/" + loader.urdf_filename
+        urdf_path = Path(erd.getModelPath(rel)) / rel
+        pdirs = pdirs or [str(Path(erd.getModelPath(rel)).parent.parent)]
+        name = what
+    else:
+        urdf_path = Path(what)
+        model, vis, col = _build_from_urdf(urdf_path, pdirs)
+        frame = frame or model.frames[len(model.frames) - 1].name
+        name = urdf_path.stem
+
+    if not model.existFrame(frame):
+        raise FrameNotFound(frame, [f.name for f in model.frames][1:], name)
+    fid = model.getFrameId(frame)
+
+    if locked_joints is None:
+        lock_ids = _default_locked(model, fid)
+    else:
+        lock_ids = []
+        valid = [model.names[j] for j in range(1, model.njoints)]
+        for jn in locked_joints:
+            if not model.existJointName(jn):
+                from .exceptions import UnknownName
+
+                raise UnknownName("joint", jn, valid)
+            lock_ids.append(model.getJointId(jn))
+    locked_names = [model.names[j] for j in lock_ids]
+    if posture is None or posture.size != model.nq:
+        posture = pin.neutral(model)
+    if lock_ids:
+        geoms = [g for g in (vis, col) if g is not None]
+        full = model
+        if geoms:
+            model, geoms_red = pin.buildReducedModel(full, geoms, lock_ids, posture)
+        else:
+            model, geoms_red = pin.buildReducedModel(full, lock_ids, posture), []
+        it = iter(geoms_red)
+        vis = next(it) if vis is not None else None
+        col = next(it) if col is not None else None
+        posture = _reduce_posture(full, model, posture)
+        fid = model.getFrameId(frame)
+
+    g = default_gravity if gravity is None else gravity
+    g = np.asarray(g, dtype=float).reshape(-1)
+    if g.size != 3 or not np.all(np.isfinite(g)):
+        raise ConfigurationError(f"gravity must be 3 finite numbers, got {gravity!r}")
+    model.gravity = pin.Motion(np.concatenate([g, np.zeros(3)]))
+    return Robot(
+        model,
+        vis,
+        col,
+        frame,
+        name,
+        posture=posture,
+        urdf_path=urdf_path,
+        package_dirs=pdirs,
+        locked_joints=locked_names,
+    )
