@@ -71,6 +71,15 @@ ERD_ROBOTS: dict[str, str] = {
 }
 
 
+#: Seeds for the inverse kinematics where example-robot-data's reference
+#: posture is singular (the UR arms' all-zero posture is stretched out).
+ERD_POSTURES: dict[str, tuple[float, ...]] = {
+    "ur3": (0.0, -1.2, 1.5, -1.87, -1.57, 0.0),
+    "ur5": (0.0, -1.2, 1.5, -1.87, -1.57, 0.0),
+    "ur10": (0.0, -1.2, 1.5, -1.87, -1.57, 0.0),
+}
+
+
 def bundled_urdf_dir() -> Path:
     """Folder holding the bundled URDF files (installed or in a source checkout)."""
     here = Path(__file__).resolve().parent
@@ -129,7 +138,11 @@ def inspect_urdf(path: str | os.PathLike) -> dict:
                 "velocity": None if lim is None else lim.velocity,
             }
         )
-    return {"name": urdf.robot.name, "links": [lk.name for lk in urdf.robot.links], "joints": joints}
+    return {
+        "name": urdf.robot.name,
+        "links": [lk.name for lk in urdf.robot.links],
+        "joints": joints,
+    }
 
 
 @dataclass
@@ -218,13 +231,33 @@ class Robot:
         self.posture = (
             pin.neutral(model) if posture is None else np.asarray(posture, dtype=float).copy()
         )
-        self.terms = RobotTerms.empty(self.nv)
-        self._zero_v = np.zeros(self.nv)
+        self._bind_terms()
+
+    def _bind_terms(self) -> None:
+        """Allocate :attr:`terms`; ``M``, ``h``, ``p``, ``R`` are views into ``data``.
+
+        Pinocchio writes ``data.M``, ``data.nle`` and ``data.oMf`` in place, so
+        the views always show the last :meth:`compute` without a copy.
+        """
+        d = self.data
+        pin.computeAllTerms(self.model, d, self.posture, np.zeros(self.nv))
+        pin.computeCoriolisMatrix(self.model, d, self.posture, np.zeros(self.nv))
+        pin.updateFramePlacement(self.model, d, self.frame_id)
+        t = RobotTerms.empty(self.nv)
+        t.M = d.M
+        t.h = d.nle
+        oMf = d.oMf[self.frame_id]
+        t.p = oMf.translation
+        t.R = oMf.rotation
+        self._C = d.C
+        self.terms = t
 
     # ------------------------------------------------------------------ joints
     def _setup_joint_maps(self) -> None:
         m = self.model
-        self._angle_idx: list[tuple[int, int, int]] = []  # (idx_q, idx_v, kind) kind 0: same, 1: cos/sin
+        self._angle_idx: list[
+            tuple[int, int, int]
+        ] = []  # (idx_q, idx_v, kind) kind 0: same, 1: cos/sin
         lower = np.full(self.nv, -np.inf)
         upper = np.full(self.nv, np.inf)
         for j in range(1, m.njoints):
@@ -297,26 +330,25 @@ class Robot:
         One ``computeAllTerms`` (M, h, joint Jacobians, kinematics with the
         bias acceleration), one ``computeCoriolisMatrix`` (for ``Mdot``), and
         the frame quantities read from those passes: nothing is computed twice.
-        The returned object is reused: copy what you keep.
+        The returned object is reused (``M``, ``h``, ``p``, ``R`` are views of
+        :attr:`data`; other Pinocchio calls on :attr:`data` overwrite them):
+        copy what you keep.
         """
         m, d, t, fid = self.model, self.data, self.terms, self.frame_id
         pin.computeAllTerms(m, d, q, v)
-        t.M[:] = d.M
-        t.h[:] = d.nle
         pin.computeCoriolisMatrix(m, d, q, v)
-        np.add(d.C, d.C.T, out=t.Mdot)
+        np.add(self._C, self._C.T, out=t.Mdot)
         pin.updateFramePlacement(m, d, fid)
         t.J6[:] = pin.getFrameJacobian(m, d, fid, pin.LOCAL_WORLD_ALIGNED)
         # data.a holds the bias accelerations of computeAllTerms (zero ddq):
         # the frame's classical acceleration there is exactly Jdot v.
         t.Jdot_v[:] = pin.getFrameClassicalAcceleration(m, d, fid, pin.LOCAL_WORLD_ALIGNED).linear
-        oMf = d.oMf[fid]
-        t.p[:] = oMf.translation
-        t.R[:] = oMf.rotation
         np.dot(t.J, v, out=t.pdot)
         return t
 
-    def contact_kinematics(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def contact_kinematics(
+        self, q: np.ndarray, v: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(p, pdot, J)`` of the contact point only (cheaper than :meth:`compute`).
 
         Used by the plant at every integrator stage. Arrays are fresh copies
@@ -386,7 +418,9 @@ def _resolve(spec: str | os.PathLike):
     names = _erd_names()
     if s in names:
         return "erd", s
-    raise RobotNotFound(s, list(BUNDLED_ROBOTS) + names)
+    # The arms this library knows first, so that the (truncated) list shows them.
+    known = list(BUNDLED_ROBOTS) + [n for n in ERD_ROBOTS if n in names]
+    raise RobotNotFound(s, known + [n for n in names if n not in known])
 
 
 def _build_from_urdf(path: Path, package_dirs: list[str]):
@@ -443,7 +477,7 @@ def load_robot(
             the last frame of the model for a URDF path.
         package_dirs: Folders that contain the packages of ``package://`` mesh
             URIs (the *parent* of the package folder).
-        locked_joints: Joint names to lock at the reference posture. Default:
+        locked_joints: Joint names to lock at their neutral value. Default:
             every joint that does not move the contact frame. ``[]`` keeps all.
         gravity: World gravity (m/s^2, 3 values); default ``(0, 0, -9.81)``,
             ``(0, 0, -9.8)`` for the bundled paper arm.
@@ -474,7 +508,7 @@ def load_robot(
         wrapper = erd.load(what)
         model, vis, col = wrapper.model, wrapper.visual_model, wrapper.collision_model
         frame = frame or ERD_ROBOTS.get(what) or model.frames[len(model.frames) - 1].name
-        posture = np.asarray(wrapper.q0, dtype=float).copy()
+        posture = np.asarray(ERD_POSTURES.get(what, wrapper.q0), dtype=float).copy()
         rel = loader.path + "/" + loader.urdf_subpath + "/" + loader.urdf_filename
         urdf_path = Path(erd.getModelPath(rel)) / rel
         pdirs = pdirs or [str(Path(erd.getModelPath(rel)).parent.parent)]
@@ -504,12 +538,19 @@ def load_robot(
     if posture is None or posture.size != model.nq:
         posture = pin.neutral(model)
     if lock_ids:
+        # Locked joints sit at their neutral value (SPEC 9), whatever the load
+        # route: example-robot-data's q0 opens the panda's fingers by 1 mm.
+        q_lock = posture.copy()
+        neutral = pin.neutral(model)
+        for j in lock_ids:
+            sl = slice(model.idx_qs[j], model.idx_qs[j] + model.nqs[j])
+            q_lock[sl] = neutral[sl]
         geoms = [g for g in (vis, col) if g is not None]
         full = model
         if geoms:
-            model, geoms_red = pin.buildReducedModel(full, geoms, lock_ids, posture)
+            model, geoms_red = pin.buildReducedModel(full, geoms, lock_ids, q_lock)
         else:
-            model, geoms_red = pin.buildReducedModel(full, lock_ids, posture), []
+            model, geoms_red = pin.buildReducedModel(full, lock_ids, q_lock), []
         it = iter(geoms_red)
         vis = next(it) if vis is not None else None
         col = next(it) if col is not None else None

@@ -1,0 +1,264 @@
+"""Command line: ``ttcaf-pin robots | frames | paper | run | compare | sweep``.
+
+Exit codes (SPEC section 9): 0 success; 2 bad input, with one ``error: ...``
+line on stderr and no traceback; 3 a simulation diverged (with its time).
+Set ``TTCAF_DEBUG=1`` to see the traceback of an error.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from pathlib import Path
+
+from .exceptions import SimulationDiverged, TTCAFError
+
+__all__ = ["main", "PAPER_FIGURES"]
+
+#: The paper's reported figures per controller (its Figs. 5, 6, 8), for the summaries.
+PAPER_FIGURES = {
+    "ttcaf": "under +-1.5 % (Fig. 8)",
+    "ttc": "+-2.5 % (Fig. 8)",
+    "ttca": "about +-2 % (Fig. 8)",
+    "spr": "+-10 % (Fig. 8)",
+    "sensor": "errors below 1e-4 (Fig. 6)",
+    "no-force": "does not track (Fig. 5)",
+    "ttcaf-fb": "(not in the paper)",
+}
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # one line, exit 2
+        raise _UsageError(f"{message} (see ttcaf-pin {self.prog.split()[-1]} --help)")
+
+
+class _UsageError(Exception):
+    pass
+
+
+def _out_dir(path: str) -> Path:
+    p = Path(path)
+    if p.exists() and not p.is_dir():
+        raise _UsageError(f"--out {p} exists and is not a folder")
+    return p
+
+
+def _say(args, msg: str) -> None:
+    if not getattr(args, "quiet", False):
+        print(msg, flush=True)
+
+
+# ------------------------------------------------------------------ commands
+def cmd_robots(args) -> int:
+    from .robot import BUNDLED_ROBOTS, ERD_ROBOTS, _erd_names
+
+    print("bundled:")
+    for name, b in BUNDLED_ROBOTS.items():
+        print(f"  {name:16s} {b.description} (contact frame {b.frame!r})")
+    print("example-robot-data arms with a known contact frame:")
+    for name, frame in ERD_ROBOTS.items():
+        print(f"  {name:16s} contact frame {frame!r}")
+    others = [n for n in _erd_names() if n not in ERD_ROBOTS]
+    print("other example-robot-data models (give --frame / robot.frame):")
+    print("  " + ", ".join(others))
+    return 0
+
+
+def cmd_frames(args) -> int:
+    from .robot import inspect_urdf, load_robot
+
+    robot = load_robot(args.robot, package_dirs=args.package_dir or None, locked_joints=[])
+    m = robot.model
+    print(f"{robot.name}: nq={m.nq} nv={m.nv}, default contact frame {robot.frame!r}")
+    if robot.urdf_path is not None and Path(robot.urdf_path).is_file():
+        info = inspect_urdf(robot.urdf_path)
+        print("joints:")
+        for j in info["joints"]:
+            lim = ""
+            if j["lower"] is not None and j["type"] in ("revolute", "prismatic"):
+                lim = f" [{j['lower']:.4g}, {j['upper']:.4g}]"
+            eff = f" effort {j['effort']:g}" if j["effort"] else ""
+            print(f"  {j['name']:32s} {j['type']:10s} {j['parent']} -> {j['child']}{lim}{eff}")
+    print("frames:")
+    for f in list(m.frames)[1:]:
+        print(f"  {f.name:40s} {str(f.type).split('.')[-1]:10s} (joint {m.names[f.parentJoint]})")
+    return 0
+
+
+def _save_result(result, out: Path, args, extra_files=()) -> dict:
+    info = result.save(
+        out,
+        figures=True,
+        animation=not args.no_animation,
+        formats=("png", "pdf") if getattr(args, "pdf", False) else ("png",),
+    )
+    return info
+
+
+def _print_summary(args, result, paper_key=None) -> None:
+    m = result.metrics
+    paper = PAPER_FIGURES.get(paper_key or result.controller)
+    _say(args, result.summary())
+    if paper:
+        _say(
+            args,
+            f"  peak force error {m['force_error_peak_pct']:.3g} % "
+            f"(paper: {paper}); saturated samples {m['saturated_samples']}",
+        )
+
+
+def cmd_paper(args) -> int:
+    from .scenario import paper_scenario
+
+    out = _out_dir(args.out)
+    dotted = {}
+    if args.control_rate is not None:
+        dotted["simulation.control_rate"] = args.control_rate
+    if args.no_rho:
+        dotted["controller.rho"] = False
+    if args.estimator:
+        dotted["estimator.type"] = args.estimator
+    sc = paper_scenario(args.controller, args.force_frequency, **dotted)
+    result = sc.run(progress=not args.quiet)
+    info = _save_result(result, out, args)
+    _print_summary(args, result)
+    _report_files(args, out, info)
+    return 0
+
+
+def _report_files(args, out: Path, info: dict) -> None:
+    _say(args, f"wrote {out}/metrics.json, log.npz, figures" + (
+        f", animation.html ({info['animation_bytes'] / 1e6:.2f} MB)"
+        if info.get("animation_bytes") else ""))  # fmt: skip
+
+
+def cmd_run(args) -> int:
+    from .scenario import Scenario
+
+    out = _out_dir(args.out)
+    sc = Scenario.from_toml(args.scenario)
+    result = sc.run(progress=not args.quiet)
+    info = _save_result(result, out, args)
+    _print_summary(args, result)
+    _report_files(args, out, info)
+    return 0
+
+
+def cmd_compare(args) -> int:
+    from .compare import run_comparison
+
+    out = _out_dir(args.out)
+    t0 = time.perf_counter()
+    report = run_comparison(
+        args.scenario or "paper",
+        out,
+        animation=not args.no_animation,
+        progress=not args.quiet,
+        pdf=args.pdf,
+    )
+    _say(args, report["table"])
+    _say(
+        args,
+        f"wrote {out}/compare.json, compare.md, compare.png ({time.perf_counter() - t0:.1f} s)",
+    )
+    return 0
+
+
+def cmd_sweep(args) -> int:
+    from .sweep import run_sweep_cli
+
+    return run_sweep_cli(args)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="ttcaf-pin", description=__doc__.split("\n")[0])
+    from . import __version__
+
+    p.add_argument("--version", action="version", version=f"ttcaf-pin {__version__}")
+    sub = p.add_subparsers(dest="command", parser_class=_Parser, metavar="COMMAND")
+    sub.required = True
+
+    s = sub.add_parser("robots", help="list the robots that can be loaded by name")
+    s.set_defaults(func=cmd_robots)
+
+    s = sub.add_parser("frames", help="list the joints and frames of a robot or URDF")
+    s.add_argument("robot", help="robot name or URDF path")
+    s.add_argument("--package-dir", action="append", help="parent folder of package:// URIs")
+    s.set_defaults(func=cmd_frames)
+
+    def outputs(s, default):
+        s.add_argument("--out", default=default, help=f"output folder (default {default})")
+        s.add_argument("--no-animation", action="store_true", help="skip animation.html")
+        s.add_argument("--pdf", action="store_true", help="also write PDF figures")
+        s.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
+
+    s = sub.add_parser("paper", help="reproduce the paper's simulation on the bundled arm")
+    s.add_argument("--controller", default="ttcaf", help="ttcaf | no-force | sensor | spr | ...")
+    s.add_argument("--estimator", default=None, help="override the controller's estimator")
+    s.add_argument("--force-frequency", type=float, default=1.0, help="Hz (paper: 1; 0.5)")
+    s.add_argument("--control-rate", type=float, default=None, help="Hz (default 1000)")
+    s.add_argument("--no-rho", action="store_true", help="switch the rho r term off")
+    outputs(s, "ttcaf-out/paper")
+    s.set_defaults(func=cmd_paper)
+
+    s = sub.add_parser("run", help="run one scenario file")
+    s.add_argument("scenario", help="scenario .toml")
+    outputs(s, "ttcaf-out/run")
+    s.set_defaults(func=cmd_run)
+
+    s = sub.add_parser("compare", help="every controller on one scenario (paper by default)")
+    s.add_argument("scenario", nargs="?", default=None, help="scenario .toml (default: paper)")
+    outputs(s, "ttcaf-out/compare")
+    s.set_defaults(func=cmd_compare)
+
+    s = sub.add_parser("sweep", help="parameter sweep over scenario variants")
+    s.add_argument("sweep", help="sweep .toml")
+    s.add_argument("--workers", type=int, default=None, help="processes (default: all cores)")
+    s.add_argument("--scheduler", default=None, help="dask scheduler address, or 'local'")
+    s.add_argument("--out", default="ttcaf-out/sweep", help="output folder")
+    s.add_argument("--quiet", action="store_true", help="no progress bar")
+    s.set_defaults(func=cmd_sweep)
+    return p
+
+
+def main(argv=None) -> int:
+    debug = bool(os.environ.get("TTCAF_DEBUG"))
+    try:
+        args = build_parser().parse_args(argv)
+        if getattr(args, "control_rate", None) is not None and not args.control_rate > 0:
+            raise _UsageError(f"--control-rate must be > 0 Hz, got {args.control_rate}")
+        return args.func(args)
+    except SimulationDiverged as exc:
+        if debug:
+            raise
+        print(f"error: {exc}", file=sys.stderr)
+        return 3
+    except (TTCAFError, _UsageError) as exc:
+        if debug:
+            raise
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("error: interrupted", file=sys.stderr)
+        return 130
+    except BrokenPipeError:  # e.g. `ttcaf-pin robots | head`
+        return 0
+    except SystemExit as exc:  # --help / --version
+        return int(exc.code or 0)
+    except Exception as exc:  # a bug: still one line, but say so
+        if debug:
+            raise
+        print(f"error: internal error ({type(exc).__name__}: {exc}); rerun with TTCAF_DEBUG=1",
+              file=sys.stderr)  # fmt: skip
+        return 1
+
+
+def _json(obj) -> str:
+    return json.dumps(obj, indent=2)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

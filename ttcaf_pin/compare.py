@@ -1,0 +1,120 @@
+"""The paper's comparison (its Fig. 8): every controller on one scenario.
+
+Rows: ``ttcaf``, ``ttc``, ``ttca``, ``spr``, ``no-force``, ``sensor`` (the
+paper's) and ``ttcaf-fb`` (TTCAF with sensorless force feedback, beyond the
+paper). Each row runs the same scenario with only the controller changed; the
+estimator is the scenario's for its own controller type and each controller's
+default otherwise (sensor for SPR/TTC/TTCA, as in the paper).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import tempfile
+from pathlib import Path
+
+from .scenario import Scenario, load_scenario
+
+__all__ = ["COMPARE_ROWS", "run_rows", "comparison_table", "run_comparison"]
+
+COMPARE_ROWS = ("ttcaf", "ttc", "ttca", "spr", "no-force", "sensor", "ttcaf-fb")
+
+PAPER_PEAK = {
+    "ttcaf": "< 1.5",
+    "ttc": "2.5",
+    "ttca": "~2",
+    "spr": "10",
+    "sensor": "(errors < 1e-4)",
+    "no-force": "(does not track)",
+    "ttcaf-fb": "-",
+}
+
+
+def run_rows(scenario: Scenario, rows=COMPARE_ROWS, progress: bool = False) -> dict:
+    """Run ``scenario`` once per controller in ``rows``; returns ``{name: Result}``."""
+    own = scenario.controller.get("type", "ttcaf")
+    results = {}
+    for name in rows:
+        d = scenario.to_dict()
+        d["controller"] = {**d["controller"], "type": name}
+        if name != own:
+            d["estimator"] = {}
+        sc = Scenario.from_dict(d, file=scenario.file)
+        results[name] = sc.run(progress=progress)
+    return results
+
+
+def _gains_text(params: dict) -> str:
+    keep = []
+    for k in ("K", "Lambda", "rho", "rho_max", "loop", "k_f", "c0", "gamma", "c_hat0"):
+        if k in params:
+            v = params[k]
+            if isinstance(v, float):
+                v = f"{v:.4g}"
+            elif isinstance(v, list):
+                v = "[" + ", ".join(f"{x:.4g}" for x in v) + "]"
+            keep.append(f"{k}={v}")
+    return ", ".join(keep)
+
+
+def comparison_table(results: dict, paper: bool = True) -> str:
+    """Markdown table: peak and RMS force error per controller, the paper's beside."""
+    head = "| controller | estimator | peak force error % | RMS % | estimate RMS err (N) |"
+    sep = "|---|---|---:|---:|---:|"
+    if paper:
+        head += " paper peak % |"
+        sep += "---:|"
+    head += " gains |"
+    sep += "---|"
+    lines = [head, sep]
+    for name, r in results.items():
+        m = r.metrics
+        row = (
+            f"| {name} | {r.estimator} | {m['force_error_peak_pct']:.3g} | "
+            f"{m['force_error_rms_pct']:.3g} | {m['force_estimate_rms_error']:.2g} |"
+        )
+        if paper:
+            row += f" {PAPER_PEAK.get(name, '-')} |"
+        row += f" {_gains_text(m.get('controller_params', {}))} |"
+        lines.append(row)
+    return "\n".join(lines)
+
+
+def run_comparison(spec, out, *, animation=True, progress=False, pdf=False, rows=COMPARE_ROWS):
+    """Run the comparison and write ``compare.json``, ``compare.md``, the figure
+    and (for the TTCAF row) ``animation.html`` into ``out``, atomically."""
+    from .plotting import compare_figure, save_figures
+    from .recording import record_animation
+
+    scenario = spec if isinstance(spec, Scenario) else load_scenario(spec)
+    results = run_rows(scenario, rows, progress=progress)
+    table = comparison_table(results, paper=scenario.name == "paper")
+    md = (
+        f"# Comparison on scenario `{scenario.name}`\n\n"
+        f"Window {results[rows[0]].window}; peak % = 100 max|f_d - f_n| / max f_d, "
+        f"RMS % = 100 rms(f_d - f_n) / rms(f_d).\n\n{table}\n"
+    )
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    stage = Path(tempfile.mkdtemp(prefix=".staging-", dir=out))
+    try:
+        fig = compare_figure(results)
+        save_figures({"compare": fig}, stage, formats=("png", "pdf") if pdf else ("png",))
+        (stage / "compare.md").write_text(md, encoding="utf-8")
+        if animation and "ttcaf" in results:
+            html = record_animation(results["ttcaf"])
+            (stage / "animation.html").write_text(html, encoding="utf-8")
+        data = {name: r.to_dict() for name, r in results.items()}
+        (stage / "compare.json").write_text(json.dumps(data, indent=2) + "\n", encoding="utf-8")
+        names = sorted(p.name for p in stage.iterdir())
+        if (out / "compare.json").exists():
+            os.remove(out / "compare.json")
+        for n in names:
+            if n != "compare.json":
+                os.replace(stage / n, out / n)
+        os.replace(stage / "compare.json", out / "compare.json")
+    finally:
+        shutil.rmtree(stage, ignore_errors=True)
+    return {"results": results, "table": table, "markdown": md}

@@ -1,0 +1,369 @@
+"""From a surface path and a desired force profile to the joint reference.
+
+The chain (SPEC section 3):
+
+1. :class:`CosinePath` gives the point on the surface, ``path(t)``;
+2. :class:`ForceProfile` gives the desired normal force ``f_d(t) >= 0``;
+3. :class:`TaskReference` turns ``f_d`` into the reference penetration
+   ``delta_d(t)`` by inverting the *believed* contact law (``k_nominal`` for a
+   spring) and places the reference contact point at
+   ``path(t) - n delta_d(t)``, i.e. slightly inside the surface: in TTCAF, force
+   tracking comes from this reference, the estimator only cancels the force;
+4. :func:`plan_joint_reference` solves the inverse kinematics along it, at
+   constant orientation of the contact frame (6-D task when the arm has 6 or
+   more joints, position only otherwise), redundancy resolved by a null-space
+   posture term, and returns ``q_d, qdot_d, qddot_d`` sampled at the control
+   rate (:class:`JointTrajectory`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from .contact import ContactModel, Plane
+from .estimators import TaskHints
+from .exceptions import ConfigurationError, UnreachablePath
+from .robot import Robot
+
+__all__ = [
+    "CosinePath",
+    "ForceProfile",
+    "TaskReference",
+    "JointTrajectory",
+    "inverse_kinematics",
+    "plan_joint_reference",
+]
+
+
+def _vec3(x, what: str) -> np.ndarray:
+    a = np.asarray(x, dtype=float).reshape(-1)
+    if a.size != 3 or not np.all(np.isfinite(a)):
+        raise ConfigurationError(f"{what} must be 3 finite numbers, got {x!r}")
+    return a
+
+
+@dataclass(frozen=True)
+class CosinePath:
+    """Back-and-forth path ``p(t) = start + (end - start)(1 - cos(2 pi t / period)) / 2`` (m).
+
+    With the paper's ``start = (1.2, 0, 1)``, ``end = (1.2, 0, 0)``, ``period = 20 s``
+    this is ``z = 0.5 cos(pi t / 10) + 0.5``.
+    """
+
+    start: np.ndarray
+    end: np.ndarray
+    period: float
+
+    def __post_init__(self):
+        object.__setattr__(self, "start", _vec3(self.start, "path start"))
+        object.__setattr__(self, "end", _vec3(self.end, "path end"))
+        if not (math.isfinite(self.period) and self.period > 0):
+            raise ConfigurationError(f"path period must be > 0 s, got {self.period!r}")
+
+    def position(self, t: float) -> np.ndarray:
+        w = 2.0 * math.pi / self.period
+        return self.start + (self.end - self.start) * (1.0 - math.cos(w * t)) / 2.0
+
+    def velocity(self, t: float) -> np.ndarray:
+        w = 2.0 * math.pi / self.period
+        return (self.end - self.start) * (w * math.sin(w * t) / 2.0)
+
+    def acceleration(self, t: float) -> np.ndarray:
+        w = 2.0 * math.pi / self.period
+        return (self.end - self.start) * (w * w * math.cos(w * t) / 2.0)
+
+
+@dataclass(frozen=True)
+class ForceProfile:
+    """Desired normal force ``f_d(t) = offset + amplitude sin(2 pi frequency t)`` (N).
+
+    The paper's comparison uses ``0.3 + 0.2 sin(2 pi t)``: ``frequency = 1`` Hz
+    (the paper also prints ``sin(pi t)``, i.e. 0.5 Hz; one option away).
+    """
+
+    offset: float
+    amplitude: float = 0.0
+    frequency: float = 0.0
+
+    def __post_init__(self):
+        for k in ("offset", "amplitude", "frequency"):
+            if not math.isfinite(getattr(self, k)):
+                raise ConfigurationError(f"force {k} must be finite, got {getattr(self, k)!r}")
+        if self.frequency < 0:
+            raise ConfigurationError(f"force frequency must be >= 0 Hz, got {self.frequency}")
+        if self.offset - abs(self.amplitude) < 0:
+            raise ConfigurationError(
+                f"desired force must stay >= 0 N (a contact cannot pull): offset {self.offset} "
+                f"< |amplitude| {abs(self.amplitude)}"
+            )
+
+    @property
+    def max(self) -> float:
+        return self.offset + abs(self.amplitude)
+
+    def value(self, t: float) -> float:
+        return self.offset + self.amplitude * math.sin(2.0 * math.pi * self.frequency * t)
+
+    def rate(self, t: float) -> float:
+        w = 2.0 * math.pi * self.frequency
+        return self.amplitude * w * math.cos(w * t)
+
+    def accel(self, t: float) -> float:
+        w = 2.0 * math.pi * self.frequency
+        return -self.amplitude * w * w * math.sin(w * t)
+
+
+@dataclass
+class TaskReference:
+    """Reference contact point and force in task space.
+
+    Args:
+        plane: The contact surface (believed geometry).
+        path: Point on the surface over time.
+        force: Desired normal force.
+        belief: The contact law the controller believes (``k_nominal``): the
+            reference penetration is ``delta_d = belief.penetration_for(f_d)``.
+    """
+
+    plane: Plane
+    path: CosinePath
+    force: ForceProfile
+    belief: ContactModel
+
+    def penetration(self, t: float) -> tuple[float, float, float]:
+        """``(delta_d, delta_d_dot, delta_d_ddot)`` at ``t`` (m, m/s, m/s^2).
+
+        Derivatives by the implicit function theorem on ``F(delta) = f_d``:
+        ``delta' = f_d' / F'(delta)``, ``delta'' = (f_d'' - F''(delta) delta'^2) / F'(delta)``
+        (``F''`` by a central difference of the believed stiffness).
+        """
+        f, fd, fdd = self.force.value(t), self.force.rate(t), self.force.accel(t)
+        if f <= 0.0:
+            return 0.0, 0.0, 0.0
+        d = self.belief.penetration_for(f)
+        k = self.belief.stiffness(d)
+        if not (k > 0 and math.isfinite(k)):
+            return d, 0.0, 0.0
+        dd = fd / k
+        h = max(1e-9, 1e-4 * d)
+        k2 = (self.belief.stiffness(d + h) - self.belief.stiffness(max(d - h, 0.0))) / (
+            d + h - max(d - h, 0.0)
+        )
+        ddd = (fdd - k2 * dd * dd) / k
+        return d, dd, ddd
+
+    def point(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Reference contact point ``path(t) - n delta_d(t)`` and its two derivatives."""
+        n = self.plane.normal
+        d, dd, ddd = self.penetration(t)
+        return (
+            self.path.position(t) - n * d,
+            self.path.velocity(t) - n * dd,
+            self.path.acceleration(t) - n * ddd,
+        )
+
+    def desired_force(self, t: float) -> np.ndarray:
+        """Desired force vector (N, world): the robot pushes along ``-n``."""
+        return -self.plane.normal * self.force.value(t)
+
+    def hints(self, duration: float, samples: int = 2001) -> TaskHints:
+        """Magnitudes an estimator may size itself with (largest f_d, delta_d, |delta_d_dot|)."""
+        ts = np.linspace(0.0, duration, samples)
+        pen = np.array([self.penetration(t)[:2] for t in ts])
+        return TaskHints(
+            f_max=float(max(self.force.value(t) for t in ts)),
+            delta_max=float(pen[:, 0].max()),
+            delta_dot_max=float(np.abs(pen[:, 1]).max()),
+        )
+
+
+@dataclass
+class JointTrajectory:
+    """Joint reference sampled at the control period.
+
+    Attributes:
+        dt: Sample period (s). Sample ``k`` is at ``t = k dt``.
+        q: (N, nq) Pinocchio configurations.
+        v: (N, nv) joint velocities.
+        a: (N, nv) joint accelerations.
+        p: (N, 3) reference contact points (world, m).
+    """
+
+    dt: float
+    q: np.ndarray
+    v: np.ndarray
+    a: np.ndarray
+    p: np.ndarray
+
+    def __len__(self) -> int:
+        return self.q.shape[0]
+
+    def index(self, t: float) -> int:
+        """Sample index for time ``t`` (nearest sample, clamped to the ends)."""
+        k = int(round(t / self.dt))
+        return 0 if k < 0 else (len(self) - 1 if k >= len(self) else k)
+
+
+def _task_error(robot: Robot, q, p_target, R_target, out: np.ndarray) -> np.ndarray:
+    pin.framesForwardKinematics(robot.model, robot.data, q)
+    oMf = robot.data.oMf[robot.frame_id]
+    out[:3] = p_target - oMf.translation
+    if out.size == 6:
+        out[3:] = pin.log3(R_target @ oMf.rotation.T)  # world-axes rotation error
+    return out
+
+
+def _task_jacobian(robot: Robot, q, dim: int) -> np.ndarray:
+    J = pin.computeFrameJacobian(
+        robot.model, robot.data, q, robot.frame_id, pin.LOCAL_WORLD_ALIGNED
+    )
+    return J[:dim]
+
+
+def inverse_kinematics(
+    robot: Robot,
+    p_target,
+    R_target=None,
+    q_seed=None,
+    *,
+    tol: float = 1e-11,
+    max_iter: int = 100,
+    posture=None,
+    posture_gain: float = 0.0,
+) -> np.ndarray:
+    """Newton inverse kinematics of the contact frame (Pinocchio ``q``).
+
+    Position only when ``R_target`` is ``None``; position and orientation
+    (world-axes ``log3`` error) otherwise. Steps are damped least squares
+    (Levenberg-Marquardt: the damping grows when a step does not reduce the
+    error, so singular seeds do not diverge); with ``posture_gain > 0``
+    a null-space pull towards ``posture`` is added. Raises
+    :class:`UnreachablePath` when it does not converge to ``tol`` (m / rad).
+    """
+    dim = 3 if R_target is None else 6
+    q = (robot.posture if q_seed is None else np.asarray(q_seed, dtype=float)).copy()
+    err = np.zeros(dim)
+    p_target = np.asarray(p_target, dtype=float)
+    _task_error(robot, q, p_target, R_target, err)
+    norm = float(np.linalg.norm(err))
+    damping = 1e-9  # Levenberg-Marquardt: grows when a step fails, shrinks when it works
+    eye = np.eye(dim)
+    for _ in range(max_iter):
+        if norm < tol and posture_gain == 0.0:
+            break
+        J = _task_jacobian(robot, q, dim)
+        JJt = J @ J.T
+        accepted = False
+        for _ in range(16):
+            dq = J.T @ np.linalg.solve(JJt + damping * eye, err)
+            if posture_gain > 0.0 and posture is not None:
+                Jp = np.linalg.pinv(J, rcond=1e-10)
+                dq += (np.eye(robot.nv) - Jp @ J) @ (posture_gain * robot.difference(q, posture))
+            qn = robot.integrate(q, dq)
+            e2 = _task_error(robot, qn, p_target, R_target, np.zeros(dim))
+            n2 = float(np.linalg.norm(e2))
+            if n2 < norm or n2 < tol:
+                accepted = True
+                damping = max(damping * 0.1, 1e-12)
+                break
+            damping *= 10.0
+        if not accepted:
+            break
+        q, err = qn, e2
+        if posture_gain > 0.0 and n2 < tol and float(np.linalg.norm(dq)) < tol:
+            norm = n2
+            break
+        norm = n2
+    if norm > max(tol * 1e3, 1e-8):
+        raise UnreachablePath(
+            f"inverse kinematics of frame {robot.frame!r} does not reach "
+            f"{np.round(p_target, 4).tolist()} (residual {norm:.3g})"
+        )
+    return q
+
+
+def plan_joint_reference(
+    robot: Robot,
+    task: TaskReference,
+    duration: float,
+    rate: float,
+    q_start,
+    *,
+    posture_gain: float = 1.0,
+    check_limits: bool = True,
+) -> JointTrajectory:
+    """Solve the inverse kinematics along the task reference at the control rate.
+
+    The contact frame keeps its orientation at ``q_start`` (6-D task) when the
+    arm has 6 or more joints; a smaller arm follows the position only. At each
+    sample the previous solution, advanced by its velocity, seeds Newton steps
+    that converge to 1e-11 m. ``qdot_d = J^+ xdot + N k0 (q_start - q)`` (the
+    null-space term only for redundant arms) and
+    ``qddot_d = J^+ (xddot - Jdot qdot_d)``; for a redundant arm ``qddot_d`` is
+    the central difference of ``qdot_d`` instead (so that it includes the
+    null-space motion).
+
+    Raises:
+        UnreachablePath: A sample cannot be reached, or leaves the joint limits
+            (the message gives the time, the point and the joint).
+    """
+    if not (rate > 0 and math.isfinite(rate)):
+        raise ConfigurationError(f"control_rate must be > 0 Hz, got {rate!r}")
+    dt = 1.0 / rate
+    n = int(round(duration * rate)) + 1
+    m, d, fid = robot.model, robot.data, robot.frame_id
+    q0 = np.asarray(q_start, dtype=float).copy()
+    dim = 6 if robot.nv >= 6 else 3
+    pin.framesForwardKinematics(m, d, q0)
+    R_target = d.oMf[fid].rotation.copy() if dim == 6 else None
+    J0 = _task_jacobian(robot, q0, dim)
+    rank = np.linalg.matrix_rank(J0, tol=1e-8)
+    redundant = robot.nv > rank
+    Q = np.zeros((n, robot.nq))
+    V = np.zeros((n, robot.nv))
+    A = np.zeros((n, robot.nv))
+    P = np.zeros((n, 3))
+    xdot = np.zeros(dim)
+    xddot = np.zeros(dim)
+    q = q0
+    v = np.zeros(robot.nv)
+    a = np.zeros(robot.nv)
+    for k in range(n):
+        t = k * dt
+        p, pd, pdd = task.point(t)
+        seed = q if k == 0 else robot.integrate(q, v * dt + 0.5 * a * dt * dt)
+        try:
+            q = inverse_kinematics(robot, p, R_target, seed, tol=1e-11, max_iter=30)
+        except UnreachablePath as exc:
+            raise UnreachablePath(f"path unreachable at t = {t:.3f} s: {exc}") from None
+        J = _task_jacobian(robot, q, dim)
+        Jp = np.linalg.pinv(J, rcond=1e-10)
+        xdot[:3] = pd
+        v = Jp @ xdot
+        if redundant:
+            v += (np.eye(robot.nv) - Jp @ J) @ (posture_gain * robot.difference(q, q0))
+        pin.forwardKinematics(m, d, q, v, np.zeros(robot.nv))
+        acc = pin.getFrameClassicalAcceleration(m, d, fid, pin.LOCAL_WORLD_ALIGNED)
+        xddot[:3] = pdd - acc.linear
+        if dim == 6:
+            xddot[3:] = -acc.angular
+        a = Jp @ xddot
+        Q[k], V[k], A[k], P[k] = q, v, a, p
+    if redundant and n > 2:
+        A = np.gradient(V, dt, axis=0, edge_order=2)
+    if check_limits:
+        ang = np.array([robot.angles_from_q(x) for x in Q]) if not robot._all_plain else Q
+        lo, hi = robot.lower, robot.upper
+        bad = (ang < lo - 1e-9) | (ang > hi + 1e-9)
+        if bad.any():
+            k, j = np.argwhere(bad)[0]
+            raise UnreachablePath(
+                f"path leaves the joint limits at t = {k * dt:.3f} s: joint "
+                f"{robot.joint_names[j]!r} = {ang[k, j]:.4f} outside [{lo[j]:.4f}, {hi[j]:.4f}] "
+                f"(reference point {np.round(P[k], 4).tolist()})"
+            )
+    return JointTrajectory(dt=dt, q=Q, v=V, a=A, p=P)
