@@ -5,6 +5,7 @@ from __future__ import annotations
 import contextlib
 import io
 import math
+import re
 import time
 import types
 
@@ -96,26 +97,21 @@ def test_robot_keys_follow_the_log(paper_html, paper_run):
 
 def test_arrow_lengths_are_scaled_forces(paper_html, paper_run):
     html = paper_html.html
-    m = __import__("re").search(r"1 N = ([0-9.eE+-]+) mm", html)
-    scale = float(m.group(1)) / 1000.0  # m/N, from the legend
+    scale = float(re.search(r"1 N = ([0-9.eE+-]+) mm", html).group(1)) / 1000.0  # m/N (legend)
     clips = _clips(html)
+    objects = {c["path"]: c["object"] for c in html_commands(html) if c["type"] == "set_object"}
     for key in FORCE_COLORS:
         shaft = clips[f"/meshcat/ttcaf/forces/{key}/shaft"]["tracks"][0]["keys"]
         head = {
             tr["name"]: tr["keys"] for tr in clips[f"/meshcat/ttcaf/forces/{key}/head"]["tracks"]
         }
+        head_len = objects[f"/meshcat/ttcaf/forces/{key}/head/body"]["geometries"][0]["height"]
         # Head base at the shaft's end; total length = |f| * scale.
         for k in (0, 200, 400, 600):
             i = int(np.argmin(np.abs(paper_run.t - k / 30.0)))
             ls = shaft[k]["value"][1]
             assert head[".position"][k]["value"][1] == pytest.approx(ls)
             hs = head[".scale"][k]["value"][1] if ".scale" in head else 1.0
-            objs = [
-                c
-                for c in html_commands(html)
-                if c["type"] == "set_object" and c["path"].endswith(f"forces/{key}/head/body")
-            ]
-            head_len = objs[0]["object"]["geometries"][0]["height"]
             fmag = np.linalg.norm(getattr(paper_run, key)[i])
             assert ls + hs * head_len == pytest.approx(fmag * scale, abs=2e-6)
 
@@ -155,9 +151,7 @@ def test_size_bounds(paper_html):
     size = len(paper_html.html.encode("utf-8"))
     assert 0.9e6 < size < 5e6, size
     # Roughly what dominates: viewer JS (~0.85 MB) + the animation (~0.7 MB base64).
-    anim_b64 = len(paper_html.html) - len(
-        __import__("re").sub(r'fetch\("data:[^"]*"\)', "", paper_html.html)
-    )
+    anim_b64 = len(paper_html.html) - len(re.sub(r'fetch\("data:[^"]*"\)', "", paper_html.html))
     assert anim_b64 < 2.5e6
 
 
@@ -205,7 +199,9 @@ def test_show_live_plays_every_frame():
     window = OfflineWindow()
     sent = []
     send = window.send
-    window.send = lambda cmd: (sent.append((cmd.lower()["type"], cmd.lower()["path"])), send(cmd))[1]
+    window.send = lambda cmd: (sent.append((cmd.lower()["type"], cmd.lower()["path"])), send(cmd))[
+        1
+    ]
     vis = show_live(short, viewer=Visualizer(window=window), realtime=False, fps=10.0)
     assert vis.window is window
     tip = [c for c in sent if c == ("set_transform", "/meshcat/robot/visuals/link2_1")]

@@ -208,6 +208,7 @@ class Controller:
     feedforward: ClassVar[bool] = False  # J^T f_hat in the law
     rho_term: ClassVar[bool] = False
     default_loop: ClassVar[str | None] = None
+    default_k_f: ClassVar[float] = 20.0  # 1/s, outer force-loop gain
 
     def __init__(
         self,
@@ -218,9 +219,10 @@ class Controller:
         gains: Gains | None = None,
         force_loop: ForceLoop | None = None,
         *,
-        k_f: float = 20.0,
+        k_f: float | None = None,
         gamma: float = 0.1,
         c0_scale: float = 1.0,
+        loop: str | None = None,
     ):
         self.robot = robot
         self.task = task
@@ -231,9 +233,11 @@ class Controller:
         if gains is None:
             gains = Gains.default_for(robot, trajectory.q[0])
         self.gains = gains
-        if force_loop is None and self.default_loop is not None:
+        loop = loop or self.default_loop
+        k_f = self.default_k_f if k_f is None else k_f
+        if force_loop is None and loop is not None:
             c0 = c0_scale / task.belief.stiffness(task.belief.penetration_for(task.force.max))
-            force_loop = ForceLoop(self.default_loop, c0=c0, k_f=k_f, gamma=gamma)
+            force_loop = ForceLoop(loop, c0=c0, k_f=k_f, gamma=gamma)
         self.force_loop = force_loop
         self.dt = trajectory.dt
         nv = robot.nv
@@ -464,6 +468,10 @@ class TTCAFFeedback(Controller):
     feedforward = True
     rho_term = True
     default_loop = "ttc"
+    # The estimate lags the true force (it is learnt through the tracking
+    # error), so the loop on it must be slower than the estimator: on the
+    # paper preset k_f = 20 gives 15 % peak error, k_f = 2 gives 0.8 %.
+    default_k_f = 2.0
 
 
 def available_controllers() -> list[str]:

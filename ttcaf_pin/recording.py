@@ -38,10 +38,19 @@ The result object is duck-typed: it needs ``robot`` (a :class:`~ttcaf_pin.robot.
 ``p_ref``, ``f``, ``f_hat``, ``f_d`` and, for the legend, ``name``,
 ``controller`` and ``estimator``.
 
+The camera looks at the centre of the run from the free side of the surface.
+Meshcat's orbit controls always turn about the world origin, so the whole scene
+(robot, extras, floor grid and axes) is shifted by minus that centre in the
+viewer; the run's coordinates are unchanged in the commands below ``/meshcat``.
+
+When the replay ends, Meshcat's player rewinds to the first frame and stops;
+"Open Controls > Animations" has play / pause / a time scrubber.
+
 Size: the viewer's JavaScript is about 0.85 MB; each animated node costs about
 0.1 kB per frame (base64 included), so the 20 s paper run at 30 fps is about
-1.7 MB. Meshes are embedded as they are: a UR5 with its COLLADA visual meshes
-adds about 9 MB, its STL collision meshes (``geometry="collision"``) 0.4 MB.
+1.7 MB. Meshes are embedded as they are: a 10 s UR5 run with its COLLADA visual
+meshes is about 10 MB (a Panda 16 MB); with ``geometry="collision"`` (STL
+collision meshes, sent as triangles) about 1.5 MB.
 """
 
 from __future__ import annotations
@@ -295,27 +304,42 @@ def _nice(x: float) -> float:
     return min(cands, key=lambda c: abs(math.log(c / x)))
 
 
-def _stick_figure(model: pin.Model, radius: float) -> pin.GeometryModel:
-    """Spheres at the joints and cylinders along the links, for URDFs without visuals."""
+def _stick_figure(model: pin.Model, frame_id: int, radius: float) -> pin.GeometryModel:
+    """Spheres at the joints and cylinders along the links, for URDFs without visuals.
+
+    A link is drawn from each joint to its child joints and to the contact frame.
+    """
     import coal
 
     gm = pin.GeometryModel()
-    for j in range(1, model.njoints):
-        parent = model.parents[j]
-        sphere = pin.GeometryObject(f"joint_{j}", j, pin.SE3.Identity(), coal.Sphere(1.6 * radius))
-        sphere.meshColor = _STICK_COLOR
-        gm.addGeometryObject(sphere)
-        offset = model.jointPlacements[j].translation
+
+    def segment(name, joint, start, end):
+        offset = np.asarray(end, dtype=float) - np.asarray(start, dtype=float)
         length = float(np.linalg.norm(offset))
         if length > 1e-6:
-            d = offset / length
-            # coal cylinders are along z; rotate z onto d.
-            R = pin.Quaternion.FromTwoVectors(np.array([0.0, 0.0, 1.0]), d).toRotationMatrix()
+            # coal cylinders are along z; rotate z onto the segment.
+            R = pin.Quaternion.FromTwoVectors(
+                np.array([0.0, 0.0, 1.0]), offset / length
+            ).toRotationMatrix()
             link = pin.GeometryObject(
-                f"link_{j}", parent, pin.SE3(R, offset / 2), coal.Cylinder(radius, length)
+                name, joint, pin.SE3(R, (start + end) / 2), coal.Cylinder(radius, length)
             )
             link.meshColor = _STICK_COLOR
             gm.addGeometryObject(link)
+
+    def ball(name, joint, where, r):
+        sphere = pin.GeometryObject(name, joint, pin.SE3(np.eye(3), where), coal.Sphere(r))
+        sphere.meshColor = _STICK_COLOR
+        gm.addGeometryObject(sphere)
+
+    zero = np.zeros(3)
+    for j in range(1, model.njoints):
+        ball(f"joint_{j}", j, zero, 1.6 * radius)
+        segment(f"link_{j}", model.parents[j], zero, model.jointPlacements[j].translation)
+    frame = model.frames[frame_id]
+    tip = frame.placement.translation
+    segment("link_tip", frame.parentJoint, zero, tip)
+    ball("tip", frame.parentJoint, tip, 1.3 * radius)
     return gm
 
 
@@ -344,6 +368,35 @@ def _with_computed_normals(gm: pin.GeometryModel) -> pin.GeometryModel:
             c.meshScale = np.ones(3)
         out.addGeometryObject(c)
     return out
+
+
+def _geometry_points(model: pin.Model, gm: pin.GeometryModel, qs: np.ndarray) -> np.ndarray:
+    """World corners of the geometry objects' bounding boxes at the configurations ``qs``."""
+    boxes = []
+    for g in gm.geometryObjects:
+        try:
+            g.geometry.computeLocalAABB()
+            lo = np.asarray(g.geometry.aabb_local.min_, dtype=float)
+            hi = np.asarray(g.geometry.aabb_local.max_, dtype=float)
+        except Exception:  # a geometry without a bounding box: its origin only
+            lo = hi = np.zeros(3)
+        if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi))):
+            continue
+        corners = np.array(
+            [[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])]
+        )
+        boxes.append(corners * np.asarray(g.meshScale, dtype=float))
+    if not boxes:
+        return np.zeros((0, 3))
+    data, gdata = model.createData(), pin.GeometryData(gm)
+    out = []
+    for q in qs:
+        pin.forwardKinematics(model, data, q)
+        pin.updateGeometryPlacements(model, data, gm, gdata)
+        for gid, corners in enumerate(boxes):
+            M = gdata.oMg[gid]
+            out.append(corners @ M.rotation.T + M.translation)
+    return np.vstack(out) if out else np.zeros((0, 3))
 
 
 def _arr(result, name: str, n: int, width: int) -> np.ndarray:
@@ -389,7 +442,7 @@ class _Scene:
         self.forces = {k: v[self.index] for k, v in forces.items()}
         self.p_frames = self.p[self.index]
 
-        # Extent of the scene: joint origins over the frames, contact points.
+        # Extent of the scene: contact points, joint origins over the frames ...
         model, data = robot.model, robot.model.createData()
         pts = [self.p, self.p_ref]
         for qk in self.q:
@@ -397,6 +450,23 @@ class _Scene:
             pts.append(np.array([data.oMi[j].translation for j in range(model.njoints)]))
         pts = np.vstack(pts)
         pts = pts[np.all(np.isfinite(pts), axis=1)]
+        lo, hi = pts.min(axis=0), pts.max(axis=0)
+        stick_r = 0.012 * max(float(np.linalg.norm(hi - lo)) / 2, 0.2)
+
+        # Robot geometry.
+        if geometry == "collision" and robot.collision_model is not None:
+            self.geom_model, self.geom_color = robot.collision_model, _COLLISION_COLOR
+        elif robot.visual_model is not None and robot.visual_model.ngeoms > 0:
+            self.geom_model, self.geom_color = robot.visual_model, None
+        elif robot.collision_model is not None and robot.collision_model.ngeoms > 0:
+            self.geom_model, self.geom_color = robot.collision_model, _COLLISION_COLOR
+        else:
+            self.geom_model, self.geom_color = _stick_figure(model, robot.frame_id, stick_r), None
+        self.geom_model = _with_computed_normals(self.geom_model)
+
+        # ... and the robot's geometry (its bounding boxes) on up to 60 frames.
+        sample = self.q[:: max(1, len(self.q) // 60)]
+        pts = np.vstack([pts, _geometry_points(model, self.geom_model, sample)])
         lo, hi = pts.min(axis=0), pts.max(axis=0)
         self.center = (lo + hi) / 2
         self.radius = max(float(np.linalg.norm(hi - lo)) / 2, 0.2)
@@ -430,7 +500,7 @@ class _Scene:
             view = view + 0.4 * z
             view /= np.linalg.norm(view)
             self.cam_target = self.center
-            self.cam_eye = self.center + 2.2 * R * view
+            self.cam_eye = self.center + 1.6 * R * view
         else:
             eye, target = camera
             self.cam_eye = np.asarray(eye, dtype=float).reshape(3)
@@ -443,16 +513,6 @@ class _Scene:
         spacing = 2.4 * self.head_r
         self.offsets = {"f_d": spacing * across, "f": 0.0 * across, "f_hat": -spacing * across}
 
-        # Robot geometry.
-        if geometry == "collision" and robot.collision_model is not None:
-            self.geom_model, self.geom_color = robot.collision_model, _COLLISION_COLOR
-        elif robot.visual_model is not None and robot.visual_model.ngeoms > 0:
-            self.geom_model, self.geom_color = robot.visual_model, None
-        elif robot.collision_model is not None and robot.collision_model.ngeoms > 0:
-            self.geom_model, self.geom_color = robot.collision_model, _COLLISION_COLOR
-        else:
-            self.geom_model, self.geom_color = _stick_figure(model, 0.012 * R), None
-        self.geom_model = _with_computed_normals(self.geom_model)
         self.viz = None
 
         self.title = str(getattr(result, "name", "") or robot.name)
@@ -479,7 +539,13 @@ class _Scene:
         # Background (uniform) and camera.
         vis["/Background"].set_property("top_color", _BACKGROUND)
         vis["/Background"].set_property("bottom_color", _BACKGROUND)
-        vis["/Cameras/default"].set_transform(tf.translation_matrix(self.cam_target))
+        # The viewer's orbit controls always look at the world origin (three.js
+        # lookAt takes world coordinates, whatever the camera group's transform):
+        # shift the scene (and the floor grid and axes) so that the camera's
+        # target is the origin, and place the camera relative to it.
+        shift = tf.translation_matrix(-self.cam_target)
+        for node in ("/meshcat", "/Grid", "/Axes"):
+            vis[node].set_transform(shift)
         off = self.cam_eye - self.cam_target  # Meshcat's camera lives in a y-up frame
         vis["/Cameras/default/rotated/<object>"].set_property(
             "position", [float(off[0]), float(off[2]), float(-off[1])]
@@ -699,7 +765,9 @@ def show_live(
         open: Open the viewer in the default web browser first.
 
     Returns:
-        The :class:`meshcat.Visualizer` (left showing the last frame).
+        The :class:`meshcat.Visualizer` (left showing the last frame). The
+        scene is added under ``/meshcat/robot`` and ``/meshcat/ttcaf``, and
+        ``/meshcat`` is shifted to centre the camera (module docstring).
     """
     meshcat = _meshcat()
     speed = float(speed)

@@ -332,10 +332,11 @@ def plan_joint_reference(
     q = q0
     v = np.zeros(robot.nv)
     a = np.zeros(robot.nv)
+    a_seed = a  # acceleration used to extrapolate the seed of the next sample
     for k in range(n):
         t = k * dt
         p, pd, pdd = task.point(t)
-        seed = q if k == 0 else robot.integrate(q, v * dt + 0.5 * a * dt * dt)
+        seed = q if k == 0 else robot.integrate(q, v * dt + 0.5 * a_seed * dt * dt)
         try:
             q = inverse_kinematics(robot, p, R_target, seed, tol=1e-11, max_iter=30)
         except UnreachablePath as exc:
@@ -352,6 +353,11 @@ def plan_joint_reference(
         if dim == 6:
             xddot[3:] = -acc.angular
         a = Jp @ xddot
+        # A redundant arm's null-space motion is fixed by the seed alone (Newton
+        # corrects in the row space of J): extrapolate with the full acceleration
+        # (backward difference of qdot_d, null-space part included), so that
+        # q_d is consistent with qdot_d to O(dt^2), not O(dt).
+        a_seed = (v - V[k - 1]) / dt if (redundant and k > 0) else a
         Q[k], V[k], A[k], P[k] = q, v, a, p
     if redundant and n > 2:
         A = np.gradient(V, dt, axis=0, edge_order=2)

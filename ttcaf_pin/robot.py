@@ -15,7 +15,9 @@ continuous joints included (Pinocchio stores those as ``(cos, sin)``, so its
 
 from __future__ import annotations
 
+import contextlib
 import os
+import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -423,17 +425,44 @@ def _resolve(spec: str | os.PathLike):
     raise RobotNotFound(s, known + [n for n in names if n not in known])
 
 
+@contextlib.contextmanager
+def _stderr_fd_captured():
+    """Collect what C++ code writes to file descriptor 2 (urdfdom prints its
+    parse errors there), so that a malformed URDF gives one error line."""
+    out = {"text": ""}
+    try:
+        saved = os.dup(2)
+    except OSError:  # no fd 2: nothing to capture
+        yield out
+        return
+    with tempfile.TemporaryFile() as tmp:
+        os.dup2(tmp.fileno(), 2)
+        try:
+            yield out
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+            tmp.seek(0)
+            out["text"] = tmp.read().decode("utf-8", errors="replace")
+
+
 def _build_from_urdf(path: Path, package_dirs: list[str]):
     try:
-        model = pin.buildModelFromUrdf(str(path))
+        with _stderr_fd_captured() as cpp:
+            model = pin.buildModelFromUrdf(str(path))
     except Exception as exc:
-        # Pinocchio's message is terse; yourdfpy says more about what is broken.
+        # urdfdom's first "Error:" line says what is broken; else ask yourdfpy.
+        for line in cpp["text"].splitlines():
+            if line.strip().startswith("Error:"):
+                raise URDFError(f"malformed URDF {path}: {line.strip()[6:].strip()}") from None
         detail = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
         try:
             inspect_urdf(path)
         except URDFError as uerr:
             raise URDFError(str(uerr)) from None
         raise URDFError(f"malformed URDF {path}: {detail}") from None
+    if cpp["text"]:  # warnings of a successful parse: pass them on
+        os.write(2, cpp["text"].encode("utf-8"))
     geoms = []
     for kind in (pin.GeometryType.VISUAL, pin.GeometryType.COLLISION):
         try:

@@ -12,6 +12,11 @@ Validation is strict: an unknown or misspelled key, a wrong type, a
 non-finite number, a non-positive physical parameter, a zero normal or an
 unknown name raises :class:`~ttcaf_pin.exceptions.ScenarioError` naming the key
 and the file.
+
+``surface.normal`` is normalised when the scenario is built: any non-zero
+vector pointing to the free side is accepted (``[0, -1, 3]`` is a slope) and
+the stored scenario keeps what was written. :class:`~ttcaf_pin.contact.Plane`
+itself, the Python object, insists on a unit normal.
 """
 
 from __future__ import annotations
@@ -139,6 +144,7 @@ SCHEMA: dict[str, dict[str, tuple]] = {
         "k_f": (_NUM, False, _POS),
         "gamma": (_NUM, False, _POS),
         "c0_scale": (_NUM, False, _POS),
+        "loop": (_STR, False, None),
     },
     "simulation": {
         "control_rate": (_NUM, False, _POS),
@@ -250,8 +256,10 @@ def _kwargs_for(cls, params: dict, section: str, file) -> dict:
     valid = [p for p in sig.parameters if p not in ("self", "args", "kwargs")]
     for k in params:
         if k not in valid:
+            close = difflib.get_close_matches(k, valid, n=1)
+            hint = f" (did you mean {close[0]!r}?)" if close else ""
             raise ScenarioError(
-                f"not a parameter of {getattr(cls, 'name', cls.__name__)!r}; valid: "
+                f"not a parameter of {getattr(cls, 'name', cls.__name__)!r}{hint}; valid: "
                 f"{', '.join(valid) or '(none)'}",
                 key=f"{section}.{k}",
                 file=file,
@@ -430,7 +438,8 @@ class Scenario:
                 "robot.model" if "model" in r else "robot.urdf")  # fmt: skip
             raise self._err(str(exc), key) from None
         try:
-            plane = Plane(self.surface["point"], self.surface["normal"])
+            n = np.asarray(self.surface["normal"], dtype=float)
+            plane = Plane(self.surface["point"], n / np.linalg.norm(n))  # see module doc
         except ConfigurationError as exc:
             raise self._err(str(exc), "surface.normal") from None
         contact = self._contact_model()
@@ -483,7 +492,7 @@ class Scenario:
             estimator = make_estimator(etype, **est_params)
         except ConfigurationError as exc:
             raise self._err(str(exc), "estimator") from None
-        loop_kw = {k: c[k] for k in ("k_f", "gamma", "c0_scale") if k in c}
+        loop_kw = {k: c[k] for k in ("k_f", "gamma", "c0_scale", "loop") if k in c}
         controller = make_controller(
             ctype, robot, task, traj, estimator=estimator, gains=gains, **loop_kw
         )
