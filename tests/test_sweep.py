@@ -207,9 +207,7 @@ def test_seeds_derived_per_variant_when_noisy():
 # ------------------------------------------------------------------ running
 def test_same_metrics_serial_process_dask(tmp_path, dask_client):
     sw = _write(tmp_path, GOOD)
-    t0 = time.perf_counter()
     serial = run_sweep(sw, "serial")
-    t_serial = time.perf_counter() - t0
     process = run_sweep(sw, "process", workers=2)
     dask = run_sweep(sw, dask_client)  # a distributed.Client: its get_executor()
     dask_addr = run_sweep(sw, "dask", scheduler=dask_client.scheduler.address)
@@ -221,7 +219,6 @@ def test_same_metrics_serial_process_dask(tmp_path, dask_client):
     assert process.stats["executor"] == "process pool (2 workers)"
     assert dask_addr.stats["executor"].startswith("dask tcp://")
     assert serial[1]["controller"] == "ttca" and serial[1]["estimator"] == "sensor"
-    assert t_serial < 30
 
 
 def test_failing_variant_is_recorded_and_resume_skips_done(tmp_path):

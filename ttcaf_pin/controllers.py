@@ -269,6 +269,9 @@ class Controller:
         self._B = np.zeros((nv, nv))
         self._use_rho = self.rho_term and gains.rho
         self._J = None
+        self._dfd = np.zeros(3)
+        self._ddf = np.zeros(3)
+        self._min_limit = float(np.min(self._limit)) if nv else math.inf
 
     def params(self) -> dict:
         g = self.gains
@@ -335,12 +338,15 @@ class Controller:
             tau += f_hat @ terms.J
         if self._use_rho:
             self._J = terms.J
-            tau += self._rho_r(t, r, f_hat)
+            rho = self._rho_r(t, r, f_hat)
+            if rho != 0.0:
+                tau += rho * r
         if self.force_loop is not None:
             self._loop_f_n = -float(f_hat @ self.n)
         if self._finite_limit:
-            over = np.abs(tau) > self._limit
-            self.saturated = bool(over.any())
+            # Fast path: below the smallest limit nothing can saturate.
+            peak = float(np.abs(tau).max())
+            self.saturated = peak > self._min_limit and bool(np.any(np.abs(tau) > self._limit))
             if self.saturated:
                 np.clip(tau, -self._limit, self._limit, out=tau)
         self.tau = tau
@@ -348,31 +354,41 @@ class Controller:
         return tau
 
     # ----------------------------------------------------------- pieces
-    def _rho_r(self, t: float, r: np.ndarray, f_hat: np.ndarray) -> np.ndarray:
-        """``rho r`` with ``rho = (Delta_f_dot^T K_Delta Delta_f + W) / ||r||^2``, saturated."""
+    def _rho_r(self, t: float, r: np.ndarray, f_hat: np.ndarray) -> float:
+        """Scalar ``s`` with ``rho r = s r``: ``rho = (Delta_f_dot^T K_Delta Delta_f + W) / ||r||^2``.
+
+        ``Delta_f = f_d - f_hat`` (world, N); ``Delta_f_dot`` is its backward
+        difference over the control period (at the first sample, ``f_d_dot``:
+        ``f_hat`` taken as steady). Saturated so that ``||rho r||`` stays below
+        the smaller of ``rho_max`` and ``||J^T Delta_f||`` (Remark 2.3 limits
+        the term without saying how; this bound keeps it from outweighing the
+        force error it is there to dominate); zero for ``||r|| < rho_r_min``.
+        """
         g = self.gains
-        fd = self.task.force.value(t)
-        dfd = -self.n * fd - f_hat  # Delta_f = f_d - f_hat (world)
+        dfd = self._dfd
+        np.multiply(self.n, -self.task.force.value(t), out=dfd)
+        dfd -= f_hat
         if self._dfd_prev is None:
-            ddf = -self.n * self.task.force.rate(t)  # f_hat assumed steady at the first sample
+            ddf = self.n * -self.task.force.rate(t)
+            self._dfd_prev = dfd.copy()
         else:
-            ddf = (dfd - self._dfd_prev) / self.dt
-        self._dfd_prev = dfd
+            ddf = self._ddf
+            np.subtract(dfd, self._dfd_prev, out=ddf)
+            ddf *= self._rate
+            self._dfd_prev[:] = dfd
         rr = float(r @ r)
         if rr < g.rho_r_min * g.rho_r_min:
-            return self._tmp * 0.0
+            return 0.0
         num = float(ddf @ (self._Kd @ dfd)) + g.W
         mag = abs(num) / math.sqrt(rr)  # ||rho r||
-        # Remark 2.3 limits the term; the bound is the smaller of rho_max and
-        # the joint torque of the force error it is there to dominate,
-        # ||J^T Delta_f|| (so it never outweighs what it compensates).
         bound = g.rho_max
         if g.rho_bound_force_error:
-            bound = min(bound, float(np.linalg.norm(self._J.T @ dfd)))
+            Jd = dfd @ self._J  # J^T Delta_f
+            bound = min(bound, math.sqrt(float(Jd @ Jd)))
         scale = num / rr
         if mag > bound:
             scale *= bound / mag
-        return scale * r
+        return scale
 
     def _shifted_reference(self, t, terms, q_d, v_d):
         """Shift the planned reference along the normal by ``delta_c - delta_d``.

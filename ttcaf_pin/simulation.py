@@ -123,21 +123,31 @@ class Plant:
     def step(self, q, v, tau, h: float, integrator: str):
         """Advance ``(q, v)`` by ``h`` seconds under constant ``tau``."""
         if integrator == "rk4":
-            acc, plain = self.acceleration, self._plain
+            acc, plain, hh = self.acceleration, self._plain, 0.5 * h
             a1 = acc(q, v, tau)
-            v2 = v + 0.5 * h * a1
-            q2 = q + 0.5 * h * v if plain else pin.integrate(self.model, q, 0.5 * h * v)
+            v2 = v + hh * a1
+            q2 = q + hh * v if plain else pin.integrate(self.model, q, hh * v)
             a2 = acc(q2, v2, tau)
-            v3 = v + 0.5 * h * a2
-            q3 = q + 0.5 * h * v2 if plain else pin.integrate(self.model, q, 0.5 * h * v2)
+            v3 = v + hh * a2
+            q3 = q + hh * v2 if plain else pin.integrate(self.model, q, hh * v2)
             a3 = acc(q3, v3, tau)
             v4 = v + h * a3
             q4 = q + h * v3 if plain else pin.integrate(self.model, q, h * v3)
             a4 = acc(q4, v4, tau)
-            dq = (h / 6.0) * (v + 2.0 * v2 + 2.0 * v3 + v4)
-            v_new = v + (h / 6.0) * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
-            q_new = q + dq if plain else pin.integrate(self.model, q, dq)
-            return q_new, v_new
+            # x + h/6 (k1 + 2 k2 + 2 k3 + k4), with few temporaries
+            v2 += v3
+            v2 *= 2.0
+            v2 += v
+            v2 += v4
+            v2 *= h / 6.0
+            a2 += a3
+            a2 *= 2.0
+            a2 += a1
+            a2 += a4
+            a2 *= h / 6.0
+            a2 += v
+            q_new = q + v2 if plain else pin.integrate(self.model, q, v2)
+            return q_new, a2
         a = self.acceleration(q, v, tau)
         v_new = v + h * a
         q_new = q + h * v_new if self._plain else pin.integrate(self.model, q, h * v_new)

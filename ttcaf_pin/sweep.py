@@ -398,6 +398,19 @@ def _process_pool(workers: int) -> cf.Executor:
     )
 
 
+def _terminate_pool(ex: cf.ProcessPoolExecutor) -> None:
+    if hasattr(ex, "terminate_workers"):  # Python >= 3.14
+        ex.terminate_workers()
+        return
+    procs = list((getattr(ex, "_processes", None) or {}).values())
+    ex.shutdown(wait=False, cancel_futures=True)
+    for proc in procs:
+        try:
+            proc.terminate()
+        except Exception:  # noqa: BLE001 - already gone
+            pass
+
+
 def _dask_executor(scheduler: str | None, workers: int | None):
     """``(executor, close, label)`` on a Dask scheduler, or a new LocalCluster."""
     try:
@@ -766,8 +779,9 @@ def run_sweep(
             if not ok:
                 for fut in pending:
                     fut.cancel()
-                if isinstance(ex, cf.ProcessPoolExecutor):
-                    ex.shutdown(wait=False, cancel_futures=True)
+                if isinstance(ex, cf.ProcessPoolExecutor) and close is not None:
+                    _terminate_pool(ex)  # ours: interrupted, do not finish running tasks
+                    close = None
             if close is not None:
                 close()
     failed = sum(1 for v in unique.values() if records[v.key].get("status") != "ok")
