@@ -30,15 +30,28 @@ from ttcaf_pin.robot import load_robot
 from ttcaf_pin.simulation import Plant
 
 
-def _median_us(fn, repeat: int) -> float:
-    for _ in range(min(200, repeat)):
-        fn()
-    samples = np.empty(repeat)
-    for i in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        samples[i] = time.perf_counter() - t0
-    return float(np.median(samples) * 1e6)
+def _interleaved_us(fns: dict, repeat: int, batch: int = 20) -> dict:
+    """Median microseconds per call of each function, measured in interleaved
+    batches so that a load change on a shared machine hits all of them alike;
+    also the median of the per-round ratios to the first function."""
+    names = list(fns)
+    for fn in fns.values():  # warm up
+        for _ in range(min(200, repeat)):
+            fn()
+    rounds = max(1, repeat // batch)
+    times = {n: np.empty(rounds) for n in names}
+    for i in range(rounds):
+        for n in names:
+            fn = fns[n]
+            t0 = time.perf_counter()
+            for _ in range(batch):
+                fn()
+            times[n][i] = (time.perf_counter() - t0) / batch
+    out = {f"{n}_us": float(np.median(times[n]) * 1e6) for n in names}
+    base = times[names[0]]
+    for n in names[1:]:
+        out[f"{n}_ratio"] = float(np.median(times[n] / base))
+    return out
 
 
 def _setup(name: str):
@@ -79,14 +92,12 @@ def bench_arm(name: str, repeat: int) -> dict:
         tau_c = ctrl.step(0.1, q, v)
         plant.step(q, v, tau_c, 1e-3, "rk4")
 
-    res = {
-        "nv": robot.nv,
-        "bare_us": _median_us(bare, repeat),
-        "controller_us": _median_us(controller, repeat),
-        "closed_loop_us": _median_us(closed_loop, repeat),
-    }
-    res["controller_ratio"] = res["controller_us"] / res["bare_us"]
-    res["closed_loop_ratio"] = res["closed_loop_us"] / res["bare_us"]
+    res = {"nv": robot.nv}
+    res.update(
+        _interleaved_us(
+            {"bare": bare, "controller": controller, "closed_loop": closed_loop}, repeat
+        )
+    )
     return res
 
 

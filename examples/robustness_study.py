@@ -90,7 +90,9 @@ def main(argv=None) -> int:
         for cond in CONDITIONS:
             r = results[(c, e, cond)]
             cells.append("diverged" if "error" in r else f"{r['peak']:.3g} / {r['rms']:.3g}")
-        lines.append(f"| {c} | {e} | {'yes' if e in SENSORLESS else 'no'} | " + " | ".join(cells) + " |")
+        lines.append(
+            f"| {c} | {e} | {'yes' if e in SENSORLESS else 'no'} | " + " | ".join(cells) + " |"
+        )
     table = "\n".join(lines)
     print(f"peak / RMS force error % over [{args.duration / 2:g}, {args.duration:g}] s\n")
     print(table)

@@ -21,6 +21,7 @@ from ttcaf_pin.exceptions import (
     SimulationDiverged,
     UnstableStep,
 )
+from ttcaf_pin.reference import CosinePath
 from ttcaf_pin.robot import bundled_urdf_dir
 from ttcaf_pin.scenario import PAPER_TOML, SCHEMA, Scenario, paper_scenario
 
@@ -156,7 +157,7 @@ def test_invalid_toml(tmp_path):
         (("period = 20.0", "peroid = 20.0"), "task.peroid", "period"),
         (("offset = 0.3", "ofset = 0.3"), "task.force.ofset", "offset"),
         (('frame = "tip"', 'fram = "tip"'), "robot.fram", "frame"),
-        (('[surface]', '[surfaces]'), "surfaces", "surface"),
+        (("[surface]", "[surfaces]"), "surfaces", "surface"),
         (("stiffness = 86.9", "stifness = 86.9"), "environment.stifness", "stiffness"),
         (('type = "fuzzy"', 'type = "fuzzy"\ngian = 10.0'), "estimator.gian", "gain"),
     ],
@@ -258,9 +259,7 @@ def test_bad_window(tmp_path):
 
 # ----------------------------------------------------------------- normal
 def test_zero_normal(tmp_path):
-    exc = load_error(
-        tmp_path, variant(("normal = [-1.0, 0.0, 0.0]", "normal = [0.0, 0.0, 0.0]"))
-    )
+    exc = load_error(tmp_path, variant(("normal = [-1.0, 0.0, 0.0]", "normal = [0.0, 0.0, 0.0]")))
     assert exc.key == "surface.normal"
     assert "zero" in str(exc)
 
@@ -277,11 +276,10 @@ def test_non_unit_normal_is_normalised(tmp_path):
     # same run as the unit normal
     ref = paper_scenario(duration=0.5).build()["trajectory"]
     np.testing.assert_allclose(sc.build()["trajectory"].q, ref.q, atol=1e-12)
-    # a slope written as [0, -1, 3]
-    sl = paper_scenario().replace(**{"surface.normal": [0.0, -1.0, 3.0]})
-    n = np.array([0.0, -1.0, 3.0]) / math.sqrt(10.0)
-    p = Plane(sl.surface["point"], n)  # what build() constructs
-    assert abs(np.linalg.norm(p.normal) - 1.0) < 1e-15
+    # a slightly tilted wall written as [-3, 0, 0.3]
+    sl = paper_scenario(duration=0.2).replace(**{"surface.normal": [-3.0, 0.0, 0.3]})
+    n = sl.build()["plane"].normal
+    np.testing.assert_allclose(n, np.array([-3.0, 0.0, 0.3]) / math.sqrt(9.09), atol=1e-15)
     with pytest.raises(ConfigurationError, match="unit"):
         Plane([0.0, 0.0, 0.0], [-2.0, 0.0, 0.0])
 
@@ -294,8 +292,13 @@ def test_non_unit_normal_is_normalised(tmp_path):
         (('frame = "tip"', 'frame = "tipp"'), "", "robot.frame", "tip", True),
         (('type = "ttcaf"', 'type = "ttcaff"'), "", "controller.type", "no-force", False),
         (('type = "fuzzy"', 'type = "fuzy"'), "", "estimator.type", "momentum", False),
-        (('model = "spring"', 'model = "sprung"'), "", "environment.model", "hunt-crossley",
-         False),  # fmt: skip
+        (
+            ('model = "spring"', 'model = "sprung"'),
+            "",
+            "environment.model",
+            "hunt-crossley",
+            False,
+        ),
         (None, '[simulation]\nintegrator = "euler"\n', "simulation.integrator", "rk4", False),
     ],
 )
@@ -315,10 +318,11 @@ def test_unknown_estimator_parameter(tmp_path):
 
 def test_estimator_parameter_of_the_default_estimator(tmp_path):
     """Parameters are checked against the estimator actually used (the controller's default)."""
-    text = variant(('[estimator]\ntype = "fuzzy"\n', '[estimator]\ngain = 10.0\n'))
+    text = variant(('[estimator]\ntype = "fuzzy"\n', "[estimator]\ngain = 10.0\n"))
     assert Scenario.from_toml(write(tmp_path, text)).estimator == {"gain": 10.0}
     text = variant(
-        ('type = "ttcaf"', 'type = "sensor"'), ('[estimator]\ntype = "fuzzy"\n', '[estimator]\ngain = 10.0\n')
+        ('type = "ttcaf"', 'type = "sensor"'),
+        ('[estimator]\ntype = "fuzzy"\n', "[estimator]\ngain = 10.0\n"),
     )
     exc = load_error(tmp_path, text)
     assert exc.key == "estimator.gain"
@@ -397,7 +401,9 @@ def test_q0_wrong_length(tmp_path):
 
 # ------------------------------------------------------- runtime failures
 def test_contact_too_stiff_for_fixed_substeps(tmp_path):
-    text = variant(SHORT, ("stiffness = 86.9", "stiffness = 1e9"), extra="[simulation]\nsubsteps = 1\n")
+    text = variant(
+        SHORT, ("stiffness = 86.9", "stiffness = 1e9"), extra="[simulation]\nsubsteps = 1\n"
+    )
     sc = Scenario.from_toml(write(tmp_path, text))
     with pytest.raises(UnstableStep) as info:
         sc.run()
@@ -446,7 +452,8 @@ def test_contact_lost_and_regained():
     assert m["position_error_peak"] < 5e-3
     assert np.max(np.linalg.norm(r.p - r.p_ref, axis=1)) < 5e-3
     # lifted: the reference is more than 5 mm off the wall, so no force at all
-    path_x = np.array([sc.build()["task"].path.position(t)[0] for t in r.t[::100]])
+    path = CosinePath(sc.task["start"], sc.task["end"], sc.task["period"])
+    path_x = np.array([path.position(t)[0] for t in r.t[::100]])
     lifted = path_x < 1.2 - 0.012
     assert lifted.sum() > 20
     assert np.all(r.f_n[::100][lifted] == 0.0)

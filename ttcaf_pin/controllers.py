@@ -269,8 +269,8 @@ class Controller:
         self._B = np.zeros((nv, nv))
         self._use_rho = self.rho_term and gains.rho
         self._J = None
-        self._dfd = np.zeros(3)
-        self._ddf = np.zeros(3)
+        self._n_f = tuple(float(x) for x in self.n)
+        self._Kd_identity = bool(np.array_equal(gains.K_delta, np.eye(3)))
         self._min_limit = float(np.min(self._limit)) if nv else math.inf
 
     def params(self) -> dict:
@@ -355,7 +355,7 @@ class Controller:
 
     # ----------------------------------------------------------- pieces
     def _rho_r(self, t: float, r: np.ndarray, f_hat: np.ndarray) -> float:
-        """Scalar ``s`` with ``rho r = s r``: ``rho = (Delta_f_dot^T K_Delta Delta_f + W) / ||r||^2``.
+        """The scalar ``rho = (Delta_f_dot^T K_Delta Delta_f + W) / ||r||^2`` of ``rho r``.
 
         ``Delta_f = f_d - f_hat`` (world, N); ``Delta_f_dot`` is its backward
         difference over the control period (at the first sample, ``f_d_dot``:
@@ -365,25 +365,30 @@ class Controller:
         force error it is there to dominate); zero for ``||r|| < rho_r_min``.
         """
         g = self.gains
-        dfd = self._dfd
-        np.multiply(self.n, -self.task.force.value(t), out=dfd)
-        dfd -= f_hat
-        if self._dfd_prev is None:
-            ddf = self.n * -self.task.force.rate(t)
-            self._dfd_prev = dfd.copy()
+        n0, n1, n2 = self._n_f
+        fd = self.task.force.value(t)
+        h0, h1, h2 = f_hat.tolist()
+        # 3-vectors in plain floats: cheaper than numpy calls at this size
+        d0, d1, d2 = -n0 * fd - h0, -n1 * fd - h1, -n2 * fd - h2  # Delta_f = f_d - f_hat
+        prev = self._dfd_prev
+        if prev is None:
+            rate = self.task.force.rate(t)
+            e0, e1, e2 = -n0 * rate, -n1 * rate, -n2 * rate
         else:
-            ddf = self._ddf
-            np.subtract(dfd, self._dfd_prev, out=ddf)
-            ddf *= self._rate
-            self._dfd_prev[:] = dfd
+            k = self._rate
+            e0, e1, e2 = (d0 - prev[0]) * k, (d1 - prev[1]) * k, (d2 - prev[2]) * k
+        self._dfd_prev = (d0, d1, d2)
         rr = float(r @ r)
         if rr < g.rho_r_min * g.rho_r_min:
             return 0.0
-        num = float(ddf @ (self._Kd @ dfd)) + g.W
+        if self._Kd_identity:
+            num = e0 * d0 + e1 * d1 + e2 * d2 + g.W
+        else:
+            num = float(np.array([e0, e1, e2]) @ (self._Kd @ np.array([d0, d1, d2]))) + g.W
         mag = abs(num) / math.sqrt(rr)  # ||rho r||
         bound = g.rho_max
         if g.rho_bound_force_error:
-            Jd = dfd @ self._J  # J^T Delta_f
+            Jd = np.array([d0, d1, d2]) @ self._J  # J^T Delta_f
             bound = min(bound, math.sqrt(float(Jd @ Jd)))
         scale = num / rr
         if mag > bound:

@@ -393,6 +393,12 @@ class FuzzyEstimator(ForceEstimator):
         self._s = np.zeros(m)
         self._x = np.zeros(2)
         self._step = self.dt * self.gain
+        sys_ = self.system
+        self._factored = (
+            not self.tangential and sys_._two and not sys_._ragged and self.phi.flags.c_contiguous
+        )
+        if self._factored:  # phi[0] seen as the (n_delta x n_delta_dot) rule grid
+            self._Phi = self.phi[0].reshape(len(sys_.inputs[0].centers), -1)
         if self.bounds is not None:
             lo, hi = self.bounds
             big = max(abs(lo), abs(hi))
@@ -404,6 +410,18 @@ class FuzzyEstimator(ForceEstimator):
         delta = plane.penetration(terms.p)
         if self.contact_gate and delta <= 0.0:
             self.f_hat[:] = 0.0
+            return self.f_hat
+        if self._factored:
+            # Two inputs on a full grid: zeta = outer(a, b), so zeta^T phi = a^T Phi b
+            # and the update adds outer(a, b): same numbers, a third of the calls.
+            a, b = self.system.memberships((delta, plane.penetration_rate(terms.pdot)))
+            Phi = self._Phi
+            fn = float(a @ (Phi @ b))
+            np.multiply(self._Bt[0], fn, out=self.f_hat)
+            s = self._step * float(self._Bt[0] @ (terms.J @ r))
+            Phi += np.multiply.outer(a * s, b)
+            if self.bounds is not None:
+                np.clip(self.phi, self._lo, self._hi, out=self.phi)
             return self.f_hat
         x = self._x
         x[0] = delta

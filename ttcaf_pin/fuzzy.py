@@ -363,6 +363,8 @@ class FuzzySystem:
         grid = np.arange(width**self.n_inputs).reshape((width,) * self.n_inputs)
         self._take = grid[tuple(slice(0, n) for n in self.sizes)].ravel() if self._ragged else None
         self._two = self.n_inputs == 2
+        self._c_lists = [[float(c) for c in inp.centers] for inp in self.inputs]
+        self._w_lists = [[1.0 / float(sg) for sg in inp.sigmas] for inp in self.inputs]
 
     # ---------------------------------------------------------------- basis
     def basis(self, x, out: np.ndarray | None = None) -> np.ndarray:
@@ -399,6 +401,25 @@ class FuzzySystem:
         if out is None:
             return z
         out[:] = z
+        return out
+
+    def memberships(self, x) -> list[np.ndarray]:
+        """Per-input normalised memberships ``mu_i / sum(mu_i)``, one array per input.
+
+        ``zeta`` is their outer product (full grid): the 1 kHz estimator keeps
+        them factored (``zeta^T phi = a^T Phi b`` for two inputs) instead of
+        forming 25 products. Plain float arithmetic: for five sets per input
+        this is several times faster than numpy calls; same log-domain
+        safety as :meth:`basis`.
+        """
+        out = []
+        for xi, cs, ws in zip(x, self._c_lists, self._w_lists):
+            xi = float(xi)
+            d = [((xi - c) * w) ** 2 for c, w in zip(cs, ws)]
+            m = min(d)
+            e = [math.exp(m - di) for di in d]
+            tot = sum(e)
+            out.append(np.array([ei / tot for ei in e]))
         return out
 
     def basis_many(self, X) -> np.ndarray:
