@@ -16,9 +16,10 @@ Estimator: the generalised momentum observer (``--estimator momentum``, the
 default here), not the paper's fuzzy estimator. Why: it needs no tuning (it
 gets about 1 % peak error out of the box), while the fuzzy estimator's
 adaptation gain does not carry over from the paper's arm: with the paper's
-1000 the peak error here is about 35 %, around 2e5 it is about 1 %, but the
-loop is fragile in that range on this redundant arm (1e5 and 2.5e5 both
-blow up at 1 kHz). Try ``--estimator fuzzy --fuzzy-gain 2e5`` to see it, and
+1000 the peak error here is about 34 %, 1e5 ... 2e5 give 1-2 %, and from
+about 2.5e5 the 1 kHz loop goes unstable (the arm flails off the wall). A
+gain that must be found by trial, a factor of two from instability, is not
+what one ships. Try ``--estimator fuzzy --fuzzy-gain 2e5`` to see it, and
 ``--compare`` for the table of every option.
 
 Run: ``python examples/panda_wall.py [--out DIR] [--duration S] [--no-animation]
@@ -89,10 +90,19 @@ def compare(base: Scenario, out: Path) -> dict:
         sc = base.replace(**{"controller.type": ctrl, "estimator": est})
         try:
             m = sc.run().metrics
-            table[label] = {k: m[k] for k in ("force_error_peak_pct", "force_error_rms_pct",
-                            "force_estimate_rms_error", "position_error_peak")}  # fmt: skip
-            print(f"{label:36s} {m['force_error_peak_pct']:8.3g} {m['force_error_rms_pct']:8.3g} "
-                  f"{m['force_estimate_rms_error']:18.3g}")  # fmt: skip
+            table[label] = {
+                k: m[k]
+                for k in (
+                    "force_error_peak_pct",
+                    "force_error_rms_pct",
+                    "force_estimate_rms_error",
+                    "position_error_peak",
+                )
+            }
+            print(
+                f"{label:36s} {m['force_error_peak_pct']:8.3g} {m['force_error_rms_pct']:8.3g} "
+                f"{m['force_estimate_rms_error']:18.3g}"
+            )
         except SimulationDiverged as exc:
             table[label] = {"error": str(exc)}
             print(f"{label:36s} {exc}")

@@ -46,10 +46,19 @@ def compare(base: Scenario, out: Path) -> dict:
     for label, over in ROWS:
         try:
             m = base.replace(**over).run().metrics
-            table[label] = {k: m[k] for k in ("force_error_peak_pct", "force_error_rms_pct",
-                            "force_estimate_rms_error", "position_error_peak")}  # fmt: skip
-            print(f"{label:36s} {m['force_error_peak_pct']:8.3g} {m['force_error_rms_pct']:8.3g} "
-                  f"{m['force_estimate_rms_error']:18.3g}")  # fmt: skip
+            table[label] = {
+                k: m[k]
+                for k in (
+                    "force_error_peak_pct",
+                    "force_error_rms_pct",
+                    "force_estimate_rms_error",
+                    "position_error_peak",
+                )
+            }
+            print(
+                f"{label:36s} {m['force_error_peak_pct']:8.3g} {m['force_error_rms_pct']:8.3g} "
+                f"{m['force_estimate_rms_error']:18.3g}"
+            )
         except SimulationDiverged as exc:
             table[label] = {"error": str(exc)}
             print(f"{label:36s} {exc}")
@@ -63,8 +72,12 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default="ttcaf-out/ur5_table", help="output folder")
     ap.add_argument("--duration", type=float, default=None, help="simulated time (s); file: 10")
     ap.add_argument("--no-animation", action="store_true", help="skip animation.html")
-    ap.add_argument("--estimator", choices=["fuzzy", "momentum"], default=None,
-                    help="override the file's estimator (fuzzy keeps the file's gain)")  # fmt: skip
+    ap.add_argument(
+        "--estimator",
+        choices=["fuzzy", "momentum"],
+        default=None,
+        help="override the file's estimator (fuzzy keeps the file's gain)",
+    )
     ap.add_argument("--compare", action="store_true", help="also run every estimator option")
     args = ap.parse_args(argv)
     try:

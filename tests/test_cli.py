@@ -251,9 +251,19 @@ def test_failed_run_keeps_the_previous_result(tmp_path, capsys):
     assert code == 0, err
     before = (out / "metrics.json").read_bytes()
     m = json.loads(before)
-    for key in ("controller", "estimator", "force_error_peak_pct", "force_error_rms_pct",
-                "force_estimate_rms_error", "position_error_peak", "window", "duration",
-                "control_rate", "wall_time_s", "real_time_factor"):  # fmt: skip
+    for key in (
+        "controller",
+        "estimator",
+        "force_error_peak_pct",
+        "force_error_rms_pct",
+        "force_estimate_rms_error",
+        "position_error_peak",
+        "window",
+        "duration",
+        "control_rate",
+        "wall_time_s",
+        "real_time_factor",
+    ):
         assert key in m, key
     assert m["duration"] == 0.5 and m["controller"] == "ttcaf"
     listing = sorted(p.name for p in out.iterdir())

@@ -445,8 +445,12 @@ def test_contact_lost_and_regained():
     for k in ("q", "v", "tau", "f", "f_hat", "p"):
         assert np.all(np.isfinite(getattr(r, k))), k
     m = r.metrics
-    for k in ("force_error_peak_pct", "force_error_rms_pct", "force_estimate_rms_error",
-              "position_error_peak"):  # fmt: skip
+    for k in (
+        "force_error_peak_pct",
+        "force_error_rms_pct",
+        "force_estimate_rms_error",
+        "position_error_peak",
+    ):
         assert math.isfinite(m[k]), k
     # tracking stays tight through the impacts (mm, not cm)
     assert m["position_error_peak"] < 5e-3
@@ -475,6 +479,14 @@ def test_contact_lost_and_regained():
 
 def test_schema_sections_are_documented():
     """Every section of the SPEC's scenario layout is in the schema."""
-    for sec in ("robot", "surface", "environment", "task", "task.force", "controller",
-                "estimator", "simulation"):  # fmt: skip
+    for sec in (
+        "robot",
+        "surface",
+        "environment",
+        "task",
+        "task.force",
+        "controller",
+        "estimator",
+        "simulation",
+    ):
         assert sec in SCHEMA

@@ -88,26 +88,45 @@ def cmd_frames(args) -> int:
     return 0
 
 
-def _save_result(result, out: Path, args, extra_files=()) -> dict:
+def _save_result(result, out: Path, args) -> dict:
     info = result.save(
         out,
         figures=True,
         animation=not args.no_animation,
         formats=("png", "pdf") if getattr(args, "pdf", False) else ("png",),
     )
+    if getattr(args, "live", False):
+        _play_live(result, args)
     return info
+
+
+def _play_live(result, args) -> None:
+    """Replay the run in a live Meshcat viewer (a local server on 127.0.0.1)."""
+    import meshcat
+
+    from .recording import show_live
+
+    viewer = meshcat.Visualizer()
+    print(f"live viewer: {viewer.url()}", flush=True)
+    if sys.stdin.isatty():
+        input("open it in a browser, then press Enter to play ")
+    else:
+        time.sleep(3.0)  # give a browser a moment to connect
+    show_live(result, viewer=viewer, realtime=True)
 
 
 def _print_summary(args, result, paper_key=None) -> None:
     m = result.metrics
     paper = PAPER_FIGURES.get(paper_key or result.controller)
+    if paper_key is None and result.name != "paper":
+        paper = None  # the paper's figures belong to its preset, not to any scenario
     _say(args, result.summary())
-    if paper:
-        _say(
-            args,
-            f"  peak force error {m['force_error_peak_pct']:.3g} % "
-            f"(paper: {paper}); saturated samples {m['saturated_samples']}",
-        )
+    _say(
+        args,
+        f"  peak force error {m['force_error_peak_pct']:.3g} %"
+        + (f" (paper: {paper})" if paper else "")
+        + f"; saturated samples {m['saturated_samples']}",
+    )
 
 
 def cmd_paper(args) -> int:
@@ -160,6 +179,8 @@ def cmd_compare(args) -> int:
         pdf=args.pdf,
     )
     _say(args, report["table"])
+    if report.get("animation_bytes"):
+        _say(args, f"animation.html (ttcaf row): {report['animation_bytes'] / 1e6:.2f} MB")
     _say(
         args,
         f"wrote {out}/compare.json, compare.md, compare.png ({time.perf_counter() - t0:.1f} s)",
@@ -194,6 +215,7 @@ def build_parser() -> argparse.ArgumentParser:
         s.add_argument("--no-animation", action="store_true", help="skip animation.html")
         s.add_argument("--pdf", action="store_true", help="also write PDF figures")
         s.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
+        s.add_argument("--live", action="store_true", help="also replay in a live Meshcat viewer")
 
     s = sub.add_parser("paper", help="reproduce the paper's simulation on the bundled arm")
     s.add_argument("--controller", default="ttcaf", help="ttcaf | no-force | sensor | spr | ...")

@@ -103,9 +103,11 @@ def run_comparison(spec, out, *, animation=True, progress=False, pdf=False, rows
         fig = compare_figure(results)
         save_figures({"compare": fig}, stage, formats=("png", "pdf") if pdf else ("png",))
         (stage / "compare.md").write_text(md, encoding="utf-8")
+        anim_bytes = None
         if animation and "ttcaf" in results:
             html = record_animation(results["ttcaf"])
             (stage / "animation.html").write_text(html, encoding="utf-8")
+            anim_bytes = len(html.encode("utf-8"))
         data = {name: r.to_dict() for name, r in results.items()}
         (stage / "compare.json").write_text(json.dumps(data, indent=2) + "\n", encoding="utf-8")
         names = sorted(p.name for p in stage.iterdir())
@@ -117,4 +119,4 @@ def run_comparison(spec, out, *, animation=True, progress=False, pdf=False, rows
         os.replace(stage / "compare.json", out / "compare.json")
     finally:
         shutil.rmtree(stage, ignore_errors=True)
-    return {"results": results, "table": table, "markdown": md}
+    return {"results": results, "table": table, "markdown": md, "animation_bytes": anim_bytes}
