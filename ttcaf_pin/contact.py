@@ -130,7 +130,7 @@ class Plane:
         if abs(norm - 1.0) > _NORMAL_TOL:
             raise ConfigurationError(
                 f"Plane: normal must be a unit vector (| |n| - 1 | <= {_NORMAL_TOL:g}), "
-                f"got {list(n)} with norm {norm:.9g}"
+                f"got {n.tolist()} with norm {norm:.9g}"
             )
         # Tangent basis: start from the world axis least aligned with n.
         a = np.zeros(3)

@@ -34,7 +34,7 @@ import numpy as np
 from .contact import CONTACT_MODELS, Friction, Plane, make_contact_model
 from .controllers import CONTROLLERS, Gains, make_controller
 from .estimators import ESTIMATORS, make_estimator
-from .exceptions import ConfigurationError, ScenarioError, TTCAFError
+from .exceptions import ConfigurationError, ScenarioError, TTCAFError, UnreachablePath, URDFError
 from .reference import (
     CosinePath,
     ForceProfile,
@@ -154,6 +154,7 @@ SCHEMA: dict[str, dict[str, tuple]] = {
         "q_noise": (_NUM, False, _NONNEG),
         "v_noise": (_NUM, False, _NONNEG),
         "max_speed": (_NUM, False, _POS),
+        "max_position_error": (_NUM, False, _POS),
     },
 }
 
@@ -267,6 +268,12 @@ def _kwargs_for(cls, params: dict, section: str, file) -> dict:
     return params
 
 
+_WRAPPED = {
+    cls: type(f"Scenario{cls.__name__}", (ScenarioError, cls), {})
+    for cls in (UnreachablePath, URDFError)
+}
+
+
 @dataclass
 class Scenario:
     """One contact task, as validated data (the TOML tables, normalised).
@@ -346,7 +353,13 @@ class Scenario:
         return Scenario.from_dict(d, file=self.file)
 
     # --------------------------------------------------------- validation
-    def _err(self, msg, key):
+    def _err(self, msg, key, cause: Exception | None = None):
+        """A :class:`ScenarioError` naming ``key`` and the file; when it wraps an
+        :class:`UnreachablePath` or :class:`URDFError` it is also an instance of
+        that class, so API users can still catch the specific error."""
+        for special in (UnreachablePath, URDFError):
+            if isinstance(cause, special):
+                return _WRAPPED[special](msg, key=key, file=self.file)
         return ScenarioError(msg, key=key, file=self.file)
 
     def check(self) -> None:
@@ -436,7 +449,7 @@ class Scenario:
         except TTCAFError as exc:
             key = "robot.frame" if "frame" in str(exc).split(" ")[:2] else (
                 "robot.model" if "model" in r else "robot.urdf")  # fmt: skip
-            raise self._err(str(exc), key) from None
+            raise self._err(str(exc), key, exc) from None
         try:
             n = np.asarray(self.surface["normal"], dtype=float)
             plane = Plane(self.surface["point"], n / np.linalg.norm(n))  # see module doc
@@ -465,7 +478,8 @@ class Scenario:
                 q_noise=s.get("q_noise", 0.0),
                 v_noise=s.get("v_noise", 0.0),
                 seed=s.get("seed", 0),
-                max_speed=s.get("max_speed", 1e3),
+                max_speed=s.get("max_speed"),
+                max_position_error=s.get("max_position_error", 0.5),
             )
         except ConfigurationError as exc:
             raise self._err(str(exc), "simulation") from None
@@ -479,11 +493,11 @@ class Scenario:
                     R = robot.frame_pose(robot.posture).rotation
                 q0 = inverse_kinematics(robot, task.path.position(0.0), R, robot.posture)
         except TTCAFError as exc:
-            raise self._err(f"initial configuration: {exc}", "robot.q0") from None
+            raise self._err(f"initial configuration: {exc}", "robot.q0", exc) from None
         try:
             traj = plan_joint_reference(robot, task, self.duration, config.control_rate, q0)
         except TTCAFError as exc:
-            raise self._err(str(exc), "task") from None
+            raise self._err(str(exc), "task", exc) from None
         gains = self._gains(robot, q0)
         est_params = {k: v for k, v in self.estimator.items() if k != "type"}
         ctype = c.get("type", "ttcaf")

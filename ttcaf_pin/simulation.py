@@ -48,7 +48,11 @@ class SimulationConfig:
         q_noise, v_noise: Standard deviation of the seeded Gaussian noise on the
             measured ``q`` (rad or m) and ``v`` (rad/s or m/s).
         seed: Seed of the measurement noise.
-        max_speed: A joint speed above this (rad/s) is a divergence.
+        max_speed: A joint speed above this (rad/s) is a divergence; default
+            ``None``: 10 x the largest URDF velocity limit (1000 rad/s if none).
+        max_position_error: A contact point farther than this (m) from its
+            reference is a divergence (a run-away loop that the torque limits
+            keep from going non-finite).
         check_step: Refuse a plant step that cannot be stable on the contact.
     """
 
@@ -59,7 +63,8 @@ class SimulationConfig:
     q_noise: float = 0.0
     v_noise: float = 0.0
     seed: int = 0
-    max_speed: float = 1e3
+    max_speed: float | None = None
+    max_position_error: float = 0.5
     check_step: bool = True
 
     def __post_init__(self):
@@ -423,6 +428,12 @@ def simulate(
     t_wall = time.perf_counter()
     integ = config.integrator
     max_speed = config.max_speed
+    if max_speed is None:
+        vl = np.asarray(robot.model.velocityLimit, dtype=float)
+        vl = vl[np.isfinite(vl) & (vl > 0)]
+        max_speed = 10.0 * float(vl.max()) if vl.size else 1e3
+    max_perr = config.max_position_error
+    P_ref = controller.traj.p
     L_q, L_v, L_tau, L_qd, L_vd = log["q"], log["v"], log["tau"], log["q_d"], log["v_d"]
     L_e, L_ed, L_p, L_f, L_fh = log["e"], log["edot"], log["p"], log["f"], log["f_hat"]
     L_delta, L_sat = log["delta"], log["saturated"]
@@ -430,7 +441,16 @@ def simulate(
         for k in range(N):
             t = k * dt
             f, delta, _, _ = plant.contact_force(q, v)
-            L_p[k] = plant.data.oMf[plant.fid].translation
+            L_p[k] = p_k = plant.data.oMf[plant.fid].translation
+            if k % 10 == 0:
+                pe = p_k - P_ref[k]
+                pe = math.sqrt(float(pe @ pe))
+                if pe > max_perr:
+                    raise SimulationDiverged(
+                        t,
+                        f"the contact point is {pe:.3g} m from its reference "
+                        f"(limit {max_perr:g} m)",
+                    )
             if noisy:
                 qm = robot.integrate(q, rng.normal(0.0, config.q_noise, nv))
                 vm = v + rng.normal(0.0, config.v_noise, nv)
