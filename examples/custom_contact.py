@@ -20,13 +20,9 @@ Run: ``python examples/custom_contact.py``
 
 from __future__ import annotations
 
-import sys
-from pathlib import Path
 from typing import ClassVar
 
 import numpy as np
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run from a checkout
 
 from ttcaf_pin.contact import (  # noqa: E402
     ContactModel,

@@ -37,7 +37,6 @@ from pathlib import Path
 import numpy as np
 
 HERE = Path(__file__).resolve().parent
-sys.path.insert(0, str(HERE.parent))  # run from a checkout
 sys.path.insert(0, str(HERE))  # for custom_contact
 
 from custom_contact import Foam  # noqa: E402  (importing it registers "foam")

@@ -33,8 +33,6 @@ import json
 import sys
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run from a checkout
-
 from ttcaf_pin.exceptions import SimulationDiverged, TTCAFError  # noqa: E402
 from ttcaf_pin.scenario import Scenario  # noqa: E402
 

@@ -17,6 +17,7 @@ ROOT = Path(__file__).resolve().parents[1]
 EXAMPLES = ROOT / "examples"
 
 SCRIPTS = ["panda_wall.py", "ur5_table.py", "custom_urdf.py"]
+LOOP_SCRIPTS = ["robot_loop.py"]
 
 
 def run_example(name: str, *args, cwd) -> subprocess.CompletedProcess:
@@ -98,3 +99,12 @@ def test_examples_meet_the_target(module, build):
     assert m["force_error_peak_pct"] <= 5.0, m["force_error_peak_pct"]
     assert m["force_error_rms_pct"] <= 2.0, m["force_error_rms_pct"]
     assert m["position_error_peak"] < 1e-3
+
+
+@pytest.mark.parametrize("name", LOOP_SCRIPTS)
+def test_own_loop_example(tmp_path, name):
+    """The sampled controller API driven by a hand-written loop holds the force."""
+    r = run_example(name, "--duration", "2", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    peak = float(r.stdout.split("peak force error")[1].split("%")[0])
+    assert peak < 5.0, r.stdout
