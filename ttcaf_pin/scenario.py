@@ -300,16 +300,7 @@ class Scenario:
     @classmethod
     def from_toml(cls, path) -> Scenario:
         """Read and validate a scenario file."""
-        path = Path(path)
-        if not path.is_file():
-            raise ScenarioError("scenario file not found", file=str(path))
-        try:
-            data = tomllib.loads(path.read_text(encoding="utf-8"))
-        except tomllib.TOMLDecodeError as exc:
-            raise ScenarioError(f"invalid TOML: {exc}", file=str(path)) from None
-        except UnicodeDecodeError:
-            raise ScenarioError("not a text file", file=str(path)) from None
-        return cls.from_dict(data, file=str(path))
+        return cls.from_dict(read_toml(path, "scenario"), file=str(path))
 
     @classmethod
     def from_dict(cls, data: dict, file: str | None = None) -> Scenario:
@@ -554,6 +545,19 @@ class Scenario:
             window=window,
             progress=progress,
         )
+
+
+def read_toml(path, what: str = "scenario") -> dict:
+    """Parse a TOML file; a missing file or bad TOML is a :class:`ScenarioError` naming it."""
+    path = Path(path)
+    if not path.is_file():
+        raise ScenarioError(f"{what} file not found", file=str(path))
+    try:
+        return tomllib.loads(path.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"invalid TOML: {exc}", file=str(path)) from None
+    except UnicodeDecodeError:
+        raise ScenarioError("not a text file", file=str(path)) from None
 
 
 def set_dotted(d: dict, key: str, val) -> None:

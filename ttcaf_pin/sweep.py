@@ -55,11 +55,6 @@ from pathlib import Path
 
 from .exceptions import ConfigurationError, ScenarioError
 
-try:  # Python >= 3.11
-    import tomllib
-except ModuleNotFoundError:  # pragma: no cover
-    import tomli as tomllib
-
 __all__ = [
     "SweepSpec",
     "Variant",
@@ -224,16 +219,9 @@ class SweepSpec:
 
     @classmethod
     def from_toml(cls, path) -> SweepSpec:
-        path = Path(path)
-        if not path.is_file():
-            raise ScenarioError("sweep file not found", file=str(path))
-        try:
-            data = tomllib.loads(path.read_text(encoding="utf-8"))
-        except tomllib.TOMLDecodeError as exc:
-            raise ScenarioError(f"invalid TOML: {exc}", file=str(path)) from None
-        except UnicodeDecodeError:
-            raise ScenarioError("not a text file", file=str(path)) from None
-        return cls.from_dict(data, file=str(path))
+        from .scenario import read_toml
+
+        return cls.from_dict(read_toml(path, "sweep"), file=str(path))
 
     @classmethod
     def from_dict(cls, data: dict, file: str | None = None) -> SweepSpec:
