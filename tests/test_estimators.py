@@ -178,7 +178,7 @@ def test_fuzzy_bounds_and_gate(robot):
 
 def test_fuzzy_tangential_components(robot):
     """Two more components along t1, t2 with inputs (delta, v_t . t_k); sign of adaptation."""
-    est = FuzzyEstimator(tangential=True)
+    est = FuzzyEstimator(gain=1000.0, tangential=True)
     q, v, terms = _contact_state(robot)
     est.reset(robot, WALL, DT, q, v, TaskHints(0.5, 0.005, 0.01, speed_max=0.1))
     assert est.phi.shape == (3, 25)
@@ -331,3 +331,16 @@ def test_momentum_estimate_converges_on_a_static_press(robot):
     f, f_hat = H[late, 1:4], H[late, 4:7]
     assert np.max(np.abs(f_hat[:, 0] - f[:, 0]) / f[:, 0]) < 1e-3
     assert np.max(np.abs(f_hat[:, 1:])) < 1e-3 * 0.5
+
+
+def test_fuzzy_default_gain_scales_with_the_believed_stiffness(robot):
+    """Default gain = (1000 / 86.9) x secant stiffness f_max / delta_max: the paper's 1000
+    on its 86.9 N/m beam, 23 000 on a 2000 N/m wall (same dimensionless ratio)."""
+    q, v, _ = _contact_state(robot)
+    for k, expected in ((86.9, 1000.0), (2000.0, 1000.0 / 86.9 * 2000.0)):
+        est = FuzzyEstimator()
+        est.reset(robot, WALL, DT, q, v, TaskHints(5.0, 5.0 / k, 0.01))
+        assert est.params()["gain"] == pytest.approx(expected, rel=1e-12)
+    fixed = FuzzyEstimator(gain=50.0)
+    fixed.reset(robot, WALL, DT, q, v, TaskHints(5.0, 5.0 / 2000.0, 0.01))
+    assert fixed.params()["gain"] == 50.0

@@ -220,6 +220,10 @@ def available_estimators() -> list[str]:
 
 
 # ---------------------------------------------------------------------- fuzzy
+#: The paper's adaptation gain over its environment stiffness (1000 / 86.9 N/m).
+PAPER_GAIN_RATIO = 1000.0 / 86.9
+
+
 @register_estimator
 class FuzzyEstimator(ForceEstimator):
     """The paper's adaptive fuzzy force estimator (TTCAF, SPEC section 4).
@@ -257,7 +261,12 @@ class FuzzyEstimator(ForceEstimator):
 
     Args:
         gain: Adaptation gain ``K_phi^-1`` (> 0), N/m (consequents in N grow at
-            ``gain`` times the contact-space speed ``B^T J r`` in m/s); 1000 in the paper.
+            ``gain`` times the contact-space speed ``B^T J r`` in m/s); 1000 in the
+            paper. Default ``None``: ``gain_ratio`` times the believed contact
+            stiffness (the secant ``hints.f_max / hints.delta_max``), which is
+            exactly the paper's 1000 on its 86.9 N/m beam and keeps the same
+            dimensionless ratio on other environments.
+        gain_ratio: The paper's ``1000 / 86.9`` (dimensionless), used when ``gain`` is None.
         delta_max: Upper end of the penetration sets (m); default from hints.
         v_max: Half range of the penetration-rate sets (m/s); default from hints.
         width_delta: ``sigma / spacing`` of the penetration sets.
@@ -286,7 +295,8 @@ class FuzzyEstimator(ForceEstimator):
 
     def __init__(
         self,
-        gain: float = 1000.0,
+        gain: float | None = None,
+        gain_ratio: float = PAPER_GAIN_RATIO,
         delta_max: float | None = None,
         v_max: float | None = None,
         width_delta: float = 0.6,
@@ -299,7 +309,8 @@ class FuzzyEstimator(ForceEstimator):
     ):
         super().__init__()
         own = "fuzzy estimator"
-        self.gain = _positive(own, "gain", gain)
+        self.gain = None if gain is None else _positive(own, "gain", gain)
+        self.gain_ratio = _positive(own, "gain_ratio", gain_ratio)
         self.delta_max = None if delta_max is None else _positive(own, "delta_max", delta_max)
         self.v_max = None if v_max is None else _positive(own, "v_max", v_max)
         self.width_delta = _positive(own, "width_delta", width_delta)
@@ -392,7 +403,16 @@ class FuzzyEstimator(ForceEstimator):
         self._Jr = np.zeros(3)
         self._s = np.zeros(m)
         self._x = np.zeros(2)
-        self._step = self.dt * self.gain
+        gain = self.gain
+        if gain is None:
+            if hints is None or not (hints.f_max > 0 and hints.delta_max > 0):
+                raise ConfigurationError(
+                    f"{own}: give gain, or task hints with f_max > 0 and delta_max > 0 to "
+                    "derive it from the believed stiffness"
+                )
+            gain = self.gain_ratio * hints.f_max / hints.delta_max
+        resolved["gain"] = gain
+        self._step = self.dt * gain
         sys_ = self.system
         self._factored = (
             not self.tangential and sys_._two and not sys_._ragged and self.phi.flags.c_contiguous
@@ -456,6 +476,7 @@ class FuzzyEstimator(ForceEstimator):
     def params(self) -> dict:
         out = {
             "gain": self.gain,
+            "gain_ratio": self.gain_ratio,
             "delta_max": self.delta_max,
             "v_max": self.v_max,
             "width_delta": self.width_delta,
