@@ -352,3 +352,20 @@ def test_failed_save_over_a_previous_result_is_never_mixed(short_run, tmp_path, 
     assert "log.npz" in calls  # the new log was already moved in
     assert not (out / "metrics.json").exists()
     assert not [p for p in out.iterdir() if p.name.startswith(".staging")]
+
+
+def test_plant_saturates_torques_the_controller_did_not_clip():
+    """URDF effort limits bind in the plant too: a controller that ignores them
+    (here one with its own clipping switched off) still drives a saturated arm,
+    and every saturated sample is counted."""
+    from ttcaf_pin.scenario import paper_scenario
+    from ttcaf_pin.simulation import simulate
+
+    sc = paper_scenario(**{"duration": 0.05})
+    b = sc.build()
+    robot, ctrl = b["robot"], b["controller"]
+    robot.effort_limit[:] = 5.0  # gravity alone needs about 20 N m at the shoulder
+    ctrl._finite_limit = False
+    r = simulate(robot, b["plane"], b["contact"], ctrl, b["config"], b["q0"])
+    assert np.abs(r.tau).max() <= 5.0 + 1e-12
+    assert r.metrics["saturated_samples"] == len(r.t)

@@ -433,6 +433,9 @@ def simulate(
         vl = vl[np.isfinite(vl) & (vl > 0)]
         max_speed = 10.0 * float(vl.max()) if vl.size else 1e3
     max_perr = config.max_position_error
+    lim = robot.effort_limit
+    lim_finite = bool(np.any(np.isfinite(lim)))
+    lim_min = float(np.min(lim))
     P_ref = controller.traj.p
     L_q, L_v, L_tau, L_qd, L_vd = log["q"], log["v"], log["tau"], log["q_d"], log["v_d"]
     L_e, L_ed, L_p, L_f, L_fh = log["e"], log["edot"], log["p"], log["f"], log["f_hat"]
@@ -457,11 +460,18 @@ def simulate(
             else:
                 qm, vm = q, v
             tau = controller.step(t, qm, vm, f)
+            sat = controller.saturated
+            if lim_finite and float(np.abs(tau).max()) > lim_min:
+                # The actuators saturate whatever the controller asks (URDF efforts).
+                over = np.abs(tau) > lim
+                if over.any():
+                    tau = np.clip(tau, -lim, lim)
+                    sat = True
             L_q[k], L_v[k], L_tau[k] = q, v, tau
             L_qd[k], L_vd[k] = controller.q_d, controller.v_d
             L_e[k], L_ed[k] = controller.e, controller.edot
             L_f[k], L_fh[k], L_delta[k] = f, controller.f_hat, delta
-            L_sat[k] = controller.saturated
+            L_sat[k] = sat
             if k == n_steps:
                 break
             for _ in range(sub):
