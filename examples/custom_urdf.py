@@ -22,7 +22,7 @@ tool slides 12 cm up the slope and back in 10 s, pressing 5 + 2 sin(pi t) N.
 Estimator: the momentum observer. Why: the foam's stiffness grows fourfold
 over the force range and the momentum observer needs no tuning for that; the
 fuzzy estimator also works here with the gain raised (``--estimator fuzzy``:
-5e4, as in ``ur5_table.toml``), the paper's gain of 1000 does not.
+5e4, as in ``ur5_table.toml``), the paper's gain of 1000 does not (38 %).
 
 Run: ``python examples/custom_urdf.py [--out DIR] [--duration S] [--no-animation]
 [--estimator momentum|fuzzy] [--print-toml]``

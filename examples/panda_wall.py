@@ -15,12 +15,14 @@ the file style). ``sc.to_toml()`` prints the equivalent file.
 Estimator: the generalised momentum observer (``--estimator momentum``, the
 default here), not the paper's fuzzy estimator. Why: it needs no tuning (it
 gets about 1 % peak error out of the box), while the fuzzy estimator's
-adaptation gain does not carry over from the paper's arm: with the paper's
-1000 the peak error here is about 34 %, 1e5 ... 2e5 give 1-2 %, and from
-about 2.5e5 the 1 kHz loop goes unstable (the arm flails off the wall). A
-gain that must be found by trial, a factor of two from instability, is not
-what one ships. Try ``--estimator fuzzy --fuzzy-gain 2e5`` to see it, and
-``--compare`` for the table of every option.
+adaptation gain does not carry over well from the paper's arm: the paper's
+1000 gives about 34 % peak error here; the library's default, the paper's
+ratio 1000 / 86.9 times the believed stiffness (2.3e4 here), gives 9 %;
+1e5 ... 2e5 give 1-2 %, and from about 2.5e5 the 1 kHz loop goes unstable
+(the arm flails off the wall). A gain that must be found by trial, a factor
+of two from instability, is not what one ships. Try
+``--estimator fuzzy --fuzzy-gain 2e5`` to see it, and ``--compare`` for the
+table of every option.
 
 Run: ``python examples/panda_wall.py [--out DIR] [--duration S] [--no-animation]
 [--estimator momentum|fuzzy] [--fuzzy-gain G] [--compare]``
@@ -37,7 +39,7 @@ from ttcaf_pin.exceptions import SimulationDiverged, TTCAFError  # noqa: E402
 from ttcaf_pin.scenario import Scenario  # noqa: E402
 
 #: The fuzzy estimator's gain when ``--estimator fuzzy`` is asked for: the
-#: paper's 1000 is ~200x too slow for this task (see the module docstring).
+#: default (2.3e4 on this wall) is ~10x too slow for this task (module docstring).
 FUZZY_GAIN = 2e5
 
 
@@ -72,7 +74,7 @@ def wall_scenario(duration: float = 10.0, estimator: dict | None = None) -> Scen
 
 #: ``--compare``: (label, controller, estimator table).
 ROWS = [
-    ("ttcaf + fuzzy (paper gain 1000)", "ttcaf", {"type": "fuzzy"}),
+    ("ttcaf + fuzzy (default gain 2.3e4)", "ttcaf", {"type": "fuzzy"}),
     (f"ttcaf + fuzzy (gain {FUZZY_GAIN:g})", "ttcaf", {"type": "fuzzy", "gain": FUZZY_GAIN}),
     ("ttcaf + momentum", "ttcaf", {"type": "momentum"}),
     ("sensor", "sensor", {}),

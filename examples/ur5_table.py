@@ -29,7 +29,7 @@ SCENARIO = Path(__file__).with_name("ur5_table.toml")
 
 #: ``--compare``: (label, dotted overrides).
 ROWS = [
-    ("ttcaf + fuzzy (paper gain 1000)", {"estimator": {"type": "fuzzy"}}),
+    ("ttcaf + fuzzy (default gain)", {"estimator": {"type": "fuzzy"}}),
     ("ttcaf + fuzzy (file: gain 5e4)", {}),
     ("ttcaf + momentum", {"estimator": {"type": "momentum"}}),
     ("sensor", {"controller.type": "sensor", "estimator": {}}),
