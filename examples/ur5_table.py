@@ -22,6 +22,7 @@ import json
 import sys
 from pathlib import Path
 
+from ttcaf_pin.compare import format_table, metrics_table, run_variants
 from ttcaf_pin.exceptions import SimulationDiverged, TTCAFError  # noqa: E402
 from ttcaf_pin.scenario import Scenario  # noqa: E402
 
@@ -39,27 +40,8 @@ ROWS = [
 
 def compare(base: Scenario, out: Path) -> dict:
     """Every row on the same task; prints a table and writes ``compare.json``."""
-    table = {}
-    print(f"\n{'row':36s} {'peak %':>8s} {'RMS %':>8s} {'f_hat RMS err (N)':>18s}")
-    for label, over in ROWS:
-        try:
-            m = base.replace(**over).run().metrics
-            table[label] = {
-                k: m[k]
-                for k in (
-                    "force_error_peak_pct",
-                    "force_error_rms_pct",
-                    "force_estimate_rms_error",
-                    "position_error_peak",
-                )
-            }
-            print(
-                f"{label:36s} {m['force_error_peak_pct']:8.3g} {m['force_error_rms_pct']:8.3g} "
-                f"{m['force_estimate_rms_error']:18.3g}"
-            )
-        except SimulationDiverged as exc:
-            table[label] = {"error": str(exc)}
-            print(f"{label:36s} {exc}")
+    table = metrics_table(run_variants(base, dict(ROWS)))
+    print("\n" + format_table(table))
     out.mkdir(parents=True, exist_ok=True)
     (out / "compare.json").write_text(json.dumps(table, indent=2) + "\n", encoding="utf-8")
     return table

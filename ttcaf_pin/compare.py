@@ -15,9 +15,18 @@ import shutil
 import tempfile
 from pathlib import Path
 
+from .exceptions import SimulationDiverged
 from .scenario import Scenario, load_scenario
 
-__all__ = ["COMPARE_ROWS", "run_rows", "comparison_table", "run_comparison"]
+__all__ = [
+    "COMPARE_ROWS",
+    "run_rows",
+    "run_variants",
+    "metrics_table",
+    "format_table",
+    "comparison_table",
+    "run_comparison",
+]
 
 COMPARE_ROWS = ("ttcaf", "ttc", "ttca", "spr", "no-force", "sensor", "ttcaf-fb")
 
@@ -32,17 +41,64 @@ PAPER_PEAK = {
 }
 
 
+TABLE_KEYS = (
+    "force_error_peak_pct",
+    "force_error_rms_pct",
+    "force_estimate_rms_error",
+    "position_error_peak",
+)
+
+
+def run_variants(scenario: Scenario, variants: dict, progress: bool = False) -> dict:
+    """Run ``scenario`` once per ``{label: {dotted key: value}}``.
+
+    Returns ``{label: Result}``; a diverged variant maps to its
+    :class:`~ttcaf_pin.exceptions.SimulationDiverged` instead, so that one
+    bad row does not lose the others.
+    """
+    results = {}
+    for label, over in variants.items():
+        try:
+            results[label] = scenario.replace(**over).run(progress=progress)
+        except SimulationDiverged as exc:
+            results[label] = exc
+    return results
+
+
+def metrics_table(results: dict, keys=TABLE_KEYS) -> dict:
+    """``{label: {metric: value}}`` (or ``{"error": message}``) of :func:`run_variants`."""
+    return {
+        label: {"error": str(r)} if isinstance(r, Exception) else {k: r.metrics[k] for k in keys}
+        for label, r in results.items()
+    }
+
+
+def format_table(table: dict) -> str:
+    """Fixed-width text of :func:`metrics_table` (peak %, RMS %, estimate error)."""
+    lines = [f"{'row':36s} {'peak %':>8s} {'RMS %':>8s} {'f_hat RMS err (N)':>18s}"]
+    for label, m in table.items():
+        if "error" in m:
+            lines.append(f"{label:36s} {m['error']}")
+        else:
+            lines.append(
+                f"{label:36s} {m['force_error_peak_pct']:8.3g} {m['force_error_rms_pct']:8.3g} "
+                f"{m['force_estimate_rms_error']:18.3g}"
+            )
+    return "\n".join(lines)
+
+
 def run_rows(scenario: Scenario, rows=COMPARE_ROWS, progress: bool = False) -> dict:
-    """Run ``scenario`` once per controller in ``rows``; returns ``{name: Result}``."""
+    """Run ``scenario`` once per controller in ``rows``; returns ``{name: Result}``.
+
+    Rows other than the scenario's own controller use their default estimator.
+    """
     own = scenario.controller.get("type", "ttcaf")
     results = {}
     for name in rows:
-        d = scenario.to_dict()
-        d["controller"] = {**d["controller"], "type": name}
+        over = {"controller.type": name}
         if name != own:
-            d["estimator"] = {}
-        sc = Scenario.from_dict(d, file=scenario.file)
-        results[name] = sc.run(progress=progress)
+            over["estimator"] = {}
+        results[name] = scenario.replace(**over).run(progress=progress)
     return results
 
 
