@@ -41,7 +41,7 @@ sys.path.insert(0, str(HERE))  # for custom_contact
 
 from custom_contact import Foam  # noqa: E402  (importing it registers "foam")
 
-from ttcaf_pin.exceptions import SimulationDiverged, TTCAFError  # noqa: E402
+from ttcaf_pin.cli import guarded  # noqa: E402
 from ttcaf_pin.reference import inverse_kinematics  # noqa: E402
 from ttcaf_pin.robot import load_robot  # noqa: E402
 from ttcaf_pin.scenario import Scenario  # noqa: E402
@@ -96,7 +96,8 @@ def main(argv=None) -> int:
     ap.add_argument("--print-toml", action="store_true", help="print the scenario as TOML")
     args = ap.parse_args(argv)
     est = {"type": "momentum"} if args.estimator == "momentum" else {"type": "fuzzy", "gain": 5e4}
-    try:
+
+    def run() -> None:  # errors become one "error: ..." line and exit 2 (3: diverged)
         sc = urdf_scenario(args.duration, est)
         if args.print_toml:
             print(sc.to_toml())
@@ -106,13 +107,8 @@ def main(argv=None) -> int:
         print(result.summary())
         print(f"contact model {m['contact_model']!r} {m['contact_params']}")
         print(f"wrote {Path(args.out) / 'metrics.json'}")
-    except SimulationDiverged as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 3
-    except TTCAFError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-    return 0
+
+    return guarded(run)
 
 
 if __name__ == "__main__":

@@ -35,8 +35,8 @@ import json
 import sys
 from pathlib import Path
 
+from ttcaf_pin.cli import guarded
 from ttcaf_pin.compare import format_table, metrics_table, run_variants
-from ttcaf_pin.exceptions import SimulationDiverged, TTCAFError  # noqa: E402
 from ttcaf_pin.scenario import Scenario  # noqa: E402
 
 #: The fuzzy estimator's gain when ``--estimator fuzzy`` is asked for: the
@@ -106,7 +106,8 @@ def main(argv=None) -> int:
     est = {"type": "momentum"}
     if args.estimator == "fuzzy":
         est = {"type": "fuzzy", "gain": args.fuzzy_gain}
-    try:
+
+    def run() -> None:  # errors become one "error: ..." line and exit 2 (3: diverged)
         sc = wall_scenario(args.duration, est)
         result = sc.run()
         result.save(args.out, animation=not args.no_animation)
@@ -114,13 +115,8 @@ def main(argv=None) -> int:
         print(f"wrote {Path(args.out) / 'metrics.json'}")
         if args.compare:
             compare(sc, Path(args.out))
-    except SimulationDiverged as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 3
-    except TTCAFError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-    return 0
+
+    return guarded(run)
 
 
 if __name__ == "__main__":

@@ -22,8 +22,8 @@ import json
 import sys
 from pathlib import Path
 
+from ttcaf_pin.cli import guarded
 from ttcaf_pin.compare import format_table, metrics_table, run_variants
-from ttcaf_pin.exceptions import SimulationDiverged, TTCAFError  # noqa: E402
 from ttcaf_pin.scenario import Scenario  # noqa: E402
 
 SCENARIO = Path(__file__).with_name("ur5_table.toml")
@@ -60,7 +60,8 @@ def main(argv=None) -> int:
     )
     ap.add_argument("--compare", action="store_true", help="also run every estimator option")
     args = ap.parse_args(argv)
-    try:
+
+    def run() -> None:  # errors become one "error: ..." line and exit 2 (3: diverged)
         sc = Scenario.from_toml(SCENARIO)
         over = {}
         if args.duration is not None:
@@ -74,13 +75,8 @@ def main(argv=None) -> int:
         print(f"wrote {Path(args.out) / 'metrics.json'}")
         if args.compare:
             compare(sc, Path(args.out))
-    except SimulationDiverged as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 3
-    except TTCAFError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-    return 0
+
+    return guarded(run)
 
 
 if __name__ == "__main__":

@@ -16,7 +16,7 @@ from pathlib import Path
 
 from .exceptions import SimulationDiverged, TTCAFError
 
-__all__ = ["main", "PAPER_FIGURES"]
+__all__ = ["main", "guarded", "PAPER_FIGURES"]
 
 #: The paper's reported figures per controller (its Figs. 5, 6, 8), for the summaries.
 PAPER_FIGURES = {
@@ -246,13 +246,17 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-def main(argv=None) -> int:
+def guarded(fn, *args) -> int:
+    """Call ``fn(*args)`` and turn what it raises into the CLI contract.
+
+    Returns ``fn``'s exit code (0 if it returns None); a library error prints
+    one ``error: ...`` line on stderr and gives 2 (3 for a diverged
+    simulation), never a traceback (``TTCAF_DEBUG=1`` shows it). Scripts such
+    as ``examples/*.py`` use it to behave like ``ttcaf-pin``.
+    """
     debug = bool(os.environ.get("TTCAF_DEBUG"))
     try:
-        args = build_parser().parse_args(argv)
-        if getattr(args, "control_rate", None) is not None and not args.control_rate > 0:
-            raise _UsageError(f"--control-rate must be > 0 Hz, got {args.control_rate}")
-        return args.func(args)
+        return int(fn(*args) or 0)
     except SimulationDiverged as exc:
         if debug:
             raise
@@ -276,6 +280,17 @@ def main(argv=None) -> int:
         print(f"error: internal error ({type(exc).__name__}: {exc}); rerun with TTCAF_DEBUG=1",
               file=sys.stderr)  # fmt: skip
         return 1
+
+
+def _dispatch(argv) -> int:
+    args = build_parser().parse_args(argv)
+    if getattr(args, "control_rate", None) is not None and not args.control_rate > 0:
+        raise _UsageError(f"--control-rate must be > 0 Hz, got {args.control_rate}")
+    return args.func(args)
+
+
+def main(argv=None) -> int:
+    return guarded(_dispatch, argv)
 
 
 def _json(obj) -> str:
