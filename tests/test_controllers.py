@@ -21,47 +21,17 @@ import math
 
 import numpy as np
 import pytest
+from two_link import G, J_cf, M_cf, Mdot_cf, h_cf, p_cf  # noqa: F401
 
 from ttcaf_pin.controllers import ForceLoop, Gains, make_controller
 from ttcaf_pin.estimators import ForceEstimator, make_estimator
 from ttcaf_pin.scenario import paper_scenario
 
-G = 9.8
 KF = 86.9
 N_WALL = np.array([-1.0, 0.0, 0.0])  # outward normal of the paper's wall (x = 1.2 m)
 EFFORT = 500.0  # N m, the bundled URDF's effort limit
 
 # ------------------------------------------------------------ closed forms (SPEC 2)
-
-
-def M_cf(q):
-    c2 = math.cos(q[1])
-    return np.array([[3.0 + 2.0 * c2, 1.0 + c2], [1.0 + c2, 1.0]])
-
-
-def h_cf(q, v):
-    q1, q2 = q
-    d1, d2 = v
-    s2, c1, c12 = math.sin(q2), math.cos(q1), math.cos(q1 + q2)
-    return np.array([-s2 * (2 * d1 * d2 + d2 * d2) + 2 * G * c1 + G * c12, s2 * d1 * d1 + G * c12])
-
-
-def Mdot_cf(q, v):
-    s2 = math.sin(q[1])
-    d2 = v[1]
-    return np.array([[-2 * s2 * d2, -s2 * d2], [-s2 * d2, 0.0]])
-
-
-def J_cf(q):
-    """Linear contact Jacobian in world axes (3 x 2): paper (x, y) = world (x, z)."""
-    q1, q2 = q
-    s1, c1, s12, c12 = math.sin(q1), math.cos(q1), math.sin(q1 + q2), math.cos(q1 + q2)
-    return np.array([[-s1 - s12, -s12], [0.0, 0.0], [c1 + c12, c12]])
-
-
-def p_cf(q):
-    q1, q2 = q
-    return np.array([math.cos(q1) + math.cos(q1 + q2), 0.0, math.sin(q1) + math.sin(q1 + q2)])
 
 
 def law_cf(q, v, q_d, v_d, a_d, K, Lam, f_ff=None):

@@ -22,6 +22,7 @@ import re
 
 import numpy as np
 import pytest
+from two_link import G, J_cf, M_cf, h_cf  # noqa: F401
 
 import ttcaf_pin.simulation as simulation
 from ttcaf_pin.contact import Plane, Spring
@@ -32,7 +33,6 @@ from ttcaf_pin.robot import load_robot
 from ttcaf_pin.scenario import paper_scenario
 from ttcaf_pin.simulation import Plant, compute_metrics, simulate
 
-G = 9.8
 KF = 86.9
 WALL = Plane([1.2, 0.0, 0.0], [-1.0, 0.0, 0.0])
 
@@ -43,25 +43,6 @@ SPEC9_KEYS = (
 )  # fmt: skip
 
 # ------------------------------------------------------------ closed forms (SPEC 2)
-
-
-def M_cf(q):
-    c2 = math.cos(q[1])
-    return np.array([[3.0 + 2.0 * c2, 1.0 + c2], [1.0 + c2, 1.0]])
-
-
-def h_cf(q, v):
-    q1, q2 = q
-    d1, d2 = v
-    s2, c1, c12 = math.sin(q2), math.cos(q1), math.cos(q1 + q2)
-    return np.array([-s2 * (2 * d1 * d2 + d2 * d2) + 2 * G * c1 + G * c12, s2 * d1 * d1 + G * c12])
-
-
-def J_cf(q):
-    """World linear Jacobian (3 x 2) of the tip: paper (x, y) = world (x, z)."""
-    q1, q2 = q
-    s1, c1, s12, c12 = math.sin(q1), math.cos(q1), math.sin(q1 + q2), math.cos(q1 + q2)
-    return np.array([[-s1 - s12, -s12], [0.0, 0.0], [c1 + c12, c12]])
 
 
 def x_tip(q):
