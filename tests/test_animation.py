@@ -256,3 +256,24 @@ def test_ur5_with_meshes_size():
     assert len(collision.encode()) < 3e6 < len(visual.encode()) < 20e6
     clips = _clips(visual)
     assert "/meshcat/robot/visuals/wrist_3_link_0" in clips
+
+
+def test_framing_skips_unbounded_geometry_without_shifting_the_others():
+    # A half-space (unbounded box) first, then a unit box on a joint placed at x = 2:
+    # the framing points must be the box's corners at its own placement.
+    import coal
+    import pinocchio as pin
+
+    from ttcaf_pin.recording import _geometry_points
+
+    model = pin.Model()
+    jid = model.addJoint(0, pin.JointModelRY(), pin.SE3(np.eye(3), np.array([2.0, 0, 0])), "j")
+    gm = pin.GeometryModel()
+    gm.addGeometryObject(
+        pin.GeometryObject("floor", 0, pin.SE3.Identity(), coal.Halfspace(np.array([0, 0, 1.0]), 0))
+    )
+    gm.addGeometryObject(pin.GeometryObject("box", jid, pin.SE3.Identity(), coal.Box(1, 1, 1)))
+    pts = _geometry_points(model, gm, np.zeros((1, 1)))
+    assert pts.shape == (8, 3)
+    np.testing.assert_allclose(pts.min(axis=0), [1.5, -0.5, -0.5], atol=1e-12)
+    np.testing.assert_allclose(pts.max(axis=0), [2.5, 0.5, 0.5], atol=1e-12)

@@ -372,20 +372,21 @@ def _with_computed_normals(gm: pin.GeometryModel) -> pin.GeometryModel:
 
 def _geometry_points(model: pin.Model, gm: pin.GeometryModel, qs: np.ndarray) -> np.ndarray:
     """World corners of the geometry objects' bounding boxes at the configurations ``qs``."""
-    boxes = []
-    for g in gm.geometryObjects:
+    boxes = []  # (geometry index, corners): skipped geometries keep the others' indices
+    for gid, g in enumerate(gm.geometryObjects):
         try:
             g.geometry.computeLocalAABB()
             lo = np.asarray(g.geometry.aabb_local.min_, dtype=float)
             hi = np.asarray(g.geometry.aabb_local.max_, dtype=float)
         except Exception:  # a geometry without a bounding box: its origin only
             lo = hi = np.zeros(3)
-        if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi))):
+        # Unbounded shapes (half-spaces, planes) report +-DBL_MAX: useless for framing.
+        if not (np.all(np.abs(lo) < 1e6) and np.all(np.abs(hi) < 1e6)):
             continue
         corners = np.array(
             [[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])]
         )
-        boxes.append(corners * np.asarray(g.meshScale, dtype=float))
+        boxes.append((gid, corners * np.asarray(g.meshScale, dtype=float)))
     if not boxes:
         return np.zeros((0, 3))
     data, gdata = model.createData(), pin.GeometryData(gm)
@@ -393,7 +394,7 @@ def _geometry_points(model: pin.Model, gm: pin.GeometryModel, qs: np.ndarray) ->
     for q in qs:
         pin.forwardKinematics(model, data, q)
         pin.updateGeometryPlacements(model, data, gm, gdata)
-        for gid, corners in enumerate(boxes):
+        for gid, corners in boxes:
             M = gdata.oMg[gid]
             out.append(corners @ M.rotation.T + M.translation)
     return np.vstack(out) if out else np.zeros((0, 3))
