@@ -389,3 +389,13 @@ def test_ttca_converges_to_the_true_compliance():
     # the default gamma = 0.1 gets there too, more slowly
     e, c_hat = run_loop(ForceLoop("ttca", c0=c0, k_f=k_f, gamma=0.1), dt, 15.0)
     assert abs(KE * c_hat[-1] - 1.0) < 1e-3 and amplitude(e, dt) < 1e-4
+
+
+def test_params_keep_full_gain_matrices(paper):
+    rng = np.random.default_rng(3)
+    K, Lam = _spd(rng), _spd(rng, lo=1.0, hi=10.0)
+    p = _build(paper, "ttcaf", K=K, Lambda=Lam).params()
+    np.testing.assert_allclose(p["K"], K, rtol=1e-12)
+    np.testing.assert_allclose(p["Lambda"], Lam, rtol=1e-12)
+    p = _build(paper, "ttcaf").params()
+    assert p["K"] == [100.0, 80.0] and p["Lambda"] == [1.0, 1.0]
