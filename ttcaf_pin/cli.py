@@ -53,7 +53,7 @@ def _say(args, msg: str) -> None:
 
 # ------------------------------------------------------------------ commands
 def cmd_robots(args) -> int:
-    from .robot import BUNDLED_ROBOTS, ERD_ROBOTS, _erd_names
+    from .robot import BUNDLED_ROBOTS, ERD_ROBOTS, erd_names
 
     print("bundled:")
     for name, b in BUNDLED_ROBOTS.items():
@@ -61,7 +61,7 @@ def cmd_robots(args) -> int:
     print("example-robot-data arms with a known contact frame:")
     for name, frame in ERD_ROBOTS.items():
         print(f"  {name:16s} contact frame {frame!r}")
-    others = [n for n in _erd_names() if n not in ERD_ROBOTS]
+    others = [n for n in erd_names() if n not in ERD_ROBOTS]
     print("other example-robot-data models (give --frame / robot.frame):")
     print("  " + ", ".join(others))
     return 0

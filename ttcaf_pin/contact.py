@@ -31,7 +31,6 @@ contact oscillator, roughly ``dt < 2.83 / sqrt(k / m_eff)`` for RK4.
 
 from __future__ import annotations
 
-import inspect
 import math
 from abc import ABC, abstractmethod
 from collections.abc import Mapping
@@ -40,6 +39,7 @@ from typing import Any, ClassVar, TypeVar
 import numpy as np
 
 from .exceptions import ConfigurationError, UnknownName
+from .registry import Registry, init_params
 
 __all__ = [
     "Plane",
@@ -560,7 +560,7 @@ class ContactModel(ABC):
         it is not a method) or ``_x``. Built-ins override it.
         """
         out = {}
-        for pname in _init_params(type(self)):
+        for pname in init_params(type(self)):
             if pname == "friction":
                 continue
             val = getattr(self, pname, None)
@@ -595,89 +595,23 @@ class ContactModel(ABC):
 
 
 # ------------------------------------------------------------------- registry
-#: Contact models by registry name.
-CONTACT_MODELS: dict[str, type[ContactModel]] = {}
+#: Contact models by registry name (a :class:`~ttcaf_pin.registry.Registry`).
+CONTACT_MODELS: Registry[ContactModel] = Registry("contact model", ContactModel)
 
 _C = TypeVar("_C", bound=type)
 
 
-def _init_params(cls: type) -> list[str]:
-    """Names of the keyword-able constructor parameters of ``cls``."""
-    sig = inspect.signature(cls.__init__)
-    return [
-        p.name
-        for p in list(sig.parameters.values())[1:]
-        if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)
-    ]
-
-
-def _register(kind: str, registry: dict, base: type, cls: _C) -> _C:
-    if not (isinstance(cls, type) and issubclass(cls, base)):
-        raise ConfigurationError(
-            f"can only register a {base.__name__} subclass as a {kind}, got {cls!r}"
-        )
-    name = getattr(cls, "name", "")
-    if not isinstance(name, str) or not name:
-        raise ConfigurationError(
-            f"{cls.__name__} needs a non-empty class attribute 'name' to be registered"
-        )
-    if inspect.isabstract(cls):
-        missing = ", ".join(sorted(cls.__abstractmethods__))
-        raise ConfigurationError(
-            f"{cls.__name__} cannot be registered: abstract method(s) {missing}"
-        )
-    old = registry.get(name)
-    if (
-        old is not None
-        and old is not cls
-        and (
-            old.__module__,
-            old.__qualname__,
-        )
-        != (cls.__module__, cls.__qualname__)
-    ):
-        raise ConfigurationError(
-            f"{kind} name {name!r} is already registered by {old.__module__}.{old.__qualname__}"
-        )
-    registry[name] = cls  # same class re-registered (module reload): replace
-    return cls
-
-
-def _instantiate(kind: str, registry: Mapping[str, type], name: str, params: dict):
-    """Build ``registry[name](**params)`` with errors that list the valid choices."""
-    if name not in registry:
-        raise UnknownName(kind, name, list(registry))
-    cls = registry[name]
-    valid = _init_params(cls)
-    for key in params:
-        if key not in valid:
-            raise ConfigurationError(
-                f"unknown parameter {key!r} for {kind} {name!r}; valid parameters: "
-                f"{', '.join(valid) if valid else '(none)'}"
-            )
-    sig = inspect.signature(cls.__init__)
-    required = [
-        p.name
-        for p in list(sig.parameters.values())[1:]
-        if p.default is p.empty and p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)
-    ]
-    missing = [r for r in required if r not in params]
-    if missing:
-        raise ConfigurationError(
-            f"{kind} {name!r} needs parameter(s) {', '.join(missing)}; valid parameters: "
-            f"{', '.join(valid)}"
-        )
-    return cls(**params)
-
-
-def register_contact_model(cls: _C) -> _C:
+def register_contact_model(cls: _C | None = None, *, replace: bool = False):
     """Class decorator: add a :class:`ContactModel` subclass to :data:`CONTACT_MODELS`.
+
+    ``@register_contact_model`` or ``@register_contact_model(replace=True)``
+    (to replace a name registered by another class on purpose).
 
     Raises:
         ConfigurationError: Not a concrete subclass, no ``name``, or the name is
-            taken by another class.
+            taken by another class and ``replace`` is False.
     """
-    return _register("contact model", CONTACT_MODELS, ContactModel, cls)
+    return CONTACT_MODELS.register(cls, replace=replace)
 
 
 def make_contact_model(name: str, **params: Any) -> ContactModel:
@@ -693,7 +627,7 @@ def make_contact_model(name: str, **params: Any) -> ContactModel:
         ConfigurationError: Unknown or missing parameter (lists the valid ones),
             or an invalid value.
     """
-    return _instantiate("contact model", CONTACT_MODELS, name, params)
+    return CONTACT_MODELS.build(name, **params)
 
 
 def available_contact_models() -> list[str]:

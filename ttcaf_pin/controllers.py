@@ -27,13 +27,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import ClassVar
+from typing import Any, ClassVar, TypeVar
 
 import numpy as np
 
 from .estimators import ForceEstimator, make_estimator
-from .exceptions import ConfigurationError, UnknownName
+from .exceptions import ConfigurationError, InvalidSample, NotReady, UnknownName
 from .reference import JointTrajectory, TaskReference
+from .registry import Registry
 from .robot import Robot
 
 __all__ = [
@@ -255,7 +256,8 @@ class Controller:
         self.v_d = trajectory.v[0].copy()
         self.delta_c = 0.0
         self.saturated = False
-        self._tmp = np.zeros(nv)
+        self._nq, self._nv = robot.nq, nv
+        self._ready = False
         self._dfd_prev = None
         self._limit = robot.effort_limit
         self._finite_limit = bool(np.all(np.isfinite(self._limit)))
@@ -263,7 +265,7 @@ class Controller:
         self._Q, self._V, self._A = trajectory.q, trajectory.v, trajectory.a
         self._rate = 1.0 / trajectory.dt
         self._last = len(trajectory) - 1
-        self._plain = robot._all_plain
+        self._plain = robot.all_plain
         lam = gains.Lambda
         self._lam_diag = np.diag(lam).copy() if _is_diag(lam) else None
         self._B = np.zeros((nv, nv))
@@ -290,23 +292,104 @@ class Controller:
         return out
 
     def reset(self, t0: float, q, v) -> None:
-        """Prepare for a run starting at ``t0`` from the measured ``(q, v)``."""
+        """Prepare for a run starting at ``t0`` (s) from the measured ``(q, v)``.
+
+        Call it once before the first :meth:`step` (and again to restart).
+
+        Raises:
+            InvalidSample: ``q`` or ``v`` has the wrong size or a non-finite entry.
+        """
+        q, v = self._sample(q, v)
         self.estimator.reset(
             self.robot, self.task.plane, self.dt, q, v, self.task.hints(len(self.traj) * self.dt)
         )
-        self.tau_prev[:] = 0.0
+        self.tau_prev = np.zeros(self._nv)  # (not the array returned to the caller)
         self._dfd_prev = None
         if self.force_loop is not None:
             self.force_loop.reset(self.task.force.value(t0))
             self._loop_f_n = None
+        self._ready = True
 
-    def step(self, t: float, q: np.ndarray, v: np.ndarray, f_measured=None) -> np.ndarray:
-        """One control period: torque (nv) to hold until the next sample.
+    def _sample(self, q, v) -> tuple[np.ndarray, np.ndarray]:
+        """``(q, v)`` as float arrays of the right size and finite, or :class:`InvalidSample`."""
+        if type(q) is not np.ndarray or q.dtype != np.float64:
+            q = self._as_vector(q, "q")
+        if type(v) is not np.ndarray or v.dtype != np.float64:
+            v = self._as_vector(v, "v")
+        nq, nv = self._nq, self._nv
+        if q.shape != (nq,) or v.shape != (nv,):
+            raise InvalidSample(
+                f"expected q of size {nq} and v of size {nv} for {self.robot.name}, "
+                f"got shapes {q.shape} and {v.shape}"
+            )
+        if not math.isfinite(float(q @ q) + float(v @ v)):  # NaN and inf both propagate
+            bad = "q" if not np.all(np.isfinite(q)) else "v"
+            raise InvalidSample(
+                f"non-finite {bad} sample: {np.array2string(q if bad == 'q' else v)}; "
+                "the controller state is unchanged"
+            )
+        return q, v
 
-        ``f_measured`` is the sensed contact force (3, world, N), used by
-        estimators that need a measurement (``sensor``). The returned array is
-        owned by the controller and overwritten by the next call.
+    @staticmethod
+    def _as_vector(x, what: str) -> np.ndarray:
+        try:
+            return np.asarray(x, dtype=float).reshape(-1)
+        except (TypeError, ValueError):
+            raise InvalidSample(f"{what} must be a sequence of numbers, got {x!r}") from None
+
+    def step(
+        self,
+        t: float,
+        q: np.ndarray,
+        v: np.ndarray,
+        f_measured=None,
+        *,
+        dt: float | None = None,
+        tau_measured: np.ndarray | None = None,
+    ) -> np.ndarray:
+        """One control period: torque (nv, N m) to hold until the next sample.
+
+        Args:
+            t: Time of the sample (s), on the clock of :meth:`reset`'s ``t0``.
+            q: Measured configuration (nq; a list is accepted).
+            v: Measured velocity (nv, rad/s or m/s).
+            f_measured: Sensed contact force (3, world, N), for estimators
+                that need a measurement (``sensor``).
+            dt: Time since the previous sample (s), if the loop measures it.
+                The law is discretised at the control period fixed when the
+                controller was built; a ``dt`` more than 10 % away from it
+                raises :class:`InvalidSample` (nothing is advanced).
+            tau_measured: The torque the joints actually applied over the last
+                period (nv, N m: after clipping, or measured). The momentum
+                observer uses it instead of the torque this controller
+                commanded last.
+
+        Returns:
+            A new array (the caller may keep it). Each call advances the
+            estimator and the force loop by one period: calling twice with
+            the same sample advances them twice.
+
+        Raises:
+            NotReady: :meth:`reset` was not called.
+            InvalidSample: ``q``/``v``/``tau_measured`` of the wrong size or not
+                finite, or ``dt`` off the period. The controller state is left
+                as it was: the next valid sample continues the run.
         """
+        if not self._ready:
+            raise NotReady(f"{type(self).__name__}.step called before reset(t0, q, v)")
+        q, v = self._sample(q, v)
+        tau_in = self.tau_prev
+        if tau_measured is not None:
+            tau_in = self._as_vector(tau_measured, "tau_measured")
+            if tau_in.shape != (self._nv,) or not np.all(np.isfinite(tau_in)):
+                raise InvalidSample(
+                    f"tau_measured must be {self._nv} finite numbers, got {tau_measured!r}"
+                )
+        if dt is not None and not abs(dt - self.dt) <= 0.1 * self.dt:
+            raise InvalidSample(
+                f"dt = {dt!r} s is off the control period {self.dt:g} s by more than 10 %; "
+                "build the controller for this rate"
+            )
         robot = self.robot
         k = int(t * self._rate + 0.5)
         k = 0 if k < 0 else (self._last if k > self._last else k)
@@ -325,7 +408,7 @@ class Controller:
             r = edot + self._lam @ e
             u = a_d + self._lam @ edot
         self.e, self.edot, self.r = e, edot, r
-        f_hat = self.estimator.update(t, terms, v, r, self.tau_prev, f_measured)
+        f_hat = self.estimator.update(t, terms, v, r, tau_in, f_measured)
         self.f_hat = f_hat
         # tau = M (qdd_d + Lambda e_dot) + h + (0.5 Mdot + K) r  [+ J^T f_hat + rho r]
         B = self._B
@@ -415,15 +498,26 @@ class Controller:
         return q_d, v_d
 
 
-CONTROLLERS: dict[str, type[Controller]] = {}
+#: Controllers by registry name (a :class:`~ttcaf_pin.registry.Registry`).
+CONTROLLERS: Registry[Controller] = Registry("controller", Controller)
+
+_K = TypeVar("_K", bound=type)
 
 
-def register_controller(cls: type[Controller]) -> type[Controller]:
-    """Class decorator: make a controller available by its ``name``."""
-    if not cls.name:
-        raise ConfigurationError(f"controller class {cls.__name__} has no name")
-    CONTROLLERS[cls.name] = cls
-    return cls
+def register_controller(cls: _K | None = None, *, replace: bool = False):
+    """Class decorator: make a :class:`Controller` subclass available by its ``name``.
+
+    ``@register_controller`` or ``@register_controller(replace=True)`` (to
+    replace a name registered by another class, e.g. ``"ttcaf"``, on purpose).
+    Extra constructor parameters of the class (keyword arguments after
+    ``robot, task, trajectory``) can be set from a scenario's ``[controller]``
+    table.
+
+    Raises:
+        ConfigurationError: Not a :class:`Controller` subclass, no ``name``, or
+            the name is taken by another class and ``replace`` is False.
+    """
+    return CONTROLLERS.register(cls, replace=replace)
 
 
 @register_controller
@@ -496,13 +590,22 @@ class TTCAFFeedback(Controller):
 
 
 def available_controllers() -> list[str]:
+    """Registered controller names."""
     return list(CONTROLLERS)
 
 
-def make_controller(name: str, robot, task, trajectory, **kwargs) -> Controller:
-    """Build a registered controller by name (``ttcaf``, ``no-force``, ``sensor``, ...)."""
-    try:
-        cls = CONTROLLERS[name]
-    except KeyError:
-        raise UnknownName("controller", name, CONTROLLERS) from None
-    return cls(robot, task, trajectory, **kwargs)
+def make_controller(
+    name: str,
+    robot: Robot,
+    task: TaskReference,
+    trajectory: JointTrajectory,
+    **kwargs: Any,
+) -> Controller:
+    """Build a controller by registry name (``ttcaf``, ``no-force``, ``sensor``, ...)
+    or import path (``"package.module:Class"``).
+
+    Raises:
+        UnknownName: Unknown name (lists the registered ones).
+        ConfigurationError: A keyword the class does not take (lists the valid ones).
+    """
+    return CONTROLLERS.build(name, robot, task, trajectory, **kwargs)

@@ -30,7 +30,7 @@ from typing import Any, ClassVar, TypeVar
 
 import numpy as np
 
-from .contact import Plane, _instantiate, _register
+from .contact import Plane
 from .exceptions import ConfigurationError
 from .fuzzy import (
     PAPER_FORCE_LABELS,
@@ -41,6 +41,7 @@ from .fuzzy import (
     label_values_evenly,
     paper_fuzzy_system,
 )
+from .registry import Registry
 from .robot import Robot, RobotTerms
 
 __all__ = [
@@ -188,20 +189,23 @@ class ForceEstimator(ABC):
 
 
 # ------------------------------------------------------------------- registry
-#: Force estimators by registry name.
-ESTIMATORS: dict[str, type[ForceEstimator]] = {}
+#: Force estimators by registry name (a :class:`~ttcaf_pin.registry.Registry`).
+ESTIMATORS: Registry[ForceEstimator] = Registry("estimator", ForceEstimator)
 
 _E = TypeVar("_E", bound=type)
 
 
-def register_estimator(cls: _E) -> _E:
+def register_estimator(cls: _E | None = None, *, replace: bool = False):
     """Class decorator: add a :class:`ForceEstimator` subclass to :data:`ESTIMATORS`.
+
+    ``@register_estimator`` or ``@register_estimator(replace=True)`` (to
+    replace a name registered by another class on purpose).
 
     Raises:
         ConfigurationError: Not a concrete subclass, no ``name``, or the name is
-            taken by another class.
+            taken by another class and ``replace`` is False.
     """
-    return _register("estimator", ESTIMATORS, ForceEstimator, cls)
+    return ESTIMATORS.register(cls, replace=replace)
 
 
 def make_estimator(name: str, **params: Any) -> ForceEstimator:
@@ -211,7 +215,7 @@ def make_estimator(name: str, **params: Any) -> ForceEstimator:
         UnknownName: Unknown ``name`` (lists the registered ones).
         ConfigurationError: Unknown parameter (lists the valid ones) or invalid value.
     """
-    return _instantiate("estimator", ESTIMATORS, name, params)
+    return ESTIMATORS.build(name, **params)
 
 
 def available_estimators() -> list[str]:
@@ -415,7 +419,7 @@ class FuzzyEstimator(ForceEstimator):
         self._step = self.dt * gain
         sys_ = self.system
         self._factored = (
-            not self.tangential and sys_._two and not sys_._ragged and self.phi.flags.c_contiguous
+            not self.tangential and sys_.full_2d_grid and self.phi.flags.c_contiguous
         )
         if self._factored:  # phi[0] seen as the (n_delta x n_delta_dot) rule grid
             self._Phi = self.phi[0].reshape(len(sys_.inputs[0].centers), -1)

@@ -21,6 +21,8 @@ __all__ = [
     "UnreachablePath",
     "UnstableStep",
     "SimulationDiverged",
+    "InvalidSample",
+    "NotReady",
 ]
 
 
@@ -32,8 +34,23 @@ def _choices(valid: Iterable[str], limit: int = 40) -> str:
     return shown
 
 
+def _rebuild(cls: type, args: tuple, state: dict) -> BaseException:
+    """Unpickle an error without calling its ``__init__`` (whose signature may differ)."""
+    exc = cls.__new__(cls)
+    exc.args = args
+    exc.__dict__.update(state)
+    return exc
+
+
 class TTCAFError(Exception):
-    """Base class of every error this library raises on purpose."""
+    """Base class of every error this library raises on purpose.
+
+    Every subclass survives a pickle round trip (process pools and Dask send
+    errors back from their workers) with its message and attributes.
+    """
+
+    def __reduce__(self):
+        return _rebuild, (type(self), self.args, dict(self.__dict__))
 
 
 class UnknownName(TTCAFError, KeyError):
@@ -118,3 +135,14 @@ class SimulationDiverged(TTCAFError):
         self.time = float(time)
         self.reason = reason
         super().__init__(f"simulation diverged at t = {self.time:.4f} s: {reason}")
+
+
+class InvalidSample(ConfigurationError):
+    """A sample given to a controller is unusable (wrong size, not finite, off the period).
+
+    The controller's state is left unchanged: the next valid sample continues.
+    """
+
+
+class NotReady(TTCAFError, RuntimeError):
+    """An object was used before it was prepared (``Controller.step`` before ``reset``)."""

@@ -366,6 +366,11 @@ class FuzzySystem:
         self._c_lists = [[float(c) for c in inp.centers] for inp in self.inputs]
         self._w_lists = [[1.0 / float(sg) for sg in inp.sigmas] for inp in self.inputs]
 
+    @property
+    def full_2d_grid(self) -> bool:
+        """True for two inputs whose rules fill the grid (``phi`` reshapes to n0 x n1)."""
+        return self._two and not self._ragged
+
     # ---------------------------------------------------------------- basis
     def basis(self, x, out: np.ndarray | None = None) -> np.ndarray:
         """Fuzzy basis functions ``zeta(x)`` (N,): nonnegative, summing to 1.

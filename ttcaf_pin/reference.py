@@ -362,7 +362,7 @@ def plan_joint_reference(
     if redundant and n > 2:
         A = np.gradient(V, dt, axis=0, edge_order=2)
     if check_limits:
-        ang = np.array([robot.angles_from_q(x) for x in Q]) if not robot._all_plain else Q
+        ang = np.array([robot.angles_from_q(x) for x in Q]) if not robot.all_plain else Q
         lo, hi = robot.lower, robot.upper
         bad = (ang < lo - 1e-9) | (ang > hi + 1e-9)
         if bad.any():

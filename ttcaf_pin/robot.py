@@ -31,6 +31,7 @@ __all__ = [
     "RobotTerms",
     "load_robot",
     "available_robots",
+    "erd_names",
     "bundled_urdf_dir",
     "inspect_urdf",
     "BUNDLED_ROBOTS",
@@ -99,7 +100,8 @@ def available_robots() -> dict[str, str]:
     return out
 
 
-def _erd_names() -> list[str]:
+def erd_names() -> list[str]:
+    """Every model name example-robot-data can load (empty when it is not installed)."""
     try:
         from example_robot_data.robots_loader import ROBOTS
     except ImportError:  # pragma: no cover - a dependency, but be clear if broken
@@ -285,6 +287,13 @@ class Robot:
         eff[~np.isfinite(eff) | (eff <= 0)] = np.inf
         self.effort_limit = eff
 
+    @property
+    def all_plain(self) -> bool:
+        """True when every joint is revolute or prismatic with one coordinate
+        (no continuous joints): ``q`` and ``v`` then have the same size and
+        ``q1 - q0`` is the configuration difference."""
+        return self._all_plain
+
     def q_from_angles(self, angles) -> np.ndarray:
         """Pinocchio configuration (nq) from one angle/position per dof (nv)."""
         a = np.asarray(angles, dtype=float).reshape(-1)
@@ -417,7 +426,7 @@ def _resolve(spec: str | os.PathLike):
         if not p.is_file():
             raise URDFError(f"URDF file not found: {p}")
         return "file", p
-    names = _erd_names()
+    names = erd_names()
     if s in names:
         return "erd", s
     # The arms this library knows first, so that the (truncated) list shows them.

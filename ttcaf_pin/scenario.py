@@ -268,10 +268,15 @@ def _kwargs_for(cls, params: dict, section: str, file) -> dict:
     return params
 
 
-_WRAPPED = {
-    cls: type(f"Scenario{cls.__name__}", (ScenarioError, cls), {})
-    for cls in (UnreachablePath, URDFError)
-}
+class ScenarioUnreachablePath(ScenarioError, UnreachablePath):
+    """An :class:`UnreachablePath` found while building a scenario (names the key and file)."""
+
+
+class ScenarioURDFError(ScenarioError, URDFError):
+    """A :class:`URDFError` found while building a scenario (names the key and file)."""
+
+
+_WRAPPED = {UnreachablePath: ScenarioUnreachablePath, URDFError: ScenarioURDFError}
 
 
 @dataclass
@@ -395,7 +400,8 @@ class Scenario:
         self._contact_model()  # parameter names and values
 
     # ------------------------------------------------------------ building
-    def _path(self, p: str) -> str:
+    def resolve_path(self, p: str) -> str:
+        """A path of the file (``robot.urdf``, ...) resolved against the file's folder."""
         base = Path(self.file).parent if self.file else Path.cwd()
         pp = Path(p)
         return str(pp if pp.is_absolute() else base / pp)
@@ -431,9 +437,9 @@ class Scenario:
         r = self.robot
         try:
             robot = load_robot(
-                r["model"] if "model" in r else self._path(r["urdf"]),
+                r["model"] if "model" in r else self.resolve_path(r["urdf"]),
                 r.get("frame"),
-                package_dirs=[self._path(p) for p in r.get("package_dirs", [])],
+                package_dirs=[self.resolve_path(p) for p in r.get("package_dirs", [])],
                 locked_joints=r.get("locked_joints"),
                 gravity=r.get("gravity"),
             )

@@ -104,7 +104,7 @@ class Plant:
         self.fid = robot.frame_id
         self.plane = plane
         self.contact = contact
-        self._plain = robot._all_plain
+        self._plain = robot.all_plain
         self.limit = robot.effort_limit
         pin.framesForwardKinematics(self.model, self.data, pin.neutral(self.model))
         self._p = self.data.oMf[self.fid].translation  # a view, updated in place

@@ -321,9 +321,9 @@ class SweepSpec:
         base = base_sc.to_dict()
         r = base["robot"]
         if "urdf" in r:
-            r["urdf"] = base_sc._path(r["urdf"])
+            r["urdf"] = base_sc.resolve_path(r["urdf"])
         if "package_dirs" in r:
-            r["package_dirs"] = [base_sc._path(p) for p in r["package_dirs"]]
+            r["package_dirs"] = [base_sc.resolve_path(p) for p in r["package_dirs"]]
         base_ctrl = base.get("controller", {}).get("type", "ttcaf")
         swept = set(self.axes) | set(self.set)
         est_given = any(k == "estimator" or k.startswith("estimator.") for k in swept)
