@@ -418,9 +418,7 @@ class FuzzyEstimator(ForceEstimator):
         resolved["gain"] = gain
         self._step = self.dt * gain
         sys_ = self.system
-        self._factored = (
-            not self.tangential and sys_.full_2d_grid and self.phi.flags.c_contiguous
-        )
+        self._factored = not self.tangential and sys_.full_2d_grid and self.phi.flags.c_contiguous
         if self._factored:  # phi[0] seen as the (n_delta x n_delta_dot) rule grid
             self._Phi = self.phi[0].reshape(len(sys_.inputs[0].centers), -1)
         if self.bounds is not None:

@@ -23,8 +23,8 @@ from __future__ import annotations
 
 import copy
 import difflib
-import inspect
 import math
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -42,6 +42,7 @@ from .reference import (
     inverse_kinematics,
     plan_joint_reference,
 )
+from .registry import Registry, init_params, install_plugins, plugin_payload
 from .robot import BUNDLED_ROBOTS, load_robot
 from .simulation import INTEGRATORS, SimulationConfig, simulate
 
@@ -50,7 +51,21 @@ try:  # Python >= 3.11
 except ModuleNotFoundError:  # pragma: no cover
     import tomli as tomllib
 
-__all__ = ["Scenario", "paper_scenario", "PAPER_TOML", "load_scenario"]
+__all__ = [
+    "Scenario",
+    "paper_scenario",
+    "PAPER_TOML",
+    "load_scenario",
+    "SCHEMA",
+    "KEY_DOCS",
+    "REGISTRIES",
+    "ScenarioUnreachablePath",
+    "ScenarioURDFError",
+    "plugins_for",
+    "install_plugins_in_worker",
+    "read_toml",
+    "set_dotted",
+]
 
 #: The paper preset, as a scenario file (SPEC section 3).
 PAPER_TOML = """\
@@ -159,6 +174,88 @@ SCHEMA: dict[str, dict[str, tuple]] = {
 }
 
 
+# ------------------------------------------------------------- key reference
+#: One line per scenario key, ``"section.key"`` (``"key"`` at the top level),
+#: for the generated key reference of the documentation. Every key of
+#: :data:`SCHEMA` needs an entry (a test checks it); add yours next to your
+#: schema keys. Units in brackets.
+KEY_DOCS: dict[str, str] = {
+    "name": "Run name (default: the file's stem); names the output.",
+    "duration": "Simulated time [s].",
+    "window": "Metric window [t0, t1] [s]; default the second half, [duration/2, duration].",
+    "robot": "Which arm and contact frame.",
+    "surface": "The contact plane (the truth the plant sees).",
+    "environment": "The contact law of the surface; extra keys are parameters of the model class.",
+    "task": "Path along the surface and desired force.",
+    "controller": "Controller and its gains; extra keys are constructor parameters of the "
+    "controller class.",
+    "estimator": "Force estimator; extra keys are constructor parameters of the estimator class.",
+    "simulation": "Sampling, integration, noise and divergence limits.",
+    "robot.model": "Bundled or example-robot-data name (see `ttcaf-pin robots`); "
+    "give exactly one of `model` and `urdf`.",
+    "robot.urdf": "Path of a URDF file, relative to the scenario file.",
+    "robot.package_dirs": "Folders that hold the `package://` packages of the URDF "
+    "(the parent of each package folder), relative to the scenario file.",
+    "robot.frame": "The contact frame (a Pinocchio frame; `ttcaf-pin frames ROBOT` lists them); "
+    "default the robot's known contact frame.",
+    "robot.gravity": "Gravity [m/s^2], world axes; default the robot's (9.8 for planar-2link, "
+    "9.81 otherwise).",
+    "robot.q0": "Initial joint values, one per degree of freedom [rad or m] (continuous joints "
+    "too); default: inverse kinematics onto the path start.",
+    "robot.locked_joints": "Joints held at their neutral value; default: the joints that do not "
+    "move the contact frame (gripper fingers).",
+    "surface.point": "A point of the plane [m], world axes.",
+    "surface.normal": "Outward normal (towards the robot); any non-zero vector, normalised.",
+    "environment.model": "Contact law: a registered name (`spring`, `kelvin-voigt`, "
+    "`hunt-crossley`, ...) or an import path `package.module:Class`.",
+    "environment.stiffness": "Stiffness k [N/m, or N/m^exponent for hunt-crossley].",
+    "environment.damping": "Damping [N s/m for kelvin-voigt, s/m for hunt-crossley].",
+    "environment.exponent": "Hunt-Crossley exponent n (1.5 for a sphere on a plane).",
+    "environment.friction": "Coulomb friction coefficient mu (0: no friction).",
+    "environment.friction_viscous": "Viscous friction b_t [N s/m].",
+    "environment.friction_v_eps": "Regularisation speed of the Coulomb term [m/s] (default 1e-3).",
+    "task.start": "Path start on the surface [m], world axes.",
+    "task.end": "Path end [m]: p(t) = start + (end - start)(1 - cos(2 pi t / period)) / 2.",
+    "task.period": "Period of the back-and-forth path [s].",
+    "task.force": "Desired normal force f_d(t) = offset + amplitude sin(2 pi frequency t).",
+    "task.force.offset": "Mean desired force [N] (>= |amplitude|).",
+    "task.force.amplitude": "Amplitude of the desired force [N] (default 0).",
+    "task.force.frequency": "Frequency of the desired force [Hz] (default 0).",
+    "controller.type": "A registered controller (`ttcaf`, `no-force`, `sensor`, `spr`, `ttc`, "
+    "`ttca`, `ttcaf-fb`, ...) or an import path `package.module:Class`; default `ttcaf`.",
+    "controller.nominal_stiffness": "The controller's belief k_nominal [N/m]: a linear law "
+    "that replaces the true one when the reference penetration is computed (default: the "
+    "true model).",
+    "controller.K": "Gain K [N m s/rad]: one value or one per degree of freedom (diagonal).",
+    "controller.Lambda": "Gain Lambda [1/s]: one value or one per degree of freedom (diagonal).",
+    "controller.K_delta": "Weight K_Delta of the rho term: one value or three (diagonal).",
+    "controller.kappa": "Default-gain scale: K = kappa M(q0) [1/s] (default 50).",
+    "controller.lam": "Default-gain scale: Lambda = lam I [1/s] (default 10).",
+    "controller.rho": "Use the rho r term of the paper (default true for ttcaf).",
+    "controller.rho_max": "Saturation of |rho r| [N m].",
+    "controller.rho_r_min": "rho r is off below this |r| [rad/s].",
+    "controller.rho_bound_force_error": "Also bound |rho r| by |J^T (f_d - f_hat)| (default true).",
+    "controller.W": "Bound W of the rho term [N m rad/s] (default 0).",
+    "controller.k_f": "Outer force-loop gain [1/s] (spr, ttc, ttca, ttcaf-fb).",
+    "controller.gamma": "Compliance adaptation gain of ttca.",
+    "controller.c0_scale": "Nominal compliance c0 as a multiple of 1 / k_nominal (default 1).",
+    "controller.loop": "Outer force loop (`spr`, `ttc` or `ttca`) added to any controller.",
+    "estimator.type": "A registered estimator (`fuzzy`, `momentum`, `sensor`, `none`, ...) or "
+    "an import path `package.module:Class`; default: the controller's.",
+    "simulation.control_rate": "Controller sampling rate [Hz] (zero-order hold; default 1000).",
+    "simulation.integrator": "Plant integrator: `rk4` (default) or `semi-implicit-euler`.",
+    "simulation.substeps": 'Plant steps per control period, or "auto" (default: from the '
+    "contact stiffness).",
+    "simulation.seed": "Seed of the measurement noise (default 0).",
+    "simulation.q_noise": "Standard deviation of the noise on measured q [rad or m].",
+    "simulation.v_noise": "Standard deviation of the noise on measured v [rad/s or m/s].",
+    "simulation.max_speed": "A joint speed above this is a divergence [rad/s] (default 10x the "
+    "largest URDF velocity limit).",
+    "simulation.max_position_error": "A contact point farther than this from its reference is "
+    "a divergence [m] (default 0.5).",
+}
+
+
 def _suggest(key: str, valid) -> str:
     close = difflib.get_close_matches(key, list(valid), n=1)
     hint = f" (did you mean {close[0]!r}?)" if close else ""
@@ -235,7 +332,7 @@ def _validate(data: dict, file, section: str = "", open_keys: bool = False) -> d
                 raise ScenarioError(f"expected a table [{full}], got {val!r}", key=full, file=file)
             sub = full
             out[key] = (
-                _validate(val, file, sub, open_keys=sub in ("environment", "estimator"))
+                _validate(val, file, sub, open_keys=sub in _OPEN_SECTIONS)
                 if sub in SCHEMA
                 else dict(val)
             )
@@ -251,17 +348,30 @@ def _validate(data: dict, file, section: str = "", open_keys: bool = False) -> d
 SCHEMA["estimator"] = {"type": (_STR, False, None)}
 
 
-def _kwargs_for(cls, params: dict, section: str, file) -> dict:
-    """Check ``params`` against ``cls.__init__``'s parameters (names the bad key)."""
-    sig = inspect.signature(cls.__init__)
-    valid = [p for p in sig.parameters if p not in ("self", "args", "kwargs")]
+#: Sections whose keys beyond :data:`SCHEMA` are parameters of the class they
+#: name (``environment.model``, ``estimator.type``, ``controller.type``).
+_OPEN_SECTIONS = ("environment", "estimator", "controller")
+
+#: Controller constructor parameters a scenario file cannot set directly
+#: (they are built from other keys and sections).
+_CONTROLLER_RESERVED = ("robot", "task", "trajectory", "estimator", "gains", "force_loop")
+
+
+def _kwargs_for(cls, params: dict, section: str, file, also=(), skip=()) -> dict:
+    """Check ``params`` against ``cls.__init__``'s parameters (names the bad key).
+
+    ``also``: other valid keys of the section (listed in the message);
+    ``skip``: constructor parameters that are not keys.
+    """
+    valid = [p for p in init_params(cls) if p not in skip]
     for k in params:
         if k not in valid:
-            close = difflib.get_close_matches(k, valid, n=1)
+            choices = sorted(set(valid) | set(also))
+            close = difflib.get_close_matches(k, choices, n=1)
             hint = f" (did you mean {close[0]!r}?)" if close else ""
             raise ScenarioError(
                 f"not a parameter of {getattr(cls, 'name', cls.__name__)!r}{hint}; valid: "
-                f"{', '.join(valid) or '(none)'}",
+                f"{', '.join(choices) or '(none)'}",
                 key=f"{section}.{k}",
                 file=file,
             )
@@ -364,19 +474,11 @@ class Scenario:
         if ("model" in r) == ("urdf" in r):
             raise self._err("give exactly one of robot.model or robot.urdf", "robot.model")
         ctype = self.controller.get("type", "ttcaf")
-        if ctype not in CONTROLLERS:
-            raise self._err(f"unknown controller {ctype!r}; valid: {', '.join(CONTROLLERS)}",
-                            "controller.type")  # fmt: skip
+        ccls = self._resolve(CONTROLLERS, ctype, "controller.type")
         etype = self.estimator.get("type")
-        if etype is not None and etype not in ESTIMATORS:
-            raise self._err(f"unknown estimator {etype!r}; valid: {', '.join(ESTIMATORS)}",
-                            "estimator.type")  # fmt: skip
-        model = self.environment.get("model", "spring")
-        if model not in CONTACT_MODELS:
-            raise self._err(
-                f"unknown contact model {model!r}; valid: {', '.join(CONTACT_MODELS)}",
-                "environment.model",
-            )
+        if etype is not None:
+            self._resolve(ESTIMATORS, etype, "estimator.type")
+        self._resolve(CONTACT_MODELS, self.environment.get("model", "spring"), "environment.model")
         integ = self.simulation.get("integrator", "rk4")
         if integ not in INTEGRATORS:
             raise self._err(f"unknown integrator {integ!r}; valid: {', '.join(INTEGRATORS)}",
@@ -394,10 +496,28 @@ class Scenario:
             if len(w) != 2 or not (0 <= w[0] < w[1] <= self.duration):
                 raise self._err(f"window must be [t0, t1] with 0 <= t0 < t1 <= duration, got {w}",
                                 "window")  # fmt: skip
-        est = ESTIMATORS[etype or CONTROLLERS[ctype].default_estimator]
+        est = self._resolve(ESTIMATORS, etype or ccls.default_estimator, "estimator.type")
         _kwargs_for(est, {k: v for k, v in self.estimator.items() if k != "type"}, "estimator",
                     self.file)  # fmt: skip
+        _kwargs_for(ccls, self._controller_params(), "controller", self.file,
+                    also=SCHEMA["controller"], skip=_CONTROLLER_RESERVED)  # fmt: skip
         self._contact_model()  # parameter names and values
+
+    def _resolve(self, registry: Registry, name: str, key: str) -> type:
+        """The class of a registered name or import path, or a ScenarioError naming ``key``."""
+        try:
+            return registry[name]
+        except TTCAFError as exc:
+            raise self._err(str(exc), key) from None
+
+    def _controller_params(self) -> dict:
+        """``[controller]`` keys that are not in :data:`SCHEMA`: constructor parameters
+        of the controller class (a registered user controller takes its own)."""
+        return {k: v for k, v in self.controller.items() if k not in SCHEMA["controller"]}
+
+    def plugin_names(self) -> list[tuple[Registry, list[str]]]:
+        """``(registry, names)`` of the classes this scenario uses."""
+        return _plugin_names(self.to_dict())
 
     # ------------------------------------------------------------ building
     def resolve_path(self, p: str) -> str:
@@ -414,7 +534,7 @@ class Scenario:
             env = {"stiffness": stiffness}
             name = "spring"
             fr = {}
-        cls = CONTACT_MODELS[name]
+        cls = self._resolve(CONTACT_MODELS, name, "environment.model")
         _kwargs_for(cls, env, "environment", self.file)
         friction = None
         if fr.get("friction", 0.0) > 0:
@@ -504,9 +624,19 @@ class Scenario:
         except ConfigurationError as exc:
             raise self._err(str(exc), "estimator") from None
         loop_kw = {k: c[k] for k in ("k_f", "gamma", "c0_scale", "loop") if k in c}
-        controller = make_controller(
-            ctype, robot, task, traj, estimator=estimator, gains=gains, **loop_kw
-        )
+        try:
+            controller = make_controller(
+                ctype,
+                robot,
+                task,
+                traj,
+                estimator=estimator,
+                gains=gains,
+                **loop_kw,
+                **self._controller_params(),
+            )
+        except ConfigurationError as exc:
+            raise self._err(str(exc), "controller") from None
         return dict(
             robot=robot,
             plane=plane,
@@ -551,6 +681,45 @@ class Scenario:
             window=window,
             progress=progress,
         )
+
+
+# ------------------------------------------------------------ plug-ins in workers
+#: The pluggable families, by registry kind.
+REGISTRIES: dict[str, Registry] = {r.kind: r for r in (CONTROLLERS, ESTIMATORS, CONTACT_MODELS)}
+
+
+def _plugin_names(d: dict) -> list[tuple[Registry, list[str]]]:
+    ctype = d.get("controller", {}).get("type", "ttcaf")
+    etype = d.get("estimator", {}).get("type")
+    if etype is None and ctype in CONTROLLERS:
+        etype = CONTROLLERS[ctype].default_estimator
+    return [
+        (CONTROLLERS, [ctype]),
+        (ESTIMATORS, [etype] if etype else []),
+        (CONTACT_MODELS, [d.get("environment", {}).get("model", "spring")]),
+    ]
+
+
+def plugins_for(scenarios: Iterable[dict]) -> bytes | None:
+    """The user classes a set of scenario dicts names, serialised for worker processes.
+
+    None when every class is built in or named by import path. Send the
+    result with each task and call :func:`install_plugins_in_worker` there.
+
+    Raises:
+        ConfigurationError: A class that cannot reach the workers (the message
+            says what to do).
+    """
+    wanted: dict[str, tuple[Registry, set]] = {}
+    for d in scenarios:
+        for reg, names in _plugin_names(d):
+            wanted.setdefault(reg.kind, (reg, set()))[1].update(names)
+    return plugin_payload((reg, sorted(names)) for reg, names in wanted.values())
+
+
+def install_plugins_in_worker(payload: bytes | None) -> None:
+    """Register the classes of :func:`plugins_for` (once per payload and process)."""
+    install_plugins(payload, REGISTRIES)
 
 
 def read_toml(path, what: str = "scenario") -> dict:

@@ -111,17 +111,20 @@ def _limit_threads() -> None:
         pass
 
 
-def run_variant(scenario: dict) -> dict:
+def run_variant(scenario: dict, plugins: bytes | None = None) -> dict:
     """Run one variant (a scenario dict, TOML layout) and return a JSON-able record.
 
-    Top level and picklable: this is what the workers execute. It never
-    raises for a failing simulation: ``{"status": "error", "error": "..."}``.
+    Top level and picklable: this is what the workers execute. ``plugins``
+    (from :func:`~ttcaf_pin.scenario.plugins_for`) registers the user classes
+    first. It never raises for a failing simulation:
+    ``{"status": "error", "error": "..."}``.
     """
-    from .scenario import Scenario
+    from .scenario import Scenario, install_plugins_in_worker
 
     t0, c0 = time.perf_counter(), time.process_time()
     rec = {"status": "ok", "metrics": None, "error": None}
     try:
+        install_plugins_in_worker(plugins)
         rec["metrics"] = Scenario.from_dict(scenario).run().to_dict()
     except Exception as exc:  # noqa: BLE001 - any failure is a result of the sweep
         rec.update(status="error", error=f"{type(exc).__name__}: {exc}")
@@ -717,6 +720,9 @@ def run_sweep(
     elapsed = cpu = 0.0
     label = "none (nothing to run)"
     if todo:
+        from .scenario import plugins_for
+
+        plugins = plugins_for(v.scenario for v in todo)  # refuses before anything runs
         ex, close, label, max_pending = _make_executor(executor, workers, scheduler)
         bar = _progress_bar(len(unique), cached, progress)
         pending: dict[cf.Future, Variant] = {}
@@ -728,7 +734,7 @@ def run_sweep(
                 v = next(queue, None)
                 if v is None:
                     return
-                pending[ex.submit(run_variant, v.scenario)] = v
+                pending[ex.submit(run_variant, v.scenario, plugins)] = v
 
         ok = False
         try:
