@@ -275,7 +275,7 @@ class Result:
 
         out = Path(out_dir)
         if out.exists() and not out.is_dir():
-            raise ConfigurationError(f"--out {out} exists and is not a folder")
+            raise ConfigurationError(f"cannot use {out} as the output folder: it is a file")
         out.mkdir(parents=True, exist_ok=True)
         stage = Path(tempfile.mkdtemp(prefix=".staging-", dir=out))
         info = {"files": [], "animation_bytes": None}

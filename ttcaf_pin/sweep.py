@@ -706,7 +706,7 @@ def run_sweep(
     if out is not None:
         out = Path(out)
         if out.exists() and not out.is_dir():
-            raise ConfigurationError(f"out {out} exists and is not a folder")
+            raise ConfigurationError(f"cannot use {out} as the output folder: it is a file")
         vdir = out / "variants"
         for key, v in unique.items():
             rec = _load_done(vdir / f"{key}.json", v)
