@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from ttcaf_pin import registry
-from ttcaf_pin.contact import CONTACT_MODELS, ContactModel, Spring, register_contact_model
+from ttcaf_pin.contact import CONTACT_MODELS, Spring, register_contact_model
 from ttcaf_pin.controllers import CONTROLLERS, TTCAF, Controller, register_controller
 from ttcaf_pin.estimators import ESTIMATORS, NoEstimator, register_estimator
 from ttcaf_pin.exceptions import ConfigurationError, ScenarioError, UnknownName
