@@ -1,0 +1,97 @@
+"""Latency of one ``Controller.step`` in a running loop: percentiles per arm.
+
+A real 1 kHz loop cares about the worst step, not the median: this runs the
+closed loop (controller + simulated plant, the plant untimed) for ``--steps``
+samples per arm and estimator and times every ``step`` call on its own.
+Prints one JSON object: per arm and estimator, ``p50_us``, ``p99_us``,
+``p999_us``, ``max_us`` (microseconds), ``steps``, and how many steps exceeded
+the control period.
+
+    python benchmarks/bench_latency.py [--steps 3000] [--arms planar-2link ur5 panda]
+
+The first 200 steps are a warm-up and are not counted. Python's garbage
+collector stays on (as in a user's loop); ``--no-gc`` turns it off to see
+what it costs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import gc
+import json
+import time
+
+import numpy as np
+
+from ttcaf_pin import (
+    CosinePath,
+    ForceProfile,
+    Gains,
+    Plane,
+    Plant,
+    Spring,
+    TaskReference,
+    load_robot,
+    make_controller,
+    plan_joint_reference,
+)
+
+WARMUP = 200
+DT = 1e-3
+
+
+def _loop(name: str, estimator: str, steps: int) -> dict:
+    robot = load_robot(name)
+    q0 = robot.posture.copy()
+    p0 = robot.frame_position(q0)
+    n = -robot.frame_pose(q0).rotation[:, 2] if robot.nv >= 6 else np.array([-1.0, 0.0, 0.0])
+    plane = Plane(p0 - 0.001 * n, n)  # the tool presses a wall by ~1 mm
+    env = Spring(2000.0)
+    t_dir = np.cross(n, [0.0, 1.0, 0.0]) if abs(n[1]) < 0.9 else np.cross(n, [1.0, 0.0, 0.0])
+    t_dir /= np.linalg.norm(t_dir)
+    duration = (steps + WARMUP) * DT
+    path = CosinePath(plane.point, plane.point + 0.02 * t_dir, 4.0)
+    task = TaskReference(plane, path, ForceProfile(2.0, 1.0, 0.5), env)
+    traj = plan_joint_reference(robot, task, duration, 1.0 / DT, q0, check_limits=False)
+    gains = Gains.paper() if name == "planar-2link" else Gains.default_for(robot, traj.q[0])
+    ctrl = make_controller("ttcaf", robot, task, traj, gains=gains, estimator=estimator)
+    plant = Plant(robot, plane, env)
+    q, v = traj.q[0].copy(), traj.v[0].copy()
+    ctrl.reset(0.0, q, v)
+    lat = np.empty(steps + WARMUP)
+    clock = time.perf_counter_ns
+    for k in range(steps + WARMUP):
+        t = k * DT
+        t0 = clock()
+        tau = ctrl.step(t, q, v)
+        lat[k] = clock() - t0
+        for _ in range(5):
+            q, v = plant.step(q, v, tau, DT / 5, "rk4")
+    us = lat[WARMUP:] / 1e3
+    return {
+        "steps": int(us.size),
+        "p50_us": round(float(np.percentile(us, 50)), 1),
+        "p99_us": round(float(np.percentile(us, 99)), 1),
+        "p999_us": round(float(np.percentile(us, 99.9)), 1),
+        "max_us": round(float(us.max()), 1),
+        "over_period": int(np.count_nonzero(us > DT * 1e6)),
+    }
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--steps", type=int, default=3000)
+    ap.add_argument("--arms", nargs="+", default=["planar-2link", "ur5", "panda"])
+    ap.add_argument("--estimators", nargs="+", default=["fuzzy", "momentum"])
+    ap.add_argument("--no-gc", action="store_true", help="disable the garbage collector")
+    args = ap.parse_args()
+    if args.no_gc:
+        gc.disable()
+    out = {"control_period_us": DT * 1e6, "gc": not args.no_gc, "arms": {}}
+    for arm in args.arms:
+        out["arms"][arm] = {est: _loop(arm, est, args.steps) for est in args.estimators}
+    print(json.dumps(out, indent=1))
+
+
+if __name__ == "__main__":
+    main()
