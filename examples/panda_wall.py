@@ -6,7 +6,7 @@ contact point (``panda_hand_tcp``) slides 20 cm along y and back in 10 s at
 z = 0.4 m while pressing with ``f_d(t) = 5 + 2 sin(pi t)`` N. The environment
 is known (the controller's belief is the true spring), so the force comes from
 the reference penetration ``f_d / k`` and the estimator only has to cancel
-the contact force in the dynamics (SPEC section 3).
+the contact force in the dynamics (docs/theory.md, *The paper's scenario*).
 
 This example writes the scenario with the Python API (``Scenario.from_dict``
 takes exactly the layout of a scenario file; ``examples/ur5_table.toml`` shows

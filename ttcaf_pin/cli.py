@@ -1,6 +1,6 @@
 """Command line: ``ttcaf-pin robots | frames | paper | run | compare | sweep``.
 
-Exit codes (SPEC section 9): 0 success; 2 bad input, with one ``error: ...``
+Exit codes (docs/cli.md): 0 success; 2 bad input, with one ``error: ...``
 line on stderr and no traceback; 3 a simulation diverged (with its time).
 Set ``TTCAF_DEBUG=1`` to see the traceback of an error.
 """

@@ -3,7 +3,7 @@
 A :class:`Plane` is the environment's surface: a point ``p0`` and a unit
 **outward** normal ``n`` (towards the free side, i.e. towards the robot).
 A :class:`ContactModel` turns the contact point's position and velocity into
-the force **the robot applies to the environment** (SPEC convention (1')):
+the force **the robot applies to the environment** (convention (1'), docs/theory.md):
 
     delta     = (p0 - p) . n          penetration (m), > 0 in contact
     delta_dot = -pdot . n             penetration rate (m/s)
@@ -202,7 +202,7 @@ class Friction:
 
         f_t = (mu f_n tanh(|v_t| / v_eps) + viscous |v_t|) v_t / |v_t|
 
-    so the reaction ``-f_t`` on the robot opposes the sliding (SPEC 7). Zero
+    so the reaction ``-f_t`` on the robot opposes the sliding (docs/theory.md). Zero
     when the normal force is zero (no contact) or ``v_t = 0``.
 
     Args:

@@ -1,6 +1,6 @@
 """Force/position controllers: TTCAF and the rows of the paper's comparison.
 
-Every controller here is the same *inner tracking law* (SPEC section 4),
+Every controller here is the same *inner tracking law* (docs/theory.md),
 
     tau = M (qdd_d + Lambda e_dot) + h + (0.5 Mdot + K) r    [+ J^T f_hat + rho r]
 
@@ -12,7 +12,7 @@ information:
   (Remark 2.3). Force tracking comes from the reference penetration.
 * ``no-force`` (paper Fig. 5): the inner law alone.
 * ``sensor`` (paper Fig. 6): feed-forward of the measured force.
-* ``spr``, ``ttc``, ``ttca`` (SPEC section 5): a position-controlled arm (no
+* ``spr``, ``ttc``, ``ttca`` (docs/theory.md, *Baselines*): a position-controlled arm (no
   feed-forward) whose reference is pushed along the surface normal by an
   outer force loop fed by a force signal (sensor by default, any estimator on
   request).
@@ -140,7 +140,7 @@ class Gains:
 
 
 class ForceLoop:
-    """Outer force loop in velocity form (SPEC section 5).
+    """Outer force loop in velocity form (docs/theory.md, *Baselines*).
 
     Commands the reference penetration ``delta_c`` through
     ``u = d(delta_c)/dt`` from ``e_f = f_n - f_d`` (N):

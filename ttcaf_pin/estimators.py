@@ -1,16 +1,16 @@
 """Contact force estimators, interchangeable behind one interface.
 
 Every estimator returns ``f_hat`` (3,), world axes: the estimate of the force
-**the robot applies to the environment** (SPEC convention (1'),
+**the robot applies to the environment** (convention (1') of docs/theory.md,
 ``M a + h = tau - J^T f``), once per control sample. Built-ins, by registry
 name (:data:`ESTIMATORS`):
 
 - ``"fuzzy"``: :class:`FuzzyEstimator`, the paper's adaptive fuzzy estimator
-  (SPEC 4). Needs the contact plane (its inputs are the penetration and its
+  (docs/theory.md). Needs the contact plane (its inputs are the penetration and its
   rate) and the controller's ``r``; exact ``M``, ``h``, ``J`` are what its
   Lyapunov argument assumes, but it uses only ``J``.
 - ``"momentum"``: :class:`MomentumObserver`, the generalised momentum observer
-  (SPEC 6). Needs the model (``M``, ``h``, ``Mdot``, ``J``) and the applied
+  (docs/theory.md). Needs the model (``M``, ``h``, ``Mdot``, ``J``) and the applied
   torque; not the plane, not ``r``.
 - ``"sensor"``: :class:`SensorEstimator`, a (noisy, biased, low-passed) force
   sensor: needs the measured force.
@@ -230,7 +230,7 @@ PAPER_GAIN_RATIO = 1000.0 / 86.9
 
 @register_estimator
 class FuzzyEstimator(ForceEstimator):
-    """The paper's adaptive fuzzy force estimator (TTCAF, SPEC section 4).
+    """The paper's adaptive fuzzy force estimator (TTCAF, docs/theory.md).
 
     Normal component: inputs ``x = (delta, delta_dot)`` (penetration and its
     rate, from ``terms.p``, ``terms.pdot`` and the plane), the 5 x 5 layout
@@ -499,7 +499,7 @@ class FuzzyEstimator(ForceEstimator):
 # ------------------------------------------------------------------- momentum
 @register_estimator
 class MomentumObserver(ForceEstimator):
-    """Generalised momentum observer (De Luca et al.), discrete form of SPEC 6.
+    """Generalised momentum observer (De Luca et al.), discrete form (docs/theory.md).
 
     With ``p = M v`` and ``beta = g - C^T v = h - Mdot v`` (since ``h = C v + g``
     and ``Mdot = C + C^T``):

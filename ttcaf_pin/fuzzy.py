@@ -1,6 +1,6 @@
 """Zero-order Takagi-Sugeno fuzzy systems with Gaussian sets (the TTCAF estimator's core).
 
-The paper's fuzzy system (SPEC section 4): ``n`` inputs, each with a few
+The paper's fuzzy system (docs/theory.md, *The fuzzy estimator*): ``n`` inputs, each with a few
 Gaussian sets ``mu(x) = exp(-((x - c) / sigma)^2)``; one rule per element of
 the full grid of sets (``N = prod_i n_i`` rules); singleton fuzzifier,
 product inference and centre-average defuzzifier, so that
@@ -286,7 +286,7 @@ class RuleTable:
         return "\n".join(lines)
 
 
-#: The paper's Table 1: rows ``delta_dot`` NM..PM, columns ``delta`` VS..VL (SPEC section 4).
+#: The paper's Table 1: rows ``delta_dot`` NM..PM, columns ``delta`` VS..VL (docs/theory.md).
 PAPER_RULES = RuleTable(
     row_input="delta_dot",
     row_labels=PAPER_RATE_LABELS,
@@ -305,7 +305,7 @@ PAPER_RULES = RuleTable(
 def label_values_evenly(labels: Sequence[str], lo: float, hi: float) -> dict[str, float]:
     """Map output labels to values evenly spaced over ``[lo, hi]`` (first label -> ``lo``).
 
-    ``label_values_evenly(PAPER_FORCE_LABELS, 0, f_max)`` is SPEC's map
+    ``label_values_evenly(PAPER_FORCE_LABELS, 0, f_max)`` is the documented map (docs/theory.md)
     ``VS = 0, S, M, L, VL = f_max``.
     """
     labels = tuple(labels)
@@ -519,7 +519,7 @@ def paper_fuzzy_system(
     width_delta: float = 0.6,
     width_v: float = 0.7,
 ) -> FuzzySystem:
-    """The paper's 5 x 5 layout (its Fig. 4 is lost; evenly spaced centres, SPEC 4).
+    """The paper's 5 x 5 layout (its Fig. 4 is lost; evenly spaced centres, docs/theory.md).
 
     Inputs, in this order: ``delta`` (m) with VS, S, M, L, VL over
     ``[0, delta_max]`` and ``delta_dot`` (m/s) with NM, NS, ZE, PS, PM over

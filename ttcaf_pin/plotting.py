@@ -13,9 +13,9 @@ pyplot's figure manager, nothing leaks between calls, and any backend works
 - :func:`compare_figure`: Fig. 8, f_d against f and the force error of
   several controllers over the steady-state window.
 
-Forces are normal components (``f_n = -f . n``, SPEC section 1) and the force
+Forces are normal components (``f_n = -f . n``, docs/theory.md) and the force
 error is ``e_f = f_d_n - f_n``; in percent it is relative to ``max f_d`` over
-the window, the SPEC's *peak force error %*.
+the window, the *peak force error %* of docs/theory.md.
 
 The result objects are duck-typed: ``t``, ``q_angles``, ``q_d_angles``,
 ``v``, ``v_d``, ``e``, ``edot``, ``tau``, ``f_n``, ``f_hat_n``, ``f_d_n``,

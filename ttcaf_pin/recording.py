@@ -21,7 +21,7 @@ The scene (all world coordinates):
   ``p_ref``, **red** the actual ``p``;
 - a legend with the run's name, controller, estimator and the replay time.
 
-Recording follows the trick of SPEC section 8: for frame ``k`` the
+Pinocchio's Meshcat visualizer has no recorder; for frame ``k`` the
 visualizer's viewer is swapped for ``meshcat.animation.Animation.at_frame``
 while ``display(q)`` and the arrow transforms are called, then the animation
 is attached with ``set_animation`` and the scene is serialised.

@@ -1,6 +1,6 @@
 """From a surface path and a desired force profile to the joint reference.
 
-The chain (SPEC section 3):
+The chain (docs/theory.md, *The paper's scenario*):
 
 1. :class:`CosinePath` gives the point on the surface, ``path(t)``;
 2. :class:`ForceProfile` gives the desired normal force ``f_d(t) >= 0``;

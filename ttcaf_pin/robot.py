@@ -375,7 +375,7 @@ class Robot:
         """Joint acceleration of ``M a + h = tau - J^T f`` (``aba``).
 
         ``f`` is the world force the contact point applies to the environment
-        (SPEC convention (1')). ``J`` is the linear contact Jacobian at ``q``
+        (convention (1'), docs/theory.md). ``J`` is the linear contact Jacobian at ``q``
         (computed if not given).
         """
         if f is not None:
@@ -576,7 +576,7 @@ def load_robot(
     if posture is None or posture.size != model.nq:
         posture = pin.neutral(model)
     if lock_ids:
-        # Locked joints sit at their neutral value (SPEC 9), whatever the load
+        # Locked joints sit at their neutral value (robot.locked_joints), whatever the load
         # route: example-robot-data's q0 opens the panda's fingers by 1 mm.
         q_lock = posture.copy()
         neutral = pin.neutral(model)

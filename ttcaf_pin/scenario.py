@@ -2,7 +2,7 @@
 
 A :class:`Scenario` is one contact task: robot, surface, environment, path and
 force profile, controller, estimator, simulation settings. The TOML file of
-SPEC section 9, the Python API and the CLI are three views of it:
+docs/scenario.md, the Python API and the CLI are three views of it:
 
     sc = Scenario.from_toml("wall.toml")        # or paper_scenario(), or Scenario(...)
     result = sc.run()                            # a simulation.Result
@@ -67,7 +67,7 @@ __all__ = [
     "set_dotted",
 ]
 
-#: The paper preset, as a scenario file (SPEC section 3).
+#: The paper preset, as a scenario file (docs/theory.md, *The paper's scenario*).
 PAPER_TOML = """\
 name = "paper"
 duration = 20.0
@@ -755,7 +755,7 @@ def load_scenario(spec) -> Scenario:
 
 
 def paper_scenario(controller: str = "ttcaf", force_frequency: float = 1.0, **dotted) -> Scenario:
-    """The paper preset (SPEC section 3): planar-2link against the wall at x = 1.2 m.
+    """The paper preset (docs/theory.md): planar-2link against the wall at x = 1.2 m.
 
     ``force_frequency = 0.5`` gives the paper's other reading, ``0.3 + 0.2 sin(pi t)``.
     Extra dotted keys override anything (``**{"simulation.control_rate": 500.0}``).

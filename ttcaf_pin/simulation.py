@@ -1,6 +1,6 @@
 """Closed-loop simulation: plant, integrators, sampled control, :class:`Result`.
 
-The plant is ``M(q) a + h(q, v) = tau - J(q)^T f`` (SPEC (1')) through
+The plant is ``M(q) a + h(q, v) = tau - J(q)^T f`` (convention (1'), docs/theory.md) through
 Pinocchio's ``aba``, with ``f`` the contact model's force at the current
 state. The controller is sampled at ``control_rate`` with a zero-order hold;
 between samples the plant is integrated with ``substeps`` steps of RK4 or
@@ -170,7 +170,7 @@ class Plant:
 
 
 def compute_metrics(t, f_n, f_d_n, f, f_hat, p, p_ref, window) -> dict:
-    """SPEC section 3's metrics over ``window = (t0, t1)``.
+    """The metrics of docs/theory.md (*Metrics*) over ``window = (t0, t1)``.
 
     ``force_error_peak_pct = 100 max|f_d - f_n| / max f_d`` and
     ``force_error_rms_pct = 100 rms(f_d - f_n) / rms(f_d)`` over the window;
