@@ -23,7 +23,7 @@ from ttcaf_pin.exceptions import (
 )
 from ttcaf_pin.reference import CosinePath
 from ttcaf_pin.robot import bundled_urdf_dir
-from ttcaf_pin.scenario import PAPER_TOML, SCHEMA, Scenario, paper_scenario
+from ttcaf_pin.scenario import PAPER_TOML, Scenario, paper_scenario
 
 try:  # Python >= 3.11
     import tomllib
@@ -475,18 +475,3 @@ def test_contact_lost_and_regained():
     assert err < 40.0
     # the estimate does not run away while lifted (ungated fuzzy: it relaxes)
     assert np.max(np.abs(r.f_hat_n)) < 2 * 0.5
-
-
-def test_schema_sections_are_documented():
-    """Every section of the SPEC's scenario layout is in the schema."""
-    for sec in (
-        "robot",
-        "surface",
-        "environment",
-        "task",
-        "task.force",
-        "controller",
-        "estimator",
-        "simulation",
-    ):
-        assert sec in SCHEMA

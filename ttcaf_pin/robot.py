@@ -362,8 +362,9 @@ class Robot:
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(p, pdot, J)`` of the contact point only (cheaper than :meth:`compute`).
 
-        Used by the plant at every integrator stage. Arrays are fresh copies
-        for ``p``/``pdot``; ``J`` is the (3 x nv) linear Jacobian.
+        For callers that need only the contact point (the plant has its own
+        per-stage path). Arrays are fresh copies for ``p``/``pdot``; ``J`` is
+        the (3 x nv) linear Jacobian.
         """
         m, d, fid = self.model, self.data, self.frame_id
         pin.computeJointJacobians(m, d, q)

@@ -95,7 +95,9 @@ type = "fuzzy"
 """
 
 # ----------------------------------------------------------------- schema
-# key -> (kind, required, constraint). kinds: str, num, int, bool, vec3, nums, strs, any
+# key -> (kind, required, constraint). kinds: number, integer, string, boolean, vec3,
+# numbers, strings, table (a sub-table), substeps (an integer >= 1 or "auto").
+# Constraints: positive, non-negative, or None. Document each key in KEY_DOCS.
 _NUM, _INT, _STR, _BOOL = "number", "integer", "string", "boolean"
 _VEC3, _NUMS, _STRS = "vec3", "numbers", "strings"
 _POS, _NONNEG = "positive", "non-negative"
