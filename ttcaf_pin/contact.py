@@ -37,6 +37,7 @@ from collections.abc import Mapping
 from typing import Any, ClassVar, TypeVar
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .exceptions import ConfigurationError, UnknownName
 from .registry import Registry, init_params
@@ -123,7 +124,7 @@ class Plane:
 
     __slots__ = ("_point", "_normal", "_tangents", "_n", "_d")
 
-    def __init__(self, point, normal):
+    def __init__(self, point: ArrayLike, normal: ArrayLike):
         p0 = _vector3("point", point, "Plane")
         n = _vector3("normal", normal, "Plane")
         norm = float(np.linalg.norm(n))

@@ -342,7 +342,7 @@ class Controller:
         t: float,
         q: np.ndarray,
         v: np.ndarray,
-        f_measured=None,
+        f_measured: np.ndarray | None = None,
         *,
         dt: float | None = None,
         tau_measured: np.ndarray | None = None,

@@ -29,6 +29,7 @@ from dataclasses import dataclass
 from typing import Any, ClassVar, TypeVar
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .contact import Plane
 from .exceptions import ConfigurationError
@@ -133,8 +134,8 @@ class ForceEstimator(ABC):
         robot: Robot,
         plane: Plane,
         dt: float,
-        q,
-        v,
+        q: ArrayLike,
+        v: ArrayLike,
         hints: TaskHints | None = None,
     ) -> None:
         """Prepare for a run; called once before the first sample.

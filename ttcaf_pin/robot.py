@@ -23,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
+from numpy.typing import ArrayLike
 
 from .exceptions import ConfigurationError, FrameNotFound, RobotNotFound, URDFError
 
@@ -505,7 +506,7 @@ def load_robot(
     *,
     package_dirs: list[str | os.PathLike] | None = None,
     locked_joints: list[str] | None = None,
-    gravity=None,
+    gravity: ArrayLike | None = None,
 ) -> Robot:
     """Load an arm by bundled name, example-robot-data name, or URDF path.
 

@@ -22,6 +22,7 @@ from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
+from numpy.typing import ArrayLike
 
 from .contact import ContactModel, Plane
 from .controllers import Controller
@@ -347,11 +348,11 @@ def simulate(
     contact: ContactModel,
     controller: Controller,
     config: SimulationConfig,
-    q0,
-    v0=None,
+    q0: ArrayLike,
+    v0: ArrayLike | None = None,
     *,
     name: str = "run",
-    window=None,
+    window: tuple[float, float] | None = None,
     progress: bool = False,
 ) -> Result:
     """Run the closed loop and return the :class:`Result`.
@@ -363,7 +364,8 @@ def simulate(
         controller: A controller built on the same robot; its trajectory sets
             the sample period, which must match ``config.control_rate``.
         config: Duration, rates, integrator, noise.
-        q0, v0: Initial Pinocchio configuration and velocity.
+        q0: Initial Pinocchio configuration (nq).
+        v0: Initial velocity (nv, rad/s or m/s); default zero.
         window: Metrics window ``(t0, t1)``; default ``[T/2, T]``.
         progress: Show a tqdm bar on a terminal for runs over about a second.
 

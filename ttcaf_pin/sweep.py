@@ -52,6 +52,7 @@ import time
 import uuid
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 from .exceptions import ConfigurationError, ScenarioError
 
@@ -665,15 +666,15 @@ def _progress_bar(total: int, initial: int, enabled: bool):
 
 
 def run_sweep(
-    spec_or_path,
-    executor=None,
+    spec_or_path: str | os.PathLike | dict | SweepSpec,
+    executor: str | cf.Executor | Any | None = None,
     workers: int | None = None,
-    out=None,
+    out: str | os.PathLike | None = None,
     *,
     scheduler: str | None = None,
     progress: bool = False,
     as_frame: bool = False,
-):
+) -> SweepTable | Any:
     """Run every variant of a sweep; returns the table (one row per variant).
 
     Args:
@@ -689,9 +690,9 @@ def run_sweep(
         as_frame: Return a pandas DataFrame (``df.attrs["stats"]``).
 
     Returns:
-        A :class:`SweepTable`: rows with the axis values, the scalar metrics
-        and ``error`` (None when the variant ran); ``.stats`` counts the
-        variants run now, reused, failed.
+        The table, one row per variant with the axis values, the scalar
+            metrics and ``error`` (None when the variant ran); ``.stats``
+            counts the variants run now, reused, failed.
 
     Raises:
         ScenarioError: The sweep file or a variant is invalid (before anything runs).
