@@ -162,22 +162,22 @@ class Plane:
         """Orthonormal tangent basis (3 x 2), ``t1 x t2 = n`` (read-only)."""
         return self._tangents
 
-    def penetration(self, p) -> float:
+    def penetration(self, p: ArrayLike) -> float:
         """``delta = (p0 - p) . n`` (m): > 0 inside the environment."""
         nx, ny, nz = self._n
         return self._d - (float(p[0]) * nx + float(p[1]) * ny + float(p[2]) * nz)
 
-    def penetration_rate(self, pdot) -> float:
+    def penetration_rate(self, pdot: ArrayLike) -> float:
         """``delta_dot = -pdot . n`` (m/s): > 0 when moving into the environment."""
         nx, ny, nz = self._n
         return -(float(pdot[0]) * nx + float(pdot[1]) * ny + float(pdot[2]) * nz)
 
-    def tangential_velocity(self, pdot) -> np.ndarray:
+    def tangential_velocity(self, pdot: ArrayLike) -> np.ndarray:
         """Sliding velocity ``pdot - (pdot . n) n`` (3,), m/s."""
         pdot = np.asarray(pdot, dtype=float)
         return pdot - float(pdot @ self._normal) * self._normal
 
-    def project(self, p) -> np.ndarray:
+    def project(self, p: ArrayLike) -> np.ndarray:
         """Closest point of the plane to ``p`` (3,), m."""
         p = np.asarray(p, dtype=float)
         return p + self.penetration(p) * self._normal
@@ -378,7 +378,9 @@ class ContactModel(ABC):
             that would pull, e.g. a damper during fast separation, is clamped at 0).
         """
 
-    def force(self, plane: Plane, p, pdot) -> tuple[np.ndarray, float, float]:
+    def force(
+        self, plane: Plane, p: np.ndarray, pdot: np.ndarray
+    ) -> tuple[np.ndarray, float, float]:
         """World force the robot applies to the environment at contact point ``p``.
 
         Args:
@@ -602,7 +604,7 @@ CONTACT_MODELS: Registry[ContactModel] = Registry("contact model", ContactModel)
 _C = TypeVar("_C", bound=type)
 
 
-def register_contact_model(cls: _C | None = None, *, replace: bool = False):
+def register_contact_model(cls: _C | None = None, *, replace: bool = False) -> Any:
     """Class decorator: add a :class:`ContactModel` subclass to :data:`CONTACT_MODELS`.
 
     ``@register_contact_model`` or ``@register_contact_model(replace=True)``

@@ -30,6 +30,7 @@ from dataclasses import dataclass
 from typing import Any, ClassVar, TypeVar
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .estimators import ForceEstimator, make_estimator
 from .exceptions import ConfigurationError, InvalidSample, NotReady, UnknownName
@@ -291,7 +292,7 @@ class Controller:
                 out.update(gamma=fl.gamma, c_hat0=fl.c_hat0)
         return out
 
-    def reset(self, t0: float, q, v) -> None:
+    def reset(self, t0: float, q: ArrayLike, v: ArrayLike) -> None:
         """Prepare for a run starting at ``t0`` (s) from the measured ``(q, v)``.
 
         Call it once before the first :meth:`step` (and again to restart).
@@ -504,7 +505,7 @@ CONTROLLERS: Registry[Controller] = Registry("controller", Controller)
 _K = TypeVar("_K", bound=type)
 
 
-def register_controller(cls: _K | None = None, *, replace: bool = False):
+def register_controller(cls: _K | None = None, *, replace: bool = False) -> Any:
     """Class decorator: make a :class:`Controller` subclass available by its ``name``.
 
     ``@register_controller`` or ``@register_controller(replace=True)`` (to

@@ -196,7 +196,7 @@ ESTIMATORS: Registry[ForceEstimator] = Registry("estimator", ForceEstimator)
 _E = TypeVar("_E", bound=type)
 
 
-def register_estimator(cls: _E | None = None, *, replace: bool = False):
+def register_estimator(cls: _E | None = None, *, replace: bool = False) -> Any:
     """Class decorator: add a :class:`ForceEstimator` subclass to :data:`ESTIMATORS`.
 
     ``@register_estimator`` or ``@register_estimator(replace=True)`` (to

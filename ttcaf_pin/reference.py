@@ -23,6 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
+from numpy.typing import ArrayLike
 
 from .contact import ContactModel, Plane
 from .estimators import TaskHints
@@ -226,13 +227,13 @@ def _task_jacobian(robot: Robot, q, dim: int) -> np.ndarray:
 
 def inverse_kinematics(
     robot: Robot,
-    p_target,
-    R_target=None,
-    q_seed=None,
+    p_target: ArrayLike,
+    R_target: ArrayLike | None = None,
+    q_seed: ArrayLike | None = None,
     *,
     tol: float = 1e-11,
     max_iter: int = 100,
-    posture=None,
+    posture: ArrayLike | None = None,
     posture_gain: float = 0.0,
 ) -> np.ndarray:
     """Newton inverse kinematics of the contact frame (Pinocchio ``q``).
@@ -291,7 +292,7 @@ def plan_joint_reference(
     task: TaskReference,
     duration: float,
     rate: float,
-    q_start,
+    q_start: ArrayLike,
     *,
     posture_gain: float = 1.0,
     check_limits: bool = True,

@@ -169,7 +169,7 @@ class Registry(MutableMapping[str, type[T]], Generic[T]):
         return cls
 
     # ------------------------------------------------------------- use
-    def register(self, cls: type[T] | None = None, *, replace: bool = False):
+    def register(self, cls: type[T] | None = None, *, replace: bool = False) -> Any:
         """Add ``cls`` under ``cls.name``; usable as ``@register`` or ``@register(replace=True)``.
 
         Raises:

@@ -295,7 +295,7 @@ class Robot:
         ``q1 - q0`` is the configuration difference."""
         return self._all_plain
 
-    def q_from_angles(self, angles) -> np.ndarray:
+    def q_from_angles(self, angles: ArrayLike) -> np.ndarray:
         """Pinocchio configuration (nq) from one angle/position per dof (nv)."""
         a = np.asarray(angles, dtype=float).reshape(-1)
         if a.size != self.nv:
@@ -313,7 +313,7 @@ class Robot:
                 q[iq], q[iq + 1] = np.cos(a[iv]), np.sin(a[iv])
         return q
 
-    def angles_from_q(self, q) -> np.ndarray:
+    def angles_from_q(self, q: ArrayLike) -> np.ndarray:
         """One angle/position per dof (nv) from a Pinocchio configuration (nq)."""
         q = np.asarray(q, dtype=float)
         if self._all_plain:
@@ -323,13 +323,13 @@ class Robot:
             a[iv] = q[iq] if kind == 0 else np.arctan2(q[iq + 1], q[iq])
         return a
 
-    def difference(self, q0, q1) -> np.ndarray:
+    def difference(self, q0: np.ndarray, q1: np.ndarray) -> np.ndarray:
         """Tangent vector ``q1 - q0`` (nv), ``pin.difference``."""
         if self._all_plain:
             return q1 - q0
         return pin.difference(self.model, q0, q1)
 
-    def integrate(self, q, dv) -> np.ndarray:
+    def integrate(self, q: np.ndarray, dv: np.ndarray) -> np.ndarray:
         """Configuration ``q + dv`` (nq), ``pin.integrate``."""
         if self._all_plain:
             return q + dv
@@ -373,7 +373,14 @@ class Robot:
         J = pin.getFrameJacobian(m, d, fid, pin.LOCAL_WORLD_ALIGNED)[:3]
         return d.oMf[fid].translation.copy(), J @ v, J
 
-    def forward_dynamics(self, q, v, tau, f=None, J=None) -> np.ndarray:
+    def forward_dynamics(
+        self,
+        q: np.ndarray,
+        v: np.ndarray,
+        tau: np.ndarray,
+        f: np.ndarray | None = None,
+        J: np.ndarray | None = None,
+    ) -> np.ndarray:
         """Joint acceleration of ``M a + h = tau - J^T f`` (``aba``).
 
         ``f`` is the world force the contact point applies to the environment
@@ -386,22 +393,22 @@ class Robot:
             tau = tau - J.T @ f
         return pin.aba(self.model, self.data, q, v, tau)
 
-    def frame_jacobian(self, q) -> np.ndarray:
+    def frame_jacobian(self, q: np.ndarray) -> np.ndarray:
         """Linear contact Jacobian (3 x nv) at ``q``, world axes."""
         return pin.computeFrameJacobian(
             self.model, self.data, q, self.frame_id, pin.LOCAL_WORLD_ALIGNED
         )[:3]
 
-    def frame_pose(self, q) -> pin.SE3:
+    def frame_pose(self, q: np.ndarray) -> pin.SE3:
         """Placement of the contact frame in world at ``q`` (a copy)."""
         pin.framesForwardKinematics(self.model, self.data, q)
         return pin.SE3(self.data.oMf[self.frame_id])
 
-    def frame_position(self, q) -> np.ndarray:
+    def frame_position(self, q: np.ndarray) -> np.ndarray:
         """Position of the contact point in world at ``q`` (m)."""
         return self.frame_pose(q).translation.copy()
 
-    def gravity_torque(self, q) -> np.ndarray:
+    def gravity_torque(self, q: np.ndarray) -> np.ndarray:
         """Generalised gravity ``g(q)`` (nv)."""
         return pin.computeGeneralizedGravity(self.model, self.data, q).copy()
 

@@ -24,6 +24,7 @@ from __future__ import annotations
 import copy
 import difflib
 import math
+import os
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -44,7 +45,7 @@ from .reference import (
 )
 from .registry import Registry, init_params, install_plugins, plugin_payload
 from .robot import BUNDLED_ROBOTS, load_robot
-from .simulation import INTEGRATORS, SimulationConfig, simulate
+from .simulation import INTEGRATORS, Result, SimulationConfig, simulate
 
 try:  # Python >= 3.11
     import tomllib
@@ -668,7 +669,7 @@ class Scenario:
         except ConfigurationError as exc:
             raise self._err(str(exc), "controller") from None
 
-    def run(self, *, progress: bool = False):
+    def run(self, *, progress: bool = False) -> Result:
         """Build and simulate; returns a :class:`~ttcaf_pin.simulation.Result`."""
         b = self.build()
         window = tuple(self.window) if self.window else None
@@ -724,7 +725,7 @@ def install_plugins_in_worker(payload: bytes | None) -> None:
     install_plugins(payload, REGISTRIES)
 
 
-def read_toml(path, what: str = "scenario") -> dict:
+def read_toml(path: str | os.PathLike, what: str = "scenario") -> dict:
     """Parse a TOML file; a missing file or bad TOML is a :class:`ScenarioError` naming it."""
     path = Path(path)
     if not path.is_file():
@@ -737,7 +738,7 @@ def read_toml(path, what: str = "scenario") -> dict:
         raise ScenarioError("not a text file", file=str(path)) from None
 
 
-def set_dotted(d: dict, key: str, val) -> None:
+def set_dotted(d: dict, key: str, val: Any) -> None:
     """Set ``d["a"]["b"] = val`` for ``key = "a.b"`` (creating tables)."""
     parts = key.split(".")
     cur = d
@@ -749,7 +750,7 @@ def set_dotted(d: dict, key: str, val) -> None:
     cur[parts[-1]] = val
 
 
-def load_scenario(spec) -> Scenario:
+def load_scenario(spec: str | os.PathLike) -> Scenario:
     """``"paper"`` or a path to a scenario file."""
     if str(spec) == "paper":
         return paper_scenario()

@@ -110,7 +110,9 @@ class Plant:
         pin.framesForwardKinematics(self.model, self.data, pin.neutral(self.model))
         self._p = self.data.oMf[self.fid].translation  # a view, updated in place
 
-    def contact_force(self, q, v):
+    def contact_force(
+        self, q: np.ndarray, v: np.ndarray
+    ) -> tuple[np.ndarray, float, float, np.ndarray]:
         """``(f, delta, delta_dot, J)`` at ``(q, v)``: world force the robot applies."""
         m, d, fid = self.model, self.data, self.fid
         pin.computeJointJacobians(m, d, q)
@@ -119,14 +121,16 @@ class Plant:
         f, delta, ddot = self.contact.force(self.plane, self._p, J @ v)
         return f, delta, ddot, J
 
-    def acceleration(self, q, v, tau) -> np.ndarray:
+    def acceleration(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """Joint acceleration (nv) of the plant at ``(q, v)`` under ``tau``."""
         f, delta, _, J = self.contact_force(q, v)
         if delta > 0.0:
             tau = tau - f @ J  # f @ J == J^T f, without a strided transpose
         return pin.aba(self.model, self.data, q, v, tau)
 
-    def step(self, q, v, tau, h: float, integrator: str):
+    def step(
+        self, q: np.ndarray, v: np.ndarray, tau: np.ndarray, h: float, integrator: str
+    ) -> tuple[np.ndarray, np.ndarray]:
         """Advance ``(q, v)`` by ``h`` seconds under constant ``tau``."""
         if integrator == "rk4":
             acc, plain, hh = self.acceleration, self._plain, 0.5 * h
@@ -159,7 +163,7 @@ class Plant:
         q_new = q + h * v_new if self._plain else pin.integrate(self.model, q, h * v_new)
         return q_new, v_new
 
-    def effective_mass(self, q) -> float:
+    def effective_mass(self, q: np.ndarray) -> float:
         """Mass (kg) the contact sees along the normal, ``1 / (n^T J M^-1 J^T n)``."""
         m, d = self.model, self.data
         pin.computeMinverse(m, d, q)
@@ -246,7 +250,7 @@ class Result:
         """The metrics (JSON-ready)."""
         return json.loads(json.dumps(self.metrics, default=_json_default))
 
-    def to_npz(self, path) -> Path:
+    def to_npz(self, path: str | os.PathLike) -> Path:
         """Write the log as a compressed ``.npz`` (one array per :attr:`LOG_KEYS`)."""
         path = Path(path)
         np.savez_compressed(path, **{k: getattr(self, k) for k in self.LOG_KEYS})
@@ -264,7 +268,15 @@ class Result:
 
         return record_animation(self, fps=fps)
 
-    def save(self, out_dir, *, figures=True, animation=True, formats=("png",), fps=30.0) -> dict:
+    def save(
+        self,
+        out_dir: str | os.PathLike,
+        *,
+        figures: bool = True,
+        animation: bool = True,
+        formats: tuple[str, ...] = ("png",),
+        fps: float = 30.0,
+    ) -> dict:
         """Write ``metrics.json``, ``log.npz``, figures and ``animation.html`` to ``out_dir``.
 
         Everything is first written to a staging folder next to ``out_dir``
