@@ -202,7 +202,9 @@ class Controller:
         force_loop: Optional :class:`ForceLoop` (outer loop on the estimate).
 
     After each :meth:`step`, ``f_hat``, ``e``, ``edot``, ``q_d``, ``v_d``,
-    ``delta_c`` and ``saturated`` describe that sample.
+    ``delta_c`` and ``saturated`` describe that sample. ``f_hat`` may be the
+    estimator's own buffer, rewritten by the next step: copy it to keep it.
+    The torque :meth:`step` returns is a new array each time.
     """
 
     name: ClassVar[str] = ""

@@ -240,9 +240,9 @@ class Result:
             "duration": float(config.duration),
             "control_rate": float(config.control_rate),
             "integrator": config.integrator,
-            "substeps": extra.pop("substeps"),
+            "substeps": extra["substeps"],
             "saturated_samples": int(np.count_nonzero(self.saturated)),
-            **extra,
+            **{k: v for k, v in extra.items() if k != "substeps"},  # (not popped: the caller's)
         }
 
     # ------------------------------------------------------------ export
