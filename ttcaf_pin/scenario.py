@@ -518,10 +518,6 @@ class Scenario:
         of the controller class (a registered user controller takes its own)."""
         return {k: v for k, v in self.controller.items() if k not in SCHEMA["controller"]}
 
-    def plugin_names(self) -> list[tuple[Registry, list[str]]]:
-        """``(registry, names)`` of the classes this scenario uses."""
-        return _plugin_names(self.to_dict())
-
     # ------------------------------------------------------------ building
     def resolve_path(self, p: str) -> str:
         """A path of the file (``robot.urdf``, ...) resolved against the file's folder."""
