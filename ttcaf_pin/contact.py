@@ -3,7 +3,7 @@
 A :class:`Plane` is the environment's surface: a point ``p0`` and a unit
 **outward** normal ``n`` (towards the free side, i.e. towards the robot).
 A :class:`ContactModel` turns the contact point's position and velocity into
-the force **the robot applies to the environment** (SPEC convention (1')):
+the force **the robot applies to the environment** (convention (1'), docs/theory.md):
 
     delta     = (p0 - p) . n          penetration (m), > 0 in contact
     delta_dot = -pdot . n             penetration rate (m/s)
@@ -31,15 +31,16 @@ contact oscillator, roughly ``dt < 2.83 / sqrt(k / m_eff)`` for RK4.
 
 from __future__ import annotations
 
-import inspect
 import math
 from abc import ABC, abstractmethod
 from collections.abc import Mapping
 from typing import Any, ClassVar, TypeVar
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .exceptions import ConfigurationError, UnknownName
+from .registry import Registry, init_params
 
 __all__ = [
     "Plane",
@@ -123,7 +124,7 @@ class Plane:
 
     __slots__ = ("_point", "_normal", "_tangents", "_n", "_d")
 
-    def __init__(self, point, normal):
+    def __init__(self, point: ArrayLike, normal: ArrayLike):
         p0 = _vector3("point", point, "Plane")
         n = _vector3("normal", normal, "Plane")
         norm = float(np.linalg.norm(n))
@@ -161,22 +162,22 @@ class Plane:
         """Orthonormal tangent basis (3 x 2), ``t1 x t2 = n`` (read-only)."""
         return self._tangents
 
-    def penetration(self, p) -> float:
+    def penetration(self, p: ArrayLike) -> float:
         """``delta = (p0 - p) . n`` (m): > 0 inside the environment."""
         nx, ny, nz = self._n
         return self._d - (float(p[0]) * nx + float(p[1]) * ny + float(p[2]) * nz)
 
-    def penetration_rate(self, pdot) -> float:
+    def penetration_rate(self, pdot: ArrayLike) -> float:
         """``delta_dot = -pdot . n`` (m/s): > 0 when moving into the environment."""
         nx, ny, nz = self._n
         return -(float(pdot[0]) * nx + float(pdot[1]) * ny + float(pdot[2]) * nz)
 
-    def tangential_velocity(self, pdot) -> np.ndarray:
+    def tangential_velocity(self, pdot: ArrayLike) -> np.ndarray:
         """Sliding velocity ``pdot - (pdot . n) n`` (3,), m/s."""
         pdot = np.asarray(pdot, dtype=float)
         return pdot - float(pdot @ self._normal) * self._normal
 
-    def project(self, p) -> np.ndarray:
+    def project(self, p: ArrayLike) -> np.ndarray:
         """Closest point of the plane to ``p`` (3,), m."""
         p = np.asarray(p, dtype=float)
         return p + self.penetration(p) * self._normal
@@ -202,7 +203,7 @@ class Friction:
 
         f_t = (mu f_n tanh(|v_t| / v_eps) + viscous |v_t|) v_t / |v_t|
 
-    so the reaction ``-f_t`` on the robot opposes the sliding (SPEC 7). Zero
+    so the reaction ``-f_t`` on the robot opposes the sliding (docs/theory.md). Zero
     when the normal force is zero (no contact) or ``v_t = 0``.
 
     Args:
@@ -377,7 +378,9 @@ class ContactModel(ABC):
             that would pull, e.g. a damper during fast separation, is clamped at 0).
         """
 
-    def force(self, plane: Plane, p, pdot) -> tuple[np.ndarray, float, float]:
+    def force(
+        self, plane: Plane, p: np.ndarray, pdot: np.ndarray
+    ) -> tuple[np.ndarray, float, float]:
         """World force the robot applies to the environment at contact point ``p``.
 
         Args:
@@ -560,7 +563,7 @@ class ContactModel(ABC):
         it is not a method) or ``_x``. Built-ins override it.
         """
         out = {}
-        for pname in _init_params(type(self)):
+        for pname in init_params(type(self)):
             if pname == "friction":
                 continue
             val = getattr(self, pname, None)
@@ -595,89 +598,23 @@ class ContactModel(ABC):
 
 
 # ------------------------------------------------------------------- registry
-#: Contact models by registry name.
-CONTACT_MODELS: dict[str, type[ContactModel]] = {}
+#: Contact models by registry name (a :class:`~ttcaf_pin.registry.Registry`).
+CONTACT_MODELS: Registry[ContactModel] = Registry("contact model", ContactModel)
 
 _C = TypeVar("_C", bound=type)
 
 
-def _init_params(cls: type) -> list[str]:
-    """Names of the keyword-able constructor parameters of ``cls``."""
-    sig = inspect.signature(cls.__init__)
-    return [
-        p.name
-        for p in list(sig.parameters.values())[1:]
-        if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)
-    ]
-
-
-def _register(kind: str, registry: dict, base: type, cls: _C) -> _C:
-    if not (isinstance(cls, type) and issubclass(cls, base)):
-        raise ConfigurationError(
-            f"can only register a {base.__name__} subclass as a {kind}, got {cls!r}"
-        )
-    name = getattr(cls, "name", "")
-    if not isinstance(name, str) or not name:
-        raise ConfigurationError(
-            f"{cls.__name__} needs a non-empty class attribute 'name' to be registered"
-        )
-    if inspect.isabstract(cls):
-        missing = ", ".join(sorted(cls.__abstractmethods__))
-        raise ConfigurationError(
-            f"{cls.__name__} cannot be registered: abstract method(s) {missing}"
-        )
-    old = registry.get(name)
-    if (
-        old is not None
-        and old is not cls
-        and (
-            old.__module__,
-            old.__qualname__,
-        )
-        != (cls.__module__, cls.__qualname__)
-    ):
-        raise ConfigurationError(
-            f"{kind} name {name!r} is already registered by {old.__module__}.{old.__qualname__}"
-        )
-    registry[name] = cls  # same class re-registered (module reload): replace
-    return cls
-
-
-def _instantiate(kind: str, registry: Mapping[str, type], name: str, params: dict):
-    """Build ``registry[name](**params)`` with errors that list the valid choices."""
-    if name not in registry:
-        raise UnknownName(kind, name, list(registry))
-    cls = registry[name]
-    valid = _init_params(cls)
-    for key in params:
-        if key not in valid:
-            raise ConfigurationError(
-                f"unknown parameter {key!r} for {kind} {name!r}; valid parameters: "
-                f"{', '.join(valid) if valid else '(none)'}"
-            )
-    sig = inspect.signature(cls.__init__)
-    required = [
-        p.name
-        for p in list(sig.parameters.values())[1:]
-        if p.default is p.empty and p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)
-    ]
-    missing = [r for r in required if r not in params]
-    if missing:
-        raise ConfigurationError(
-            f"{kind} {name!r} needs parameter(s) {', '.join(missing)}; valid parameters: "
-            f"{', '.join(valid)}"
-        )
-    return cls(**params)
-
-
-def register_contact_model(cls: _C) -> _C:
+def register_contact_model(cls: _C | None = None, *, replace: bool = False) -> Any:
     """Class decorator: add a :class:`ContactModel` subclass to :data:`CONTACT_MODELS`.
+
+    ``@register_contact_model`` or ``@register_contact_model(replace=True)``
+    (to replace a name registered by another class on purpose).
 
     Raises:
         ConfigurationError: Not a concrete subclass, no ``name``, or the name is
-            taken by another class.
+            taken by another class and ``replace`` is False.
     """
-    return _register("contact model", CONTACT_MODELS, ContactModel, cls)
+    return CONTACT_MODELS.register(cls, replace=replace)
 
 
 def make_contact_model(name: str, **params: Any) -> ContactModel:
@@ -693,7 +630,7 @@ def make_contact_model(name: str, **params: Any) -> ContactModel:
         ConfigurationError: Unknown or missing parameter (lists the valid ones),
             or an invalid value.
     """
-    return _instantiate("contact model", CONTACT_MODELS, name, params)
+    return CONTACT_MODELS.build(name, **params)
 
 
 def available_contact_models() -> list[str]:

@@ -1,16 +1,16 @@
 """Contact force estimators, interchangeable behind one interface.
 
 Every estimator returns ``f_hat`` (3,), world axes: the estimate of the force
-**the robot applies to the environment** (SPEC convention (1'),
+**the robot applies to the environment** (convention (1') of docs/theory.md,
 ``M a + h = tau - J^T f``), once per control sample. Built-ins, by registry
 name (:data:`ESTIMATORS`):
 
 - ``"fuzzy"``: :class:`FuzzyEstimator`, the paper's adaptive fuzzy estimator
-  (SPEC 4). Needs the contact plane (its inputs are the penetration and its
+  (docs/theory.md). Needs the contact plane (its inputs are the penetration and its
   rate) and the controller's ``r``; exact ``M``, ``h``, ``J`` are what its
   Lyapunov argument assumes, but it uses only ``J``.
 - ``"momentum"``: :class:`MomentumObserver`, the generalised momentum observer
-  (SPEC 6). Needs the model (``M``, ``h``, ``Mdot``, ``J``) and the applied
+  (docs/theory.md). Needs the model (``M``, ``h``, ``Mdot``, ``J``) and the applied
   torque; not the plane, not ``r``.
 - ``"sensor"``: :class:`SensorEstimator`, a (noisy, biased, low-passed) force
   sensor: needs the measured force.
@@ -29,8 +29,9 @@ from dataclasses import dataclass
 from typing import Any, ClassVar, TypeVar
 
 import numpy as np
+from numpy.typing import ArrayLike
 
-from .contact import Plane, _instantiate, _register
+from .contact import Plane
 from .exceptions import ConfigurationError
 from .fuzzy import (
     PAPER_FORCE_LABELS,
@@ -41,6 +42,7 @@ from .fuzzy import (
     label_values_evenly,
     paper_fuzzy_system,
 )
+from .registry import Registry
 from .robot import Robot, RobotTerms
 
 __all__ = [
@@ -132,8 +134,8 @@ class ForceEstimator(ABC):
         robot: Robot,
         plane: Plane,
         dt: float,
-        q,
-        v,
+        q: ArrayLike,
+        v: ArrayLike,
         hints: TaskHints | None = None,
     ) -> None:
         """Prepare for a run; called once before the first sample.
@@ -188,20 +190,23 @@ class ForceEstimator(ABC):
 
 
 # ------------------------------------------------------------------- registry
-#: Force estimators by registry name.
-ESTIMATORS: dict[str, type[ForceEstimator]] = {}
+#: Force estimators by registry name (a :class:`~ttcaf_pin.registry.Registry`).
+ESTIMATORS: Registry[ForceEstimator] = Registry("estimator", ForceEstimator)
 
 _E = TypeVar("_E", bound=type)
 
 
-def register_estimator(cls: _E) -> _E:
+def register_estimator(cls: _E | None = None, *, replace: bool = False) -> Any:
     """Class decorator: add a :class:`ForceEstimator` subclass to :data:`ESTIMATORS`.
+
+    ``@register_estimator`` or ``@register_estimator(replace=True)`` (to
+    replace a name registered by another class on purpose).
 
     Raises:
         ConfigurationError: Not a concrete subclass, no ``name``, or the name is
-            taken by another class.
+            taken by another class and ``replace`` is False.
     """
-    return _register("estimator", ESTIMATORS, ForceEstimator, cls)
+    return ESTIMATORS.register(cls, replace=replace)
 
 
 def make_estimator(name: str, **params: Any) -> ForceEstimator:
@@ -211,7 +216,7 @@ def make_estimator(name: str, **params: Any) -> ForceEstimator:
         UnknownName: Unknown ``name`` (lists the registered ones).
         ConfigurationError: Unknown parameter (lists the valid ones) or invalid value.
     """
-    return _instantiate("estimator", ESTIMATORS, name, params)
+    return ESTIMATORS.build(name, **params)
 
 
 def available_estimators() -> list[str]:
@@ -226,7 +231,7 @@ PAPER_GAIN_RATIO = 1000.0 / 86.9
 
 @register_estimator
 class FuzzyEstimator(ForceEstimator):
-    """The paper's adaptive fuzzy force estimator (TTCAF, SPEC section 4).
+    """The paper's adaptive fuzzy force estimator (TTCAF, docs/theory.md).
 
     Normal component: inputs ``x = (delta, delta_dot)`` (penetration and its
     rate, from ``terms.p``, ``terms.pdot`` and the plane), the 5 x 5 layout
@@ -414,9 +419,7 @@ class FuzzyEstimator(ForceEstimator):
         resolved["gain"] = gain
         self._step = self.dt * gain
         sys_ = self.system
-        self._factored = (
-            not self.tangential and sys_._two and not sys_._ragged and self.phi.flags.c_contiguous
-        )
+        self._factored = not self.tangential and sys_.full_2d_grid and self.phi.flags.c_contiguous
         if self._factored:  # phi[0] seen as the (n_delta x n_delta_dot) rule grid
             self._Phi = self.phi[0].reshape(len(sys_.inputs[0].centers), -1)
         if self.bounds is not None:
@@ -497,7 +500,7 @@ class FuzzyEstimator(ForceEstimator):
 # ------------------------------------------------------------------- momentum
 @register_estimator
 class MomentumObserver(ForceEstimator):
-    """Generalised momentum observer (De Luca et al.), discrete form of SPEC 6.
+    """Generalised momentum observer (De Luca et al.), discrete form (docs/theory.md).
 
     With ``p = M v`` and ``beta = g - C^T v = h - Mdot v`` (since ``h = C v + g``
     and ``Mdot = C + C^T``):

@@ -23,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
+from numpy.typing import ArrayLike
 
 from .exceptions import ConfigurationError, FrameNotFound, RobotNotFound, URDFError
 
@@ -31,6 +32,7 @@ __all__ = [
     "RobotTerms",
     "load_robot",
     "available_robots",
+    "erd_names",
     "bundled_urdf_dir",
     "inspect_urdf",
     "BUNDLED_ROBOTS",
@@ -99,7 +101,8 @@ def available_robots() -> dict[str, str]:
     return out
 
 
-def _erd_names() -> list[str]:
+def erd_names() -> list[str]:
+    """Every model name example-robot-data can load (empty when it is not installed)."""
     try:
         from example_robot_data.robots_loader import ROBOTS
     except ImportError:  # pragma: no cover - a dependency, but be clear if broken
@@ -285,7 +288,14 @@ class Robot:
         eff[~np.isfinite(eff) | (eff <= 0)] = np.inf
         self.effort_limit = eff
 
-    def q_from_angles(self, angles) -> np.ndarray:
+    @property
+    def all_plain(self) -> bool:
+        """True when every joint is revolute or prismatic with one coordinate
+        (no continuous joints): ``q`` and ``v`` then have the same size and
+        ``q1 - q0`` is the configuration difference."""
+        return self._all_plain
+
+    def q_from_angles(self, angles: ArrayLike) -> np.ndarray:
         """Pinocchio configuration (nq) from one angle/position per dof (nv)."""
         a = np.asarray(angles, dtype=float).reshape(-1)
         if a.size != self.nv:
@@ -303,7 +313,7 @@ class Robot:
                 q[iq], q[iq + 1] = np.cos(a[iv]), np.sin(a[iv])
         return q
 
-    def angles_from_q(self, q) -> np.ndarray:
+    def angles_from_q(self, q: ArrayLike) -> np.ndarray:
         """One angle/position per dof (nv) from a Pinocchio configuration (nq)."""
         q = np.asarray(q, dtype=float)
         if self._all_plain:
@@ -313,13 +323,13 @@ class Robot:
             a[iv] = q[iq] if kind == 0 else np.arctan2(q[iq + 1], q[iq])
         return a
 
-    def difference(self, q0, q1) -> np.ndarray:
+    def difference(self, q0: np.ndarray, q1: np.ndarray) -> np.ndarray:
         """Tangent vector ``q1 - q0`` (nv), ``pin.difference``."""
         if self._all_plain:
             return q1 - q0
         return pin.difference(self.model, q0, q1)
 
-    def integrate(self, q, dv) -> np.ndarray:
+    def integrate(self, q: np.ndarray, dv: np.ndarray) -> np.ndarray:
         """Configuration ``q + dv`` (nq), ``pin.integrate``."""
         if self._all_plain:
             return q + dv
@@ -353,8 +363,9 @@ class Robot:
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(p, pdot, J)`` of the contact point only (cheaper than :meth:`compute`).
 
-        Used by the plant at every integrator stage. Arrays are fresh copies
-        for ``p``/``pdot``; ``J`` is the (3 x nv) linear Jacobian.
+        For callers that need only the contact point (the plant has its own
+        per-stage path). Arrays are fresh copies for ``p``/``pdot``; ``J`` is
+        the (3 x nv) linear Jacobian.
         """
         m, d, fid = self.model, self.data, self.frame_id
         pin.computeJointJacobians(m, d, q)
@@ -362,11 +373,18 @@ class Robot:
         J = pin.getFrameJacobian(m, d, fid, pin.LOCAL_WORLD_ALIGNED)[:3]
         return d.oMf[fid].translation.copy(), J @ v, J
 
-    def forward_dynamics(self, q, v, tau, f=None, J=None) -> np.ndarray:
+    def forward_dynamics(
+        self,
+        q: np.ndarray,
+        v: np.ndarray,
+        tau: np.ndarray,
+        f: np.ndarray | None = None,
+        J: np.ndarray | None = None,
+    ) -> np.ndarray:
         """Joint acceleration of ``M a + h = tau - J^T f`` (``aba``).
 
         ``f`` is the world force the contact point applies to the environment
-        (SPEC convention (1')). ``J`` is the linear contact Jacobian at ``q``
+        (convention (1'), docs/theory.md). ``J`` is the linear contact Jacobian at ``q``
         (computed if not given).
         """
         if f is not None:
@@ -375,22 +393,22 @@ class Robot:
             tau = tau - J.T @ f
         return pin.aba(self.model, self.data, q, v, tau)
 
-    def frame_jacobian(self, q) -> np.ndarray:
+    def frame_jacobian(self, q: np.ndarray) -> np.ndarray:
         """Linear contact Jacobian (3 x nv) at ``q``, world axes."""
         return pin.computeFrameJacobian(
             self.model, self.data, q, self.frame_id, pin.LOCAL_WORLD_ALIGNED
         )[:3]
 
-    def frame_pose(self, q) -> pin.SE3:
+    def frame_pose(self, q: np.ndarray) -> pin.SE3:
         """Placement of the contact frame in world at ``q`` (a copy)."""
         pin.framesForwardKinematics(self.model, self.data, q)
         return pin.SE3(self.data.oMf[self.frame_id])
 
-    def frame_position(self, q) -> np.ndarray:
+    def frame_position(self, q: np.ndarray) -> np.ndarray:
         """Position of the contact point in world at ``q`` (m)."""
         return self.frame_pose(q).translation.copy()
 
-    def gravity_torque(self, q) -> np.ndarray:
+    def gravity_torque(self, q: np.ndarray) -> np.ndarray:
         """Generalised gravity ``g(q)`` (nv)."""
         return pin.computeGeneralizedGravity(self.model, self.data, q).copy()
 
@@ -417,7 +435,7 @@ def _resolve(spec: str | os.PathLike):
         if not p.is_file():
             raise URDFError(f"URDF file not found: {p}")
         return "file", p
-    names = _erd_names()
+    names = erd_names()
     if s in names:
         return "erd", s
     # The arms this library knows first, so that the (truncated) list shows them.
@@ -495,7 +513,7 @@ def load_robot(
     *,
     package_dirs: list[str | os.PathLike] | None = None,
     locked_joints: list[str] | None = None,
-    gravity=None,
+    gravity: ArrayLike | None = None,
 ) -> Robot:
     """Load an arm by bundled name, example-robot-data name, or URDF path.
 
@@ -567,7 +585,7 @@ def load_robot(
     if posture is None or posture.size != model.nq:
         posture = pin.neutral(model)
     if lock_ids:
-        # Locked joints sit at their neutral value (SPEC 9), whatever the load
+        # Locked joints sit at their neutral value (robot.locked_joints), whatever the load
         # route: example-robot-data's q0 opens the panda's fingers by 1 mm.
         q_lock = posture.copy()
         neutral = pin.neutral(model)

@@ -1,6 +1,6 @@
 """Closed-loop simulation: plant, integrators, sampled control, :class:`Result`.
 
-The plant is ``M(q) a + h(q, v) = tau - J(q)^T f`` (SPEC (1')) through
+The plant is ``M(q) a + h(q, v) = tau - J(q)^T f`` (convention (1'), docs/theory.md) through
 Pinocchio's ``aba``, with ``f`` the contact model's force at the current
 state. The controller is sampled at ``control_rate`` with a zero-order hold;
 between samples the plant is integrated with ``substeps`` steps of RK4 or
@@ -22,6 +22,7 @@ from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
+from numpy.typing import ArrayLike
 
 from .contact import ContactModel, Plane
 from .controllers import Controller
@@ -104,12 +105,14 @@ class Plant:
         self.fid = robot.frame_id
         self.plane = plane
         self.contact = contact
-        self._plain = robot._all_plain
+        self._plain = robot.all_plain
         self.limit = robot.effort_limit
         pin.framesForwardKinematics(self.model, self.data, pin.neutral(self.model))
         self._p = self.data.oMf[self.fid].translation  # a view, updated in place
 
-    def contact_force(self, q, v):
+    def contact_force(
+        self, q: np.ndarray, v: np.ndarray
+    ) -> tuple[np.ndarray, float, float, np.ndarray]:
         """``(f, delta, delta_dot, J)`` at ``(q, v)``: world force the robot applies."""
         m, d, fid = self.model, self.data, self.fid
         pin.computeJointJacobians(m, d, q)
@@ -118,14 +121,16 @@ class Plant:
         f, delta, ddot = self.contact.force(self.plane, self._p, J @ v)
         return f, delta, ddot, J
 
-    def acceleration(self, q, v, tau) -> np.ndarray:
+    def acceleration(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """Joint acceleration (nv) of the plant at ``(q, v)`` under ``tau``."""
         f, delta, _, J = self.contact_force(q, v)
         if delta > 0.0:
             tau = tau - f @ J  # f @ J == J^T f, without a strided transpose
         return pin.aba(self.model, self.data, q, v, tau)
 
-    def step(self, q, v, tau, h: float, integrator: str):
+    def step(
+        self, q: np.ndarray, v: np.ndarray, tau: np.ndarray, h: float, integrator: str
+    ) -> tuple[np.ndarray, np.ndarray]:
         """Advance ``(q, v)`` by ``h`` seconds under constant ``tau``."""
         if integrator == "rk4":
             acc, plain, hh = self.acceleration, self._plain, 0.5 * h
@@ -158,7 +163,7 @@ class Plant:
         q_new = q + h * v_new if self._plain else pin.integrate(self.model, q, h * v_new)
         return q_new, v_new
 
-    def effective_mass(self, q) -> float:
+    def effective_mass(self, q: np.ndarray) -> float:
         """Mass (kg) the contact sees along the normal, ``1 / (n^T J M^-1 J^T n)``."""
         m, d = self.model, self.data
         pin.computeMinverse(m, d, q)
@@ -170,7 +175,7 @@ class Plant:
 
 
 def compute_metrics(t, f_n, f_d_n, f, f_hat, p, p_ref, window) -> dict:
-    """SPEC section 3's metrics over ``window = (t0, t1)``.
+    """The metrics of docs/theory.md (*Metrics*) over ``window = (t0, t1)``.
 
     ``force_error_peak_pct = 100 max|f_d - f_n| / max f_d`` and
     ``force_error_rms_pct = 100 rms(f_d - f_n) / rms(f_d)`` over the window;
@@ -235,9 +240,9 @@ class Result:
             "duration": float(config.duration),
             "control_rate": float(config.control_rate),
             "integrator": config.integrator,
-            "substeps": extra.pop("substeps"),
+            "substeps": extra["substeps"],
             "saturated_samples": int(np.count_nonzero(self.saturated)),
-            **extra,
+            **{k: v for k, v in extra.items() if k != "substeps"},  # (not popped: the caller's)
         }
 
     # ------------------------------------------------------------ export
@@ -245,7 +250,7 @@ class Result:
         """The metrics (JSON-ready)."""
         return json.loads(json.dumps(self.metrics, default=_json_default))
 
-    def to_npz(self, path) -> Path:
+    def to_npz(self, path: str | os.PathLike) -> Path:
         """Write the log as a compressed ``.npz`` (one array per :attr:`LOG_KEYS`)."""
         path = Path(path)
         np.savez_compressed(path, **{k: getattr(self, k) for k in self.LOG_KEYS})
@@ -263,7 +268,15 @@ class Result:
 
         return record_animation(self, fps=fps)
 
-    def save(self, out_dir, *, figures=True, animation=True, formats=("png",), fps=30.0) -> dict:
+    def save(
+        self,
+        out_dir: str | os.PathLike,
+        *,
+        figures: bool = True,
+        animation: bool = True,
+        formats: tuple[str, ...] = ("png",),
+        fps: float = 30.0,
+    ) -> dict:
         """Write ``metrics.json``, ``log.npz``, figures and ``animation.html`` to ``out_dir``.
 
         Everything is first written to a staging folder next to ``out_dir``
@@ -275,7 +288,7 @@ class Result:
 
         out = Path(out_dir)
         if out.exists() and not out.is_dir():
-            raise ConfigurationError(f"--out {out} exists and is not a folder")
+            raise ConfigurationError(f"cannot use {out} as the output folder: it is a file")
         out.mkdir(parents=True, exist_ok=True)
         stage = Path(tempfile.mkdtemp(prefix=".staging-", dir=out))
         info = {"files": [], "animation_bytes": None}
@@ -347,11 +360,11 @@ def simulate(
     contact: ContactModel,
     controller: Controller,
     config: SimulationConfig,
-    q0,
-    v0=None,
+    q0: ArrayLike,
+    v0: ArrayLike | None = None,
     *,
     name: str = "run",
-    window=None,
+    window: tuple[float, float] | None = None,
     progress: bool = False,
 ) -> Result:
     """Run the closed loop and return the :class:`Result`.
@@ -363,7 +376,8 @@ def simulate(
         controller: A controller built on the same robot; its trajectory sets
             the sample period, which must match ``config.control_rate``.
         config: Duration, rates, integrator, noise.
-        q0, v0: Initial Pinocchio configuration and velocity.
+        q0: Initial Pinocchio configuration (nq).
+        v0: Initial velocity (nv, rad/s or m/s); default zero.
         window: Metrics window ``(t0, t1)``; default ``[T/2, T]``.
         progress: Show a tqdm bar on a terminal for runs over about a second.
 

@@ -52,6 +52,7 @@ import time
 import uuid
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 from .exceptions import ConfigurationError, ScenarioError
 
@@ -111,17 +112,20 @@ def _limit_threads() -> None:
         pass
 
 
-def run_variant(scenario: dict) -> dict:
+def run_variant(scenario: dict, plugins: bytes | None = None) -> dict:
     """Run one variant (a scenario dict, TOML layout) and return a JSON-able record.
 
-    Top level and picklable: this is what the workers execute. It never
-    raises for a failing simulation: ``{"status": "error", "error": "..."}``.
+    Top level and picklable: this is what the workers execute. ``plugins``
+    (from :func:`~ttcaf_pin.scenario.plugins_for`) registers the user classes
+    first. It never raises for a failing simulation:
+    ``{"status": "error", "error": "..."}``.
     """
-    from .scenario import Scenario
+    from .scenario import Scenario, install_plugins_in_worker
 
     t0, c0 = time.perf_counter(), time.process_time()
     rec = {"status": "ok", "metrics": None, "error": None}
     try:
+        install_plugins_in_worker(plugins)
         rec["metrics"] = Scenario.from_dict(scenario).run().to_dict()
     except Exception as exc:  # noqa: BLE001 - any failure is a result of the sweep
         rec.update(status="error", error=f"{type(exc).__name__}: {exc}")
@@ -321,9 +325,9 @@ class SweepSpec:
         base = base_sc.to_dict()
         r = base["robot"]
         if "urdf" in r:
-            r["urdf"] = base_sc._path(r["urdf"])
+            r["urdf"] = base_sc.resolve_path(r["urdf"])
         if "package_dirs" in r:
-            r["package_dirs"] = [base_sc._path(p) for p in r["package_dirs"]]
+            r["package_dirs"] = [base_sc.resolve_path(p) for p in r["package_dirs"]]
         base_ctrl = base.get("controller", {}).get("type", "ttcaf")
         swept = set(self.axes) | set(self.set)
         est_given = any(k == "estimator" or k.startswith("estimator.") for k in swept)
@@ -662,15 +666,15 @@ def _progress_bar(total: int, initial: int, enabled: bool):
 
 
 def run_sweep(
-    spec_or_path,
-    executor=None,
+    spec_or_path: str | os.PathLike | dict | SweepSpec,
+    executor: str | cf.Executor | Any | None = None,
     workers: int | None = None,
-    out=None,
+    out: str | os.PathLike | None = None,
     *,
     scheduler: str | None = None,
     progress: bool = False,
     as_frame: bool = False,
-):
+) -> SweepTable | Any:
     """Run every variant of a sweep; returns the table (one row per variant).
 
     Args:
@@ -686,9 +690,9 @@ def run_sweep(
         as_frame: Return a pandas DataFrame (``df.attrs["stats"]``).
 
     Returns:
-        A :class:`SweepTable`: rows with the axis values, the scalar metrics
-        and ``error`` (None when the variant ran); ``.stats`` counts the
-        variants run now, reused, failed.
+        The table, one row per variant with the axis values, the scalar
+            metrics and ``error`` (None when the variant ran); ``.stats``
+            counts the variants run now, reused, failed.
 
     Raises:
         ScenarioError: The sweep file or a variant is invalid (before anything runs).
@@ -703,7 +707,7 @@ def run_sweep(
     if out is not None:
         out = Path(out)
         if out.exists() and not out.is_dir():
-            raise ConfigurationError(f"out {out} exists and is not a folder")
+            raise ConfigurationError(f"cannot use {out} as the output folder: it is a file")
         vdir = out / "variants"
         for key, v in unique.items():
             rec = _load_done(vdir / f"{key}.json", v)
@@ -717,6 +721,9 @@ def run_sweep(
     elapsed = cpu = 0.0
     label = "none (nothing to run)"
     if todo:
+        from .scenario import plugins_for
+
+        plugins = plugins_for(v.scenario for v in todo)  # refuses before anything runs
         ex, close, label, max_pending = _make_executor(executor, workers, scheduler)
         bar = _progress_bar(len(unique), cached, progress)
         pending: dict[cf.Future, Variant] = {}
@@ -728,7 +735,7 @@ def run_sweep(
                 v = next(queue, None)
                 if v is None:
                     return
-                pending[ex.submit(run_variant, v.scenario)] = v
+                pending[ex.submit(run_variant, v.scenario, plugins)] = v
 
         ok = False
         try:
