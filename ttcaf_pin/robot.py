@@ -16,6 +16,7 @@ continuous joints included (Pinocchio stores those as ``(cos, sin)``, so its
 from __future__ import annotations
 
 import contextlib
+import math
 import os
 import tempfile
 from dataclasses import dataclass, field
@@ -35,6 +36,8 @@ __all__ = [
     "inspect_urdf",
     "BUNDLED_ROBOTS",
     "ERD_ROBOTS",
+    "TOOL_AXES",
+    "frame_id",
 ]
 
 
@@ -69,7 +72,32 @@ ERD_ROBOTS: dict[str, str] = {
     "kinova": "j2s6s200_end_effector",
     "xarm7": "link_eef",
     "z1": "gripperStator",
-    "so100": "Fixed_Jaw_tip",
+    "so100": "Fixed_Jaw_tip",  # added by this library (see _EXTRA_FRAMES)
+}
+
+#: The contact frame's approach axis (contact-frame coordinates) per known arm:
+#: the tool direction that ``orientation = "normal"`` points into the surface.
+#: UR ``tool0``, ``panda_hand_tcp``, ``link_eef`` and the added SO-100 jaw tip
+#: point along their z; Kinova's ``j2s6s200_end_effector`` and the Z1's
+#: ``gripperStator`` sit on their wrist's x axis. Any other frame: see
+#: :meth:`Robot.tool_axis`.
+TOOL_AXES: dict[str, tuple[float, float, float]] = {
+    "ur3": (0.0, 0.0, 1.0),
+    "ur5": (0.0, 0.0, 1.0),
+    "ur10": (0.0, 0.0, 1.0),
+    "panda": (0.0, 0.0, 1.0),
+    "kinova": (1.0, 0.0, 0.0),
+    "xarm7": (0.0, 0.0, 1.0),
+    "z1": (1.0, 0.0, 0.0),
+    "so100": (0.0, 0.0, 1.0),
+}
+
+#: Contact frames that example-robot-data 5.0.0 lacks, added at load time:
+#: robot -> (frame name, parent body frame, rotation about x (rad), offset (m)).
+#: The SO-100's fixed jaw ends 0.106 m along -y of its ``gripper`` body (tip of
+#: ``Fixed_Jaw.stl``); the added frame's z points along the jaw.
+_EXTRA_FRAMES: dict[str, tuple[str, str, float, tuple[float, float, float]]] = {
+    "so100": ("Fixed_Jaw_tip", "gripper", 0.5 * np.pi, (0.0104, -0.1064, 0.0)),
 }
 
 
@@ -80,6 +108,19 @@ ERD_POSTURES: dict[str, tuple[float, ...]] = {
     "ur5": (0.0, -1.2, 1.5, -1.87, -1.57, 0.0),
     "ur10": (0.0, -1.2, 1.5, -1.87, -1.57, 0.0),
 }
+
+
+def frame_id(model: pin.Model, name: str) -> int:
+    """Index of the frame called ``name``; when several frames share the name
+    (a fixed joint and the body it carries, as in the Z1's ``gripperStator``),
+    the body / operational frame is chosen. Raises ``KeyError`` when absent."""
+    ids = [i for i, f in enumerate(model.frames) if f.name == name]
+    if not ids:
+        raise KeyError(name)
+    if len(ids) > 1:
+        pref = (pin.FrameType.OP_FRAME, pin.FrameType.BODY)
+        ids = [i for i in ids if model.frames[i].type in pref] or ids
+    return ids[0]
 
 
 def bundled_urdf_dir() -> Path:
@@ -198,8 +239,10 @@ class Robot:
     frame name), ``frame_id``, ``name``, ``nq``, ``nv``, ``joint_names``,
     ``effort_limit`` (N m or N, per dof; ``inf`` where the URDF gives none),
     ``lower``/``upper`` (angle limits per dof, ``+-inf`` for continuous joints),
-    ``posture`` (a reference configuration, Pinocchio ``q``), ``urdf_path``,
-    ``package_dirs``, ``locked_joints``.
+    ``posture`` (a reference configuration, Pinocchio ``q``, inside the joint
+    limits: see :meth:`_posture_within_limits`; ``posture_adjusted`` names the
+    joints that were moved into them), ``revolute`` (per dof), ``urdf_path``,
+    ``package_dirs``, ``locked_joints``, :attr:`tool_axis`.
     """
 
     def __init__(
@@ -213,6 +256,7 @@ class Robot:
         urdf_path: Path | None = None,
         package_dirs: list[str] | None = None,
         locked_joints: list[str] | None = None,
+        tool_axis=None,
     ):
         self.model = model
         self.data = model.createData()
@@ -225,7 +269,7 @@ class Robot:
         if not model.existFrame(frame):
             raise FrameNotFound(frame, [f.name for f in model.frames][1:], name)
         self.frame = frame
-        self.frame_id = model.getFrameId(frame)
+        self.frame_id = frame_id(model, frame)
         self.nq = model.nq
         self.nv = model.nv
         self.joint_names = [model.names[j] for j in range(1, model.njoints) if model.nvs[j] > 0]
@@ -233,6 +277,8 @@ class Robot:
         self.posture = (
             pin.neutral(model) if posture is None else np.asarray(posture, dtype=float).copy()
         )
+        self.posture, self.posture_adjusted = self._posture_within_limits(self.posture)
+        self._tool_axis = None if tool_axis is None else _unit(tool_axis, "tool_axis")
         self._bind_terms()
 
     def _bind_terms(self) -> None:
@@ -262,10 +308,13 @@ class Robot:
         ] = []  # (idx_q, idx_v, kind) kind 0: same, 1: cos/sin
         lower = np.full(self.nv, -np.inf)
         upper = np.full(self.nv, np.inf)
+        revolute = np.zeros(self.nv, dtype=bool)
         for j in range(1, m.njoints):
             nq, nv, iq, iv = m.nqs[j], m.nvs[j], m.idx_qs[j], m.idx_vs[j]
             if nv == 0:
                 continue
+            # JointModelRX/RY/RZ, RevoluteUnaligned, RUBX.. (continuous): "R" after the prefix
+            revolute[iv : iv + nv] = m.joints[j].shortname().startswith("JointModelR")
             if nq == nv:
                 for k in range(nv):
                     self._angle_idx.append((iq + k, iv + k, 0))
@@ -279,6 +328,7 @@ class Robot:
                     "only revolute, prismatic and continuous joints are supported"
                 )
         self._all_plain = all(k == 0 for _, _, k in self._angle_idx)
+        self.revolute = revolute
         self.lower = lower
         self.upper = upper
         eff = np.asarray(m.effortLimit, dtype=float).copy()
@@ -312,6 +362,73 @@ class Robot:
         for iq, iv, kind in self._angle_idx:
             a[iv] = q[iq] if kind == 0 else np.arctan2(q[iq + 1], q[iq])
         return a
+
+    def wrap_angles(self, angles, reference=None) -> np.ndarray:
+        """Revolute angles moved by whole turns into their limits (nv values).
+
+        An angle already inside its limits is kept. One outside is shifted by
+        the multiple of 2 pi that lands inside, the one nearest ``reference``
+        (angles, default: the value itself) when several do; when none does
+        (a range under one turn that the angle misses) it is left as it is.
+        Prismatic and continuous joints are untouched.
+        """
+        a = np.asarray(angles, dtype=float).copy()
+        ref = a if reference is None else np.asarray(reference, dtype=float)
+        two_pi = 2.0 * np.pi
+        for i in range(self.nv):
+            lo, hi = self.lower[i], self.upper[i]
+            if not self.revolute[i] or not (np.isfinite(lo) and np.isfinite(hi)):
+                continue
+            if lo - 1e-12 <= a[i] <= hi + 1e-12:
+                continue
+            k_lo = math.ceil((lo - a[i]) / two_pi - 1e-12)
+            k_hi = math.floor((hi - a[i]) / two_pi + 1e-12)
+            if k_lo > k_hi:
+                continue
+            ks = np.arange(k_lo, k_hi + 1)
+            a[i] += two_pi * ks[np.argmin(np.abs(a[i] + two_pi * ks - ref[i]))]
+        return a
+
+    def within_limits(self, angles, margin: float = 0.0) -> bool:
+        """Whether every angle/position (nv) is inside its limits (``margin`` inside)."""
+        a = np.asarray(angles, dtype=float)
+        return bool(
+            np.all(a >= self.lower + margin - 1e-9) and np.all(a <= self.upper - margin + 1e-9)
+        )
+
+    def _posture_within_limits(self, q) -> tuple[np.ndarray, list[str]]:
+        """The model's posture moved inside the joint limits, and the joints moved.
+
+        Rule, per joint with finite limits: keep a value inside them; wrap a
+        revolute angle by whole turns when that lands inside (Kinova's
+        reference posture has joint 3 at -pi/2 for limits [0.33, 5.95]: it
+        becomes 3 pi / 2); otherwise clip into the range, 5 % of the range
+        away from the nearer limit.
+        """
+        a = self.angles_from_q(q)
+        w = self.wrap_angles(a)
+        lo, hi = self.lower, self.upper
+        span = np.where(np.isfinite(hi - lo), hi - lo, 0.0)
+        inner_lo, inner_hi = lo + 0.05 * span, hi - 0.05 * span
+        out = np.where((w < lo) | (w > hi), np.clip(w, inner_lo, inner_hi), w)
+        moved = [self.joint_names[i] for i in range(self.nv) if abs(out[i] - a[i]) > 1e-12]
+        if not moved:
+            return np.asarray(q, dtype=float).copy(), []
+        return self.q_from_angles(out), moved
+
+    @property
+    def tool_axis(self) -> np.ndarray:
+        """Approach axis of the contact frame (unit, contact-frame coordinates).
+
+        Given at load time (``TOOL_AXES`` for the known arms, a scenario's
+        ``tool_axis``), else derived: the direction from the parent joint's
+        origin to the frame's origin when the frame is offset from it (a tool
+        point at the end of its link), else the parent joint's axis (a flange
+        frame on the last joint), else z.
+        """
+        if self._tool_axis is None:
+            self._tool_axis = _derived_tool_axis(self.model, self.frame_id)
+        return self._tool_axis.copy()
 
     def difference(self, q0, q1) -> np.ndarray:
         """Tangent vector ``q1 - q0`` (nv), ``pin.difference``."""
@@ -406,6 +523,32 @@ class Robot:
         )
 
 
+def _unit(x, what: str) -> np.ndarray:
+    a = np.asarray(x, dtype=float).reshape(-1)
+    n = float(np.linalg.norm(a)) if a.size == 3 and np.all(np.isfinite(a)) else 0.0
+    if n < 1e-12:
+        raise ConfigurationError(f"{what} must be 3 finite numbers, not all zero; got {x!r}")
+    return a / n
+
+
+def _derived_tool_axis(model: pin.Model, fid: int) -> np.ndarray:
+    frame = model.frames[fid]
+    off = frame.placement.translation
+    if float(np.linalg.norm(off)) > 1e-6:
+        return frame.placement.rotation.T @ (off / np.linalg.norm(off))
+    j = frame.parentJoint
+    if j > 0 and model.nvs[j] == 1:
+        # the motion subspace of a 1-dof joint: its axis in the joint frame
+        # (angular part for a revolute, linear part for a prismatic joint)
+        d = model.createData()
+        pin.forwardKinematics(model, d, pin.neutral(model))
+        S = np.asarray(d.joints[j].S, dtype=float).reshape(6, -1)[:, 0]
+        axis = S[3:] if np.linalg.norm(S[3:]) > 1e-9 else S[:3]
+        if np.linalg.norm(axis) > 1e-9:
+            return frame.placement.rotation.T @ (axis / np.linalg.norm(axis))
+    return np.array([0.0, 0.0, 1.0])
+
+
 # --------------------------------------------------------------------- loading
 def _resolve(spec: str | os.PathLike):
     """Return ``("bundled"|"erd"|"file", name_or_path)``."""
@@ -473,6 +616,18 @@ def _build_from_urdf(path: Path, package_dirs: list[str]):
     return model, geoms[0], geoms[1]
 
 
+def _add_extra_frames(model: pin.Model, robot_name: str) -> None:
+    extra = _EXTRA_FRAMES.get(robot_name)
+    if extra is None or model.existFrame(extra[0]):
+        return
+    name, parent, rx, offset = extra
+    pf = frame_id(model, parent)
+    placement = model.frames[pf].placement * pin.SE3(pin.utils.rotate("x", rx), np.array(offset))
+    model.addFrame(
+        pin.Frame(name, model.frames[pf].parentJoint, pf, placement, pin.FrameType.OP_FRAME)
+    )
+
+
 def _reduce_posture(full: pin.Model, reduced: pin.Model, q_full: np.ndarray) -> np.ndarray:
     """The part of a full-model configuration that the reduced model keeps."""
     parts = []
@@ -496,6 +651,7 @@ def load_robot(
     package_dirs: list[str | os.PathLike] | None = None,
     locked_joints: list[str] | None = None,
     gravity=None,
+    tool_axis=None,
 ) -> Robot:
     """Load an arm by bundled name, example-robot-data name, or URDF path.
 
@@ -510,6 +666,9 @@ def load_robot(
             every joint that does not move the contact frame. ``[]`` keeps all.
         gravity: World gravity (m/s^2, 3 values); default ``(0, 0, -9.81)``,
             ``(0, 0, -9.8)`` for the bundled paper arm.
+        tool_axis: Approach axis of the contact frame, in its own coordinates
+            (3 values); default :data:`TOOL_AXES` for a known arm's default
+            frame, else derived (:attr:`Robot.tool_axis`).
 
     Raises:
         RobotNotFound: ``spec`` is no known robot and no existing file.
@@ -534,13 +693,22 @@ def load_robot(
         from example_robot_data.robots_loader import ROBOTS
 
         loader = ROBOTS[what]
-        wrapper = erd.load(what)
-        model, vis, col = wrapper.model, wrapper.visual_model, wrapper.collision_model
-        frame = frame or ERD_ROBOTS.get(what) or model.frames[len(model.frames) - 1].name
-        posture = np.asarray(ERD_POSTURES.get(what, wrapper.q0), dtype=float).copy()
         rel = loader.path + "/" + loader.urdf_subpath + "/" + loader.urdf_filename
         urdf_path = Path(erd.getModelPath(rel)) / rel
         pdirs = pdirs or [str(Path(erd.getModelPath(rel)).parent.parent)]
+        if getattr(loader, "free_flyer", False):
+            # A desk arm that example-robot-data mounts on a free flyer (SO-100):
+            # this library's arms are fixed to the world, so build it fixed.
+            model, vis, col = _build_from_urdf(urdf_path, pdirs)
+            posture = pin.neutral(model)
+        else:
+            wrapper = erd.load(what)
+            model, vis, col = wrapper.model, wrapper.visual_model, wrapper.collision_model
+            posture = np.asarray(ERD_POSTURES.get(what, wrapper.q0), dtype=float).copy()
+        _add_extra_frames(model, what)
+        frame = frame or ERD_ROBOTS.get(what) or model.frames[len(model.frames) - 1].name
+        if tool_axis is None and frame == ERD_ROBOTS.get(what) and what in TOOL_AXES:
+            tool_axis = TOOL_AXES[what]
         name = what
     else:
         urdf_path = Path(what)
@@ -550,7 +718,7 @@ def load_robot(
 
     if not model.existFrame(frame):
         raise FrameNotFound(frame, [f.name for f in model.frames][1:], name)
-    fid = model.getFrameId(frame)
+    fid = frame_id(model, frame)
 
     if locked_joints is None:
         lock_ids = _default_locked(model, fid)
@@ -574,6 +742,15 @@ def load_robot(
         for j in lock_ids:
             sl = slice(model.idx_qs[j], model.idx_qs[j] + model.nqs[j])
             q_lock[sl] = neutral[sl]
+        # Pinocchio cannot lock a joint that shares its name with a body frame
+        # (the SO-100's jaw joint "gripper" on the fixed-jaw body "gripper"):
+        # such a body frame becomes "<name>_link".
+        for j in lock_ids:
+            for f in model.frames:
+                if f.name == model.names[j] and f.type != pin.FrameType.JOINT:
+                    f.name = f"{f.name}_link"
+                    if frame == model.names[j]:
+                        frame = f.name
         geoms = [g for g in (vis, col) if g is not None]
         full = model
         if geoms:
@@ -584,7 +761,7 @@ def load_robot(
         vis = next(it) if vis is not None else None
         col = next(it) if col is not None else None
         posture = _reduce_posture(full, model, posture)
-        fid = model.getFrameId(frame)
+        fid = frame_id(model, frame)
 
     g = default_gravity if gravity is None else gravity
     g = np.asarray(g, dtype=float).reshape(-1)
@@ -601,4 +778,5 @@ def load_robot(
         urdf_path=urdf_path,
         package_dirs=pdirs,
         locked_joints=locked_names,
+        tool_axis=tool_axis,
     )
