@@ -272,6 +272,10 @@ class Controller:
         self._n_f = tuple(float(x) for x in self.n)
         self._Kd_identity = bool(np.array_equal(gains.K_delta, np.eye(3)))
         self._min_limit = float(np.min(self._limit)) if nv else math.inf
+        # A phased task (approach.ApproachReference) hands out the joint
+        # reference itself and switches phase on the estimated normal force.
+        self._phase = getattr(task, "joint_reference", None)
+        self._f_n_hat = 0.0
 
     def params(self) -> dict:
         g = self.gains
@@ -296,8 +300,12 @@ class Controller:
         )
         self.tau_prev[:] = 0.0
         self._dfd_prev = None
+        if self._phase is not None:
+            self.task.reset()
+            self._f_n_hat = 0.0
         if self.force_loop is not None:
-            self.force_loop.reset(self.task.force.value(t0))
+            # with an approach the loop starts with tracking, at the track's f_d(0)
+            self.force_loop.reset(getattr(self.task, "track", self.task).force.value(t0))
             self._loop_f_n = None
 
     def step(self, t: float, q: np.ndarray, v: np.ndarray, f_measured=None) -> np.ndarray:
@@ -308,11 +316,14 @@ class Controller:
         owned by the controller and overwritten by the next call.
         """
         robot = self.robot
-        k = int(t * self._rate + 0.5)
-        k = 0 if k < 0 else (self._last if k > self._last else k)
         terms = robot.compute(q, v)
-        q_d, v_d, a_d = self._Q[k], self._V[k], self._A[k]
-        if self.force_loop is not None:
+        if self._phase is None:
+            k = int(t * self._rate + 0.5)
+            k = 0 if k < 0 else (self._last if k > self._last else k)
+            q_d, v_d, a_d = self._Q[k], self._V[k], self._A[k]
+        else:
+            q_d, v_d, a_d = self._phase(t, self._f_n_hat)
+        if self.force_loop is not None and (self._phase is None or self.task.tracking):
             q_d, v_d = self._shifted_reference(t, terms, q_d, v_d)
         self.q_d, self.v_d = q_d, v_d
         e = q_d - q if self._plain else robot.difference(q, q_d)
@@ -327,6 +338,8 @@ class Controller:
         self.e, self.edot, self.r = e, edot, r
         f_hat = self.estimator.update(t, terms, v, r, self.tau_prev, f_measured)
         self.f_hat = f_hat
+        if self._phase is not None:
+            self._f_n_hat = -float(f_hat @ self.n)
         # tau = M (qdd_d + Lambda e_dot) + h + (0.5 Mdot + K) r  [+ J^T f_hat + rho r]
         B = self._B
         np.multiply(terms.Mdot, 0.5, out=B)

@@ -36,6 +36,11 @@ __all__ = [
     "JointTrajectory",
     "inverse_kinematics",
     "plan_joint_reference",
+    "ORIENTATIONS",
+    "normal_rotation",
+    "target_rotation",
+    "ik_seeds",
+    "start_configuration",
 ]
 
 
@@ -234,6 +239,7 @@ def inverse_kinematics(
     max_iter: int = 100,
     posture=None,
     posture_gain: float = 0.0,
+    wrap: bool = True,
 ) -> np.ndarray:
     """Newton inverse kinematics of the contact frame (Pinocchio ``q``).
 
@@ -241,7 +247,10 @@ def inverse_kinematics(
     (world-axes ``log3`` error) otherwise. Steps are damped least squares
     (Levenberg-Marquardt: the damping grows when a step does not reduce the
     error, so singular seeds do not diverge); with ``posture_gain > 0``
-    a null-space pull towards ``posture`` is added. Raises
+    a null-space pull towards ``posture`` is added. With ``wrap`` (default)
+    a revolute angle that ends outside its limits is moved by whole turns
+    into them (:meth:`Robot.wrap_angles`, nearest the seed): the pose is the
+    same, the number is one the joint can take. Raises
     :class:`UnreachablePath` when it does not converge to ``tol`` (m / rad).
     """
     dim = 3 if R_target is None else 6
@@ -283,7 +292,184 @@ def inverse_kinematics(
             f"inverse kinematics of frame {robot.frame!r} does not reach "
             f"{np.round(p_target, 4).tolist()} (residual {norm:.3g})"
         )
+    if wrap:
+        seed_angles = robot.angles_from_q(robot.posture if q_seed is None else q_seed)
+        a = robot.angles_from_q(q)
+        w = robot.wrap_angles(a, seed_angles)
+        if np.any(w != a):
+            q = robot.q_from_angles(w)
     return q
+
+
+# ------------------------------------------------------------ tool orientation
+#: Values of a scenario's ``task.orientation`` besides an explicit rotation.
+ORIENTATIONS = ("normal", "keep")
+
+
+def normal_rotation(R_hint, tool_axis, normal) -> np.ndarray:
+    """The contact frame's rotation with its approach axis pointing into the surface.
+
+    ``R`` (world from frame) such that ``R tool_axis = -normal`` (the outward
+    normal points to the free side, the tool points the other way), chosen
+    nearest ``R_hint``: ``R = R_a R_hint`` with ``R_a`` the smallest rotation
+    taking ``R_hint tool_axis`` onto ``-normal`` (about their cross product).
+    That leaves the spin about the axis to the hint (the posture). Opposite
+    vectors (the hint points the tool straight out of the surface) turn by pi
+    about the hint's frame axis most orthogonal to the tool axis.
+    """
+    R_hint = np.asarray(R_hint, dtype=float)
+    a = R_hint @ (np.asarray(tool_axis, dtype=float) / np.linalg.norm(tool_axis))
+    b = -np.asarray(normal, dtype=float) / np.linalg.norm(normal)
+    c = float(a @ b)
+    axis = np.cross(a, b)
+    s = float(np.linalg.norm(axis))
+    if s < 1e-12:
+        if c > 0:
+            return R_hint.copy()
+        cols = R_hint.T @ a  # tool axis in the hint frame
+        k = int(np.argmin(np.abs(cols)))
+        axis = R_hint[:, k] - a * float(R_hint[:, k] @ a)
+        axis /= np.linalg.norm(axis)
+        return pin.AngleAxis(math.pi, axis).matrix() @ R_hint
+    return pin.AngleAxis(math.atan2(s, c), axis / s).matrix() @ R_hint
+
+
+def target_rotation(robot: Robot, orientation, normal, q_hint) -> np.ndarray | None:
+    """Rotation the contact frame holds along the path, or ``None`` (position only).
+
+    ``orientation``: ``"keep"`` (the frame's rotation at ``q_hint``),
+    ``"normal"`` (:func:`normal_rotation` of the robot's :attr:`~Robot.tool_axis`,
+    spin from ``q_hint``), or an explicit world-from-frame rotation: a 3 x 3
+    matrix (rows) or ``[roll, pitch, yaw]`` in rad (``R = Rz(yaw) Ry(pitch)
+    Rx(roll)``, Pinocchio's ``rpyToMatrix``). Arms with fewer than 6 joints
+    follow the position only, whatever ``orientation`` says.
+    """
+    if robot.nv < 6:
+        return None
+    R_hint = robot.frame_pose(q_hint).rotation
+    if isinstance(orientation, str):
+        if orientation == "keep":
+            return R_hint
+        if orientation == "normal":
+            return normal_rotation(R_hint, robot.tool_axis, normal)
+        raise ConfigurationError(
+            f"unknown orientation {orientation!r}; valid: {', '.join(ORIENTATIONS)}, "
+            "a 3x3 rotation matrix or [roll, pitch, yaw] (rad)"
+        )
+    R = np.asarray(orientation, dtype=float)
+    if R.shape == (3,) and np.all(np.isfinite(R)):
+        return pin.rpy.rpyToMatrix(*R)
+    if R.shape != (3, 3) or not np.all(np.isfinite(R)):
+        raise ConfigurationError(
+            f"orientation must be 'normal', 'keep', a 3x3 rotation matrix or [roll, pitch, yaw], "
+            f"got {orientation!r}"
+        )
+    if np.abs(R @ R.T - np.eye(3)).max() > 1e-6 or np.linalg.det(R) < 0:
+        raise ConfigurationError("orientation matrix is not a rotation (R R^T != I or det < 0)")
+    return R
+
+
+# ---------------------------------------------------------------- IK seeds
+#: Quasi-random seeds tried after the structured ones (fixed generator: deterministic).
+N_RANDOM_SEEDS = 8
+
+
+def _yaw_about_first_joint(robot: Robot, q, p_target) -> np.ndarray | None:
+    """``q`` with the first revolute joint turned so the contact point faces ``p_target``
+    (same azimuth about that joint's axis): the seed for targets behind the arm."""
+    m, d = robot.model, robot.data
+    for j in range(1, m.njoints):
+        if m.nvs[j] == 1:
+            break
+    else:
+        return None
+    iv = m.idx_vs[j]
+    if not robot.revolute[iv]:
+        return None
+    pin.forwardKinematics(m, d, q)
+    pin.updateFramePlacement(m, d, robot.frame_id)
+    S = np.asarray(d.joints[j].S, dtype=float).reshape(6, -1)[:, 0]
+    axis = d.oMi[j].rotation @ S[3:]
+    o = d.oMi[j].translation
+    u = d.oMf[robot.frame_id].translation - o
+    w = np.asarray(p_target, dtype=float) - o
+    u -= axis * float(u @ axis)
+    w -= axis * float(w @ axis)
+    if np.linalg.norm(u) < 1e-6 or np.linalg.norm(w) < 1e-6:
+        return None
+    ang = math.atan2(float(np.cross(u, w) @ axis), float(u @ w))
+    if abs(ang) < 1e-3:
+        return None
+    dv = np.zeros(robot.nv)
+    dv[iv] = ang
+    return robot.integrate(q, dv)
+
+
+def ik_seeds(robot: Robot, p_target, seed=None, n_random: int = N_RANDOM_SEEDS) -> list[np.ndarray]:
+    """Seeds (Pinocchio ``q``) for the start inverse kinematics, in the order tried.
+
+    ``seed`` (default the robot's posture), then the posture, each with its
+    first joint also turned to face ``p_target``, then the middle of the joint
+    ranges, then ``n_random`` points drawn uniformly inside the limits (+-pi
+    for continuous joints) by a generator with a fixed seed: the list, hence
+    the solution, is the same on every run.
+    """
+    first = robot.posture if seed is None else np.asarray(seed, dtype=float)
+    base = [first] if seed is None else [first, robot.posture]
+    out: list[np.ndarray] = []
+    for q in base:
+        out.append(q.copy())
+        yawed = _yaw_about_first_joint(robot, q, p_target)
+        if yawed is not None:
+            out.append(yawed)
+    lo = np.where(np.isfinite(robot.lower), robot.lower, -math.pi)
+    hi = np.where(np.isfinite(robot.upper), robot.upper, math.pi)
+    out.append(robot.q_from_angles(0.5 * (lo + hi)))
+    rng = np.random.default_rng(12345)
+    for _ in range(n_random):
+        out.append(robot.q_from_angles(rng.uniform(lo, hi)))
+    return out
+
+
+def start_configuration(
+    robot: Robot,
+    p_target,
+    orientation="keep",
+    normal=None,
+    seed=None,
+    *,
+    n_random: int = N_RANDOM_SEEDS,
+) -> tuple[np.ndarray, np.ndarray | None]:
+    """Configuration at the path start, and the rotation to hold along the path.
+
+    Tries the seeds of :func:`ik_seeds` in order; for each, the target
+    rotation comes from :func:`target_rotation` with that seed as the hint
+    (so ``"keep"`` from the first seed is today's rule: the posture's
+    orientation), and the first solution that converges with every joint
+    inside its limits (revolute angles wrapped) is returned.
+
+    Raises:
+        UnreachablePath: No seed reaches the point inside the joint limits
+            (the message gives the best residual).
+    """
+    p_target = np.asarray(p_target, dtype=float)
+    errors = []
+    for k, q_seed in enumerate(ik_seeds(robot, p_target, seed, n_random)):
+        R = target_rotation(robot, orientation, normal, q_seed)
+        try:
+            q = inverse_kinematics(robot, p_target, R, q_seed)
+        except UnreachablePath as exc:
+            errors.append(str(exc))
+            continue
+        if robot.within_limits(robot.angles_from_q(q)):
+            return q, R
+        errors.append(f"seed {k}: solution outside the joint limits")
+    what = "" if robot.nv < 6 else f" with orientation {orientation!r}"
+    raise UnreachablePath(
+        f"inverse kinematics of frame {robot.frame!r} finds no configuration inside the "
+        f"joint limits that reaches {np.round(p_target, 4).tolist()}{what} "
+        f"({len(errors)} seeds tried; first: {errors[0] if errors else '-'})"
+    )
 
 
 def plan_joint_reference(
@@ -295,11 +481,13 @@ def plan_joint_reference(
     *,
     posture_gain: float = 1.0,
     check_limits: bool = True,
+    R_target=None,
 ) -> JointTrajectory:
     """Solve the inverse kinematics along the task reference at the control rate.
 
-    The contact frame keeps its orientation at ``q_start`` (6-D task) when the
-    arm has 6 or more joints; a smaller arm follows the position only. At each
+    The contact frame holds ``R_target`` (default: its orientation at
+    ``q_start``; 6-D task) when the arm has 6 or more joints; a smaller arm
+    follows the position only. At each
     sample the previous solution, advanced by its velocity, seeds Newton steps
     that converge to 1e-11 m. ``qdot_d = J^+ xdot + N k0 (q_start - q)`` (the
     null-space term only for redundant arms) and
@@ -319,7 +507,10 @@ def plan_joint_reference(
     q0 = np.asarray(q_start, dtype=float).copy()
     dim = 6 if robot.nv >= 6 else 3
     pin.framesForwardKinematics(m, d, q0)
-    R_target = d.oMf[fid].rotation.copy() if dim == 6 else None
+    if dim == 6:
+        R_target = d.oMf[fid].rotation.copy() if R_target is None else np.asarray(R_target)
+    else:
+        R_target = None
     J0 = _task_jacobian(robot, q0, dim)
     rank = np.linalg.matrix_rank(J0, tol=1e-8)
     redundant = robot.nv > rank
@@ -338,7 +529,7 @@ def plan_joint_reference(
         p, pd, pdd = task.point(t)
         seed = q if k == 0 else robot.integrate(q, v * dt + 0.5 * a_seed * dt * dt)
         try:
-            q = inverse_kinematics(robot, p, R_target, seed, tol=1e-11, max_iter=30)
+            q = inverse_kinematics(robot, p, R_target, seed, tol=1e-11, max_iter=30, wrap=False)
         except UnreachablePath as exc:
             raise UnreachablePath(f"path unreachable at t = {t:.3f} s: {exc}") from None
         J = _task_jacobian(robot, q, dim)

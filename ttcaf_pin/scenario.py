@@ -31,6 +31,7 @@ from typing import Any
 
 import numpy as np
 
+from .approach import ApproachReference
 from .contact import CONTACT_MODELS, Friction, Plane, make_contact_model
 from .controllers import CONTROLLERS, Gains, make_controller
 from .estimators import ESTIMATORS, make_estimator
@@ -39,8 +40,9 @@ from .reference import (
     CosinePath,
     ForceProfile,
     TaskReference,
-    inverse_kinematics,
     plan_joint_reference,
+    start_configuration,
+    target_rotation,
 )
 from .robot import BUNDLED_ROBOTS, load_robot
 from .simulation import INTEGRATORS, SimulationConfig, simulate
@@ -106,6 +108,8 @@ SCHEMA: dict[str, dict[str, tuple]] = {
         "gravity": (_VEC3, False, None),
         "q0": (_NUMS, False, None),
         "locked_joints": (_STRS, False, None),
+        # geometry (issue 12): the IK seed, apart from the initial state q0
+        "seed": (_NUMS, False, None),
     },
     "surface": {"point": (_VEC3, True, None), "normal": (_VEC3, True, None)},
     "environment": {
@@ -122,6 +126,14 @@ SCHEMA: dict[str, dict[str, tuple]] = {
         "end": (_VEC3, True, None),
         "period": (_NUM, True, _POS),
         "force": ("table", True, None),
+        # geometry (issue 12): tool orientation and the approach phase
+        "orientation": ("orientation", False, None),
+        "tool_axis": (_VEC3, False, None),
+        "approach": (_NUM, False, _NONNEG),
+        "approach_speed": (_NUM, False, _POS),
+        "contact_speed": (_NUM, False, _POS),
+        "contact_threshold": (_NUM, False, _POS),
+        "ramp_time": (_NUM, False, _POS),
     },
     "task.force": {
         "offset": (_NUM, True, _NONNEG),
@@ -176,6 +188,21 @@ def _check_value(val, kind: str, constraint, key: str, file):
             fail(f"must be finite, got {x!r}")
         return float(x)
 
+    if kind == "orientation":
+        ok = val in ("normal", "keep")
+        if isinstance(val, list) and len(val) == 3:
+            rows = val if all(isinstance(x, list) for x in val) else [val]
+            ok = all(
+                isinstance(x, int | float) and not isinstance(x, bool) and math.isfinite(x)
+                for row in rows
+                for x in row
+            ) and all(len(row) == 3 for row in rows)
+        if not ok:
+            fail(
+                'expected "normal", "keep", a 3x3 rotation matrix [[..], [..], [..]] or '
+                f"[roll, pitch, yaw] (rad), got {val!r}"
+            )
+        return val
     if kind == "substeps":
         if val == "auto":
             return val
@@ -379,6 +406,8 @@ class Scenario:
         n = np.asarray(self.surface["normal"])
         if np.linalg.norm(n) < 1e-12:
             raise self._err("the surface normal must not be zero", "surface.normal")
+        if "tool_axis" in self.task and np.linalg.norm(self.task["tool_axis"]) < 1e-12:
+            raise self._err("the tool axis must not be zero", "task.tool_axis")
         fo = self.task["force"]
         if fo["offset"] - abs(fo.get("amplitude", 0.0)) < 0:
             raise self._err(
@@ -436,6 +465,7 @@ class Scenario:
                 package_dirs=[self._path(p) for p in r.get("package_dirs", [])],
                 locked_joints=r.get("locked_joints"),
                 gravity=r.get("gravity"),
+                tool_axis=self.task.get("tool_axis"),
             )
         except TTCAFError as exc:
             key = "robot.frame" if "frame" in str(exc).split(" ")[:2] else (
@@ -474,21 +504,14 @@ class Scenario:
             )
         except ConfigurationError as exc:
             raise self._err(str(exc), "simulation") from None
-        # Initial state: q0 given, or IK onto the path start (on the surface).
+        q0, q_plan, R_target = self._start(robot, task)
         try:
-            if "q0" in r:
-                q0 = robot.q_from_angles(r["q0"])
-            else:
-                R = None
-                if robot.nv >= 6:
-                    R = robot.frame_pose(robot.posture).rotation
-                q0 = inverse_kinematics(robot, task.path.position(0.0), R, robot.posture)
-        except TTCAFError as exc:
-            raise self._err(f"initial configuration: {exc}", "robot.q0", exc) from None
-        try:
-            traj = plan_joint_reference(robot, task, self.duration, config.control_rate, q0)
+            traj = plan_joint_reference(
+                robot, task, self.duration, config.control_rate, q_plan, R_target=R_target
+            )
         except TTCAFError as exc:
             raise self._err(str(exc), "task", exc) from None
+        ref, q0 = self._approach(robot, task, traj, q0)
         gains = self._gains(robot, q0)
         est_params = {k: v for k, v in self.estimator.items() if k != "type"}
         ctype = c.get("type", "ttcaf")
@@ -499,19 +522,69 @@ class Scenario:
             raise self._err(str(exc), "estimator") from None
         loop_kw = {k: c[k] for k in ("k_f", "gamma", "c0_scale", "loop") if k in c}
         controller = make_controller(
-            ctype, robot, task, traj, estimator=estimator, gains=gains, **loop_kw
+            ctype, robot, ref, traj, estimator=estimator, gains=gains, **loop_kw
         )
         return dict(
             robot=robot,
             plane=plane,
             contact=contact,
             belief=belief,
-            task=task,
+            task=ref,
             trajectory=traj,
             controller=controller,
             config=config,
             q0=q0,
         )
+
+    # ---------------------------------------------- geometry (issue 12)
+    def _start(self, robot, task):
+        """Initial state, the configuration the plan starts from, the rotation it holds.
+
+        ``robot.seed`` seeds the inverse kinematics (several seeds are tried,
+        :func:`~ttcaf_pin.reference.start_configuration`); ``robot.q0`` is the
+        initial state. With ``q0`` and no ``seed``, ``q0`` is the seed too and the
+        plan starts from it (the rule before ``seed`` existed).
+        """
+        r, t = self.robot, self.task
+        orientation = t.get("orientation", "normal")
+        key = "robot.seed" if "seed" in r else "robot.q0"
+        try:
+            q0 = robot.q_from_angles(r["q0"]) if "q0" in r else None
+            seed = robot.q_from_angles(r["seed"]) if "seed" in r else q0
+            if q0 is not None and "seed" not in r:
+                R = target_rotation(robot, orientation, task.plane.normal, q0)
+                return q0, q0, (None if orientation == "keep" else R)
+            q_ik, R = start_configuration(
+                robot, task.path.position(0.0), orientation, task.plane.normal, seed
+            )
+        except ConfigurationError as exc:
+            raise self._err(str(exc), "task.orientation" if "orientation" in str(exc) else key,
+                            exc) from None  # fmt: skip
+        except TTCAFError as exc:
+            raise self._err(f"initial configuration: {exc}", key, exc) from None
+        # "keep": the plan takes the rotation at its start, as it always did
+        # (bit-for-bit the same reference as before orientation existed)
+        return (q_ik if q0 is None else q0), q_ik, (None if orientation == "keep" else R)
+
+    def _approach(self, robot, task, traj, q0):
+        """The task reference the controller follows and the initial state."""
+        t = self.task
+        dist = t.get("approach", 0.0)
+        if dist <= 0.0:
+            return task, q0
+        kw = {
+            "speed": t.get("approach_speed"),
+            "contact_speed": t.get("contact_speed"),
+            "threshold": t.get("contact_threshold"),
+            "ramp_time": t.get("ramp_time", 0.5),
+        }
+        try:
+            ref = ApproachReference(robot, task, traj, dist, **kw)
+        except ConfigurationError as exc:
+            raise self._err(str(exc), "task.approach") from None
+        except TTCAFError as exc:
+            raise self._err(str(exc), "task.approach", exc) from None
+        return ref, (ref.q_start if "q0" not in self.robot else q0)
 
     def _gains(self, robot, q0) -> Gains:
         c = self.controller

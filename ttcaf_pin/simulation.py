@@ -437,6 +437,7 @@ def simulate(
     lim_finite = bool(np.any(np.isfinite(lim)))
     lim_min = float(np.min(lim))
     P_ref = controller.traj.p
+    phased = getattr(controller.task, "phase_metrics", None) is not None  # approach first
     L_q, L_v, L_tau, L_qd, L_vd = log["q"], log["v"], log["tau"], log["q_d"], log["v_d"]
     L_e, L_ed, L_p, L_f, L_fh = log["e"], log["edot"], log["p"], log["f"], log["f_hat"]
     L_delta, L_sat = log["delta"], log["saturated"]
@@ -446,7 +447,7 @@ def simulate(
             f, delta, _, _ = plant.contact_force(q, v)
             L_p[k] = p_k = plant.data.oMf[plant.fid].translation
             if k % 10 == 0:
-                pe = p_k - P_ref[k]
+                pe = p_k - (controller.task.p_ref if phased else P_ref[k])
                 pe = math.sqrt(float(pe @ pe))
                 if pe > max_perr:
                     raise SimulationDiverged(
@@ -501,6 +502,9 @@ def simulate(
     log["f_d_n"] = -(log["f_d"] @ n)
     del log["q_d"]
     window = (T / 2.0, T) if window is None else window
+    phase_warnings = []
+    if phased:  # the window excludes the approach; impact metrics
+        window, more, phase_warnings = task.phase_metrics(log, window)
     extra = {
         "wall_time_s": wall,
         "real_time_factor": T / wall if wall > 0 else math.inf,
@@ -512,7 +516,9 @@ def simulate(
         "controller_params": controller.params(),
         "estimator_params": controller.estimator.params(),
     }
-    return Result(
+    if phased:
+        extra.update(more)
+    result = Result(
         name,
         robot,
         plane,
@@ -523,3 +529,6 @@ def simulate(
         window,
         extra,
     )
+    if phase_warnings:
+        result.metrics.setdefault("warnings", []).extend(phase_warnings)
+    return result
