@@ -10,8 +10,8 @@ Without it a run starts on the surface, already at the desired force. With
 2. **ramp**: when the estimated normal force ``-f_hat . n`` exceeds
    ``threshold`` (the estimate of the previous sample), the reference leaves
    the line at its current depth, velocity and acceleration and reaches the
-   path's starting penetration ``delta_d(0)`` with a quintic in ``ramp_time``
-   (zero velocity and acceleration at the end); the desired force follows the
+   path's starting penetration ``delta_d(0)`` with a quintic (zero velocity and
+   acceleration at the end; duration below); the desired force follows the
    believed contact law along it;
 3. **track**: the planned joint trajectory, with task time ``t - t_track``.
 
@@ -21,13 +21,19 @@ detection, the ramp starts there (the result says so in its warnings).
 Default rules (derived from the arm and the task, not tuned on one case):
 
 - ``speed = min(0.05 m/s, d / 0.5 s)``, speed-up and slow-down 0.2 s each;
-- contact speed ``v_c = min(speed, 0.5 f_d(0) / sqrt(k_b Lambda_n))``: the
-  peak force of an undamped impact of the normal operational-space inertia
-  ``Lambda_n = (n^T J M^-1 J^T n)^-1`` (at the path start) on the believed
-  stiffness ``k_b`` (local, at ``delta_d(0)``) is ``v sqrt(k Lambda)``: half
-  the first desired force; at least 0.5 mm/s;
-- ``margin = min(d / 2, 2 mm)``; ``threshold = 0.2 f_d(0)``;
-  ``ramp_time = 0.5 s``; ``overrun = 2 delta_d(0) + 2 mm``.
+- contact speed ``v_c = min(speed, 0.5 f_d(0) / sqrt(k_b Lambda_n), delta_d(0) / 0.1 s)``
+  (at least 0.2 mm/s): the peak force of an undamped impact of the normal
+  operational-space inertia ``Lambda_n = (n^T J M^-1 J^T n)^-1`` (at the path
+  start) on the believed stiffness ``k_b`` (local, at ``delta_d(0)``) is
+  ``v sqrt(k Lambda)``: half the first desired force; and a position-controlled
+  arm that keeps following the reference reaches ``f_d(0)`` 0.1 s after the
+  touch, time for the estimate to see it;
+- ``margin = min(d / 2, max(0.5 mm, 4 delta_d(0)))``; ``threshold = 0.2 f_d(0)``;
+  ``overrun = 2 delta_d(0) + 2 mm``;
+- the ramp lasts ``ramp_time = 0.5 s`` at most: when the reference still moves
+  in at detection, ``min(ramp_time, 2 gap / v)`` (``gap`` to ``delta_d(0)``,
+  about a constant deceleration, so that it does not overshoot), 0.1 s when it
+  is already past ``delta_d(0)``.
 
 The object is a drop-in :class:`~ttcaf_pin.reference.TaskReference` for the
 controller (``plane``, ``belief``, ``force``, ``point``, ``penetration``,
@@ -131,7 +137,9 @@ class ApproachReference:
         if contact_speed is None:
             k_b = float(task.belief.stiffness(max(self.s0, 1e-9)))
             v_c = 0.5 * f0 / math.sqrt(max(k_b, 1e-12) * self.lambda_n) if f0 > 0 else self.speed
-            contact_speed = min(self.speed, max(v_c, 5e-4))
+            if self.s0 > 0:
+                v_c = min(v_c, self.s0 / 0.1)
+            contact_speed = min(self.speed, max(v_c, 2e-4))
         self.contact_speed = float(contact_speed)
         self.threshold = float(threshold) if threshold is not None else 0.2 * f0
         self.ramp_time = float(ramp_time)
@@ -142,7 +150,7 @@ class ApproachReference:
         ):
             if not (math.isfinite(val) and val > 0):
                 raise ConfigurationError(f"{name} must be > 0, got {val!r}")
-        self.margin = min(0.5 * self.distance, 2e-3)
+        self.margin = min(0.5 * self.distance, max(5e-4, 4.0 * self.s0))
         self.overrun = 2.0 * self.s0 + 2e-3
         self._profile()
         self._line()
@@ -254,6 +262,7 @@ class ApproachReference:
         self.t_track = math.inf
         self.detected = False
         self._ramp = None
+        self._ramp_T = self.ramp_time
         self.p_ref = self.path.position(0.0) - self._n * self._S[0]
 
     @property
@@ -278,7 +287,7 @@ class ApproachReference:
         """``(s, s_dot, s_ddot)`` before tracking (m below the believed surface, m/s, m/s^2)."""
         if t >= self.t_contact:
             c = self._ramp
-            tau = min(t - self.t_contact, self.ramp_time)
+            tau = min(t - self.t_contact, self._ramp_T)
             s = c[0] + tau * (c[1] + tau * (c[2] + tau * (c[3] + tau * (c[4] + tau * c[5]))))
             sd = c[1] + tau * (2 * c[2] + tau * (3 * c[3] + tau * (4 * c[4] + tau * 5 * c[5])))
             sdd = 2 * c[2] + tau * (6 * c[3] + tau * (12 * c[4] + tau * 20 * c[5]))
@@ -295,9 +304,16 @@ class ApproachReference:
             if f_n_hat > self.threshold or ran_out:
                 s, sd, sdd = self.depth(t)
                 self.detected = not ran_out
+                gap = self.s0 - s
+                T = self.ramp_time
+                if gap > 0 and sd > 0:  # no overshoot: about a constant deceleration
+                    T = min(T, max(2.0 * gap / sd, 0.02))
+                elif sd > 0:  # already past the target: stop and come back, quickly
+                    T = min(T, 0.1)
                 self.t_contact = t
-                self.t_track = t + self.ramp_time
-                self._ramp = _quintic(s, sd, sdd, self.s0, self.ramp_time)
+                self.t_track = t + T
+                self._ramp = _quintic(s, sd, sdd, self.s0, T)
+                self._ramp_T = T
                 self.phase = "ramp"
         if self.phase == "ramp" and t >= self.t_track - 1e-12:
             self.phase = "track"
