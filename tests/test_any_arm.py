@@ -31,33 +31,39 @@ LISTED = list(BUNDLED_ROBOTS) + list(ERD_ROBOTS)
 
 
 def plane_in_reach(robot):
-    """A plane through the contact point at the posture, square to the tool axis,
-    and a tangent the arm can move along (in the span of its Jacobian)."""
-    pose = robot.frame_pose(robot.posture)
-    p = pose.translation.copy()
-    n = -(pose.rotation @ robot.tool_axis)
-    J = robot.frame_jacobian(robot.posture)
-    P = np.eye(3) - np.outer(n, n)
-    u, _, _ = np.linalg.svd(P @ J)
-    t = u[:, 0] - n * float(u[:, 0] @ n)
-    return p, n, t / np.linalg.norm(t)
+    """A plane through the contact point at the posture, from the arm's own
+    kinematics: its normal is the direction the contact point moves best in
+    (first left singular vector of the linear Jacobian, so the push is far
+    from a singular direction, e.g. along a stretched arm), the path runs
+    along the second one."""
+    p = robot.frame_position(robot.posture)
+    u, _, _ = np.linalg.svd(robot.frame_jacobian(robot.posture))
+    n, t = u[:, 0], u[:, 1]
+    return p, n, t
 
 
 def scenario_for(name, duration=1.0, **task):
     robot = load_robot(name)
     p, n, t = plane_in_reach(robot)
+    # Contact and force scaled by the arm's normal inertia Lambda_n at the
+    # posture: contact frequency sqrt(k / Lambda_n) = 100 rad/s, and a push of
+    # at most 8 m/s^2 times Lambda_n (3 N on every arm but the 40 g SO-100).
+    terms = robot.compute(robot.posture, np.zeros(robot.nv))
+    Jn = n @ terms.J
+    lam = 1.0 / float(Jn @ np.linalg.solve(terms.M, Jn))
     d = {
         "name": name,
         "duration": duration,
         "window": [duration / 2, duration],
         "robot": {"model": name},
         "surface": {"point": p.tolist(), "normal": n.tolist()},
-        "environment": {"model": "spring", "stiffness": 5000.0},
+        "environment": {"model": "spring", "stiffness": 1e4 * lam},
         "task": {
             "start": (p - 0.02 * t).tolist(),
             "end": (p + 0.02 * t).tolist(),
             "period": 4.0,
-            "force": {"offset": 3.0},
+            "force": {"offset": min(3.0, 8.0 * lam)},
+            "orientation": "keep",  # the posture's: "normal" has its own tests
             **task,
         },
         # the geometry under test, not the estimator's tuning: TTCAF's law
@@ -154,7 +160,7 @@ def test_seed_and_initial_state_are_separate():
     np.testing.assert_allclose(b["q0"], robot.q_from_angles(q_init))  # the initial state
     # the plan starts on the path, from the seed
     np.testing.assert_allclose(
-        robot.frame_position(b["trajectory"].q[0]), b["task"].path.position(0.0), atol=1e-9
+        robot.frame_position(b["trajectory"].q[0]), b["task"].point(0.0)[0], atol=1e-9
     )
 
 

@@ -16,7 +16,7 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLES = ROOT / "examples"
 
-SCRIPTS = ["panda_wall.py", "ur5_table.py", "custom_urdf.py"]
+SCRIPTS = ["panda_wall.py", "ur5_table.py", "custom_urdf.py", "tilted_plane.py"]
 LOOP_SCRIPTS = ["robot_loop.py"]
 
 
