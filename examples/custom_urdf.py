@@ -80,6 +80,7 @@ def urdf_scenario(duration: float = 10.0, estimator: dict | None = None) -> Scen
                 "end": END,
                 "period": 10.0,
                 "force": {"offset": 5.0, "amplitude": 2.0, "frequency": 0.5},
+                "orientation": "keep",  # the rotation at q0 (tool down, from R_down)
             },
             "controller": {"type": "ttcaf"},
             "estimator": estimator or {"type": "momentum"},

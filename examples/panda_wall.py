@@ -64,6 +64,10 @@ def wall_scenario(duration: float = 10.0, estimator: dict | None = None) -> Scen
                 # (--duration 2) is the start of the same task, not a faster one.
                 "period": 10.0,
                 "force": {"offset": 5.0, "amplitude": 2.0, "frequency": 0.5},
+                # The hand keeps the posture's orientation (pointing down) and
+                # presses the wall with its side, as this example always has;
+                # "normal" (the default) turns it to face the wall.
+                "orientation": "keep",
             },
             # Default gains for any arm: K = 50 M(q0), Lambda = 10 I.
             "controller": {"type": "ttcaf"},
