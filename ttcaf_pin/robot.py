@@ -470,7 +470,7 @@ class Robot:
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(p, pdot, J)`` of the contact point only (cheaper than :meth:`compute`).
 
-        Used by the plant at every integrator stage. Arrays are fresh copies
+        Nothing in the library calls it per step. Arrays are fresh copies
         for ``p``/``pdot``; ``J`` is the (3 x nv) linear Jacobian.
         """
         m, d, fid = self.model, self.data, self.frame_id

@@ -82,7 +82,8 @@ type = "fuzzy"
 """
 
 # ----------------------------------------------------------------- schema
-# key -> (kind, required, constraint). kinds: str, num, int, bool, vec3, nums, strs, any
+# key -> (kind, required, constraint). kinds: number, integer, string, boolean, vec3, numbers,
+# strings, table (a sub-table), substeps (int or "auto"), orientation ("normal", "keep", 3x3, rpy)
 _NUM, _INT, _STR, _BOOL = "number", "integer", "string", "boolean"
 _VEC3, _NUMS, _STRS = "vec3", "numbers", "strings"
 _POS, _NONNEG = "positive", "non-negative"
