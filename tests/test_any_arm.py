@@ -212,7 +212,9 @@ def test_normal_orientation_holds_along_the_path(name):
     t = np.array([0.0, 1.0, 0.0])
     d = scenario_for(name, duration=0.3).to_dict()
     d["surface"] = {"point": p.tolist(), "normal": n.tolist()}
-    d["task"].update(start=(p - 0.02 * t).tolist(), end=(p + 0.02 * t).tolist())
+    d["task"].update(
+        start=(p - 0.02 * t).tolist(), end=(p + 0.02 * t).tolist(), orientation="normal"
+    )
     b = Scenario.from_dict(d).build()
     traj = b["trajectory"]
     for k in (0, len(traj) // 2, len(traj) - 1):
