@@ -207,7 +207,6 @@ def test_normal_orientation_holds_along_the_path(name):
     """A wall in front of the arm: the tool axis points into it at every sample."""
     robot = load_robot(name)
     p, _, _ = plane_in_reach(robot)
-    p = p * np.array([1.0, 1.0, 1.0])
     n = np.array([-1.0, 0.0, 0.0]) if p[0] > 0 else np.array([1.0, 0.0, 0.0])
     t = np.array([0.0, 1.0, 0.0])
     d = scenario_for(name, duration=0.3).to_dict()
