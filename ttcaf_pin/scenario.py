@@ -218,6 +218,9 @@ KEY_DOCS: dict[str, str] = {
     "9.81 otherwise).",
     "robot.q0": "Initial joint values, one per degree of freedom [rad or m] (continuous joints "
     "too); default: inverse kinematics onto the path start.",
+    "robot.seed": "Seed of the inverse kinematics onto the path start, one value per degree of "
+    "freedom [rad or m]; default the robot's posture (several seeds are tried). Apart from "
+    "`q0`, the initial state.",
     "robot.locked_joints": "Joints held at their neutral value; default: the joints that do not "
     "move the contact frame (gripper fingers).",
     "surface.point": "A point of the plane [m], world axes.",
@@ -233,6 +236,20 @@ KEY_DOCS: dict[str, str] = {
     "task.start": "Path start on the surface [m], world axes.",
     "task.end": "Path end [m]: p(t) = start + (end - start)(1 - cos(2 pi t / period)) / 2.",
     "task.period": "Period of the back-and-forth path [s].",
+    "task.orientation": 'Tool orientation along the path: `"normal"` (default: the tool axis '
+    'points into the surface), `"keep"` (the orientation at the initial state), a 3x3 '
+    "rotation matrix (9 numbers, row-major) or roll-pitch-yaw [rad].",
+    "task.tool_axis": "Approach axis of the contact frame, in that frame (default per arm; see "
+    "the any-arm page).",
+    "task.approach": "Start this far off the surface [m] and move in along the normal, detect "
+    "contact from the estimate, ramp the force, then track (0: start in contact).",
+    "task.approach_speed": "Cruise speed of the approach [m/s] (default min(0.05, approach / "
+    "0.5 s)).",
+    "task.contact_speed": "Speed at which the tool creeps into the surface [m/s] (default from "
+    "the believed stiffness and the arm's inertia along the normal).",
+    "task.contact_threshold": "Estimated normal force that counts as contact [N] (default "
+    "0.2 f_d(0)).",
+    "task.ramp_time": "Longest duration of the force ramp after contact [s] (default 0.5).",
     "task.force": "Desired normal force f_d(t) = offset + amplitude sin(2 pi frequency t).",
     "task.force.offset": "Mean desired force [N] (>= |amplitude|).",
     "task.force.amplitude": "Amplitude of the desired force [N] (default 0).",
