@@ -96,7 +96,7 @@ def test_main_classes_refused_clearly_without_cloudpickle(monkeypatch, tuned):
     assert plugins_for([paper_scenario().to_dict()]) is None  # built-ins need nothing
 
 
-def test_install_plugins_registers_once():
+def test_install_plugins_registers_the_shipped_class():
     cls = type("Lin2", (Spring,), {"name": "test-lin2"})
     blob = registry.plugin_payload([(CONTACT_MODELS, [])])
     assert blob is None
