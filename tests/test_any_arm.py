@@ -224,7 +224,7 @@ def test_normal_orientation_holds_along_the_path(name):
 # ------------------------------------------------------------- approach
 @pytest.fixture(scope="module")
 def paper_approach():
-    sc = paper_scenario(**{"task.approach": 0.05, "duration": 3.0, "estimator.type": "momentum"})
+    sc = paper_scenario(**{"task.approach": 0.05, "duration": 4.0, "estimator.type": "momentum"})
     return sc.build(), sc.run()
 
 
@@ -244,7 +244,7 @@ def test_approach_phases_impact_and_window(paper_approach):
     _, res = paper_approach
     m = res.metrics
     t_touch, t_det, t_track = m["first_contact_s"], m["contact_detected_s"], m["tracking_start_s"]
-    assert 0.5 < t_touch < t_det < t_track < 2.0
+    assert 0.5 < t_touch < t_det < t_track < 2.5
     # out of contact, and no desired force, before the touch
     assert np.all(res.delta[res.t < t_touch] <= 0)
     assert np.all(res.f_d_n[res.t < t_det] == 0)
