@@ -327,7 +327,9 @@ def test_failed_save_over_a_previous_result_is_never_mixed(short_run, tmp_path, 
             raise OSError("disk full")
         return real_replace(src, dst)
 
-    monkeypatch.setattr(simulation.os, "replace", flaky_replace)
+    from ttcaf_pin import outputs
+
+    monkeypatch.setattr(outputs.os, "replace", flaky_replace)
     with pytest.raises(OSError, match="disk full"):
         res.save(out, figures=False, animation=False)
     assert "log.npz" in calls  # the new log was already moved in

@@ -20,6 +20,7 @@ __all__ = [
     "UnknownName",
     "UnreachablePath",
     "UnstableStep",
+    "ResourceLimit",
     "SimulationDiverged",
 ]
 
@@ -104,6 +105,10 @@ class UnreachablePath(ConfigurationError):
 
 class UnstableStep(ConfigurationError):
     """The plant step is too large for the contact stiffness to be integrated stably."""
+
+
+class ResourceLimit(ConfigurationError):
+    """A run (or sweep) would need more memory or variants than the limit allows."""
 
 
 class SimulationDiverged(TTCAFError):

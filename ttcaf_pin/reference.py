@@ -295,6 +295,7 @@ def plan_joint_reference(
     *,
     posture_gain: float = 1.0,
     check_limits: bool = True,
+    progress=None,
 ) -> JointTrajectory:
     """Solve the inverse kinematics along the task reference at the control rate.
 
@@ -306,6 +307,8 @@ def plan_joint_reference(
     ``qddot_d = J^+ (xddot - Jdot qdot_d)``; for a redundant arm ``qddot_d`` is
     the central difference of ``qdot_d`` instead (so that it includes the
     null-space motion).
+
+    ``progress(k, n)``, when given, is called every 1000 samples and at the end.
 
     Raises:
         UnreachablePath: A sample cannot be reached, or leaves the joint limits
@@ -359,6 +362,10 @@ def plan_joint_reference(
         # q_d is consistent with qdot_d to O(dt^2), not O(dt).
         a_seed = (v - V[k - 1]) / dt if (redundant and k > 0) else a
         Q[k], V[k], A[k], P[k] = q, v, a, p
+        if progress is not None and k % 1000 == 999:
+            progress(k + 1, n)
+    if progress is not None:
+        progress(n, n)
     if redundant and n > 2:
         A = np.gradient(V, dt, axis=0, edge_order=2)
     if check_limits:

@@ -34,7 +34,15 @@ import numpy as np
 from .contact import CONTACT_MODELS, Friction, Plane, make_contact_model
 from .controllers import CONTROLLERS, Gains, make_controller
 from .estimators import ESTIMATORS, make_estimator
-from .exceptions import ConfigurationError, ScenarioError, TTCAFError, UnreachablePath, URDFError
+from .exceptions import (
+    ConfigurationError,
+    ResourceLimit,
+    ScenarioError,
+    TTCAFError,
+    UnknownName,
+    UnreachablePath,
+    URDFError,
+)
 from .reference import (
     CosinePath,
     ForceProfile,
@@ -43,7 +51,8 @@ from .reference import (
     plan_joint_reference,
 )
 from .robot import BUNDLED_ROBOTS, load_robot
-from .simulation import INTEGRATORS, SimulationConfig, simulate
+from . import preflight
+from .simulation import INTEGRATORS, SimulationConfig, plan_plant_step, simulate
 
 try:  # Python >= 3.11
     import tomllib
@@ -155,6 +164,8 @@ SCHEMA: dict[str, dict[str, tuple]] = {
         "v_noise": (_NUM, False, _NONNEG),
         "max_speed": (_NUM, False, _POS),
         "max_position_error": (_NUM, False, _POS),
+        # keep every N-th control sample in the log (long runs)
+        "log_every": ("log_every", False, None),
     },
 }
 
@@ -176,6 +187,10 @@ def _check_value(val, kind: str, constraint, key: str, file):
             fail(f"must be finite, got {x!r}")
         return float(x)
 
+    if kind == "log_every":
+        if isinstance(val, bool) or not isinstance(val, int) or val < 1:
+            fail(f"expected an integer >= 1, got {val!r}")
+        return val
     if kind == "substeps":
         if val == "auto":
             return val
@@ -424,10 +439,17 @@ class Scenario:
         except TypeError as exc:
             raise self._err(str(exc), "environment") from None
 
-    def build(self) -> dict:
+    def build(self, *, progress: bool = False, on_note=None) -> dict:
         """Build every object the run needs. Returns a dict with ``robot``,
         ``plane``, ``contact``, ``belief``, ``task``, ``trajectory``,
-        ``controller``, ``config``, ``q0``."""
+        ``controller``, ``config``, ``q0``.
+
+        Before the reference is planned, the memory of the run is estimated
+        and a run above the limit is refused (:class:`ResourceLimit`, naming
+        the limit and how to get under it). ``on_note(message)`` receives a
+        rough time estimate when the run looks long (over a minute);
+        ``progress`` shows a bar while planning (on a terminal).
+        """
         r = self.robot
         try:
             robot = load_robot(
@@ -440,6 +462,8 @@ class Scenario:
         except TTCAFError as exc:
             key = "robot.frame" if "frame" in str(exc).split(" ")[:2] else (
                 "robot.model" if "model" in r else "robot.urdf")  # fmt: skip
+            if isinstance(exc, UnknownName) and exc.kind == "joint":
+                key = "robot.locked_joints"
             raise self._err(str(exc), key, exc) from None
         try:
             n = np.asarray(self.surface["normal"], dtype=float)
@@ -471,9 +495,24 @@ class Scenario:
                 seed=s.get("seed", 0),
                 max_speed=s.get("max_speed"),
                 max_position_error=s.get("max_position_error", 0.5),
+                log_every=s.get("log_every", 1),
             )
         except ConfigurationError as exc:
             raise self._err(str(exc), "simulation") from None
+        est = preflight.estimate_run(
+            self.duration, config.control_rate, robot.nq, robot.nv, config.log_every
+        )
+        try:
+            preflight.check_memory(est, robot.nq, robot.nv, config.log_every)
+        except ResourceLimit as exc:
+            raise ScenarioError(str(exc), key="duration", file=self.file) from None
+        if on_note is not None:
+            t_plan, _ = preflight.estimate_seconds(robot, est.samples)
+            if t_plan > 60.0:
+                on_note(
+                    f"planning the reference: {est.samples:,} samples, about "
+                    f"{t_plan / 60:.2g} min (rough)"
+                )
         # Initial state: q0 given, or IK onto the path start (on the surface).
         try:
             if "q0" in r:
@@ -485,10 +524,21 @@ class Scenario:
                 q0 = inverse_kinematics(robot, task.path.position(0.0), R, robot.posture)
         except TTCAFError as exc:
             raise self._err(f"initial configuration: {exc}", "robot.q0", exc) from None
+        bar = preflight.progress_bar(est.samples, "planning", progress)
         try:
-            traj = plan_joint_reference(robot, task, self.duration, config.control_rate, q0)
+            traj = plan_joint_reference(
+                robot,
+                task,
+                self.duration,
+                config.control_rate,
+                q0,
+                progress=None if bar is None else bar.update_to,
+            )
         except TTCAFError as exc:
             raise self._err(str(exc), "task", exc) from None
+        finally:
+            if bar is not None:
+                bar.close()
         gains = self._gains(robot, q0)
         est_params = {k: v for k, v in self.estimator.items() if k != "type"}
         ctype = c.get("type", "ttcaf")
@@ -530,11 +580,46 @@ class Scenario:
         except ConfigurationError as exc:
             raise self._err(str(exc), "controller") from None
 
-    def run(self, *, progress: bool = False):
-        """Build and simulate; returns a :class:`~ttcaf_pin.simulation.Result`."""
-        b = self.build()
+    def preflight(self, b: dict, on_note=None) -> list[str]:
+        """Checks of built objects (:meth:`build`) before the first sample: the
+        plant step (raises :class:`~ttcaf_pin.exceptions.UnstableStep`), a time
+        estimate for ``on_note`` when the run looks long, and the warnings of
+        :func:`~ttcaf_pin.preflight.scenario_warnings` (returned)."""
+        config = b["config"]
+        sp = plan_plant_step(b["robot"], b["plane"], b["contact"], b["task"], config, b["q0"])
+        if on_note is not None:
+            n = int(round(self.duration * config.control_rate)) + 1
+            _, t_sim = preflight.estimate_seconds(b["robot"], n, sp.substeps)
+            if t_sim > 60.0:
+                on_note(
+                    f"simulating {n:,} control steps x {sp.substeps} plant substeps: about "
+                    f"{t_sim / 60:.2g} min (rough)"
+                )
+        return preflight.scenario_warnings(
+            b["robot"],
+            b["plane"],
+            b["task"],
+            b["q0"],
+            duration=self.duration,
+            control_rate=b["config"].control_rate,
+            m_eff=sp.m_eff,
+            k_contact=sp.k_probe,
+        )
+
+    def run(self, *, progress: bool = False, on_warning=None, on_note=None):
+        """Build, check and simulate; returns a :class:`~ttcaf_pin.simulation.Result`.
+
+        The warnings of :meth:`preflight` go to ``on_warning(message)`` before
+        the simulation starts (when given) and into ``metrics["warnings"]``.
+        ``on_note(message)`` receives time estimates of long runs.
+        """
+        b = self.build(progress=progress, on_note=on_note)
+        warns = self.preflight(b, on_note=on_note)
+        if on_warning is not None:
+            for w in warns:
+                on_warning(w)
         window = tuple(self.window) if self.window else None
-        return simulate(
+        result = simulate(
             b["robot"],
             b["plane"],
             b["contact"],
@@ -545,6 +630,9 @@ class Scenario:
             window=window,
             progress=progress,
         )
+        for w in warns:
+            preflight.add_warning(result.metrics, w)
+        return result
 
 
 def read_toml(path, what: str = "scenario") -> dict:

@@ -12,10 +12,7 @@ from __future__ import annotations
 
 import json
 import math
-import os
-import shutil
 import sys
-import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -28,7 +25,16 @@ from .controllers import Controller
 from .exceptions import ConfigurationError, SimulationDiverged, UnstableStep
 from .robot import Robot
 
-__all__ = ["SimulationConfig", "Plant", "Result", "simulate", "compute_metrics", "INTEGRATORS"]
+__all__ = [
+    "SimulationConfig",
+    "Plant",
+    "Result",
+    "StepPlan",
+    "plan_plant_step",
+    "simulate",
+    "compute_metrics",
+    "INTEGRATORS",
+]
 
 INTEGRATORS = ("rk4", "semi-implicit-euler")
 
@@ -54,6 +60,9 @@ class SimulationConfig:
             reference is a divergence (a run-away loop that the torque limits
             keep from going non-finite).
         check_step: Refuse a plant step that cannot be stable on the contact.
+        log_every: Keep every ``log_every``-th control sample in the log (1: all).
+            The loop still runs every sample; the metrics are computed on the
+            kept samples. Long runs use it to bound the log's memory.
     """
 
     duration: float
@@ -66,6 +75,7 @@ class SimulationConfig:
     max_speed: float | None = None
     max_position_error: float = 0.5
     check_step: bool = True
+    log_every: int = 1
 
     def __post_init__(self):
         if not (math.isfinite(self.duration) and self.duration > 0):
@@ -84,6 +94,12 @@ class SimulationConfig:
             )
         elif self.substeps < 1:
             raise ConfigurationError(f"substeps must be an integer >= 1, got {self.substeps!r}")
+        if (
+            isinstance(self.log_every, bool)
+            or not isinstance(self.log_every, int | np.integer)
+            or self.log_every < 1
+        ):
+            raise ConfigurationError(f"log_every must be an integer >= 1, got {self.log_every!r}")
         for k in ("q_noise", "v_noise"):
             v = getattr(self, k)
             if not (math.isfinite(v) and v >= 0):
@@ -105,7 +121,6 @@ class Plant:
         self.plane = plane
         self.contact = contact
         self._plain = robot._all_plain
-        self.limit = robot.effort_limit
         pin.framesForwardKinematics(self.model, self.data, pin.neutral(self.model))
         self._p = self.data.oMf[self.fid].translation  # a view, updated in place
 
@@ -235,9 +250,9 @@ class Result:
             "duration": float(config.duration),
             "control_rate": float(config.control_rate),
             "integrator": config.integrator,
-            "substeps": extra.pop("substeps"),
+            "substeps": extra["substeps"],
             "saturated_samples": int(np.count_nonzero(self.saturated)),
-            **extra,
+            **{k: v for k, v in extra.items() if k != "substeps"},
         }
 
     # ------------------------------------------------------------ export
@@ -266,20 +281,22 @@ class Result:
     def save(self, out_dir, *, figures=True, animation=True, formats=("png",), fps=30.0) -> dict:
         """Write ``metrics.json``, ``log.npz``, figures and ``animation.html`` to ``out_dir``.
 
-        Everything is first written to a staging folder next to ``out_dir``
-        and then moved in, ``metrics.json`` last: a failure while saving never
-        leaves a ``metrics.json`` that does not belong to the other files.
+        Everything is first written to a staging folder inside ``out_dir`` and
+        then moved in as one set, ``metrics.json`` last: a failure while saving
+        never leaves a ``metrics.json`` that does not belong to the other
+        files, and files an earlier run wrote there that this one does not
+        (``animation.html`` after ``animation=False``) are removed. Files this
+        library did not write are kept. :attr:`metrics` is not modified
+        (``metrics.json`` also holds ``animation_bytes``).
         Returns ``{"files": [...], "animation_bytes": int | None}``.
         """
+        from .outputs import publish, staging
         from .plotting import save_figures
 
         out = Path(out_dir)
-        if out.exists() and not out.is_dir():
-            raise ConfigurationError(f"--out {out} exists and is not a folder")
-        out.mkdir(parents=True, exist_ok=True)
-        stage = Path(tempfile.mkdtemp(prefix=".staging-", dir=out))
         info = {"files": [], "animation_bytes": None}
-        try:
+        metrics = self.to_dict()
+        with staging(out) as stage:
             self.to_npz(stage / "log.npz")
             if figures:
                 figs = self.plot()
@@ -288,20 +305,12 @@ class Result:
                 html = self.animation_html(fps=fps)
                 (stage / "animation.html").write_text(html, encoding="utf-8")
                 info["animation_bytes"] = len(html.encode("utf-8"))
-                self.metrics["animation_bytes"] = info["animation_bytes"]
+                metrics["animation_bytes"] = info["animation_bytes"]
             (stage / "metrics.json").write_text(
-                json.dumps(self.to_dict(), indent=2) + "\n", encoding="utf-8"
+                json.dumps(metrics, indent=2) + "\n", encoding="utf-8"
             )
-            names = sorted(p.name for p in stage.iterdir())
-            if (out / "metrics.json").exists():
-                os.remove(out / "metrics.json")  # the old result is being replaced
-            for name in names:
-                if name != "metrics.json":
-                    os.replace(stage / name, out / name)
-            os.replace(stage / "metrics.json", out / "metrics.json")
+            names = publish(stage, out, "metrics.json")
             info["files"] = [str(out / n) for n in names]
-        finally:
-            shutil.rmtree(stage, ignore_errors=True)
         return info
 
     def summary(self) -> str:
@@ -330,8 +339,8 @@ def _json_default(o):
     raise TypeError(f"not JSON serialisable: {type(o)}")
 
 
-def _progress(total: int, enabled: bool):
-    if not enabled or not sys.stderr.isatty():
+def _progress(total: int, enabled):
+    if not enabled or (enabled != "always" and not sys.stderr.isatty()):
         return None
     try:
         from tqdm import tqdm
@@ -339,6 +348,57 @@ def _progress(total: int, enabled: bool):
         return None
     # delay: a bar appears only for runs longer than about a second
     return tqdm(total=total, unit="step", delay=1.0, mininterval=0.25, leave=False)
+
+
+@dataclass(frozen=True)
+class StepPlan:
+    """The plant step of a run: ``substeps`` per control period of ``h`` seconds each.
+
+    ``h_max`` (s) is the largest stable step of the integrator on the stiffest
+    contact the task reaches (stiffness ``k_probe``, N/m, at penetration
+    ``d_probe``, m), for the effective mass ``m_eff`` (kg) at the start.
+    """
+
+    substeps: int
+    h: float
+    h_max: float
+    m_eff: float
+    d_probe: float
+    k_probe: float
+
+
+def plan_plant_step(robot, plane, contact, task, config, q0, *, plant=None) -> StepPlan:
+    """Choose (``substeps = "auto"``) or check the plant step of a run; no simulation.
+
+    Raises:
+        UnstableStep: A fixed ``substeps`` gives a step the contact cannot
+            integrate stably (the message gives the substeps that would).
+    """
+    plant = Plant(robot, plane, contact) if plant is None else plant
+    dt = config.dt
+    hints = task.hints(config.duration)
+    m_eff = plant.effective_mass(np.asarray(q0, dtype=float))
+    # The stiffest point the task is expected to reach: twice the deepest
+    # reference penetration (margin for overshoot).
+    d_probe = max(hints.delta_max * 2.0, 1e-6)
+    h_max = contact.max_stable_step(m_eff, d_probe, config.integrator)
+    if config.substeps == "auto":
+        limit = 2.0 if config.integrator == "semi-implicit-euler" else 2.0 * math.sqrt(2.0)
+        h_acc = 0.3 / limit * h_max  # omega h <= 0.3 for an undamped contact
+        sub = max(1, math.ceil(dt / h_acc - 1e-9)) if math.isfinite(h_acc) else 1
+    else:
+        sub = int(config.substeps)
+    h = dt / sub
+    k_probe = contact.stiffness(d_probe)
+    if config.check_step and h > h_max:
+        need = math.ceil(dt / (0.9 * h_max))
+        raise UnstableStep(
+            f"plant step {h:.3g} s is too large for this contact (effective mass "
+            f"{m_eff:.3g} kg, stiffness {k_probe:.3g} N/m): the largest "
+            f"stable {config.integrator} step is {h_max:.3g} s; use substeps >= {need} "
+            f"at control_rate {config.control_rate:g} Hz"
+        )
+    return StepPlan(sub, h, h_max, m_eff, d_probe, k_probe)
 
 
 def simulate(
@@ -381,33 +441,14 @@ def simulate(
     plant = Plant(robot, plane, contact)
     q = np.asarray(q0, dtype=float).copy()
     v = np.zeros(robot.nv) if v0 is None else np.asarray(v0, dtype=float).copy()
-    hints = controller.task.hints(T)
-    m_eff = plant.effective_mass(q)
-    # The stiffest point the task is expected to reach: twice the deepest
-    # reference penetration (margin for overshoot).
-    d_probe = max(hints.delta_max * 2.0, 1e-6)
-    h_max = contact.max_stable_step(m_eff, d_probe, config.integrator)
-    if config.substeps == "auto":
-        limit = 2.0 if config.integrator == "semi-implicit-euler" else 2.0 * math.sqrt(2.0)
-        h_acc = 0.3 / limit * h_max  # omega h <= 0.3 for an undamped contact
-        sub = max(1, math.ceil(dt / h_acc - 1e-9)) if math.isfinite(h_acc) else 1
-    else:
-        sub = int(config.substeps)
-    h = dt / sub
-    if config.check_step:
-        if h > h_max:
-            need = math.ceil(dt / (0.9 * h_max))
-            raise UnstableStep(
-                f"plant step {h:.3g} s is too large for this contact (effective mass "
-                f"{m_eff:.3g} kg, stiffness {contact.stiffness(d_probe):.3g} N/m): the largest "
-                f"stable {config.integrator} step is {h_max:.3g} s; use substeps >= {need} "
-                f"at control_rate {config.control_rate:g} Hz"
-            )
+    sp = plan_plant_step(robot, plane, contact, controller.task, config, q, plant=plant)
+    m_eff, sub, h = sp.m_eff, sp.substeps, sp.h
     n_steps = int(round(T / dt))
-    N = n_steps + 1
+    every = int(config.log_every)
+    N = n_steps // every + 1  # logged samples: k = 0, every, 2 every, ...
     nq, nv = robot.nq, robot.nv
     log = {
-        "t": np.arange(N) * dt,
+        "t": np.arange(N) * (dt * every),
         "q": np.zeros((N, nq)),
         "v": np.zeros((N, nv)),
         "tau": np.zeros((N, nv)),
@@ -440,11 +481,12 @@ def simulate(
     L_q, L_v, L_tau, L_qd, L_vd = log["q"], log["v"], log["tau"], log["q_d"], log["v_d"]
     L_e, L_ed, L_p, L_f, L_fh = log["e"], log["edot"], log["p"], log["f"], log["f_hat"]
     L_delta, L_sat = log["delta"], log["saturated"]
+    j = 0  # next log row
     try:
-        for k in range(N):
+        for k in range(n_steps + 1):
             t = k * dt
             f, delta, _, _ = plant.contact_force(q, v)
-            L_p[k] = p_k = plant.data.oMf[plant.fid].translation
+            p_k = plant.data.oMf[plant.fid].translation
             if k % 10 == 0:
                 pe = p_k - P_ref[k]
                 pe = math.sqrt(float(pe @ pe))
@@ -467,11 +509,14 @@ def simulate(
                 if over.any():
                     tau = np.clip(tau, -lim, lim)
                     sat = True
-            L_q[k], L_v[k], L_tau[k] = q, v, tau
-            L_qd[k], L_vd[k] = controller.q_d, controller.v_d
-            L_e[k], L_ed[k] = controller.e, controller.edot
-            L_f[k], L_fh[k], L_delta[k] = f, controller.f_hat, delta
-            L_sat[k] = sat
+            if k % every == 0:
+                L_q[j], L_v[j], L_tau[j] = q, v, tau
+                L_qd[j], L_vd[j] = controller.q_d, controller.v_d
+                L_e[j], L_ed[j] = controller.e, controller.edot
+                L_f[j], L_fh[j], L_delta[j] = f, controller.f_hat, delta
+                L_sat[j] = sat
+                L_p[j] = p_k
+                j += 1
             if k == n_steps:
                 break
             for _ in range(sub):
@@ -507,6 +552,7 @@ def simulate(
         "effective_mass_kg": m_eff,
         "substeps": sub,
         "plant_step_s": h,
+        "log_every": every,
         "contact_model": contact.name,
         "contact_params": contact.params(),
         "controller_params": controller.params(),
