@@ -1,4 +1,4 @@
-"""Command line: ``ttcaf-pin robots | frames | paper | run | compare | sweep``.
+"""Command line: ttcaf-pin robots | frames | paper | run | compare | sweep.
 
 Exit codes (SPEC section 9): 0 success; 2 bad input, with one ``error: ...``
 line on stderr and no traceback; 3 a simulation diverged (with its time).
@@ -8,7 +8,6 @@ Set ``TTCAF_DEBUG=1`` to see the traceback of an error.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import sys
 import time
@@ -32,7 +31,7 @@ PAPER_FIGURES = {
 
 class _Parser(argparse.ArgumentParser):
     def error(self, message):  # one line, exit 2
-        raise _UsageError(f"{message} (see ttcaf-pin {self.prog.split()[-1]} --help)")
+        raise _UsageError(f"{message} (see: {self.prog} --help)")
 
 
 class _UsageError(Exception):
@@ -40,15 +39,43 @@ class _UsageError(Exception):
 
 
 def _out_dir(path: str) -> Path:
-    p = Path(path)
-    if p.exists() and not p.is_dir():
-        raise _UsageError(f"--out {p} exists and is not a folder")
-    return p
+    """``--out``, checked before anything runs (pre-flight)."""
+    from .preflight import check_output_dir
+
+    return check_output_dir(path, "--out")
 
 
 def _say(args, msg: str) -> None:
     if not getattr(args, "quiet", False):
         print(msg, flush=True)
+
+
+def _progress(args):
+    """The ``progress`` argument of the library: bars on a terminal, or always."""
+    if getattr(args, "progress", False):
+        return "always"
+    return not getattr(args, "quiet", False)
+
+
+class _Warnings:
+    """Prints each warning once, as a ``warning: ...`` line on stderr."""
+
+    def __init__(self, prefix: str = ""):
+        self.prefix = prefix
+        self.seen: set[str] = set()
+
+    def __call__(self, message: str) -> None:
+        if message not in self.seen:
+            self.seen.add(message)
+            print(f"warning: {self.prefix}{message}", file=sys.stderr, flush=True)
+
+    def rest(self, metrics: dict) -> None:
+        for m in metrics.get("warnings") or []:
+            self(m)
+
+
+def _note(message: str) -> None:
+    print(f"note: {message}", file=sys.stderr, flush=True)
 
 
 # ------------------------------------------------------------------ commands
@@ -141,7 +168,9 @@ def cmd_paper(args) -> int:
     if args.estimator:
         dotted["estimator.type"] = args.estimator
     sc = paper_scenario(args.controller, args.force_frequency, **dotted)
-    result = sc.run(progress=not args.quiet)
+    warn = _Warnings()
+    result = sc.run(progress=_progress(args), on_warning=warn, on_note=_note)
+    warn.rest(result.metrics)
     info = _save_result(result, out, args)
     _print_summary(args, result)
     _report_files(args, out, info)
@@ -159,7 +188,9 @@ def cmd_run(args) -> int:
 
     out = _out_dir(args.out)
     sc = Scenario.from_toml(args.scenario)
-    result = sc.run(progress=not args.quiet)
+    warn = _Warnings()
+    result = sc.run(progress=_progress(args), on_warning=warn, on_note=_note)
+    warn.rest(result.metrics)
     info = _save_result(result, out, args)
     _print_summary(args, result)
     _report_files(args, out, info)
@@ -175,8 +206,10 @@ def cmd_compare(args) -> int:
         args.scenario or "paper",
         out,
         animation=not args.no_animation,
-        progress=not args.quiet,
+        progress=_progress(args),
         pdf=args.pdf,
+        on_warning=lambda row, msg: print(f"warning: {row}: {msg}", file=sys.stderr, flush=True),
+        on_note=_note,
     )
     _say(args, report["table"])
     if report.get("animation_bytes"):
@@ -185,12 +218,21 @@ def cmd_compare(args) -> int:
         args,
         f"wrote {out}/compare.json, compare.md, compare.png ({time.perf_counter() - t0:.1f} s)",
     )
+    failed = report.get("failed") or {}
+    if failed:
+        rows = "; ".join(f"{name}: {msg}" for name, msg in failed.items())
+        print(
+            f"warning: {len(failed)} of {len(report['results'])} rows failed ({rows})",
+            file=sys.stderr,
+            flush=True,
+        )
     return 0
 
 
 def cmd_sweep(args) -> int:
     from .sweep import run_sweep_cli
 
+    _out_dir(args.out)
     return run_sweep_cli(args)
 
 
@@ -215,6 +257,9 @@ def build_parser() -> argparse.ArgumentParser:
         s.add_argument("--no-animation", action="store_true", help="skip animation.html")
         s.add_argument("--pdf", action="store_true", help="also write PDF figures")
         s.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
+        s.add_argument(
+            "--progress", action="store_true", help="progress bars on stderr even off a terminal"
+        )
         s.add_argument("--live", action="store_true", help="also replay in a live Meshcat viewer")
 
     s = sub.add_parser("paper", help="reproduce the paper's simulation on the bundled arm")
@@ -242,6 +287,15 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--scheduler", default=None, help="dask scheduler address, or 'local'")
     s.add_argument("--out", default="ttcaf-out/sweep", help="output folder")
     s.add_argument("--quiet", action="store_true", help="no progress bar")
+    s.add_argument(
+        "--progress", action="store_true", help="progress bars on stderr even off a terminal"
+    )
+    s.add_argument(
+        "--max-variants",
+        type=int,
+        default=None,
+        help="refuse a sweep with more variants (default 10000)",
+    )
     s.set_defaults(func=cmd_sweep)
     return p
 
@@ -291,10 +345,6 @@ def _dispatch(argv) -> int:
 
 def main(argv=None) -> int:
     return guarded(_dispatch, argv)
-
-
-def _json(obj) -> str:
-    return json.dumps(obj, indent=2)
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -10,17 +10,15 @@ default otherwise (sensor for SPR/TTC/TTCA, as in the paper).
 from __future__ import annotations
 
 import json
-import os
-import shutil
-import tempfile
 from pathlib import Path
 
-from .exceptions import SimulationDiverged
+from .exceptions import SimulationDiverged, TTCAFError
 from .scenario import Scenario, load_scenario
 
 __all__ = [
     "COMPARE_ROWS",
     "run_rows",
+    "row_failure",
     "run_variants",
     "metrics_table",
     "format_table",
@@ -87,10 +85,21 @@ def format_table(table: dict) -> str:
     return "\n".join(lines)
 
 
-def run_rows(scenario: Scenario, rows=COMPARE_ROWS, progress: bool = False) -> dict:
+def run_rows(
+    scenario: Scenario,
+    rows=COMPARE_ROWS,
+    progress: bool = False,
+    *,
+    keep_going: bool = False,
+    on_warning=None,
+    on_note=None,
+) -> dict:
     """Run ``scenario`` once per controller in ``rows``; returns ``{name: Result}``.
 
     Rows other than the scenario's own controller use their default estimator.
+    With ``keep_going``, a row that diverges or fails maps to its
+    :class:`~ttcaf_pin.exceptions.TTCAFError` and the other rows still run.
+    ``on_warning(row, message)`` receives each row's pre-run warnings.
     """
     own = scenario.controller.get("type", "ttcaf")
     results = {}
@@ -98,8 +107,24 @@ def run_rows(scenario: Scenario, rows=COMPARE_ROWS, progress: bool = False) -> d
         over = {"controller.type": name}
         if name != own:
             over["estimator"] = {}
-        results[name] = scenario.replace(**over).run(progress=progress)
+        warn = None if on_warning is None else (lambda msg, _n=name: on_warning(_n, msg))
+        try:
+            results[name] = scenario.replace(**over).run(
+                progress=progress, on_warning=warn, on_note=on_note
+            )
+        except TTCAFError as exc:
+            if not keep_going:
+                raise
+            results[name] = exc
     return results
+
+
+def row_failure(exc: Exception) -> dict:
+    """The ``compare.json`` entry of a failed row: ``status``, ``error`` and, for a
+    diverged run, ``diverged_at`` (s)."""
+    if isinstance(exc, SimulationDiverged):
+        return {"status": "diverged", "error": str(exc), "diverged_at": exc.time}
+    return {"status": "error", "error": str(exc)}
 
 
 def _gains_text(params: dict) -> str:
@@ -126,6 +151,14 @@ def comparison_table(results: dict, paper: bool = True) -> str:
     sep += "---|"
     lines = [head, sep]
     for name, r in results.items():
+        if isinstance(r, Exception):
+            f = row_failure(r)
+            what = f"diverged at t = {f['diverged_at']:.4g} s" if "diverged_at" in f else "failed"
+            row = f"| {name} | - | {what} | - | - |"
+            if paper:
+                row += f" {PAPER_PEAK.get(name, '-')} |"
+            lines.append(row + f" {f['error'].replace('|', '/')} |")
+            continue
         m = r.metrics
         row = (
             f"| {name} | {r.estimator} | {m['force_error_peak_pct']:.3g} | "
@@ -138,41 +171,69 @@ def comparison_table(results: dict, paper: bool = True) -> str:
     return "\n".join(lines)
 
 
-def run_comparison(spec, out, *, animation=True, progress=False, pdf=False, rows=COMPARE_ROWS):
+def run_comparison(
+    spec,
+    out,
+    *,
+    animation=True,
+    progress=False,
+    pdf=False,
+    rows=COMPARE_ROWS,
+    on_warning=None,
+    on_note=None,
+):
     """Run the comparison and write ``compare.json``, ``compare.md``, the figure
-    and (for the TTCAF row) ``animation.html`` into ``out``, atomically."""
+    and (for the TTCAF row) ``animation.html`` into ``out``, as one set.
+
+    A row that diverges or fails is recorded (``compare.json``: ``status``,
+    ``error``, ``diverged_at``; a line of the table) and the others still run;
+    the returned ``failed`` maps those rows to their messages. When every row
+    fails, the first row's error is raised.
+    """
+    from .outputs import publish, staging
     from .plotting import compare_figure, save_figures
     from .recording import record_animation
 
     scenario = spec if isinstance(spec, Scenario) else load_scenario(spec)
-    results = run_rows(scenario, rows, progress=progress)
+    results = run_rows(
+        scenario, rows, progress=progress, keep_going=True, on_warning=on_warning, on_note=on_note
+    )
+    ok = {name: r for name, r in results.items() if not isinstance(r, Exception)}
+    failed = {name: str(r) for name, r in results.items() if isinstance(r, Exception)}
+    if not ok:
+        raise results[rows[0]]
     table = comparison_table(results, paper=scenario.name == "paper")
+    first = next(iter(ok.values()))
     md = (
         f"# Comparison on scenario `{scenario.name}`\n\n"
-        f"Window {results[rows[0]].window}; peak % = 100 max|f_d - f_n| / max f_d, "
+        f"Window {first.window}; peak % = 100 max|f_d - f_n| / max f_d, "
         f"RMS % = 100 rms(f_d - f_n) / rms(f_d).\n\n{table}\n"
     )
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    stage = Path(tempfile.mkdtemp(prefix=".staging-", dir=out))
-    try:
-        fig = compare_figure(results)
+    if failed:
+        md += (
+            f"\n{len(failed)} of {len(results)} rows failed: "
+            + "; ".join(f"{n}: {m}" for n, m in failed.items())
+            + "\n"
+        )
+    anim_bytes = None
+    with staging(out) as stage:
+        fig = compare_figure(ok)
         save_figures({"compare": fig}, stage, formats=("png", "pdf") if pdf else ("png",))
         (stage / "compare.md").write_text(md, encoding="utf-8")
-        anim_bytes = None
-        if animation and "ttcaf" in results:
-            html = record_animation(results["ttcaf"])
+        if animation and "ttcaf" in ok:
+            html = record_animation(ok["ttcaf"])
             (stage / "animation.html").write_text(html, encoding="utf-8")
             anim_bytes = len(html.encode("utf-8"))
-        data = {name: r.to_dict() for name, r in results.items()}
+        data = {
+            name: row_failure(r) if isinstance(r, Exception) else r.to_dict()
+            for name, r in results.items()
+        }
         (stage / "compare.json").write_text(json.dumps(data, indent=2) + "\n", encoding="utf-8")
-        names = sorted(p.name for p in stage.iterdir())
-        if (out / "compare.json").exists():
-            os.remove(out / "compare.json")
-        for n in names:
-            if n != "compare.json":
-                os.replace(stage / n, out / n)
-        os.replace(stage / "compare.json", out / "compare.json")
-    finally:
-        shutil.rmtree(stage, ignore_errors=True)
-    return {"results": results, "table": table, "markdown": md, "animation_bytes": anim_bytes}
+        publish(stage, Path(out), "compare.json")
+    return {
+        "results": results,
+        "table": table,
+        "markdown": md,
+        "animation_bytes": anim_bytes,
+        "failed": failed,
+    }

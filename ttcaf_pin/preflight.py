@@ -171,7 +171,9 @@ def memory_limit() -> tuple[float, str]:
         try:
             mb = float(env)
         except ValueError:
-            raise ConfigurationError(f"{MEMORY_LIMIT_ENV} must be a number of MB, got {env!r}")
+            raise ConfigurationError(
+                f"{MEMORY_LIMIT_ENV} must be a number of MB, got {env!r}"
+            ) from None
         if not mb > 0:
             raise ConfigurationError(f"{MEMORY_LIMIT_ENV} must be > 0, got {env!r}")
         return mb * 1e6, f"{MEMORY_LIMIT_ENV}={env}"
@@ -284,7 +286,9 @@ def scenario_warnings(
     out = []
     missing = list(getattr(robot, "missing_meshes", None) or [])
     if missing:
-        shown = ", ".join(missing[:5]) + (f", ... ({len(missing) - 5} more)" if len(missing) > 5 else "")
+        shown = ", ".join(missing[:5])
+        if len(missing) > 5:
+            shown += f", ... ({len(missing) - 5} more)"
         out.append(
             f"{len(missing)} mesh file(s) of {robot.name} not found (the animation draws "
             f"what it can without them): {shown}; give robot.package_dirs"
@@ -359,6 +363,13 @@ def progress_bar(total: int, desc: str, enabled, unit: str = "sample"):
         return None
     delay = 0.0 if enabled == "always" else 1.0
     return _Bar(
-        tqdm(total=total, desc=desc, unit=unit, delay=delay, mininterval=0.5, leave=False,
-             file=sys.stderr)  # fmt: skip
+        tqdm(
+            total=total,
+            desc=desc,
+            unit=unit,
+            delay=delay,
+            mininterval=0.5,
+            leave=False,
+            file=sys.stderr,
+        )  # fmt: skip
     )

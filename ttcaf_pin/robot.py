@@ -222,6 +222,7 @@ class Robot:
         self.urdf_path = urdf_path
         self.package_dirs = list(package_dirs or [])
         self.locked_joints = list(locked_joints or [])
+        self.missing_meshes: list[str] = []  # mesh files the URDF names that were not found
         if not model.existFrame(frame):
             raise FrameNotFound(frame, [f.name for f in model.frames][1:], name)
         self.frame = frame
@@ -446,7 +447,69 @@ def _stderr_fd_captured():
             out["text"] = tmp.read().decode("utf-8", errors="replace")
 
 
+def _urdf_xml(path: Path):
+    """The parsed XML root of a URDF, or None when it does not parse (reported later)."""
+    import xml.etree.ElementTree as ET
+
+    try:
+        return ET.parse(path).getroot()
+    except (ET.ParseError, OSError, ValueError):
+        return None
+
+
+def _check_tree(path: Path, root) -> None:
+    """A URDF's joints must form a tree: raise :class:`URDFError` at a loop."""
+    parents: dict[str, str] = {}
+    child_of: dict[str, str] = {}
+    for j in root.iter("joint"):
+        par, chi = j.find("parent"), j.find("child")
+        if par is None or chi is None:
+            continue  # malformed: urdfdom says what is missing
+        p, c, name = par.get("link"), chi.get("link"), j.get("name", "?")
+        if c in parents:
+            raise URDFError(
+                f"joint loop at link {c!r} of {path}: it is the child of both joint "
+                f"{child_of[c]!r} and joint {name!r}; a URDF must be a tree (each link the "
+                "child of at most one joint)"
+            )
+        parents[c], child_of[c] = p, name
+    for start in parents:  # a cycle without a second parent: a -> b -> a
+        seen, link = {start}, start
+        while link in parents:
+            link = parents[link]
+            if link in seen:
+                raise URDFError(
+                    f"joint loop at link {link!r} of {path}: its chain of parent joints "
+                    f"comes back to it (joint {child_of[link]!r}); a URDF must be a tree"
+                )
+            seen.add(link)
+
+
+def _missing_meshes(path: Path, root, package_dirs: list[str]) -> list[str]:
+    """Mesh files named by the URDF (visual and collision) that cannot be found."""
+    env = [d for d in os.environ.get("ROS_PACKAGE_PATH", "").split(os.pathsep) if d]
+    dirs = [Path(d) for d in list(package_dirs) + env]
+    missing = []
+    for mesh in root.iter("mesh"):
+        fn = (mesh.get("filename") or "").strip()
+        if not fn or fn in missing:
+            continue
+        if fn.startswith("package://"):
+            rest = fn[len("package://") :]
+            cands = [d / rest for d in dirs] + [path.parent / rest.split("/", 1)[-1]]
+        elif fn.startswith("file://"):
+            cands = [Path(fn[len("file://") :])]
+        else:
+            cands = [Path(fn) if Path(fn).is_absolute() else path.parent / fn]
+        if not any(c.is_file() for c in cands):
+            missing.append(fn)
+    return missing
+
+
 def _build_from_urdf(path: Path, package_dirs: list[str]):
+    root = _urdf_xml(path)
+    if root is not None:
+        _check_tree(path, root)
     try:
         with _stderr_fd_captured() as cpp:
             model = pin.buildModelFromUrdf(str(path))
@@ -463,6 +526,7 @@ def _build_from_urdf(path: Path, package_dirs: list[str]):
         raise URDFError(f"malformed URDF {path}: {detail}") from None
     if cpp["text"]:  # warnings of a successful parse: pass them on
         os.write(2, cpp["text"].encode("utf-8"))
+    missing = _missing_meshes(path, root, package_dirs) if root is not None else []
     geoms = []
     for kind in (pin.GeometryType.VISUAL, pin.GeometryType.COLLISION):
         try:
@@ -470,7 +534,7 @@ def _build_from_urdf(path: Path, package_dirs: list[str]):
         except Exception:
             # Missing meshes only cost the display; dynamics do not need them.
             geoms.append(None)
-    return model, geoms[0], geoms[1]
+    return model, geoms[0], geoms[1], missing
 
 
 def _reduce_posture(full: pin.Model, reduced: pin.Model, q_full: np.ndarray) -> np.ndarray:
@@ -518,13 +582,14 @@ def load_robot(
     """
     kind, what = _resolve(spec)
     pdirs = [os.fspath(p) for p in (package_dirs or [])]
+    missing: list[str] = []
     posture = None
     default_gravity = (0.0, 0.0, -9.81)
     urdf_path: Path | None = None
     if kind == "bundled":
         b = BUNDLED_ROBOTS[what]
         urdf_path = bundled_urdf_dir() / b.urdf
-        model, vis, col = _build_from_urdf(urdf_path, pdirs)
+        model, vis, col, missing = _build_from_urdf(urdf_path, pdirs)
         frame = frame or b.frame
         default_gravity = b.gravity
         posture = np.array(b.posture)
@@ -544,13 +609,24 @@ def load_robot(
         name = what
     else:
         urdf_path = Path(what)
-        model, vis, col = _build_from_urdf(urdf_path, pdirs)
+        model, vis, col, missing = _build_from_urdf(urdf_path, pdirs)
         frame = frame or model.frames[len(model.frames) - 1].name
         name = urdf_path.stem
 
     if not model.existFrame(frame):
         raise FrameNotFound(frame, [f.name for f in model.frames][1:], name)
     fid = model.getFrameId(frame)
+    chain = [j for j in model.supports[model.frames[fid].parentJoint] if j > 0]
+    if not any(model.nvs[j] > 0 for j in chain):
+        raise URDFError(
+            f"no movable joint between the root and frame {frame!r} of {name}: "
+            + (
+                f"its chain ({', '.join(model.names[j] for j in chain)}) has none"
+                if chain
+                else "every joint above it is fixed"
+            )  # fmt: skip
+            + "; pick a frame that the arm's joints move (ttcaf-pin frames lists them)"
+        )
 
     if locked_joints is None:
         lock_ids = _default_locked(model, fid)
@@ -564,6 +640,11 @@ def load_robot(
                 raise UnknownName("joint", jn, valid)
             lock_ids.append(model.getJointId(jn))
     locked_names = [model.names[j] for j in lock_ids]
+    if all(j in lock_ids for j in chain if model.nvs[j] > 0):
+        raise ConfigurationError(
+            f"no movable joint between the root and frame {frame!r} of {name} once "
+            f"{', '.join(locked_names)} are locked"
+        )
     if posture is None or posture.size != model.nq:
         posture = pin.neutral(model)
     if lock_ids:
@@ -591,7 +672,7 @@ def load_robot(
     if g.size != 3 or not np.all(np.isfinite(g)):
         raise ConfigurationError(f"gravity must be 3 finite numbers, got {gravity!r}")
     model.gravity = pin.Motion(np.concatenate([g, np.zeros(3)]))
-    return Robot(
+    robot = Robot(
         model,
         vis,
         col,
@@ -602,3 +683,5 @@ def load_robot(
         package_dirs=pdirs,
         locked_joints=locked_names,
     )
+    robot.missing_meshes = missing
+    return robot

@@ -31,6 +31,7 @@ from typing import Any
 
 import numpy as np
 
+from . import preflight
 from .contact import CONTACT_MODELS, Friction, Plane, make_contact_model
 from .controllers import CONTROLLERS, Gains, make_controller
 from .estimators import ESTIMATORS, make_estimator
@@ -51,7 +52,6 @@ from .reference import (
     plan_joint_reference,
 )
 from .robot import BUNDLED_ROBOTS, load_robot
-from . import preflight
 from .simulation import INTEGRATORS, SimulationConfig, plan_plant_step, simulate
 
 try:  # Python >= 3.11

@@ -482,6 +482,8 @@ def simulate(
     L_e, L_ed, L_p, L_f, L_fh = log["e"], log["edot"], log["p"], log["f"], log["f_hat"]
     L_delta, L_sat = log["delta"], log["saturated"]
     j = 0  # next log row
+    # A diverging loop overflows before the checks below catch it: no numpy warnings.
+    old_err = np.seterr(over="ignore", invalid="ignore")
     try:
         for k in range(n_steps + 1):
             t = k * dt
@@ -531,6 +533,7 @@ def simulate(
             if bar is not None and k % 500 == 0:
                 bar.update(500 if k else 0)
     finally:
+        np.seterr(**old_err)
         if bar is not None:
             bar.close()
     wall = time.perf_counter() - t_wall

@@ -53,7 +53,7 @@ import uuid
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .exceptions import ConfigurationError, ScenarioError
+from .exceptions import ConfigurationError, ResourceLimit, ScenarioError
 
 __all__ = [
     "SweepSpec",
@@ -71,6 +71,8 @@ SWEEP_KEYS = ("base", "mode", "set", "axes")
 MODES = ("product", "zip")
 #: The metric drawn in ``sweep.png`` and listed first in ``sweep.md``.
 PLOT_METRIC = "force_error_peak_pct"
+#: Default bound on the number of variants of one sweep (``--max-variants``).
+MAX_VARIANTS = 10000
 #: Metrics that depend on the machine, not on the scenario.
 TIMING_METRICS = ("wall_time_s", "real_time_factor")
 _MD_METRICS = (
@@ -298,6 +300,13 @@ class SweepSpec:
             if related(k):
                 return f"[set] {k!r} = {v!r}"
         return "variant " + ", ".join(f"{k} = {v!r}" for k, v in point.items())
+
+    def count(self) -> int:
+        """Number of variants, without building them."""
+        lens = [len(v) for v in self.axes.values()]
+        if not lens:
+            return 1
+        return min(lens) if self.mode == "zip" else math.prod(lens)
 
     def points(self) -> list[dict]:
         """The axis values of every variant, in order (first axis slowest)."""
@@ -651,8 +660,8 @@ def _write_outputs(out: Path, table: SweepTable) -> None:
 
 
 # ------------------------------------------------------------------ running
-def _progress_bar(total: int, initial: int, enabled: bool):
-    if not enabled or not sys.stderr.isatty():
+def _progress_bar(total: int, initial: int, enabled):
+    if not enabled or (enabled != "always" and not sys.stderr.isatty()):
         return None
     try:
         from tqdm import tqdm
@@ -791,6 +800,48 @@ def run_sweep(
     return table.to_frame() if as_frame else table
 
 
+def _preflight(spec: SweepSpec, variants: list, workers: int) -> str | None:
+    """Memory of the largest variant (raises :class:`ResourceLimit`) and a rough
+    time estimate of the sweep (returned when over a minute), on the base robot."""
+    from . import preflight
+    from .robot import load_robot
+    from .scenario import Scenario
+
+    def size(v):
+        sim = v.scenario.get("simulation", {})
+        return v.scenario["duration"] * sim.get("control_rate", 1000.0), sim.get("log_every", 1)
+
+    big = max(variants, key=lambda v: size(v)[0])
+    sc = Scenario.from_dict(big.scenario)
+    r = sc.robot
+    try:
+        robot = load_robot(
+            r.get("model") or r["urdf"],
+            r.get("frame"),
+            package_dirs=r.get("package_dirs"),
+            locked_joints=r.get("locked_joints"),
+        )
+    except Exception:  # noqa: BLE001 - the variant itself will report it as its error
+        return None
+    rate = big.scenario.get("simulation", {}).get("control_rate", 1000.0)
+    est = preflight.estimate_run(sc.duration, rate, robot.nq, robot.nv, size(big)[1])
+    try:
+        preflight.check_memory(est, robot.nq, robot.nv, size(big)[1])
+    except ResourceLimit as exc:
+        axes = ", ".join(f"{k} = {val!r}" for k, val in big.axes.items())
+        raise ResourceLimit(f"variant {axes}: {exc}") from None
+    samples = sum(int(size(v)[0]) + 1 for v in {v.key: v for v in variants}.values())
+    t_plan, t_sim = preflight.estimate_seconds(robot, samples)
+    total = t_plan + t_sim
+    if total <= 60.0:
+        return None
+    return (
+        f"{len(variants):,} variants, {samples:,} control samples in all: about "
+        f"{total / 60:.2g} CPU-min, {total / 60 / max(workers, 1):.2g} min on {workers} "
+        "workers (rough)"
+    )
+
+
 def run_sweep_cli(args) -> int:
     """``ttcaf-pin sweep SWEEP.toml [--workers N] [--scheduler ADDRESS] [--out DIR]``."""
     if args.workers is not None and args.workers < 1:
@@ -799,13 +850,25 @@ def run_sweep_cli(args) -> int:
     if out.exists() and not out.is_dir():
         raise ConfigurationError(f"--out {out} exists and is not a folder")
     spec = SweepSpec.from_toml(args.sweep)
+    limit = getattr(args, "max_variants", None) or MAX_VARIANTS
+    n = spec.count()
+    if n > limit:
+        raise ResourceLimit(
+            f"the sweep {args.sweep} has {n:,} variants, above the limit of {limit:,}: "
+            f"shrink its axes, or raise the limit with --max-variants {n}"
+        )
+    variants = spec.variants()
+    note = _preflight(spec, variants, args.workers or os.cpu_count() or 1)
+    if note:
+        print(f"note: {note}", file=sys.stderr, flush=True)
+    progress = "always" if getattr(args, "progress", False) else not args.quiet
     table = run_sweep(
         spec,
         "dask" if args.scheduler else "process",
         workers=args.workers,
         out=out,
         scheduler=args.scheduler,
-        progress=not args.quiet,
+        progress=progress,
     )
     if not args.quiet:
         print(table.to_markdown(), flush=True)
