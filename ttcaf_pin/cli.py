@@ -118,7 +118,7 @@ def cmd_frames(args) -> int:
 def _save_result(result, out: Path, args) -> dict:
     info = result.save(
         out,
-        figures=True,
+        figures=not getattr(args, "no_figures", False),
         animation=not args.no_animation,
         formats=("png", "pdf") if getattr(args, "pdf", False) else ("png",),
     )
@@ -178,7 +178,8 @@ def cmd_paper(args) -> int:
 
 
 def _report_files(args, out: Path, info: dict) -> None:
-    _say(args, f"wrote {out}/metrics.json, log.npz, figures" + (
+    figs = "" if getattr(args, "no_figures", False) else ", figures"
+    _say(args, f"wrote {out}/metrics.json, log.npz{figs}" + (
         f", animation.html ({info['animation_bytes'] / 1e6:.2f} MB)"
         if info.get("animation_bytes") else ""))  # fmt: skip
 
@@ -208,6 +209,7 @@ def cmd_compare(args) -> int:
         animation=not args.no_animation,
         progress=_progress(args),
         pdf=args.pdf,
+        figures=not args.no_figures,
         on_warning=lambda row, msg: print(f"warning: {row}: {msg}", file=sys.stderr, flush=True),
         on_note=_note,
     )
@@ -216,7 +218,9 @@ def cmd_compare(args) -> int:
         _say(args, f"animation.html (ttcaf row): {report['animation_bytes'] / 1e6:.2f} MB")
     _say(
         args,
-        f"wrote {out}/compare.json, compare.md, compare.png ({time.perf_counter() - t0:.1f} s)",
+        f"wrote {out}/compare.json, compare.md"
+        + ("" if args.no_figures else ", compare.png")
+        + f" ({time.perf_counter() - t0:.1f} s)",
     )
     failed = report.get("failed") or {}
     if failed:
@@ -255,6 +259,7 @@ def build_parser() -> argparse.ArgumentParser:
     def outputs(s, default):
         s.add_argument("--out", default=default, help=f"output folder (default {default})")
         s.add_argument("--no-animation", action="store_true", help="skip animation.html")
+        s.add_argument("--no-figures", action="store_true", help="skip the PNG/PDF figures")
         s.add_argument("--pdf", action="store_true", help="also write PDF figures")
         s.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
         s.add_argument(

@@ -178,6 +178,7 @@ def run_comparison(
     animation=True,
     progress=False,
     pdf=False,
+    figures=True,
     rows=COMPARE_ROWS,
     on_warning=None,
     on_note=None,
@@ -217,8 +218,9 @@ def run_comparison(
         )
     anim_bytes = None
     with staging(out) as stage:
-        fig = compare_figure(ok)
-        save_figures({"compare": fig}, stage, formats=("png", "pdf") if pdf else ("png",))
+        if figures:
+            fig = compare_figure(ok)
+            save_figures({"compare": fig}, stage, formats=("png", "pdf") if pdf else ("png",))
         (stage / "compare.md").write_text(md, encoding="utf-8")
         if animation and "ttcaf" in ok:
             html = record_animation(ok["ttcaf"])

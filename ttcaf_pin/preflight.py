@@ -224,17 +224,17 @@ _UNIT_CACHE: dict[str, float] = {}
 
 
 def _unit_seconds(robot) -> float:
-    """Seconds of one :meth:`Robot.compute` on this machine (median of 5 x 20 calls)."""
+    """CPU seconds of one :meth:`Robot.compute` on this machine (median of 5 x 20 calls)."""
     key = f"{robot.name}:{robot.nv}"
     if key not in _UNIT_CACHE:
         q, v = robot.posture, np.zeros(robot.nv)
         robot.compute(q, v)
         runs = []
         for _ in range(5):
-            t = time.perf_counter()
+            t = time.process_time()
             for _ in range(20):
                 robot.compute(q, v)
-            runs.append((time.perf_counter() - t) / 20)
+            runs.append((time.process_time() - t) / 20)
         _UNIT_CACHE[key] = float(np.median(runs))
     return _UNIT_CACHE[key]
 
