@@ -13,13 +13,15 @@ The path (10 s), the force (2 s) and the lift (30 s) make the task periodic
 in 30 s, so the joint reference is planned for one period and repeated: the
 planner is deterministic and converges to 1e-11 m at every sample, so the
 repeated reference equals the planned one to that tolerance (checked at the
-period's end). Planning 600 s directly costs about 20 times more CPU.
+period's end). Planning 600 s directly would cost 20 times the 30 s period
+(about 5 s of CPU here, against 84 s for the simulation).
 
 The run happens in a child process, so that its peak RSS is its own. Checks:
 * the contact is really lost (f = 0 in every lifted window) and regained;
-* memory: the peak RSS growth over the run stays under the pre-flight
-  estimate plus a margin, and RSS does not grow over the last 8 minutes
-  (all arrays are allocated up front);
+* memory: the RSS growth from before the planning to the peak stays under
+  the pre-flight estimate (+ 30 MB); the log's pages fill as it is written,
+  so RSS grows over the run, but no faster than the log (a leak of 1 kB per
+  control step would add 150 MB);
 * no drift: the per-minute RMS and peak force error of the in-contact
   windows do not grow from the first minutes to the last.
 Figures (peak RSS, errors per minute) are printed: run with ``-s`` to see them.
@@ -183,7 +185,6 @@ def soak(duration: float = DURATION) -> dict:
         "contact_cycles": cycles,
         "regain_peak_error_N": regain,
         "minutes": minutes,
-        "peak_pct_overall": r.metrics["force_error_peak_pct"],
     }
 
 
@@ -208,9 +209,9 @@ def test_soak_ten_minutes_contact_lost_and_regained_every_30_s():
     assert res["lifted_max_force_N"] == 0.0 and res["lifted_min_gap_mm"] > 3.0
     assert len(res["regain_peak_error_N"]) == res["contact_cycles"] == 20
     assert max(res["regain_peak_error_N"]) < 2.0  # N, of f_d = 3 ... 7 N
-    # memory: bounded by the pre-flight estimate (+ margin), flat over the last 8 minutes
-    assert res["peak_rss_mb"] - res["rss_before_mb"] < 1.5 * res["estimate_mb"] + 50.0
-    assert res["rss_end_mb"] - res["rss_after_fifth_mb"] < 0.5 * res["estimate_mb"] + 20.0
+    # memory: bounded by the pre-flight estimate; over the last 4/5 no faster than the log
+    assert res["peak_rss_mb"] - res["rss_before_mb"] < res["estimate_mb"] + 30.0
+    assert res["rss_end_mb"] - res["rss_after_fifth_mb"] < 0.8 * res["estimate_mb"] + 20.0
     # no drift: the last minutes are no worse than the first ones
     rms = [row["rms_pct"] for row in res["minutes"]]
     peak = [row["peak_pct"] for row in res["minutes"]]
