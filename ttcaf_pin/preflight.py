@@ -242,13 +242,14 @@ def _unit_seconds(robot) -> float:
 def estimate_seconds(robot, samples: int, substeps: int = 1) -> tuple[float, float]:
     """Rough CPU seconds ``(planning, simulation)`` of a run of ``samples`` control samples.
 
-    In units of one ``Robot.compute`` timed here: about 16 per reference
-    sample (inverse kinematics) and ``8 + 10 substeps`` per control step (the
-    controller, then RK4 with four dynamics calls per substep), measured on a
-    UR5; good to a factor of about two.
+    In units of one ``Robot.compute`` timed here: about 22 per reference
+    sample (inverse kinematics) and ``16 + 12 substeps`` per control step (the
+    controller and its estimator, then RK4 with four dynamics calls per
+    substep), measured on the UR5 and the paper's arm (22-27 and 24-32 units);
+    good to a factor of about two.
     """
     u = _unit_seconds(robot)
-    return 16.0 * u * samples, (8.0 + 10.0 * max(int(substeps), 1)) * u * samples
+    return 22.0 * u * samples, (16.0 + 12.0 * max(int(substeps), 1)) * u * samples
 
 
 # ------------------------------------------------------------------ geometry
