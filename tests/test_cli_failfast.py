@@ -193,7 +193,7 @@ def test_progress_flag_shows_planning_progress_off_a_terminal(tmp_path, capsys):
     code, _, err = cli(
         capsys,
         "run",
-        write(tmp_path, variant()),
+        write(tmp_path, variant(duration=0.05)),
         "--out",
         tmp_path / "o",
         "--no-animation",
@@ -205,7 +205,7 @@ def test_progress_flag_shows_planning_progress_off_a_terminal(tmp_path, capsys):
     code, _, err = cli(
         capsys,
         "run",
-        write(tmp_path, variant()),
+        write(tmp_path, variant(duration=0.05)),
         "--out",
         tmp_path / "q",
         "--no-animation",
@@ -253,7 +253,7 @@ def test_time_estimate_is_within_a_factor_of_three_of_the_planning():
 # ------------------------------------------------------------------ compare, output folders
 def test_compare_records_a_diverged_row_and_goes_on(tmp_path, capsys):
     # k_f = 1e6: the force loops of ttc, ttca, spr and ttcaf-fb run away; ttcaf has none
-    p = write(tmp_path, variant(('type = "ttcaf"', 'type = "ttcaf"\nk_f = 1e6'), duration=0.4))
+    p = write(tmp_path, variant(('type = "ttcaf"', 'type = "ttcaf"\nk_f = 1e6'), duration=0.3))
     out = tmp_path / "cmp"
     code, stdout, err = cli(
         capsys, "compare", p, "--out", out, "--no-animation", "--no-figures", "--quiet"
@@ -273,7 +273,7 @@ def test_an_output_folder_holds_one_runs_files(tmp_path, capsys):
     out = tmp_path / "out"
     out.mkdir()
     (out / "notes.txt").write_text("mine")
-    sc = write(tmp_path, variant(duration=0.2))
+    sc = write(tmp_path, variant(duration=0.05))
     code, _, err = cli(capsys, "run", sc, "--out", out, "--quiet", "--no-figures")
     assert code == 0, err
     assert (out / "animation.html").is_file()
@@ -427,3 +427,50 @@ def test_usage_errors_are_plain_text(capsys):
         code, out, _ = cli(capsys, *argv, "--help")
         assert code == 0
         assert "``" not in out and ":class:" not in out and ":func:" not in out
+
+
+# ------------------------------------------------------------------ outputs, Result
+def test_publish_removes_only_files_an_earlier_run_listed(tmp_path):
+    from ttcaf_pin.outputs import MANIFEST, publish, staging
+
+    out = tmp_path / "out"
+    with staging(out) as st:
+        for n in ("metrics.json", "a.png", "animation.html"):
+            (st / n).write_text(n)
+        publish(st, out, "metrics.json")
+    (out / "mine.png").write_text("user")
+    (out / "sub").mkdir()
+    with staging(out) as st:
+        (st / "metrics.json").write_text("new")
+        (st / "b.png").write_text("b")
+        assert publish(st, out, "metrics.json") == ["b.png", "metrics.json"]
+    assert sorted(p.name for p in out.iterdir()) == [
+        MANIFEST, "b.png", "metrics.json", "mine.png", "sub"
+    ]  # fmt: skip
+    # a manifest never reaches outside its folder
+    (tmp_path / "outside.txt").write_text("keep")
+    (out / MANIFEST).write_text(json.dumps({"files": ["../outside.txt", "/etc/hosts", "b.png"]}))
+    with staging(out) as st:
+        (st / "metrics.json").write_text("newer")
+        publish(st, out, "metrics.json")
+    assert (tmp_path / "outside.txt").read_text() == "keep"
+    assert not (out / "b.png").exists()
+
+
+def test_result_leaves_the_callers_dicts_alone(tmp_path, monkeypatch):
+    import copy
+
+    from ttcaf_pin.scenario import paper_scenario
+    from ttcaf_pin.simulation import Result
+
+    r = paper_scenario(duration=0.05).run()
+    extra = {"substeps": 1, "wall_time_s": 1.0, "real_time_factor": 1.0}
+    log = {k: getattr(r, k) for k in Result.LOG_KEYS}
+    Result("x", r.robot, r.plane, "c", "e", log, r.config, r.window, extra)
+    assert extra == {"substeps": 1, "wall_time_s": 1.0, "real_time_factor": 1.0}
+    before = copy.deepcopy(r.metrics)
+    monkeypatch.setattr(Result, "animation_html", lambda self, fps=30.0: "<html></html>")
+    info = r.save(tmp_path / "o", figures=False, animation=True)
+    assert info["animation_bytes"] == 13
+    assert r.metrics == before
+    assert json.loads((tmp_path / "o" / "metrics.json").read_text())["animation_bytes"] == 13
