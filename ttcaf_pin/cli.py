@@ -98,6 +98,9 @@ def cmd_frames(args) -> int:
     from .robot import inspect_urdf, load_robot
 
     robot = load_robot(args.robot, package_dirs=args.package_dir or None, locked_joints=[])
+    if robot.missing_meshes:
+        print(f"warning: mesh files not found: {', '.join(robot.missing_meshes)} "
+              "(give --package-dir)", file=sys.stderr)  # fmt: skip
     m = robot.model
     print(f"{robot.name}: nq={m.nq} nv={m.nv}, default contact frame {robot.frame!r}")
     if robot.urdf_path is not None and Path(robot.urdf_path).is_file():

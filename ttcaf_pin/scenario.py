@@ -630,6 +630,7 @@ class Scenario:
             window=window,
             progress=progress,
         )
+        result.metrics.setdefault("warnings", [])
         for w in warns:
             preflight.add_warning(result.metrics, w)
         return result
