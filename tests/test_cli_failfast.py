@@ -380,7 +380,8 @@ GEOMETRY = {
     ),
     "normal-away": (
         (("normal = [-1.0, 0.0, 0.0]", "normal = [1.0, 0.0, 0.0]"),),
-        "warning: the surface normal [1.0, 0.0, 0.0] points away from the arm",
+        "warning: the surface normal [1.0, 0.0, 0.0] points away from the arm: at the start, "
+        "2 of its 2 joints",
     ),
     "too-stiff": (
         (("stiffness = 86.9", "stiffness = 1e9"),),

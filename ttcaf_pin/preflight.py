@@ -253,21 +253,22 @@ def estimate_seconds(robot, samples: int, substeps: int = 1) -> tuple[float, flo
 
 
 # ------------------------------------------------------------------ geometry
-def _side_of_arm(robot, q0, n) -> tuple[float, str] | None:
-    """Signed distance along ``n`` (m) from the contact point to the nearest joint
-    of its chain that is at least 1 cm away, at ``q0``; and that joint's name."""
+def _side_of_arm(robot, q0, n) -> np.ndarray:
+    """Signed distances along ``n`` (m) from the contact point to the joints of its
+    chain (those at least 1 cm away from it), at ``q0``."""
     import pinocchio as pin
 
     m, d = robot.model, robot.data
     pin.framesForwardKinematics(m, d, q0)
     p = d.oMf[robot.frame_id].translation
+    out = []
     j = m.frames[robot.frame_id].parentJoint
     while j > 0:
         x = d.oMi[j].translation - p
         if float(np.linalg.norm(x)) >= 0.01:
-            return float(x @ n), m.names[j]
+            out.append(float(x @ n))
         j = m.parents[j]
-    return None
+    return np.array(out)
 
 
 def scenario_warnings(
@@ -277,8 +278,9 @@ def scenario_warnings(
 
     * the reference point never (or only partly) presses into the surface:
       the path is off the surface by more than the reference penetration;
-    * the surface normal points away from the arm (at ``q0`` the arm's last
-      joint lies on the inner side of the surface);
+    * the surface normal points away from the arm: at ``q0`` the joints of the
+      contact frame's chain lie on the inner side of the surface (median
+      distance over 2 cm);
     * the contact is too stiff for the control period: ``omega dt > 1`` with
       ``omega = sqrt(k / m_eff)`` (``k`` the contact stiffness the task reaches,
       N/m; ``m_eff`` the mass the contact sees, kg): the sampled force loop
@@ -314,11 +316,13 @@ def scenario_warnings(
             f"{100 * float(height.max()):.3g} cm above the surface"
         )
     side = _side_of_arm(robot, q0, n)
-    if side is not None and side[0] < -1e-3:
+    if side.size and float(np.median(side)) < -0.02:
+        inner = int(np.count_nonzero(side < 0.0))
         out.append(
             f"the surface normal {np.round(n, 3).tolist()} points away from the arm: at the "
-            f"start, joint {side[1]!r} is {100 * -side[0]:.3g} cm on the inner side of the "
-            "surface; surface.normal must point out of the surface, towards the robot"
+            f"start, {inner} of its {side.size} joints lie on the inner side of the surface "
+            f"(median {100 * float(np.median(side)):.3g} cm); surface.normal must point out "
+            "of the surface, towards the robot"
         )
     if m_eff > 0 and math.isfinite(m_eff) and k_contact > 0:
         omega = math.sqrt(k_contact / m_eff)
