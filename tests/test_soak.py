@@ -175,7 +175,7 @@ def soak(duration: float = DURATION) -> dict:
         "plan_cpu_s": plan_cpu,
         "sim_cpu_s": sim_cpu,
         "total_cpu_s": time.process_time() - c0,
-        "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
+        "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024 / 1e6,
         "rss_before_mb": rss0,
         "rss_after_fifth_mb": samples[third][1] if samples else math.nan,
         "rss_end_mb": samples[-1][1] if samples else math.nan,
