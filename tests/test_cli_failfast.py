@@ -475,3 +475,17 @@ def test_result_leaves_the_callers_dicts_alone(tmp_path, monkeypatch):
     assert info["animation_bytes"] == 13
     assert r.metrics == before
     assert json.loads((tmp_path / "o" / "metrics.json").read_text())["animation_bytes"] == 13
+
+
+def test_a_long_run_says_how_long_before_it_starts(tmp_path, capsys, monkeypatch):
+    """The time notes come before planning and before simulating (here the estimate is
+    forced long; its accuracy is test_time_estimate_is_within_a_factor_of_three...)."""
+    monkeypatch.setattr(preflight, "estimate_seconds", lambda robot, n, sub=1: (600.0, 1200.0))
+    code, _, err = cli(
+        capsys, "run", write(tmp_path, variant(duration=0.05)), "--out", tmp_path / "o",
+        "--no-animation", "--no-figures", "--quiet",
+    )  # fmt: skip
+    assert code == 0, err
+    lines = err.splitlines()
+    assert lines[0] == "note: planning the reference: 51 samples, about 10 min (rough)"
+    assert lines[1].startswith("note: simulating 51 control steps x 1 plant substeps: about 20")
