@@ -206,6 +206,7 @@ def cmd_compare(args) -> int:
 
     out = _out_dir(args.out)
     t0 = time.perf_counter()
+    warn = _Warnings()
     report = run_comparison(
         args.scenario or "paper",
         out,
@@ -213,7 +214,7 @@ def cmd_compare(args) -> int:
         progress=_progress(args),
         pdf=args.pdf,
         figures=not args.no_figures,
-        on_warning=lambda row, msg: print(f"warning: {row}: {msg}", file=sys.stderr, flush=True),
+        on_warning=lambda row, msg: warn(msg),  # the scenario's: once, not once per row
         on_note=_note,
     )
     _say(args, report["table"])

@@ -800,7 +800,7 @@ def run_sweep(
     return table.to_frame() if as_frame else table
 
 
-def _preflight(spec: SweepSpec, variants: list, workers: int) -> str | None:
+def _preflight(variants: list, workers: int) -> str | None:
     """Memory of the largest variant (raises :class:`ResourceLimit`) and a rough
     time estimate of the sweep (returned when over a minute), on the base robot."""
     from . import preflight
@@ -858,7 +858,7 @@ def run_sweep_cli(args) -> int:
             f"shrink its axes, or raise the limit with --max-variants {n}"
         )
     variants = spec.variants()
-    note = _preflight(spec, variants, args.workers or os.cpu_count() or 1)
+    note = _preflight(variants, args.workers or os.cpu_count() or 1)
     if note:
         print(f"note: {note}", file=sys.stderr, flush=True)
     progress = "always" if getattr(args, "progress", False) else not args.quiet
