@@ -1,4 +1,4 @@
-"""Command line: ``ttcaf-pin robots | frames | paper | run | compare | sweep``.
+"""Command line: ttcaf-pin robots | frames | paper | run | compare | sweep.
 
 Exit codes (docs/cli.md): 0 success; 2 bad input, with one ``error: ...``
 line on stderr and no traceback; 3 a simulation diverged (with its time).
@@ -8,7 +8,6 @@ Set ``TTCAF_DEBUG=1`` to see the traceback of an error.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import sys
 import time
@@ -32,7 +31,7 @@ PAPER_FIGURES = {
 
 class _Parser(argparse.ArgumentParser):
     def error(self, message):  # one line, exit 2
-        raise _UsageError(f"{message} (see ttcaf-pin {self.prog.split()[-1]} --help)")
+        raise _UsageError(f"{message} (see: {self.prog} --help)")
 
 
 class _UsageError(Exception):
@@ -40,15 +39,43 @@ class _UsageError(Exception):
 
 
 def _out_dir(path: str) -> Path:
-    p = Path(path)
-    if p.exists() and not p.is_dir():
-        raise _UsageError(f"--out {p} exists and is not a folder")
-    return p
+    """``--out``, checked before anything runs (pre-flight)."""
+    from .preflight import check_output_dir
+
+    return check_output_dir(path, "--out")
 
 
 def _say(args, msg: str) -> None:
     if not getattr(args, "quiet", False):
         print(msg, flush=True)
+
+
+def _progress(args):
+    """The ``progress`` argument of the library: bars on a terminal, or always."""
+    if getattr(args, "progress", False):
+        return "always"
+    return not getattr(args, "quiet", False)
+
+
+class _Warnings:
+    """Prints each warning once, as a ``warning: ...`` line on stderr."""
+
+    def __init__(self, prefix: str = ""):
+        self.prefix = prefix
+        self.seen: set[str] = set()
+
+    def __call__(self, message: str) -> None:
+        if message not in self.seen:
+            self.seen.add(message)
+            print(f"warning: {self.prefix}{message}", file=sys.stderr, flush=True)
+
+    def rest(self, metrics: dict) -> None:
+        for m in metrics.get("warnings") or []:
+            self(m)
+
+
+def _note(message: str) -> None:
+    print(f"note: {message}", file=sys.stderr, flush=True)
 
 
 # ------------------------------------------------------------------ commands
@@ -71,6 +98,9 @@ def cmd_frames(args) -> int:
     from .robot import inspect_urdf, load_robot
 
     robot = load_robot(args.robot, package_dirs=args.package_dir or None, locked_joints=[])
+    if robot.missing_meshes:
+        print(f"warning: mesh files not found: {', '.join(robot.missing_meshes)} "
+              "(give --package-dir)", file=sys.stderr)  # fmt: skip
     m = robot.model
     print(f"{robot.name}: nq={m.nq} nv={m.nv}, default contact frame {robot.frame!r}")
     if robot.urdf_path is not None and Path(robot.urdf_path).is_file():
@@ -91,7 +121,7 @@ def cmd_frames(args) -> int:
 def _save_result(result, out: Path, args) -> dict:
     info = result.save(
         out,
-        figures=True,
+        figures=not getattr(args, "no_figures", False),
         animation=not args.no_animation,
         formats=("png", "pdf") if getattr(args, "pdf", False) else ("png",),
     )
@@ -141,7 +171,9 @@ def cmd_paper(args) -> int:
     if args.estimator:
         dotted["estimator.type"] = args.estimator
     sc = paper_scenario(args.controller, args.force_frequency, **dotted)
-    result = sc.run(progress=not args.quiet)
+    warn = _Warnings()
+    result = sc.run(progress=_progress(args), on_warning=warn, on_note=_note)
+    warn.rest(result.metrics)
     info = _save_result(result, out, args)
     _print_summary(args, result)
     _report_files(args, out, info)
@@ -149,7 +181,8 @@ def cmd_paper(args) -> int:
 
 
 def _report_files(args, out: Path, info: dict) -> None:
-    _say(args, f"wrote {out}/metrics.json, log.npz, figures" + (
+    figs = "" if getattr(args, "no_figures", False) else ", figures"
+    _say(args, f"wrote {out}/metrics.json, log.npz{figs}" + (
         f", animation.html ({info['animation_bytes'] / 1e6:.2f} MB)"
         if info.get("animation_bytes") else ""))  # fmt: skip
 
@@ -159,7 +192,9 @@ def cmd_run(args) -> int:
 
     out = _out_dir(args.out)
     sc = Scenario.from_toml(args.scenario)
-    result = sc.run(progress=not args.quiet)
+    warn = _Warnings()
+    result = sc.run(progress=_progress(args), on_warning=warn, on_note=_note)
+    warn.rest(result.metrics)
     info = _save_result(result, out, args)
     _print_summary(args, result)
     _report_files(args, out, info)
@@ -171,26 +206,41 @@ def cmd_compare(args) -> int:
 
     out = _out_dir(args.out)
     t0 = time.perf_counter()
+    warn = _Warnings()
     report = run_comparison(
         args.scenario or "paper",
         out,
         animation=not args.no_animation,
-        progress=not args.quiet,
+        progress=_progress(args),
         pdf=args.pdf,
+        figures=not args.no_figures,
+        on_warning=lambda row, msg: warn(msg),  # the scenario's: once, not once per row
+        on_note=_note,
     )
     _say(args, report["table"])
     if report.get("animation_bytes"):
         _say(args, f"animation.html (ttcaf row): {report['animation_bytes'] / 1e6:.2f} MB")
     _say(
         args,
-        f"wrote {out}/compare.json, compare.md, compare.png ({time.perf_counter() - t0:.1f} s)",
+        f"wrote {out}/compare.json, compare.md"
+        + ("" if args.no_figures else ", compare.png")
+        + f" ({time.perf_counter() - t0:.1f} s)",
     )
+    failed = report.get("failed") or {}
+    if failed:
+        rows = "; ".join(f"{name}: {msg}" for name, msg in failed.items())
+        print(
+            f"warning: {len(failed)} of {len(report['results'])} rows failed ({rows})",
+            file=sys.stderr,
+            flush=True,
+        )
     return 0
 
 
 def cmd_sweep(args) -> int:
     from .sweep import run_sweep_cli
 
+    _out_dir(args.out)
     return run_sweep_cli(args)
 
 
@@ -213,8 +263,12 @@ def build_parser() -> argparse.ArgumentParser:
     def outputs(s, default):
         s.add_argument("--out", default=default, help=f"output folder (default {default})")
         s.add_argument("--no-animation", action="store_true", help="skip animation.html")
+        s.add_argument("--no-figures", action="store_true", help="skip the PNG/PDF figures")
         s.add_argument("--pdf", action="store_true", help="also write PDF figures")
         s.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
+        s.add_argument(
+            "--progress", action="store_true", help="progress bars on stderr even off a terminal"
+        )
         s.add_argument("--live", action="store_true", help="also replay in a live Meshcat viewer")
 
     s = sub.add_parser("paper", help="reproduce the paper's simulation on the bundled arm")
@@ -242,6 +296,15 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--scheduler", default=None, help="dask scheduler address, or 'local'")
     s.add_argument("--out", default="ttcaf-out/sweep", help="output folder")
     s.add_argument("--quiet", action="store_true", help="no progress bar")
+    s.add_argument(
+        "--progress", action="store_true", help="progress bars on stderr even off a terminal"
+    )
+    s.add_argument(
+        "--max-variants",
+        type=int,
+        default=None,
+        help="refuse a sweep with more variants (default 10000)",
+    )
     s.set_defaults(func=cmd_sweep)
     return p
 
@@ -291,10 +354,6 @@ def _dispatch(argv) -> int:
 
 def main(argv=None) -> int:
     return guarded(_dispatch, argv)
-
-
-def _json(obj) -> str:
-    return json.dumps(obj, indent=2)
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -20,6 +20,7 @@ __all__ = [
     "UnknownName",
     "UnreachablePath",
     "UnstableStep",
+    "ResourceLimit",
     "SimulationDiverged",
     "InvalidSample",
     "NotReady",
@@ -121,6 +122,10 @@ class UnreachablePath(ConfigurationError):
 
 class UnstableStep(ConfigurationError):
     """The plant step is too large for the contact stiffness to be integrated stably."""
+
+
+class ResourceLimit(ConfigurationError):
+    """A run (or sweep) would need more memory or variants than the limit allows."""
 
 
 class SimulationDiverged(TTCAFError):
