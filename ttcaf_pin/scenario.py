@@ -43,7 +43,7 @@ from .reference import (
     plan_joint_reference,
 )
 from .robot import BUNDLED_ROBOTS, load_robot
-from .simulation import INTEGRATORS, SimulationConfig, simulate
+from .simulation import ENGINES, INTEGRATORS, SimulationConfig, simulate
 
 try:  # Python >= 3.11
     import tomllib
@@ -250,6 +250,18 @@ def _validate(data: dict, file, section: str = "", open_keys: bool = False) -> d
 
 SCHEMA["estimator"] = {"type": (_STR, False, None)}
 
+# The plant engine (issue 13): MuJoCo instead of the library's own plant.
+SCHEMA["simulation"].update(
+    {
+        "engine": (_STR, False, None),  # "pinocchio" | "mujoco"
+        "mujoco_contact": (_STR, False, None),  # "calibrated" | "native" | "law"
+        "mujoco_solref": (_NUMS, False, None),
+        "mujoco_solimp": (_NUMS, False, None),
+        "mujoco_friction": (_NUMS, False, None),
+        "mujoco_condim": (_INT, False, None),
+    }
+)
+
 
 def _kwargs_for(cls, params: dict, section: str, file) -> dict:
     """Check ``params`` against ``cls.__init__``'s parameters (names the bad key)."""
@@ -376,6 +388,7 @@ class Scenario:
         if integ not in INTEGRATORS:
             raise self._err(f"unknown integrator {integ!r}; valid: {', '.join(INTEGRATORS)}",
                             "simulation.integrator")  # fmt: skip
+        self._check_engine()
         n = np.asarray(self.surface["normal"])
         if np.linalg.norm(n) < 1e-12:
             raise self._err("the surface normal must not be zero", "surface.normal")
@@ -393,6 +406,32 @@ class Scenario:
         _kwargs_for(est, {k: v for k, v in self.estimator.items() if k != "type"}, "estimator",
                     self.file)  # fmt: skip
         self._contact_model()  # parameter names and values
+
+    def _check_engine(self) -> None:
+        s = self.simulation
+        engine = s.get("engine", "pinocchio")
+        if engine not in ENGINES:
+            raise self._err(f"unknown engine {engine!r}; valid: {', '.join(ENGINES)}",
+                            "simulation.engine")  # fmt: skip
+        mode = s.get("mujoco_contact", "calibrated")
+        for k in ("mujoco_solref", "mujoco_solimp", "mujoco_friction", "mujoco_condim"):
+            if k in s and (engine != "mujoco" or mode != "native"):
+                raise self._err(
+                    'is used only with engine = "mujoco" and mujoco_contact = "native" '
+                    f"(here engine = {engine!r}, mujoco_contact = {mode!r})",
+                    f"simulation.{k}",
+                )
+        try:
+            SimulationConfig(duration=1.0, **self._engine_kwargs())
+        except ConfigurationError as exc:
+            key = next((k for k in s if k.startswith("mujoco_") and k in str(exc)), "engine")
+            raise self._err(str(exc), f"simulation.{key}") from None
+
+    def _engine_kwargs(self) -> dict:
+        s = self.simulation
+        keys = ("engine", "mujoco_contact", "mujoco_solref", "mujoco_solimp", "mujoco_friction",
+                "mujoco_condim")  # fmt: skip
+        return {k: s[k] for k in keys if k in s}
 
     # ------------------------------------------------------------ building
     def _path(self, p: str) -> str:
@@ -471,6 +510,7 @@ class Scenario:
                 seed=s.get("seed", 0),
                 max_speed=s.get("max_speed"),
                 max_position_error=s.get("max_position_error", 0.5),
+                **self._engine_kwargs(),
             )
         except ConfigurationError as exc:
             raise self._err(str(exc), "simulation") from None

@@ -6,6 +6,11 @@ state. The controller is sampled at ``control_rate`` with a zero-order hold;
 between samples the plant is integrated with ``substeps`` steps of RK4 or
 semi-implicit (symplectic) Euler. The plant has its own Pinocchio ``Data`` so
 that it never disturbs the controller's buffers.
+
+``SimulationConfig.engine`` chooses the plant: ``"pinocchio"`` (:class:`Plant`,
+the default) or ``"mujoco"`` (:class:`~ttcaf_pin.mujoco_plant.MujocoPlant`,
+extra ``ttcaf-pin[mujoco]``). Both implement :class:`BasePlant`, and the loop
+calls only its methods.
 """
 
 from __future__ import annotations
@@ -17,6 +22,7 @@ import shutil
 import sys
 import tempfile
 import time
+from abc import ABC, abstractmethod
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -28,9 +34,21 @@ from .controllers import Controller
 from .exceptions import ConfigurationError, SimulationDiverged, UnstableStep
 from .robot import Robot
 
-__all__ = ["SimulationConfig", "Plant", "Result", "simulate", "compute_metrics", "INTEGRATORS"]
+__all__ = [
+    "SimulationConfig",
+    "BasePlant",
+    "Plant",
+    "make_plant",
+    "Result",
+    "simulate",
+    "compute_metrics",
+    "INTEGRATORS",
+    "ENGINES",
+]
 
 INTEGRATORS = ("rk4", "semi-implicit-euler")
+#: Plant engines of :attr:`SimulationConfig.engine`.
+ENGINES = ("pinocchio", "mujoco")
 
 
 @dataclass
@@ -54,6 +72,14 @@ class SimulationConfig:
             reference is a divergence (a run-away loop that the torque limits
             keep from going non-finite).
         check_step: Refuse a plant step that cannot be stable on the contact.
+        engine: The plant, one of :data:`ENGINES`.
+        mujoco_contact: MuJoCo's contact (``engine = "mujoco"``): ``"calibrated"``
+            (soft contact matched to the contact law), ``"native"`` (the
+            ``mujoco_*`` parameters below) or ``"law"`` (the contact law applied
+            as a force); see :mod:`ttcaf_pin.mujoco_plant`.
+        mujoco_solref, mujoco_solimp, mujoco_friction, mujoco_condim: MuJoCo's
+            ``solref`` (2), ``solimp`` (5), ``friction`` (1 to 5 numbers) and
+            ``condim`` (1, 3, 4, 6) of ``"native"``; ``None``: MuJoCo's default.
     """
 
     duration: float
@@ -66,6 +92,12 @@ class SimulationConfig:
     max_speed: float | None = None
     max_position_error: float = 0.5
     check_step: bool = True
+    engine: str = "pinocchio"
+    mujoco_contact: str = "calibrated"
+    mujoco_solref: tuple | None = None
+    mujoco_solimp: tuple | None = None
+    mujoco_friction: tuple | None = None
+    mujoco_condim: int | None = None
 
     def __post_init__(self):
         if not (math.isfinite(self.duration) and self.duration > 0):
@@ -88,14 +120,83 @@ class SimulationConfig:
             v = getattr(self, k)
             if not (math.isfinite(v) and v >= 0):
                 raise ConfigurationError(f"{k} must be >= 0, got {v!r}")
+        self._check_engine()
+
+    def _check_engine(self) -> None:
+        if self.engine not in ENGINES:
+            raise ConfigurationError(f"unknown engine {self.engine!r}; valid: {', '.join(ENGINES)}")
+        contacts = ("calibrated", "native", "law")
+        if self.mujoco_contact not in contacts:
+            raise ConfigurationError(
+                f"unknown mujoco_contact {self.mujoco_contact!r}; valid: {', '.join(contacts)}"
+            )
+        for k, sizes in (("mujoco_solref", (2,)), ("mujoco_solimp", (3, 5)),
+                         ("mujoco_friction", (1, 2, 3, 4, 5))):  # fmt: skip
+            val = getattr(self, k)
+            if val is None:
+                continue
+            arr = np.asarray(val, dtype=float).reshape(-1)
+            if arr.size not in sizes or not np.all(np.isfinite(arr)):
+                raise ConfigurationError(
+                    f"{k} must be {' or '.join(map(str, sizes))} finite numbers, got {val!r}"
+                )
+            if k == "mujoco_friction" and np.any(arr < 0):
+                raise ConfigurationError(f"{k} must be >= 0, got {val!r}")
+            setattr(self, k, tuple(float(x) for x in arr))
+        if self.mujoco_condim is not None and self.mujoco_condim not in (1, 3, 4, 6):
+            raise ConfigurationError(
+                f"mujoco_condim must be 1, 3, 4 or 6, got {self.mujoco_condim!r}"
+            )
 
     @property
     def dt(self) -> float:
         return 1.0 / self.control_rate
 
 
-class Plant:
+class BasePlant(ABC):
+    """What :func:`simulate` needs from a plant (the simulated robot and its contact).
+
+    The loop calls :meth:`contact_force` once per control sample (then reads
+    :attr:`point`), :meth:`advance` once per control period, and
+    :meth:`effective_mass` once before the run; :meth:`info` goes into the
+    metrics as ``engine_params``.
+    """
+
+    engine = ""
+
+    @abstractmethod
+    def contact_force(self, q, v):
+        """``(f, delta, delta_dot, J)`` at ``(q, v)``: world force the robot applies (N),
+        penetration (m), its rate (m/s), linear contact Jacobian (3 x nv)."""
+
+    @property
+    @abstractmethod
+    def point(self) -> np.ndarray:
+        """Contact point (m, world) at the last :meth:`contact_force`."""
+
+    @abstractmethod
+    def step(self, q, v, tau, h: float, integrator: str):
+        """Advance ``(q, v)`` by ``h`` seconds under constant ``tau``; returns ``(q, v)``."""
+
+    def advance(self, q, v, tau, h: float, n: int, integrator: str):
+        """``n`` steps of :meth:`step` (one control period under the held ``tau``)."""
+        for _ in range(n):
+            q, v = self.step(q, v, tau, h, integrator)
+        return q, v
+
+    @abstractmethod
+    def effective_mass(self, q) -> float:
+        """Mass (kg) the contact sees along the normal."""
+
+    def info(self) -> dict:
+        """Engine description for the metrics."""
+        return {"engine": self.engine}
+
+
+class Plant(BasePlant):
     """Rigid arm + contact model, integrated with RK4 or semi-implicit Euler."""
+
+    engine = "pinocchio"
 
     def __init__(self, robot: Robot, plane: Plane, contact: ContactModel):
         self.robot = robot
@@ -108,6 +209,11 @@ class Plant:
         self.limit = robot.effort_limit
         pin.framesForwardKinematics(self.model, self.data, pin.neutral(self.model))
         self._p = self.data.oMf[self.fid].translation  # a view, updated in place
+
+    @property
+    def point(self) -> np.ndarray:
+        """Contact point (m, world) at the last :meth:`contact_force` (a view)."""
+        return self._p
 
     def contact_force(self, q, v):
         """``(f, delta, delta_dot, J)`` at ``(q, v)``: world force the robot applies."""
@@ -167,6 +273,40 @@ class Plant:
         n = self.plane.normal
         w = float(n @ J @ Minv @ J.T @ n)
         return 1.0 / w if w > 0 else math.inf
+
+
+def make_plant(
+    robot: Robot, plane: Plane, contact: ContactModel, config: SimulationConfig, task=None, q0=None
+) -> BasePlant:
+    """The plant :attr:`SimulationConfig.engine` names.
+
+    ``task`` (a :class:`~ttcaf_pin.reference.TaskReference`) gives MuJoCo's
+    calibrated contact its operating point, the mean desired force; ``q0`` is
+    added to MuJoCo's load check.
+    """
+    if config.engine == "pinocchio":
+        return Plant(robot, plane, contact)
+    from .mujoco_plant import MujocoPlant
+
+    f_op = 1.0
+    if task is not None:
+        f_op = float(task.force.offset) or float(task.hints(config.duration).f_max) or 1.0
+    native = {
+        "solref": config.mujoco_solref,
+        "solimp": config.mujoco_solimp,
+        "friction": config.mujoco_friction,
+        "condim": config.mujoco_condim,
+    }
+    return MujocoPlant(
+        robot,
+        plane,
+        contact,
+        mode=config.mujoco_contact,
+        f_op=f_op,
+        native=native,
+        integrator=config.integrator,
+        check_configurations=() if q0 is None else (q0,),
+    )
 
 
 def compute_metrics(t, f_n, f_d_n, f, f_hat, p, p_ref, window) -> dict:
@@ -378,8 +518,8 @@ def simulate(
             f"controller period {controller.dt} s does not match "
             f"control_rate {config.control_rate} Hz"
         )
-    plant = Plant(robot, plane, contact)
     q = np.asarray(q0, dtype=float).copy()
+    plant = make_plant(robot, plane, contact, config, controller.task, q)
     v = np.zeros(robot.nv) if v0 is None else np.asarray(v0, dtype=float).copy()
     hints = controller.task.hints(T)
     m_eff = plant.effective_mass(q)
@@ -444,7 +584,7 @@ def simulate(
         for k in range(N):
             t = k * dt
             f, delta, _, _ = plant.contact_force(q, v)
-            L_p[k] = p_k = plant.data.oMf[plant.fid].translation
+            L_p[k] = p_k = plant.point
             if k % 10 == 0:
                 pe = p_k - P_ref[k]
                 pe = math.sqrt(float(pe @ pe))
@@ -474,8 +614,7 @@ def simulate(
             L_sat[k] = sat
             if k == n_steps:
                 break
-            for _ in range(sub):
-                q, v = plant.step(q, v, tau, h, integ)
+            q, v = plant.advance(q, v, tau, h, sub, integ)
             if not (np.all(np.isfinite(v)) and np.all(np.isfinite(q))):
                 raise SimulationDiverged(t + dt, "the state became non-finite")
             vmax = float(np.max(np.abs(v)))
@@ -507,6 +646,8 @@ def simulate(
         "effective_mass_kg": m_eff,
         "substeps": sub,
         "plant_step_s": h,
+        "engine": plant.engine,
+        "engine_params": plant.info(),
         "contact_model": contact.name,
         "contact_params": contact.params(),
         "controller_params": controller.params(),
