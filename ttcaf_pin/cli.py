@@ -140,6 +140,7 @@ def cmd_paper(args) -> int:
         dotted["controller.rho"] = False
     if args.estimator:
         dotted["estimator.type"] = args.estimator
+    dotted.update(_engine_override(args))
     sc = paper_scenario(args.controller, args.force_frequency, **dotted)
     result = sc.run(progress=not args.quiet)
     info = _save_result(result, out, args)
@@ -159,6 +160,8 @@ def cmd_run(args) -> int:
 
     out = _out_dir(args.out)
     sc = Scenario.from_toml(args.scenario)
+    if args.engine:
+        sc = sc.replace(**_engine_override(args))
     result = sc.run(progress=not args.quiet)
     info = _save_result(result, out, args)
     _print_summary(args, result)
@@ -171,8 +174,13 @@ def cmd_compare(args) -> int:
 
     out = _out_dir(args.out)
     t0 = time.perf_counter()
+    spec = args.scenario or "paper"
+    if args.engine:
+        from .scenario import load_scenario
+
+        spec = load_scenario(spec).replace(**_engine_override(args))
     report = run_comparison(
-        args.scenario or "paper",
+        spec,
         out,
         animation=not args.no_animation,
         progress=not args.quiet,
@@ -186,6 +194,11 @@ def cmd_compare(args) -> int:
         f"wrote {out}/compare.json, compare.md, compare.png ({time.perf_counter() - t0:.1f} s)",
     )
     return 0
+
+
+def _engine_override(args) -> dict:
+    """``--engine`` as a dotted scenario key (empty when not given)."""
+    return {"simulation.engine": args.engine} if args.engine else {}
 
 
 def cmd_sweep(args) -> int:
@@ -216,6 +229,8 @@ def build_parser() -> argparse.ArgumentParser:
         s.add_argument("--pdf", action="store_true", help="also write PDF figures")
         s.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
         s.add_argument("--live", action="store_true", help="also replay in a live Meshcat viewer")
+        s.add_argument("--engine", default=None,
+                       help="plant engine: pinocchio | mujoco (default: scenario)")  # fmt: skip
 
     s = sub.add_parser("paper", help="reproduce the paper's simulation on the bundled arm")
     s.add_argument("--controller", default="ttcaf", help="ttcaf | no-force | sensor | spr | ...")
