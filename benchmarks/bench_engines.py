@@ -3,7 +3,8 @@
 For the paper preset and the UR5 table (``examples/ur5_table.toml``), runs each
 row (controller/estimator) with ``simulation.engine = "pinocchio"``, with
 MuJoCo and its calibrated contact, with MuJoCo and the contact law applied as
-a force (``law``), and with MuJoCo's default contact (``native`` without
+a force (``law``, UR5 only: on the paper's spring it is the library's own
+plant step for step), and with MuJoCo's default contact (``native`` without
 parameters). Prints the markdown table of peak force errors (%) and writes
 the metrics as JSON.
 
@@ -64,7 +65,7 @@ def run(names, out: Path) -> dict:
         for row, over in ROWS.items():
             for eng, eover in ENGINES.items():
                 key = f"{sname} | {row} | {eng}"
-                if key in data:
+                if key in data or (eng == "mujoco law" and sname == "paper"):
                     continue
                 t0 = time.process_time()
                 try:

@@ -289,6 +289,9 @@ class MujocoPlant(BasePlant):
         integrator: ``"rk4"`` or ``"semi-implicit-euler"`` (MuJoCo's RK4, Euler).
         check_configurations: Extra Pinocchio configurations of the load check.
 
+    Attributes: ``m``, ``d`` (MuJoCo ``MjModel``, ``MjData``), ``xml`` (the
+    compiled MJCF), ``site_id`` (the contact frame's MuJoCo site).
+
     Raises:
         ConfigurationError: MuJoCo missing, an unsupported joint, or the engines
             disagree on M, gravity torque or the contact frame's pose.
@@ -354,13 +357,13 @@ class MujocoPlant(BasePlant):
         self.xml = xml
         self.m = m
         self.d = mj.MjData(m)
-        self._sid = m.site("contact").id
+        self.site_id = m.site("contact").id
         self._gid = m.geom("tool").id
         self._jacp = np.zeros((3, m.nv))
         self._f6 = np.zeros(6)
         self._p = np.zeros(3)
         self._tau = np.zeros(m.nv)
-        self._check(check_configurations)
+        self.verify(check_configurations)
         if mode == "law":
             self._cb = self._passive
 
@@ -433,14 +436,20 @@ class MujocoPlant(BasePlant):
         out[self._iv] = x[self._dadr]
         return out
 
-    def _check(self, extra) -> None:
-        """M, gravity torque, contact frame pose of both engines within LOAD_TOLERANCE."""
+    def verify(self, configurations=()) -> None:
+        """Compare MuJoCo with the Pinocchio model at the reference posture, at each
+        of ``configurations`` (Pinocchio ``q``) and at a seeded random one.
+
+        Raises:
+            ConfigurationError: ``M``, the gravity torque or the contact frame's
+                pose differ by more than :data:`LOAD_TOLERANCE` (relative).
+        """
         mj, m = self._mj, self.m
         d = mj.MjData(m)
         pm = self.model
         pd = pm.createData()
         rng = np.random.default_rng(12345)
-        qs = [self.robot.posture, *[np.asarray(q, dtype=float) for q in extra]]
+        qs = [self.robot.posture, *[np.asarray(q, dtype=float) for q in configurations]]
         qs.append(self.robot.q_from_angles(rng.uniform(-1.5, 1.5, pm.nv)))
         reach = sum(np.linalg.norm(pm.jointPlacements[j].translation) for j in range(pm.njoints))
         reach += np.linalg.norm(pm.frames[self.fid].placement.translation)
@@ -457,8 +466,8 @@ class MujocoPlant(BasePlant):
             g_pin = pin.computeGeneralizedGravity(pm, pd, q)
             pin.framesForwardKinematics(pm, pd, q)
             oMf = pd.oMf[self.fid]
-            p_mj = d.site_xpos[self._sid]
-            R_mj = d.site_xmat[self._sid].reshape(3, 3)
+            p_mj = d.site_xpos[self.site_id]
+            R_mj = d.site_xmat[self.site_id].reshape(3, 3)
             scale_M = float(np.abs(M_pin).max())
             scale_g = max(float(np.abs(g_pin).max()), 1e-9 * scale_M)
             errs = {
@@ -503,9 +512,9 @@ class MujocoPlant(BasePlant):
         mj, m, d = self._mj, self.m, self.d
         self._set_state(q, v)
         mj.mj_forward(m, d)
-        p = d.site_xpos[self._sid]
+        p = d.site_xpos[self.site_id]
         self._p[:] = p
-        mj.mj_jacSite(m, d, self._jacp, None, self._sid)
+        mj.mj_jacSite(m, d, self._jacp, None, self.site_id)
         J = self._jacp if self._identity else self._jacp[:, self._dadr][:, np.argsort(self._iv)]
         pdot = self._jacp @ d.qvel
         plane = self.plane
@@ -526,8 +535,8 @@ class MujocoPlant(BasePlant):
 
     def _passive(self, m, d) -> None:
         """MuJoCo passive-force callback of ``"law"``: ``qfrc_passive -= J^T f``."""
-        self._mj.mj_jacSite(m, d, self._jacp, None, self._sid)
-        p = d.site_xpos[self._sid]
+        self._mj.mj_jacSite(m, d, self._jacp, None, self.site_id)
+        p = d.site_xpos[self.site_id]
         f, delta, _ = self.contact.force(self.plane, p, self._jacp @ d.qvel)
         if delta > 0.0:
             d.qfrc_passive[:] -= f @ self._jacp
@@ -558,7 +567,7 @@ class MujocoPlant(BasePlant):
         mj, m, d = self._mj, self.m, self.d
         self._set_state(q, np.zeros(self.model.nv))
         mj.mj_forward(m, d)
-        mj.mj_jacSite(m, d, self._jacp, None, self._sid)
+        mj.mj_jacSite(m, d, self._jacp, None, self.site_id)
         jn = self.plane.normal @ self._jacp
         x = np.zeros(m.nv)
         mj.mj_solveM(m, d, x.reshape(1, -1), jn.reshape(1, -1))
