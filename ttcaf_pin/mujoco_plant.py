@@ -88,6 +88,8 @@ __all__ = [
 MUJOCO_CONTACTS = ("calibrated", "native", "law")
 #: Constant impedance ``d`` of the calibrated contact (MuJoCo's minimum is 1e-4).
 CALIBRATED_IMPEDANCE = 1e-3
+#: MuJoCo ``impratio`` of the calibrated frictional contact (elliptic cone).
+IMPRATIO = 1000.0
 #: Radius (m) of the contact sphere at the contact frame.
 TOOL_RADIUS = 1e-3
 #: Relative tolerance of the load check (M, gravity torque, contact frame pose).
@@ -143,6 +145,8 @@ def mjcf_from_model(
     plane_shift: float = 0.0,
     timestep: float = 1e-3,
     integrator: str = "rk4",
+    cone: str = "pyramidal",
+    impratio: float = 1.0,
     name: str = "ttcaf_pin",
 ) -> str:
     """MJCF text of ``model`` with a tool sphere at ``frame_id`` and the plane.
@@ -155,6 +159,8 @@ def mjcf_from_model(
         pair: Attributes of the one contact ``<pair>`` (``condim``, ``solref``,
             ``solimp``, ``friction`` as strings), or ``None``: no contact.
         timestep: MuJoCo step (s). integrator: a library integrator name.
+        cone: MuJoCo's friction cone, ``"pyramidal"`` or ``"elliptic"``.
+        impratio: MuJoCo's ratio of normal to frictional regularisation.
     """
     data = model.createData()
     pin.forwardKinematics(model, data, pin.neutral(model))
@@ -217,7 +223,7 @@ def mjcf_from_model(
         f'<mujoco model="{name}">\n'
         '  <compiler angle="radian" autolimits="true" boundmass="1e-8" boundinertia="1e-10"/>\n'
         f'  <option timestep="{timestep!r}" gravity="{_fmt(g)}" '
-        f'integrator="{_MUJOCO_INTEGRATORS[integrator]}"/>\n'
+        f'integrator="{_MUJOCO_INTEGRATORS[integrator]}" cone="{cone}" impratio="{impratio!r}"/>\n'
         "  <worldbody>\n"
         f'    <geom name="surface" type="plane" size="0 0 1" pos="{_fmt(p_plane)}" '
         f'zaxis="{_fmt(n)}" contype="0" conaffinity="0"/>\n'
@@ -344,13 +350,26 @@ class MujocoPlant(BasePlant):
             fr = contact.friction
             pair = {"condim": "1", "solref": _fmt(cal["solref"]), "solimp": _fmt(cal["solimp"])}
             if fr is not None and fr.mu > 0:
+                # Coulomb's cone with the law's slope at zero sliding speed: the
+                # tangential rows get aref = -c_t v_t, i.e. a force min(c_t |v_t|, mu f_n)
+                c_t = fr.damping(f_op)
+                scale = (1.0 - CALIBRATED_IMPEDANCE) * cal["A"] / IMPRATIO
                 pair["condim"] = "3"
-                pair["friction"] = _fmt([fr.mu, fr.mu, 0.005, 0.0001, 0.0001])
+                pair["friction"] = _fmt([fr.mu, fr.mu, 0.0, 0.0, 0.0])
+                pair["solreffriction"] = _fmt([-c_t * scale, -c_t * scale])
+                cal["friction_damping"] = c_t
             shift = cal["shift"]
             self._info["calibration"] = cal
         if pair is not None:
             xml = mjcf_from_model(
-                self.model, self.fid, plane, pair=pair, plane_shift=shift, integrator=integrator
+                self.model,
+                self.fid,
+                plane,
+                pair=pair,
+                plane_shift=shift,
+                integrator=integrator,
+                cone="elliptic" if mode == "calibrated" else "pyramidal",
+                impratio=IMPRATIO if mode == "calibrated" else 1.0,
             )
             m = self._compile(xml)
             self._map_joints(m)
