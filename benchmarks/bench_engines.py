@@ -1,16 +1,17 @@
 """Every controller in both engines: the library's plant and MuJoCo.
 
-For the paper preset and the UR5 table (``examples/ur5_table.toml``), runs each
-row (controller/estimator) with ``simulation.engine = "pinocchio"``, with
-MuJoCo and its calibrated contact, with MuJoCo and the contact law applied as
-a force (``law``, UR5 only: on the paper's spring it is the library's own
-plant step for step), and with MuJoCo's default contact (``native`` without
-parameters). Prints the markdown table of peak force errors (%) and writes
-the metrics as JSON.
+On the paper preset, runs each row (controller/estimator) with
+``simulation.engine = "pinocchio"``, with MuJoCo and its calibrated contact,
+and with MuJoCo's default contact (``native`` without parameters). On the UR5
+table (``examples/ur5_table.toml``), the rows of :data:`UR5_ROWS` in both
+engines, and for its first row also MuJoCo with the contact law applied as a
+force (``law``; on the paper's spring that is the library's own plant step
+for step) and MuJoCo's default contact. Prints the markdown tables of peak
+force errors (%) and writes the metrics as JSON (a rerun skips what is done).
 
     python benchmarks/bench_engines.py [--out engines.json] [--scenario paper ur5]
 
-About 60 runs of 10-20 s simulated: minutes on an idle core.
+35 runs of 10-20 s simulated: a few minutes on an idle core.
 """
 
 from __future__ import annotations
@@ -51,6 +52,17 @@ ENGINES = {
 }
 
 
+#: On the UR5 table (slower), the rows the engines are compared on; the law and
+#: MuJoCo's default contact only for the first.
+UR5_ROWS = ("TTCAF + fuzzy", "TTCAF + momentum", "TTCA + momentum")
+
+
+def _wanted(sname: str, row: str, eng: str) -> bool:
+    if sname == "paper":
+        return eng != "mujoco law"
+    return row in UR5_ROWS and (eng in ("pinocchio", "mujoco calibrated") or row == UR5_ROWS[0])
+
+
 def scenarios() -> dict:
     return {
         "paper": paper_scenario(),
@@ -65,7 +77,7 @@ def run(names, out: Path) -> dict:
         for row, over in ROWS.items():
             for eng, eover in ENGINES.items():
                 key = f"{sname} | {row} | {eng}"
-                if key in data or (eng == "mujoco law" and sname == "paper"):
+                if key in data or not _wanted(sname, row, eng):
                     continue
                 t0 = time.process_time()
                 try:
@@ -84,6 +96,8 @@ def table(data: dict, sname: str) -> str:
     head = "| row | " + " | ".join(ENGINES) + " |"
     lines = [head, "|---|" + "---:|" * len(ENGINES)]
     for row in ROWS:
+        if not any(_wanted(sname, row, eng) for eng in ENGINES):
+            continue
         cells = []
         for eng in ENGINES:
             rec = data.get(f"{sname} | {row} | {eng}")

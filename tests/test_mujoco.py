@@ -190,6 +190,22 @@ def test_law_contact_follows_the_own_plant_step_by_step():
     assert np.abs(a.f_n).max() > 0.1  # in contact
 
 
+def test_calibrated_friction_is_coulomb_without_lifting_the_normal_force():
+    """condim 3, elliptic cone, impratio 1000: while sliding, |f_t| = mu f_n and the
+    normal force stays within 5 % of the law (the cone lifts it: 2.6 % here)."""
+    sc = paper_scenario(
+        "sensor", duration=1.5, **{"environment.friction": 0.3, "simulation.engine": "mujoco"}
+    )
+    r = sc.run()
+    n = WALL.normal
+    f_t = np.linalg.norm(r.f - np.outer(r.f @ n, n), axis=1)
+    sel = r.t > 0.75
+    law = 86.9 * r.delta[sel]
+    assert r.f_n[sel].mean() == pytest.approx(law.mean(), rel=0.05)
+    assert r.f_n[sel].mean() >= law.mean()
+    np.testing.assert_allclose(f_t[sel], 0.3 * r.f_n[sel], rtol=0.01)
+
+
 def test_native_default_contact_runs_and_measures_force():
     r = paper_scenario(
         duration=0.3, **{"simulation.engine": "mujoco", "simulation.mujoco_contact": "native"}
