@@ -310,3 +310,12 @@ def test_ur5_table_in_both_engines(row):
     a, b = _both_engines(sc, f"ur5 {row}")
     assert abs(a - b) <= 1.0
     assert b < 10.0
+
+
+def test_own_plant_refuses_an_unknown_integrator(arm):
+    """Review finding: an integrator name other than the two ran Euler silently."""
+    from ttcaf_pin.simulation import Plant
+
+    plant = Plant(arm, WALL, Spring(86.9))
+    with pytest.raises(ConfigurationError, match="RK4"):
+        plant.step(arm.posture, np.zeros(2), np.zeros(2), 1e-3, "RK4")

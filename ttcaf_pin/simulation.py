@@ -206,7 +206,6 @@ class Plant(BasePlant):
         self.plane = plane
         self.contact = contact
         self._plain = robot._all_plain
-        self.limit = robot.effort_limit
         pin.framesForwardKinematics(self.model, self.data, pin.neutral(self.model))
         self._p = self.data.oMf[self.fid].translation  # a view, updated in place
 
@@ -259,6 +258,10 @@ class Plant(BasePlant):
             a2 += v
             q_new = q + v2 if plain else pin.integrate(self.model, q, v2)
             return q_new, a2
+        if integrator != "semi-implicit-euler":
+            raise ConfigurationError(
+                f"unknown integrator {integrator!r}; valid: {', '.join(INTEGRATORS)}"
+            )
         a = self.acceleration(q, v, tau)
         v_new = v + h * a
         q_new = q + h * v_new if self._plain else pin.integrate(self.model, q, h * v_new)
@@ -375,9 +378,9 @@ class Result:
             "duration": float(config.duration),
             "control_rate": float(config.control_rate),
             "integrator": config.integrator,
-            "substeps": extra.pop("substeps"),
+            "substeps": extra["substeps"],
             "saturated_samples": int(np.count_nonzero(self.saturated)),
-            **extra,
+            **{k: val for k, val in extra.items() if k != "substeps"},
         }
 
     # ------------------------------------------------------------ export
