@@ -29,11 +29,11 @@ ROOT = Path(__file__).resolve().parent.parent
 ROWS = {
     "TTCAF + fuzzy": {"controller.type": "ttcaf"},  # the scenario's own fuzzy estimator
     "TTCAF + momentum": {"controller.type": "ttcaf", "estimator": {"type": "momentum"}},
-    "TTCAF-fb (momentum feedback)": {"controller.type": "ttcaf-fb", "estimator": {}},
-    "TTC": {"controller.type": "ttc", "estimator": {}},
+    "TTCAF-fb + fuzzy": {"controller.type": "ttcaf-fb", "estimator": {}},
+    "TTC + sensor": {"controller.type": "ttc", "estimator": {}},
     "TTCA + sensor": {"controller.type": "ttca", "estimator": {}},
     "TTCA + momentum": {"controller.type": "ttca", "estimator": {"type": "momentum"}},
-    "SPR": {"controller.type": "spr", "estimator": {}},
+    "SPR + sensor": {"controller.type": "spr", "estimator": {}},
     "sensor": {"controller.type": "sensor", "estimator": {}},
     "no-force": {"controller.type": "no-force", "estimator": {}},
 }

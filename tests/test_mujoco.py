@@ -140,9 +140,6 @@ def test_calibrated_contact_reproduces_the_law(arm, contact):
         J = arm.frame_jacobian(q)
         v = np.linalg.pinv(J) @ (-WALL.normal * ddot)  # penetration rate ddot
         f_law, delta, dd = contact.force(WALL, arm.frame_position(q), J @ v)
-        if isinstance(contact, HuntCrossley):  # MuJoCo gets the tangent at delta_op
-            f_lin = cal["stiffness"] * (delta - cal["shift"]) + cal["damping"] * dd
-            f_law = -WALL.normal * f_lin
         tau = pin.rnea(arm.model, data, q, v, np.zeros(2)) + J.T @ f_law
         plant.contact_force(q, v)  # state in MuJoCo
         plant.d.qfrc_applied[:] = tau

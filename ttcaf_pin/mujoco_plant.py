@@ -68,7 +68,7 @@ import math
 import numpy as np
 import pinocchio as pin
 
-from .contact import ContactModel, Plane
+from .contact import ContactModel, KelvinVoigt, Plane, Spring
 from .exceptions import ConfigurationError
 from .robot import Robot
 from .simulation import BasePlant
@@ -90,6 +90,9 @@ MUJOCO_CONTACTS = ("calibrated", "native", "law")
 CALIBRATED_IMPEDANCE = 1e-3
 #: MuJoCo ``impratio`` of the calibrated frictional contact (elliptic cone).
 IMPRATIO = 1000.0
+#: A nonlinear law is re-linearised at ``max(delta, TRACK_FLOOR delta*)`` (fraction
+#: of the operating penetration ``delta*``), so that first contact is not infinitely soft.
+TRACK_FLOOR = 0.05
 #: Radius (m) of the contact sphere at the contact frame.
 TOOL_RADIUS = 1e-3
 #: Relative tolerance of the load check (M, gravity torque, contact frame pose).
@@ -382,6 +385,12 @@ class MujocoPlant(BasePlant):
         self._f6 = np.zeros(6)
         self._p = np.zeros(3)
         self._tau = np.zeros(m.nv)
+        self._track = mode == "calibrated" and type(contact) not in (Spring, KelvinVoigt)
+        if self._track:  # a nonlinear law: re-linearised at every control sample
+            self._scale = (1.0 - CALIBRATED_IMPEDANCE) * self._info["calibration"]["A"]
+            self._delta_min = TRACK_FLOOR * self._info["calibration"]["delta_op"]
+            self._plane_gid = m.geom("surface").id
+            self._info["calibration"]["tracked_from_delta"] = self._delta_min
         self.verify(check_configurations)
         if mode == "law":
             self._cb = self._passive
@@ -521,6 +530,21 @@ class MujocoPlant(BasePlant):
     def info(self) -> dict:
         return self._info
 
+    def _relinearise(self, delta: float) -> None:
+        """Tangent of the law at ``max(delta, floor)``: solref and plane shift in place."""
+        c = self.contact
+        dl = max(delta, self._delta_min)
+        F = c.normal_force(dl, 0.0)
+        K = c.stiffness(dl)
+        shift = dl - F / K if K > 0 else 0.0
+        if shift < 0.0 or not K > 0:  # softening: secant, no force before touching
+            K, shift = F / dl, 0.0
+        B = max(c.damping(dl), 0.0)
+        m = self.m
+        m.pair_solref[0, 0] = -K * self._scale
+        m.pair_solref[0, 1] = -B * self._scale
+        m.geom_pos[self._plane_gid] = self.plane.point - (TOOL_RADIUS + shift) * self.plane.normal
+
     def contact_force(self, q, v):
         """``(f, delta, delta_dot, J)`` at ``(q, v)`` under the torque being held.
 
@@ -530,6 +554,9 @@ class MujocoPlant(BasePlant):
         """
         mj, m, d = self._mj, self.m, self.d
         self._set_state(q, v)
+        if self._track:
+            mj.mj_kinematics(m, d)
+            self._relinearise(self.plane.penetration(d.site_xpos[self.site_id]))
         mj.mj_forward(m, d)
         p = d.site_xpos[self.site_id]
         self._p[:] = p
