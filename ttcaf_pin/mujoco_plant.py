@@ -36,13 +36,15 @@ shifted by that radius, so MuJoCo's penetration is the library's
   ``B = b_s / ((1 - d) A)``, where ``A`` is MuJoCo's approximation of the
   contact's inverse mass (``body_invweight0`` of the tool's body, fixed at
   compile time); a moving contact adds an inertia of ``d / ((1 - d) A)`` to
-  the tool (1e-3 of its effective mass with ``d = 1e-3``). The law is
-  linearised at the operating point, the penetration ``delta*`` of the mean
-  desired force ``F*``: ``K = d f_n / d delta``, ``B = d f_n / d delta_dot``
-  there, and the plane is moved into the surface by
-  ``delta0 = delta* - F* / K`` so that MuJoCo's force equals the law's at
-  ``delta*`` (exact for ``spring`` and ``kelvin-voigt``, for which
-  ``delta0 = 0``; a tangent linearisation of ``hunt-crossley``). Friction
+  the tool (1e-3 of its effective mass with ``d = 1e-3``). ``K`` and ``B``
+  are the law's slopes ``d f_n / d delta`` and ``d f_n / d delta_dot``:
+  constants for ``spring`` and ``kelvin-voigt`` (MuJoCo's contact is then the
+  law). A nonlinear law (``hunt-crossley``, a user's class) is re-linearised
+  at every control sample at the current penetration ``delta_k`` (at least
+  :data:`TRACK_FLOOR` times the penetration of the mean desired force): its
+  tangent there, with the plane moved into the surface by
+  ``delta0 = delta_k - f_n(delta_k) / K`` so that MuJoCo's force equals the
+  law's at the sample (``solref`` and the plane's position changed in place). Friction
   (``environment.friction > 0``) becomes a condim-3 contact with that
   Coulomb coefficient; the viscous part and the regularisation velocity have
   no MuJoCo counterpart.
