@@ -316,3 +316,19 @@ def test_own_plant_refuses_an_unknown_integrator(arm):
     plant = Plant(arm, WALL, Spring(86.9))
     with pytest.raises(ConfigurationError, match="RK4"):
         plant.step(arm.posture, np.zeros(2), np.zeros(2), 1e-3, "RK4")
+
+
+def test_cli_compare_engine(tmp_path, monkeypatch):
+    import json
+
+    import ttcaf_pin.plotting as plotting
+
+    monkeypatch.setattr(plotting, "compare_figure", lambda results: None)
+    monkeypatch.setattr(plotting, "save_figures", lambda figs, out, formats=("png",): [])
+    path = tmp_path / "short.toml"
+    path.write_text(paper_scenario(duration=0.1).to_toml())
+    out = tmp_path / "cmp"
+    argv = ["compare", str(path), "--engine", "mujoco", "--out", str(out), "--quiet"]
+    assert main([*argv, "--no-animation"]) == 0
+    rows = json.loads((out / "compare.json").read_text())
+    assert len(rows) == 7 and {m["engine"] for m in rows.values()} == {"mujoco"}
