@@ -170,6 +170,7 @@ def cmd_paper(args) -> int:
         dotted["controller.rho"] = False
     if args.estimator:
         dotted["estimator.type"] = args.estimator
+    dotted.update(_engine_override(args))
     sc = paper_scenario(args.controller, args.force_frequency, **dotted)
     warn = _Warnings()
     result = sc.run(progress=_progress(args), on_warning=warn, on_note=_note)
@@ -192,6 +193,8 @@ def cmd_run(args) -> int:
 
     out = _out_dir(args.out)
     sc = Scenario.from_toml(args.scenario)
+    if args.engine:
+        sc = sc.replace(**_engine_override(args))
     warn = _Warnings()
     result = sc.run(progress=_progress(args), on_warning=warn, on_note=_note)
     warn.rest(result.metrics)
@@ -207,8 +210,13 @@ def cmd_compare(args) -> int:
     out = _out_dir(args.out)
     t0 = time.perf_counter()
     warn = _Warnings()
+    spec = args.scenario or "paper"
+    if args.engine:
+        from .scenario import load_scenario
+
+        spec = load_scenario(spec).replace(**_engine_override(args))
     report = run_comparison(
-        args.scenario or "paper",
+        spec,
         out,
         animation=not args.no_animation,
         progress=_progress(args),
@@ -235,6 +243,11 @@ def cmd_compare(args) -> int:
             flush=True,
         )
     return 0
+
+
+def _engine_override(args) -> dict:
+    """``--engine`` as a dotted scenario key (empty when not given)."""
+    return {"simulation.engine": args.engine} if args.engine else {}
 
 
 def cmd_sweep(args) -> int:
@@ -270,6 +283,8 @@ def build_parser() -> argparse.ArgumentParser:
             "--progress", action="store_true", help="progress bars on stderr even off a terminal"
         )
         s.add_argument("--live", action="store_true", help="also replay in a live Meshcat viewer")
+        s.add_argument("--engine", default=None,
+                       help="plant engine: pinocchio | mujoco (default: scenario)")  # fmt: skip
 
     s = sub.add_parser("paper", help="reproduce the paper's simulation on the bundled arm")
     s.add_argument("--controller", default="ttcaf", help="ttcaf | no-force | sensor | spr | ...")

@@ -56,7 +56,7 @@ from .reference import (
 )
 from .registry import Registry, init_params, install_plugins, plugin_payload
 from .robot import BUNDLED_ROBOTS, load_robot
-from .simulation import INTEGRATORS, Result, SimulationConfig, plan_plant_step, simulate
+from .simulation import ENGINES, INTEGRATORS, Result, SimulationConfig, plan_plant_step, simulate
 
 try:  # Python >= 3.11
     import tomllib
@@ -297,6 +297,18 @@ KEY_DOCS: dict[str, str] = {
     "largest URDF velocity limit).",
     "simulation.max_position_error": "A contact point farther than this from its reference is "
     "a divergence [m] (default 0.5).",
+    "simulation.log_every": "Keep every N-th control sample in the log (default 1: all); the "
+    "loop still runs every sample. Bounds the memory of long runs.",
+    "simulation.engine": 'Plant engine: `"pinocchio"` (default, the library\'s own plant) or '
+    '`"mujoco"` (extra `ttcaf-pin[mujoco]`; see the MuJoCo page).',
+    "simulation.mujoco_contact": 'MuJoCo\'s contact: `"calibrated"` (default: soft contact '
+    'matched to the contact law), `"native"` (the `mujoco_*` keys) or `"law"` (the '
+    "contact law applied as a force).",
+    "simulation.mujoco_solref": 'MuJoCo `solref` (2 numbers) for `mujoco_contact = "native"`.',
+    "simulation.mujoco_solimp": 'MuJoCo `solimp` (5 numbers) for `mujoco_contact = "native"`.',
+    "simulation.mujoco_friction": "MuJoCo geom `friction` (1 to 5 numbers) for "
+    '`mujoco_contact = "native"`.',
+    "simulation.mujoco_condim": 'MuJoCo `condim` (1, 3, 4 or 6) for `mujoco_contact = "native"`.',
 }
 
 
@@ -409,6 +421,18 @@ def _validate(data: dict, file, section: str = "", open_keys: bool = False) -> d
 
 
 SCHEMA["estimator"] = {"type": (_STR, False, None)}
+
+# The plant engine (issue 13): MuJoCo instead of the library's own plant.
+SCHEMA["simulation"].update(
+    {
+        "engine": (_STR, False, None),  # "pinocchio" | "mujoco"
+        "mujoco_contact": (_STR, False, None),  # "calibrated" | "native" | "law"
+        "mujoco_solref": (_NUMS, False, None),
+        "mujoco_solimp": (_NUMS, False, None),
+        "mujoco_friction": (_NUMS, False, None),
+        "mujoco_condim": (_INT, False, None),
+    }
+)
 
 
 #: Sections whose keys beyond :data:`SCHEMA` are parameters of the class they
@@ -546,6 +570,7 @@ class Scenario:
         if integ not in INTEGRATORS:
             raise self._err(f"unknown integrator {integ!r}; valid: {', '.join(INTEGRATORS)}",
                             "simulation.integrator")  # fmt: skip
+        self._check_engine()
         n = np.asarray(self.surface["normal"])
         if np.linalg.norm(n) < 1e-12:
             raise self._err("the surface normal must not be zero", "surface.normal")
@@ -579,6 +604,32 @@ class Scenario:
         """``[controller]`` keys that are not in :data:`SCHEMA`: constructor parameters
         of the controller class (a registered user controller takes its own)."""
         return {k: v for k, v in self.controller.items() if k not in SCHEMA["controller"]}
+
+    def _check_engine(self) -> None:
+        s = self.simulation
+        engine = s.get("engine", "pinocchio")
+        if engine not in ENGINES:
+            raise self._err(f"unknown engine {engine!r}; valid: {', '.join(ENGINES)}",
+                            "simulation.engine")  # fmt: skip
+        mode = s.get("mujoco_contact", "calibrated")
+        for k in ("mujoco_solref", "mujoco_solimp", "mujoco_friction", "mujoco_condim"):
+            if k in s and (engine != "mujoco" or mode != "native"):
+                raise self._err(
+                    'is used only with engine = "mujoco" and mujoco_contact = "native" '
+                    f"(here engine = {engine!r}, mujoco_contact = {mode!r})",
+                    f"simulation.{k}",
+                )
+        try:
+            SimulationConfig(duration=1.0, **self._engine_kwargs())
+        except ConfigurationError as exc:
+            key = next((k for k in s if k.startswith("mujoco_") and k in str(exc)), "engine")
+            raise self._err(str(exc), f"simulation.{key}") from None
+
+    def _engine_kwargs(self) -> dict:
+        s = self.simulation
+        keys = ("engine", "mujoco_contact", "mujoco_solref", "mujoco_solimp", "mujoco_friction",
+                "mujoco_condim")  # fmt: skip
+        return {k: s[k] for k in keys if k in s}
 
     # ------------------------------------------------------------ building
     def resolve_path(self, p: str) -> str:
@@ -669,6 +720,7 @@ class Scenario:
                 max_speed=s.get("max_speed"),
                 max_position_error=s.get("max_position_error", 0.5),
                 log_every=s.get("log_every", 1),
+                **self._engine_kwargs(),
             )
         except ConfigurationError as exc:
             raise self._err(str(exc), "simulation") from None
