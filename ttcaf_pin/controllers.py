@@ -30,15 +30,20 @@ from dataclasses import dataclass
 from typing import ClassVar
 
 import numpy as np
+import pinocchio as pin
 
 from .estimators import ForceEstimator, make_estimator
 from .exceptions import ConfigurationError, UnknownName
+from .identification import ContactIdentifier, make_identifier
 from .reference import JointTrajectory, TaskReference
 from .robot import Robot
 
 __all__ = [
     "Gains",
     "ForceLoop",
+    "NormalForceGains",
+    "normal_axis",
+    "force_law_gains",
     "Controller",
     "TTCAF",
     "NoForce",
@@ -223,6 +228,7 @@ class Controller:
         gamma: float = 0.1,
         c0_scale: float = 1.0,
         loop: str | None = None,
+        identifier: ContactIdentifier | str | None = None,
     ):
         self.robot = robot
         self.task = task
@@ -272,6 +278,15 @@ class Controller:
         self._n_f = tuple(float(x) for x in self.n)
         self._Kd_identity = bool(np.array_equal(gains.K_delta, np.eye(3)))
         self._min_limit = float(np.min(self._limit)) if nv else math.inf
+        # Online contact identification (None: the controller of the paper, untouched).
+        if isinstance(identifier, str):
+            identifier = make_identifier(identifier)
+        self.identifier = identifier
+        self._law = (
+            _IdentifiedLaw(self, identifier)
+            if identifier is not None and identifier.active
+            else None
+        )
 
     def params(self) -> dict:
         g = self.gains
@@ -287,6 +302,8 @@ class Controller:
             out.update(loop=fl.kind, k_f=fl.k_f, c0=fl.c0)
             if fl.kind == "ttca":
                 out.update(gamma=fl.gamma, c_hat0=fl.c_hat0)
+        if self._law is not None:
+            out["identification"] = self._law.params()
         return out
 
     def reset(self, t0: float, q, v) -> None:
@@ -299,6 +316,8 @@ class Controller:
         if self.force_loop is not None:
             self.force_loop.reset(self.task.force.value(t0))
             self._loop_f_n = None
+        if self._law is not None:
+            self._law.reset(t0, q, v)
 
     def step(self, t: float, q: np.ndarray, v: np.ndarray, f_measured=None) -> np.ndarray:
         """One control period: torque (nv) to hold until the next sample.
@@ -312,6 +331,13 @@ class Controller:
         k = 0 if k < 0 else (self._last if k > self._last else k)
         terms = robot.compute(q, v)
         q_d, v_d, a_d = self._Q[k], self._V[k], self._A[k]
+        law = self._law
+        if law is not None:
+            law.observe(t, terms, v, self.tau_prev, self.f_hat, f_measured)
+            if self.force_loop is None:
+                q_d, v_d, a_d = law.reference(t, k, terms)
+            elif law.ident.trusted:
+                self.force_loop.c0 = 1.0 / law.ident.slope(self.force_loop.delta_c)
         if self.force_loop is not None:
             q_d, v_d = self._shifted_reference(t, terms, q_d, v_d)
         self.q_d, self.v_d = q_d, v_d
@@ -335,8 +361,9 @@ class Controller:
         tau += terms.h
         tau += B @ r
         if self.feedforward:
-            tau += f_hat @ terms.J
-        if self._use_rho:
+            f_ff = f_hat if law is None else law.feedforward(t, f_hat)
+            tau += f_ff @ terms.J
+        if self._use_rho and (law is None or not law.replaces_rho):
             self._J = terms.J
             rho = self._rho_r(t, r, f_hat)
             if rho != 0.0:
@@ -413,6 +440,365 @@ class Controller:
         q_d = self.robot.integrate(q_d, col * (delta_c - d_nom))
         v_d = v_d + col * (loop.u - dd_nom)
         return q_d, v_d
+
+
+# ------------------------------------------------------- identified contact law
+@dataclass
+class NormalForceGains:
+    """The arm and contact along the surface normal, and the stiff-contact PI gains.
+
+    Attributes:
+        mass: Operational-space inertia along ``n``, ``Lambda_c = 1 / (n^T J M^-1 J^T n)`` (kg).
+        damping: Damping of the inner law along ``n``, ``1 / (n^T J K^-1 J^T n)`` (N s/m).
+        position_stiffness: Stiffness of the inner law along ``n``,
+            ``1 / (n^T J (K Lambda)^-1 J^T n)`` (N/m).
+        stiffness: Contact stiffness the gains are sized for (N/m).
+        contact_damping: Contact damping (N s/m).
+        observer_gain: Bandwidth of the force signal (1/s).
+        k_p: Proportional gain on the force error (dimensionless).
+        k_i: Integral gain on the force error (1/s).
+        spectral_radius: Largest closed-loop eigenvalue modulus of the sampled normal loop.
+    """
+
+    mass: float
+    damping: float
+    position_stiffness: float
+    stiffness: float
+    contact_damping: float
+    observer_gain: float
+    k_p: float
+    k_i: float
+    spectral_radius: float
+
+
+def _expm(A: np.ndarray) -> np.ndarray:
+    """Matrix exponential (scaling and squaring, Taylor to 18 terms): small matrices."""
+    nrm = float(np.abs(A).sum(axis=1).max())
+    s = max(0, int(math.ceil(math.log2(nrm))) + 1) if nrm > 0.5 else 0
+    X = A / (2.0**s)
+    E = np.eye(A.shape[0])
+    term = np.eye(A.shape[0])
+    for i in range(1, 19):
+        term = term @ X / i
+        E = E + term
+    for _ in range(s):
+        E = E @ E
+    return E
+
+
+def normal_axis(robot: Robot, q, normal, K: np.ndarray, Lambda: np.ndarray) -> tuple:
+    """``(Lambda_c, damping, position_stiffness)`` of the inner law along ``normal`` at ``q``.
+
+    ``Lambda_c = 1 / (n^T J M^-1 J^T n)`` (kg); the inner law
+    ``(0.5 Mdot + K)(e_dot + Lambda e)`` seen along ``n`` is a damper
+    ``1 / (n^T J K^-1 J^T n)`` (N s/m) and a spring ``1 / (n^T J (K Lambda)^-1 J^T n)``
+    (N/m).
+    """
+    t = robot.compute(q, np.zeros(robot.nv))
+    n = np.asarray(normal, dtype=float)
+    Jn = t.J.T @ n
+    mass = 1.0 / float(Jn @ np.linalg.solve(t.M, Jn))
+    damp = 1.0 / float(Jn @ np.linalg.solve(K, Jn))
+    KL = K @ Lambda
+    stiff = 1.0 / float(Jn @ np.linalg.solve(0.5 * (KL + KL.T), Jn))
+    return mass, damp, stiff
+
+
+def _normal_loop_matrix(g: NormalForceGains, dt: float, position: bool = True) -> np.ndarray:
+    """Closed-loop matrix of the sampled normal axis under the stiff-contact force law.
+
+    States ``[x, x_dot, f_hat, I]``: the arm along ``n`` (mass ``Lambda_c``) on the
+    contact ``k x + b x_dot``, driven over each period by the held
+    ``u_k = f_d + k_p (f_d - f_hat_k) + I_k - c x_dot_k - s x_k`` (the inner law's
+    sampled damper ``c`` and spring ``s``); the force signal
+    ``f_hat_k = a f_hat_{k-1} + (1 - a) f_k`` (``a = 1 - K_O T``); the integrator
+    ``I_{k+1} = I_k + T k_i (f_d - f_hat_k)``. Exact ZOH discretisation of the
+    mechanics; ``f_d = 0`` (the matrix of the error dynamics).
+    """
+    m, k, b = g.mass, g.stiffness, g.contact_damping
+    Ac = np.array([[0.0, 1.0], [-k / m, -b / m]])
+    aug = np.zeros((3, 3))
+    aug[:2, :2] = Ac * dt
+    aug[1, 2] = dt / m
+    E = _expm(aug)
+    Phi, Gam = E[:2, :2], E[:2, 2]
+    a = max(0.0, 1.0 - g.observer_gain * dt)
+    s = g.position_stiffness if position else 0.0
+    # f_hat_k depends on x_k (current) -> write the update for z_k = [x, xd, fh_{k-1}, I]
+    # fh_k = a fh_{k-1} + (1-a)(k x_k + b xd_k)
+    fh = np.array([(1 - a) * k, (1 - a) * b, a, 0.0])
+    u = -g.k_p * fh + np.array([-s, -g.damping, 0.0, 1.0])
+    M = np.zeros((4, 4))
+    M[:2, :2] = Phi
+    M[:2, :] += np.outer(Gam, u)
+    M[2] = fh
+    M[3] = np.array([0.0, 0.0, 0.0, 1.0]) - dt * g.k_i * fh
+    return M
+
+
+def force_law_gains(
+    robot: Robot,
+    q,
+    normal,
+    gains: Gains,
+    stiffness: float,
+    contact_damping: float,
+    observer_gain: float,
+    dt: float,
+) -> NormalForceGains:
+    """PI gains of the stiff-contact force law, checked on the sampled loop.
+
+    The contact along ``n`` is a mass-spring-damper: ``omega_n = sqrt(k / Lambda_c)``,
+    ``zeta = (b + c) / (2 sqrt(k Lambda_c))`` (``c`` the inner law's damping along
+    ``n``). The integral gain on the force error is
+    ``k_i = min(K_O, 2 zeta omega_n) / 4`` (a crossover a quarter of the slower of
+    the force signal's bandwidth and the contact's resonance half-width, so the
+    resonance peak ``1 / (2 zeta)`` stays below one), ``k_p = 0``; it is halved
+    until the closed-loop matrix of the sampled normal axis
+    (:func:`_normal_loop_matrix`) has a spectral radius below 0.999.
+
+    Raises:
+        ConfigurationError: The loop is unstable even without the integral (the
+            sampled damping of the inner law on this contact: stiffness too high
+            for the control period, ``omega_n T`` of order one).
+    """
+    m, c, s = normal_axis(robot, q, normal, gains.K, gains.Lambda)
+    k, b = float(stiffness), float(contact_damping)
+    wn = math.sqrt(k / m)
+    zeta = (b + c) / (2.0 * math.sqrt(k * m))
+    k_i = min(observer_gain, 2.0 * zeta * wn) / 4.0
+    g = NormalForceGains(m, c, s, k, b, observer_gain, 0.0, k_i, 0.0)
+    for _ in range(30):
+        rad = float(np.max(np.abs(np.linalg.eigvals(_normal_loop_matrix(g, dt)))))
+        g.spectral_radius = rad
+        if rad < 0.999:
+            return g
+        g.k_i *= 0.5
+    g.k_i = 0.0
+    rad = float(np.max(np.abs(np.linalg.eigvals(_normal_loop_matrix(g, dt)))))
+    g.spectral_radius = rad
+    if rad >= 1.0:
+        raise ConfigurationError(
+            f"stiff-contact force law: the sampled normal loop is unstable on a {k:.3g} N/m "
+            f"contact (Lambda_c = {m:.3g} kg, omega_n T = {wn * dt:.3g}, spectral radius "
+            f"{rad:.4f}): raise control_rate or lower the gains K"
+        )
+    return g
+
+
+class _NormalCorrection:
+    """Exact shift of the planned joint reference along the believed normal.
+
+    The planned contact point ``P_k`` moves to ``P_k - n s`` (same orientation for
+    arms with 6 or more joints): Newton steps with the pseudo-inverse of the task
+    Jacobian from the last corrected configuration, carried along the plan, on a
+    Pinocchio ``Data`` of its own.
+    """
+
+    def __init__(self, robot: Robot, traj: JointTrajectory, normal: np.ndarray):
+        self.robot, self.traj = robot, traj
+        self.model = robot.model
+        self.data = robot.model.createData()
+        self.fid = robot.frame_id
+        self.n = np.asarray(normal, dtype=float)
+        self.dim = 6 if robot.nv >= 6 else 3
+        self.dq = np.zeros(robot.nv)
+        self.col = np.zeros(robot.nv)
+        self._err = np.zeros(self.dim)
+        self._rhs = np.zeros(self.dim)
+
+    def reset(self) -> None:
+        self.dq[:] = 0.0
+
+    def _pinv_apply(self, J: np.ndarray, x: np.ndarray) -> np.ndarray:
+        """Minimum-norm least-squares solution of ``J dq = x`` (lightly damped)."""
+        if J.shape[1] <= J.shape[0]:
+            A = J.T @ J
+            A.flat[:: A.shape[0] + 1] += 1e-12
+            return np.linalg.solve(A, J.T @ x)
+        A = J @ J.T
+        A.flat[:: A.shape[0] + 1] += 1e-12
+        return J.T @ np.linalg.solve(A, x)
+
+    def solve(self, k: int, shift: float, iterations: int = 2) -> np.ndarray:
+        """Corrected configuration for sample ``k`` and normal shift ``shift`` (m); sets
+        :attr:`col` = ``J^+ (-n)`` there (joint motion per metre along ``-n``)."""
+        robot, m, d, fid = self.robot, self.model, self.data, self.fid
+        Q = self.traj.q[k]
+        R_ref = None
+        if self.dim == 6:
+            pin.framesForwardKinematics(m, d, Q)
+            R_ref = d.oMf[fid].rotation.copy()
+        target = self.traj.p[k] - self.n * shift
+        q = robot.integrate(Q, self.dq)
+        err = self._err
+        for it in range(iterations):
+            pin.computeJointJacobians(m, d, q)
+            pin.updateFramePlacement(m, d, fid)
+            oMf = d.oMf[fid]
+            err[:3] = target - oMf.translation
+            if R_ref is not None:
+                err[3:] = pin.log3(R_ref @ oMf.rotation.T)
+            J = pin.getFrameJacobian(m, d, fid, pin.LOCAL_WORLD_ALIGNED)[: self.dim]
+            if float(err @ err) < 1e-26:
+                break
+            q = robot.integrate(q, self._pinv_apply(J, err))
+        rhs = self._rhs
+        rhs[:3] = -self.n
+        self.col[:] = self._pinv_apply(J, rhs)
+        self.dq[:] = robot.difference(Q, q)
+        return q
+
+
+class _IdentifiedLaw:
+    """What a controller does with a :class:`~ttcaf_pin.identification.ContactIdentifier`.
+
+    *Position law* (soft contacts). Before trust: the belief's reference, moved
+    into the surface at ``search_rate`` while no force is seen. After trust: the
+    reference penetration ``delta_c`` follows ``F^-1(f_d(t))`` of the identified
+    law (first order, ``time_constant``, with the target's rate fed forward), plus
+    the integral ``delta_I' = k_i (f_d - F(d_meas, v_meas)) / F'(d_meas)``; the
+    normal feed-forward blends over ``time_constant`` from the estimator to the
+    identified law at the measured penetration and rate (a force signal without
+    the estimator's lag); ``rho r`` is off. The joint reference is shifted by
+    ``delta_c + delta_I - delta_d`` along the normal exactly
+    (:class:`_NormalCorrection`).
+
+    *Force law* (stiff contacts): the same reference (without ``delta_I``), and
+    along the normal the feed-forward ``f_d + k_i integral(f_d - f_hat)`` instead
+    of ``f_hat``, with :func:`force_law_gains`. A position-based reference alone
+    cannot hold a stiff contact: its penetration (micrometres) is below the
+    tracking error, and cancelling a stiff contact by its estimate removes the
+    stiffness that keeps the loop stable.
+    """
+
+    def __init__(self, ctrl: Controller, ident: ContactIdentifier):
+        self.ctrl = ctrl
+        self.ident = ident
+        self.task = ctrl.task
+        self.n = ctrl.task.plane.normal
+        self.corr = _NormalCorrection(ctrl.robot, ctrl.traj, self.n)
+        self.mode = "position"
+        self.force_gains: NormalForceGains | None = None
+        self.replaces_rho = False
+        self._fh = np.zeros(3)
+
+    def params(self) -> dict:
+        out = {"model": self.ident.name, "law": self.mode, **self.ident.params()}
+        if self.force_gains is not None:
+            g = self.force_gains
+            out.update(
+                force_k_i=g.k_i,
+                force_k_p=g.k_p,
+                Lambda_c=g.mass,
+                spectral_radius=g.spectral_radius,
+            )
+        return out
+
+    def reset(self, t0: float, q, v) -> None:
+        ctrl, ident, task = self.ctrl, self.ident, self.task
+        T = len(ctrl.traj) * ctrl.dt
+        hints = task.hints(T)
+        ident.reset(ctrl.robot, task.plane, task.belief, ctrl.dt, hints)
+        self.corr.reset()
+        d0, dd0, _ = task.penetration(t0)
+        self.delta_c, self.delta_c_dot = d0, dd0
+        self.delta_i = 0.0
+        self.w = 0.0
+        self.i_f = 0.0
+        self.search = 0.0
+        self._moved = 0.0
+        self._lost_limit = max(1, int(round(0.15 / ctrl.dt)))
+        self._bound = 2.0 * max(hints.delta_max, 1e-6)
+        d_op = task.belief.penetration_for(0.5 * max(hints.f_max, 1e-9))
+        k_b = task.belief.stiffness(d_op)
+        mode = ident.law
+        est = ctrl.estimator
+        self._obs_gain = getattr(est, "gain", None) if est.name == "momentum" else None
+        if est.name == "sensor":
+            self._obs_gain = 0.5 / ctrl.dt
+        if mode == "auto":
+            _, _, s = normal_axis(ctrl.robot, q, self.n, ctrl.gains.K, ctrl.gains.Lambda)
+            mode = "force" if k_b > 10.0 * s else "position"
+        self.mode = mode
+        if mode == "force":
+            K_O = self._obs_gain if self._obs_gain is not None else ident.gain
+            self.force_gains = force_law_gains(
+                ctrl.robot, q, self.n, ctrl.gains, k_b, task.belief.damping(d_op), K_O, ctrl.dt
+            )
+        self.replaces_rho = mode == "force"
+
+    def observe(self, t, terms, v, tau_prev, f_hat, f_measured) -> None:
+        self.ident.update(t, terms, v, tau_prev, f_hat, f_measured)
+        if self.ident.trusted and not self.replaces_rho:
+            self.replaces_rho = True
+
+    def reference(self, t: float, k: int, terms):
+        ctrl, ident, task = self.ctrl, self.ident, self.task
+        dt = ctrl.dt
+        fo = task.force
+        fd, fd_dot, fd_dd = fo.value(t), fo.rate(t), fo.accel(t)
+        d_nom, dd_nom, ddd_nom = task.penetration(t)
+        tc = ident.time_constant
+        if ident.trusted:
+            target = ident.inverse(fd, self.delta_c, self.delta_c_dot)
+            kt = ident.slope(target)
+            rate_t, acc_t = fd_dot / kt, fd_dd / kt
+        else:
+            if (
+                ident.search_rate > 0.0
+                and not ident.contact
+                and getattr(ident, "_lost", 0) > self._lost_limit
+                and fd > 0.0
+            ):
+                self.search += dt * ident.search_rate
+            elif ident.contact and self.search != self._moved and hasattr(ident, "move_prior"):
+                ident.move_prior(self.search)
+                self._moved = self.search
+            target = d_nom + self.search
+            rate_t, acc_t = dd_nom, ddd_nom
+        self.delta_c_dot = rate_t + (target - self.delta_c) / tc
+        di_dot = 0.0
+        if ident.trusted and self.mode == "position" and ident.k_i > 0.0 and ident.contact:
+            dm = ident.d_meas
+            e_f = fd - ident.force(dm, ident.v_meas)
+            di_dot = ident.k_i * e_f / ident.slope(dm)
+            nd = self.delta_i + dt * di_dot
+            if abs(nd) > self._bound:
+                di_dot = 0.0
+        delta_ref = self.delta_c + self.delta_i
+        rate = self.delta_c_dot + di_dot
+        ctrl.delta_c = delta_ref
+        self.delta_c += dt * self.delta_c_dot
+        self.delta_i += dt * di_dot
+        q_d = self.corr.solve(k, delta_ref - d_nom)
+        col = self.corr.col
+        v_d = ctrl._V[k] + col * (rate - dd_nom)
+        a_d = ctrl._A[k] + col * (acc_t - ddd_nom)
+        return q_d, v_d, a_d
+
+    def feedforward(self, t: float, f_hat: np.ndarray) -> np.ndarray:
+        ident, n, out = self.ident, self.n, self._fh
+        f_hat_n = -float(f_hat @ n)
+        if self.mode == "force":
+            fd = self.task.force.value(t)
+            g = self.force_gains
+            sig = f_hat_n if self._obs_gain is not None else ident.y
+            e = fd - sig
+            f_n = fd + g.k_p * e + self.i_f
+            self.i_f += self.ctrl.dt * g.k_i * e
+            # tangential part of the estimate, normal part from the law
+            np.multiply(n, f_hat_n - f_n, out=out)
+            out += f_hat
+            return out
+        if not ident.trusted or ident.feedforward == "estimator":
+            return f_hat
+        self.w += self.ctrl.dt / ident.time_constant * (1.0 - self.w)
+        f_model = max(ident.force(ident.d_meas, ident.v_meas), 0.0)
+        f_n = self.w * f_model + (1.0 - self.w) * f_hat_n
+        np.multiply(n, f_hat_n - f_n, out=out)
+        out += f_hat
+        return out
 
 
 CONTROLLERS: dict[str, type[Controller]] = {}

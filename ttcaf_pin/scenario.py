@@ -34,6 +34,7 @@ import numpy as np
 from .contact import CONTACT_MODELS, Friction, Plane, make_contact_model
 from .controllers import CONTROLLERS, Gains, make_controller
 from .estimators import ESTIMATORS, make_estimator
+from .identification import IDENTIFIERS, make_identifier
 from .exceptions import ConfigurationError, ScenarioError, TTCAFError, UnreachablePath, URDFError
 from .reference import (
     CosinePath,
@@ -97,6 +98,9 @@ SCHEMA: dict[str, dict[str, tuple]] = {
         "controller": ("table", False, None),
         "estimator": ("table", False, None),
         "simulation": ("table", False, None),
+        # online contact identification (issue 11)
+        "belief": ("table", False, None),
+        "identification": ("table", False, None),
     },
     "robot": {
         "model": (_STR, False, None),
@@ -250,6 +254,38 @@ def _validate(data: dict, file, section: str = "", open_keys: bool = False) -> d
 
 SCHEMA["estimator"] = {"type": (_STR, False, None)}
 
+# ---- [belief] and [identification] (issue 11): what the controller is told, and
+# the online identification of the contact law. Each [belief] key defaults to the
+# truth ([surface] / [environment]); controller.nominal_stiffness keeps its meaning
+# (a linear belief of that stiffness) and cannot be combined with belief.model.
+SCHEMA["belief"] = {
+    "point": (_VEC3, False, None),
+    "normal": (_VEC3, False, None),
+    "model": (_STR, False, None),
+    "stiffness": (_NUM, False, _POS),
+    "damping": (_NUM, False, _NONNEG),
+    "exponent": (_NUM, False, _POS),
+}
+SCHEMA["identification"] = {
+    "model": (_STR, False, None),
+    "source": (_STR, False, None),
+    "forgetting": (_NUM, False, _POS),
+    "gain": (_NUM, False, _POS),
+    "prior_weight": (_NUM, False, _NONNEG),
+    "trust_samples": (_INT, False, _POS),
+    "trust_tolerance": (_NUM, False, _POS),
+    "outlier_sigma": (_NUM, False, _POS),
+    "stiffness_bounds": (_NUMS, False, None),
+    "feedforward": (_STR, False, None),
+    "k_i": (_NUM, False, _NONNEG),
+    "time_constant": (_NUM, False, _POS),
+    "search_rate": (_NUM, False, _NONNEG),
+    "law": (_STR, False, None),
+    "auto_ratio": (_NUM, False, _POS),
+}
+#: Controllers that use an identifier (the others ignore [identification]).
+IDENTIFIED_CONTROLLERS = ("ttcaf", "ttcaf-fb", "ttc", "ttca", "spr")
+
 
 def _kwargs_for(cls, params: dict, section: str, file) -> dict:
     """Check ``params`` against ``cls.__init__``'s parameters (names the bad key)."""
@@ -295,6 +331,8 @@ class Scenario:
     simulation: dict = field(default_factory=dict)
     window: list | None = None
     file: str | None = None  # where it came from (for error messages and relative paths)
+    belief: dict = field(default_factory=dict)  # [belief]: what the controller is told
+    identification: dict | None = None  # [identification]; None: default (see build)
 
     # ------------------------------------------------------------ loading
     @classmethod
@@ -318,6 +356,8 @@ class Scenario:
             simulation=d.get("simulation", {}),
             window=d.get("window"),
             file=file,
+            belief=d.get("belief", {}),
+            identification=d.get("identification"),
         )
         sc.check()
         return sc
@@ -330,6 +370,10 @@ class Scenario:
             out[k] = copy.deepcopy(getattr(self, k))
         if self.simulation:
             out["simulation"] = copy.deepcopy(self.simulation)
+        if self.belief:
+            out["belief"] = copy.deepcopy(self.belief)
+        if self.identification is not None:
+            out["identification"] = copy.deepcopy(self.identification)
         return out
 
     def to_toml(self) -> str:
@@ -393,6 +437,7 @@ class Scenario:
         _kwargs_for(est, {k: v for k, v in self.estimator.items() if k != "type"}, "estimator",
                     self.file)  # fmt: skip
         self._contact_model()  # parameter names and values
+        self._check_identification()
 
     # ------------------------------------------------------------ building
     def _path(self, p: str) -> str:
@@ -424,6 +469,90 @@ class Scenario:
         except TypeError as exc:
             raise self._err(str(exc), "environment") from None
 
+    # ------------------------------------------- belief and identification
+    def _check_identification(self) -> None:
+        b = self.belief
+        if b:
+            if "model" in b and b["model"] not in CONTACT_MODELS:
+                raise self._err(
+                    f"unknown contact model {b['model']!r}; valid: {', '.join(CONTACT_MODELS)}",
+                    "belief.model",
+                )
+            if "nominal_stiffness" in self.controller and any(
+                k in b for k in ("model", "stiffness", "damping", "exponent")
+            ):
+                raise self._err(
+                    "give the believed law either as controller.nominal_stiffness or in "
+                    "[belief], not both",
+                    "controller.nominal_stiffness",
+                )
+            if "normal" in b and np.linalg.norm(np.asarray(b["normal"])) < 1e-12:
+                raise self._err("the believed normal must not be zero", "belief.normal")
+            self._belief_model(self._contact_model())
+        idt = self.identification_settings()
+        name = idt.get("model", "none")
+        if name not in IDENTIFIERS:
+            raise self._err(
+                f"unknown identification model {name!r}; valid: {', '.join(IDENTIFIERS)}",
+                "identification.model",
+            )
+        kw = {k: v for k, v in idt.items() if k != "model"}
+        _kwargs_for(IDENTIFIERS[name], kw, "identification", self.file)
+        try:
+            make_identifier(name, **kw)
+        except ConfigurationError as exc:
+            raise self._err(str(exc), "identification") from None
+
+    def identification_settings(self) -> dict:
+        """The ``[identification]`` table in use.
+
+        Default (no table): ``model = "auto"`` when the scenario has a ``[belief]``
+        table and its controller uses a contact law (TTCAF, TTC, TTCA, SPR,
+        TTCAF-fb): a scenario that says the controller is told something other
+        than the truth gets the identification that corrects it. Otherwise
+        ``"none"``: the paper preset and every scenario without a belief run the
+        paper's law unchanged.
+        """
+        if self.identification is not None:
+            return dict(self.identification)
+        ctype = self.controller.get("type", "ttcaf")
+        if self.belief and ctype in IDENTIFIED_CONTROLLERS:
+            return {"model": "auto"}
+        return {"model": "none"}
+
+    def _belief_model(self, contact):
+        """The believed contact law: [belief] keys over the truth's, or nominal_stiffness."""
+        c, b = self.controller, self.belief
+        if "nominal_stiffness" in c:
+            return self._contact_model(c["nominal_stiffness"])
+        keys = ("model", "stiffness", "damping", "exponent")
+        if not any(k in b for k in keys):
+            return contact
+        env = dict(self.environment)
+        name = b.get("model", env.get("model", "spring"))
+        true_name = env.get("model", "spring")
+        params = {}
+        if name == true_name:
+            params = {k: v for k, v in env.items() if k not in ("model",) and k in keys}
+        params.update({k: b[k] for k in ("stiffness", "damping", "exponent") if k in b})
+        cls = CONTACT_MODELS[name]
+        valid = [p for p in inspect.signature(cls.__init__).parameters if p != "self"]
+        params = {k: v for k, v in params.items() if k in valid}
+        try:
+            return make_contact_model(name, **params)
+        except (ConfigurationError, TypeError) as exc:
+            raise self._err(f"believed contact law: {exc}", "belief") from None
+
+    def _belief_plane(self, plane):
+        b = self.belief
+        if "point" not in b and "normal" not in b:
+            return plane
+        try:
+            n = np.asarray(b.get("normal", self.surface["normal"]), dtype=float)
+            return Plane(b.get("point", self.surface["point"]), n / np.linalg.norm(n))
+        except ConfigurationError as exc:
+            raise self._err(str(exc), "belief.normal") from None
+
     def build(self) -> dict:
         """Build every object the run needs. Returns a dict with ``robot``,
         ``plane``, ``contact``, ``belief``, ``task``, ``trajectory``,
@@ -448,13 +577,12 @@ class Scenario:
             raise self._err(str(exc), "surface.normal") from None
         contact = self._contact_model()
         c = self.controller
-        belief = (
-            self._contact_model(c["nominal_stiffness"]) if "nominal_stiffness" in c else contact
-        )
+        belief = self._belief_model(contact)
+        believed_plane = self._belief_plane(plane)
         t = self.task
         fo = t["force"]
         task = TaskReference(
-            plane=plane,
+            plane=believed_plane,
             path=CosinePath(t["start"], t["end"], t["period"]),
             force=ForceProfile(fo["offset"], fo.get("amplitude", 0.0), fo.get("frequency", 0.0)),
             belief=belief,
@@ -498,9 +626,22 @@ class Scenario:
         except ConfigurationError as exc:
             raise self._err(str(exc), "estimator") from None
         loop_kw = {k: c[k] for k in ("k_f", "gamma", "c0_scale", "loop") if k in c}
-        controller = make_controller(
-            ctype, robot, task, traj, estimator=estimator, gains=gains, **loop_kw
-        )
+        idt = self.identification_settings()
+        identifier = None
+        if idt.get("model", "none") != "none" and ctype in IDENTIFIED_CONTROLLERS:
+            try:
+                identifier = make_identifier(
+                    idt["model"], **{k: v for k, v in idt.items() if k != "model"}
+                )
+            except ConfigurationError as exc:
+                raise self._err(str(exc), "identification") from None
+            loop_kw["identifier"] = identifier
+        try:
+            controller = make_controller(
+                ctype, robot, task, traj, estimator=estimator, gains=gains, **loop_kw
+            )
+        except ConfigurationError as exc:
+            raise self._err(str(exc), "identification" if identifier else "controller") from None
         return dict(
             robot=robot,
             plane=plane,

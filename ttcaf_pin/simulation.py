@@ -28,7 +28,15 @@ from .controllers import Controller
 from .exceptions import ConfigurationError, SimulationDiverged, UnstableStep
 from .robot import Robot
 
-__all__ = ["SimulationConfig", "Plant", "Result", "simulate", "compute_metrics", "INTEGRATORS"]
+__all__ = [
+    "SimulationConfig",
+    "Plant",
+    "Result",
+    "simulate",
+    "compute_metrics",
+    "identification_metrics",
+    "INTEGRATORS",
+]
 
 INTEGRATORS = ("rk4", "semi-implicit-euler")
 
@@ -197,6 +205,23 @@ def compute_metrics(t, f_n, f_d_n, f, f_hat, p, p_ref, window) -> dict:
     }
 
 
+def identification_metrics(controller, id_log: dict) -> dict:
+    """What the identifier found: final estimates, when it was first trusted (s),
+    the basis in use and the controller's law."""
+    ident = controller.identifier
+    out = {"model": ident.name, "source": ident.source}
+    law = getattr(controller, "_law", None)
+    if law is not None:
+        out["law"] = law.mode
+    if hasattr(ident, "basis_in_use"):
+        out["basis"] = ident.basis_in_use()
+    for k in ident.LOG_FIELDS:
+        val = id_log[f"id_{k}"][-1]
+        out[k] = bool(val) if k == "trusted" else float(val)
+    out["time_trusted"] = None if ident.t_trusted is None else float(ident.t_trusted)
+    return out
+
+
 class Result:
     """A finished run: the log, its metrics, and ways to look at it.
 
@@ -205,11 +230,22 @@ class Result:
     ``edot``, ``p``, ``p_ref`` (m), ``f``, ``f_hat``, ``f_d`` (N, world),
     ``f_n``, ``f_hat_n``, ``f_d_n`` (normal components, N), ``delta`` (m),
     ``saturated`` (bool). ``metrics`` is the dict written to ``metrics.json``.
+
+    With online identification also ``id_stiffness`` (N/m), ``id_surface_offset``
+    (m, from the believed plane), ``id_exponent``, ``id_damping`` (N s/m),
+    ``id_residual`` (N), ``id_trusted`` (bool) and ``delta_c`` (the reference
+    penetration, m), in :attr:`ID_KEYS`; ``metrics["identification"]`` holds the
+    final estimates and ``time_trusted`` (s).
     """
 
     LOG_KEYS = (
         "t", "q", "q_angles", "v", "tau", "q_d_angles", "v_d", "e", "edot",
         "p", "p_ref", "f", "f_hat", "f_d", "f_n", "f_hat_n", "f_d_n", "delta", "saturated",
+    )  # fmt: skip
+
+    ID_KEYS = (
+        "id_stiffness", "id_surface_offset", "id_exponent", "id_damping", "id_residual",
+        "id_trusted", "delta_c",
     )  # fmt: skip
 
     def __init__(self, name, robot, plane, controller, estimator, log, config, window, extra):
@@ -248,7 +284,8 @@ class Result:
     def to_npz(self, path) -> Path:
         """Write the log as a compressed ``.npz`` (one array per :attr:`LOG_KEYS`)."""
         path = Path(path)
-        np.savez_compressed(path, **{k: getattr(self, k) for k in self.LOG_KEYS})
+        keys = self.LOG_KEYS + tuple(k for k in self.ID_KEYS if hasattr(self, k))
+        np.savez_compressed(path, **{k: getattr(self, k) for k in keys})
         return path
 
     def plot(self) -> dict:
@@ -424,6 +461,13 @@ def simulate(
     rng = np.random.default_rng(config.seed)
     noisy = config.q_noise > 0 or config.v_noise > 0
     controller.reset(0.0, q, v)
+    # Online identification (issue 11): its estimates, one row per sample.
+    ident = getattr(controller, "identifier", None)
+    id_rec = None
+    if ident is not None and ident.active:
+        id_log, id_rec = ident.recorder(N)
+        id_log["delta_c"] = np.zeros(N)
+        L_dc = id_log["delta_c"]
     bar = _progress(n_steps, progress)
     t_wall = time.perf_counter()
     integ = config.integrator
@@ -472,6 +516,9 @@ def simulate(
             L_e[k], L_ed[k] = controller.e, controller.edot
             L_f[k], L_fh[k], L_delta[k] = f, controller.f_hat, delta
             L_sat[k] = sat
+            if id_rec is not None:
+                id_rec(k)
+                L_dc[k] = controller.delta_c
             if k == n_steps:
                 break
             for _ in range(sub):
@@ -512,6 +559,9 @@ def simulate(
         "controller_params": controller.params(),
         "estimator_params": controller.estimator.params(),
     }
+    if id_rec is not None:
+        log.update(id_log)
+        extra["identification"] = identification_metrics(controller, id_log)
     return Result(
         name,
         robot,
