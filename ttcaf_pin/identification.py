@@ -197,8 +197,9 @@ class RecursiveLeastSquares:
         self.b = self.w * self.theta0.copy()
         self.theta = self.theta0.copy()
         self.n = 0
-        self.s2 = 0.0  # exponentially weighted mean square a-priori error
-        self._eye = np.eye(p)
+        self.s2 = 0.0  # weighted mean square residual of the current fit
+        self._syy = self.w * float(self.theta0 @ self.theta0)
+        self._neff = 0.0
 
     def error(self, g: np.ndarray, y: float) -> float:
         """A-priori error ``y - g^T theta``."""
@@ -216,17 +217,23 @@ class RecursiveLeastSquares:
             self.b += c * self.theta0
         self.A += np.multiply.outer(g, g)
         self.b += g * y
+        self._syy = lam * self._syy + (1.0 - lam) * w * float(self.theta0 @ self.theta0) + y * y
+        self._neff = lam * self._neff + 1.0
         self.n += 1
-        self.s2 = e * e if self.n == 1 else lam * self.s2 + (1.0 - lam) * e * e
         try:
             self.theta = np.linalg.solve(self.A, self.b)
         except np.linalg.LinAlgError:  # not enough excitation yet: keep the last
             pass
+        # residual of the current fit: sum lam^(N-i) (y_i - g_i^T theta)^2 (+ prior term)
+        res = self._syy - float(self.b @ self.theta)
+        self.s2 = max(res, 0.0) / self._neff
+        self.last_error = e
 
     def shift_prior(self, theta0_new) -> None:
         """Move the prior to ``theta0_new`` (its weight is unchanged)."""
         theta0_new = np.asarray(theta0_new, dtype=float)
         self.b += self.w * (theta0_new - self.theta0)
+        self._syy += self.w * float(theta0_new @ theta0_new - self.theta0 @ self.theta0)
         self.theta0 = theta0_new.copy()
         self.theta = np.linalg.solve(self.A, self.b)
 
@@ -353,7 +360,7 @@ class ContactIdentifier(ABC):
         source: str = "momentum",
         forgetting: float = 0.9995,
         gain: float = 20.0,
-        prior_weight: float = 1.0,
+        prior_weight: float = 1e-3,
         trust_samples: int = 1000,
         trust_tolerance: float = 0.005,
         outlier_sigma: float = 5.0,
@@ -538,8 +545,38 @@ class BasisIdentifier(ContactIdentifier):
         "hunt-crossley": (hunt_crossley_basis, _hc_dd, _hc_dv, 6),
     }
 
-    def __init__(self, *args, auto_ratio: float = 0.8, **kwargs):
-        super().__init__(*args, **kwargs)
+    def __init__(
+        self,
+        source: str = "momentum",
+        forgetting: float = 0.9995,
+        gain: float = 20.0,
+        prior_weight: float = 1e-3,
+        trust_samples: int = 1000,
+        trust_tolerance: float = 0.005,
+        outlier_sigma: float = 5.0,
+        stiffness_bounds=(0.1, 10.0),
+        feedforward: str = "model",
+        k_i: float = 30.0,
+        time_constant: float = 0.3,
+        search_rate: float = 5e-3,
+        law: str = "auto",
+        auto_ratio: float = 0.8,
+    ):
+        super().__init__(
+            source=source,
+            forgetting=forgetting,
+            gain=gain,
+            prior_weight=prior_weight,
+            trust_samples=trust_samples,
+            trust_tolerance=trust_tolerance,
+            outlier_sigma=outlier_sigma,
+            stiffness_bounds=stiffness_bounds,
+            feedforward=feedforward,
+            k_i=k_i,
+            time_constant=time_constant,
+            search_rate=search_rate,
+            law=law,
+        )
         self.auto_ratio = _num("identification", "auto_ratio", auto_ratio)
 
     def params(self) -> dict:
@@ -574,6 +611,13 @@ class BasisIdentifier(ContactIdentifier):
         self._c = np.zeros(nv)
         self._A = np.zeros((3, 3))
         self._memory = self._src.memory_samples() if self.source == "momentum" else 1
+        lag = int(math.ceil(3.0 / (self.gain * self.dt))) if self.source == "momentum" else 0
+        p_all = sum(f.p for f in self.fits)
+        self._ring_g = np.zeros((lag + 1, p_all))
+        self._ring_y = np.zeros(lag + 1)
+        self._ring_d = np.zeros(lag + 1)
+        self._count = 0
+        self._surface = -math.inf
         self._held = 0  # consecutive samples in contact
         self._lost = 0  # consecutive samples without contact
         self.contact = False
@@ -634,9 +678,9 @@ class BasisIdentifier(ContactIdentifier):
             y = -float(f_hat @ n)
         self.y = y
         if self.trusted:
-            contact = d > self.surface(self.current)
-        else:
-            contact = y > self.threshold
+            contact = d > self._surface
+        else:  # a force is seen where the law in use (the belief) says contact
+            contact = y > self.threshold and self.force(d, 0.0) > 0.0
         self.contact = contact
         if contact:
             self._held += 1
@@ -657,15 +701,30 @@ class BasisIdentifier(ContactIdentifier):
                     u[:, col : col + fit.p] = np.multiply.outer(gn, phi)
                     col += fit.p
             G = self._src.filter(u)
-        accept = contact and self._held >= self._memory
-        if not accept:
+        if not (contact and self._held >= self._memory):
             return
+        # The candidate row waits ``lag`` samples: it is used only if contact still
+        # holds then (a contact break is seen late by the lagging source).
+        slot = self._count % self._ring_y.size
+        self._count += 1
+        row = self._ring_g[slot]
         col = 0
         for fit in self.fits:
             if src == "momentum":
-                np.dot(self._c, G[:, col : col + fit.p], out=fit._g)
+                np.dot(self._c, G[:, col : col + fit.p], out=row[col : col + fit.p])
             else:
-                fit._g[:] = self.regressor(d, dv, fit)
+                row[col : col + fit.p] = self.regressor(d, dv, fit)
+            col += fit.p
+        self._ring_y[slot] = y
+        self._ring_d[slot] = d
+        lag = self._ring_y.size - 1
+        if self._held < self._memory + lag:
+            return
+        old = (self._count - 1 - lag) % self._ring_y.size
+        y, d, row = self._ring_y[old], self._ring_d[old], self._ring_g[old]
+        col = 0
+        for fit in self.fits:
+            fit._g[:] = row[col : col + fit.p]
             col += fit.p
             ys = y / self.fs
             rls = fit.rls
@@ -677,6 +736,8 @@ class BasisIdentifier(ContactIdentifier):
         self.d_lo = min(self.d_lo, d)
         self.d_hi = max(self.d_hi, d)
         self._check_trust(t)
+        if self.trusted:
+            self._surface = self.surface(self.current)
 
     # ------------------------------------------------------------ trust
     def _check_trust(self, t: float) -> None:
@@ -781,18 +842,30 @@ class BasisIdentifier(ContactIdentifier):
 
     def estimates(self) -> dict:
         fit = self.current
-        d = self.operating_point() if self.trusted else self.belief.penetration_for(0.5 * self.fs)
+        d = (
+            self.operating_point()
+            if self.trusted
+            else self.belief.penetration_for(0.5 * self.fs) + self.search
+        )
         if self.trusted:
-            off = self.surface(fit)
             k = self._slope(fit, d)
             f = self._force(fit, d, 0.0)
             b = self._damping(fit, d)
+            h = 0.01 * self.ds
+            k2 = (self._slope(fit, d + h) - self._slope(fit, d - h)) / (2.0 * h)
         else:
-            off = self.search
-            k = self.belief.stiffness(d)
-            f = self.belief.normal_force(d, 0.0)
-            b = self.belief.damping(d)
-        expo = (d - off) * k / f if f > 0 else math.nan
+            k = self.belief.stiffness(d - self.search)
+            f = self.belief.normal_force(d - self.search, 0.0)
+            b = self.belief.damping(d - self.search)
+            h = 0.01 * self.ds
+            k2 = (
+                self.belief.stiffness(d - self.search + h)
+                - self.belief.stiffness(max(d - self.search - h, 0.0))
+            ) / (2.0 * h)
+        # a power law k (d - d0)^n seen locally: F F'' / F'^2 = (n - 1) / n, offset free
+        ratio = f * k2 / (k * k) if k > 0 else math.nan
+        expo = 1.0 / (1.0 - ratio) if ratio < 1.0 else math.nan
+        off = d - expo * f / k if k > 0 and math.isfinite(expo) else math.nan
         return {
             "stiffness": k,
             "surface_offset": off,
