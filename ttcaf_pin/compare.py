@@ -1,10 +1,14 @@
 """The paper's comparison (its Fig. 8): every controller on one scenario.
 
 Rows: ``ttcaf``, ``ttc``, ``ttca``, ``spr``, ``no-force``, ``sensor`` (the
-paper's) and ``ttcaf-fb`` (TTCAF with sensorless force feedback, beyond the
-paper). Each row runs the same scenario with only the controller changed; the
-estimator is the scenario's for its own controller type and each controller's
-default otherwise (sensor for SPR/TTC/TTCA, as in the paper).
+paper's), ``ttcaf-fb`` (TTCAF with sensorless force feedback, beyond the
+paper) and the identified rows ``ttcaf+id``, ``ttca+id`` (sensorless: momentum
+observer and online contact identification, :mod:`ttcaf_pin.identification`,
+with the scenario's ``[identification]`` table or ``model = "auto"``). Each
+row runs the same scenario with only the controller changed; the estimator is
+the scenario's for its own controller type and each controller's default
+otherwise (sensor for SPR/TTC/TTCA, as in the paper); the paper's rows run
+without identification whatever the scenario says.
 """
 
 from __future__ import annotations
@@ -26,9 +30,23 @@ __all__ = [
     "format_table",
     "comparison_table",
     "run_comparison",
+    "identified_row",
+    "IDENTIFIED_SUFFIX",
 ]
 
-COMPARE_ROWS = ("ttcaf", "ttc", "ttca", "spr", "no-force", "sensor", "ttcaf-fb")
+COMPARE_ROWS = (
+    "ttcaf",
+    "ttc",
+    "ttca",
+    "spr",
+    "no-force",
+    "sensor",
+    "ttcaf-fb",
+    "ttcaf+id",
+    "ttca+id",
+)
+#: Suffix of a row that runs its controller sensorless with online identification.
+IDENTIFIED_SUFFIX = "+id"
 
 PAPER_PEAK = {
     "ttcaf": "< 1.5",
@@ -38,6 +56,8 @@ PAPER_PEAK = {
     "sensor": "(errors < 1e-4)",
     "no-force": "(does not track)",
     "ttcaf-fb": "-",
+    "ttcaf+id": "-",
+    "ttca+id": "-",
 }
 
 
@@ -95,11 +115,28 @@ def run_rows(scenario: Scenario, rows=COMPARE_ROWS, progress: bool = False) -> d
     own = scenario.controller.get("type", "ttcaf")
     results = {}
     for name in rows:
-        over = {"controller.type": name}
-        if name != own:
-            over["estimator"] = {}
+        over = identified_row(scenario, name)
+        if over is None:
+            over = {"controller.type": name}
+            if name != own:
+                over["estimator"] = {}
+            if scenario.identification is not None or scenario.belief:
+                over["identification"] = {"model": "none"}  # the paper's rows stay the paper's
         results[name] = scenario.replace(**over).run(progress=progress)
     return results
+
+
+def identified_row(scenario: Scenario, name: str) -> dict | None:
+    """Overrides of a ``<controller>+id`` row (``None`` for a plain row): the
+    controller with the momentum observer and the scenario's identification
+    (``model = "auto"`` when it has none)."""
+    if not name.endswith(IDENTIFIED_SUFFIX):
+        return None
+    base = name[: -len(IDENTIFIED_SUFFIX)]
+    idt = scenario.identification_settings()
+    if idt.get("model", "none") == "none":
+        idt = {**idt, "model": "auto"}
+    return {"controller.type": base, "estimator": {"type": "momentum"}, "identification": idt}
 
 
 def _gains_text(params: dict) -> str:

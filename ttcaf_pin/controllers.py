@@ -632,7 +632,7 @@ class _NormalCorrection:
         target = self.traj.p[k] - self.n * shift
         q = robot.integrate(Q, self.dq)
         err = self._err
-        for it in range(iterations):
+        for _ in range(iterations):
             pin.computeJointJacobians(m, d, q)
             pin.updateFramePlacement(m, d, fid)
             oMf = d.oMf[fid]

@@ -40,6 +40,7 @@ __all__ = [
     "force_figure",
     "errors_figure",
     "compare_figure",
+    "identification_figure",
     "save_figures",
     "FORCE_COLORS",
 ]
@@ -207,12 +208,57 @@ def errors_figure(result) -> Figure:
 
 
 def paper_figures(result) -> dict[str, Figure]:
-    """The paper's figures for one run: ``{"tracking", "force", "errors"}``."""
-    return {
+    """The paper's figures for one run: ``{"tracking", "force", "errors"}``, and
+    ``"identification"`` when the run identified its contact online."""
+    figs = {
         "tracking": tracking_figure(result),
         "force": force_figure(result),
         "errors": errors_figure(result),
     }
+    if getattr(result, "id_stiffness", None) is not None:
+        figs["identification"] = identification_figure(result)
+    return figs
+
+
+def identification_figure(result) -> Figure:
+    """Online contact identification: stiffness, surface offset, exponent and damping
+    at the operating point, the fit's residual, and when the identified law is trusted."""
+    t = np.asarray(result.t)
+    trusted = np.asarray(result.id_trusted, dtype=bool)
+    fig = Figure(figsize=(10, 7.5), layout="constrained")
+    axes = fig.subplots(3, 2, sharex=True)
+    panels = [
+        ("id_stiffness", 1.0, "N/m", "stiffness at the operating point"),
+        ("id_surface_offset", 1e3, "mm", "surface offset (from the believed plane)"),
+        ("id_exponent", 1.0, "-", "local exponent"),
+        ("id_damping", 1.0, "N s/m", "damping at the operating point"),
+        ("id_residual", 1.0, "N", "fit residual (RMS)"),
+    ]
+    for ax, (key, scale, unit, title) in zip(axes.flat, panels, strict=False):
+        y = _series(result, key) * scale
+        ax.plot(t, np.where(trusted, np.nan, y), color="0.6", lw=1.0, label="belief / untrusted")
+        ax.plot(t, np.where(trusted, y, np.nan), color=FORCE_COLORS["f_hat"], lw=1.2,
+                label="identified, trusted")  # fmt: skip
+        ax.set_title(title, loc="left", fontsize=10)
+        ax.set_ylabel(unit)
+        ax.grid(True, alpha=0.3)
+    axes[0, 0].legend(fontsize=8, loc="best")
+    ax = axes[2, 1]
+    if getattr(result, "delta_c", None) is not None:
+        ax.plot(t, _series(result, "delta") * 1e3, color=FORCE_COLORS["f"], lw=1.0,
+                label="measured (believed plane)")  # fmt: skip
+        ax.plot(t, _series(result, "delta_c") * 1e3, color=FORCE_COLORS["f_d"], lw=1.0,
+                ls="--", label="reference")  # fmt: skip
+        ax.legend(fontsize=8, loc="best")
+    ax.set_title("penetration", loc="left", fontsize=10)
+    ax.set_ylabel("mm")
+    ax.grid(True, alpha=0.3)
+    for ax in axes[2]:
+        ax.set_xlabel("t (s)")
+    tt = t[trusted][0] if trusted.any() else None
+    when = f"trusted from {tt:.2f} s" if tt is not None else "never trusted"
+    fig.suptitle(f"{_title(result)}: online contact identification ({when})")
+    return fig
 
 
 # ------------------------------------------------------------------ comparison

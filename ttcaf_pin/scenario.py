@@ -34,8 +34,8 @@ import numpy as np
 from .contact import CONTACT_MODELS, Friction, Plane, make_contact_model
 from .controllers import CONTROLLERS, Gains, make_controller
 from .estimators import ESTIMATORS, make_estimator
-from .identification import IDENTIFIERS, make_identifier
 from .exceptions import ConfigurationError, ScenarioError, TTCAFError, UnreachablePath, URDFError
+from .identification import IDENTIFIERS, make_identifier
 from .reference import (
     CosinePath,
     ForceProfile,
