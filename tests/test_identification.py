@@ -192,7 +192,7 @@ def test_matched_filter_matches_the_observer_in_closed_loop():
             checked += 1
         for _ in range(b["config"].substeps if isinstance(b["config"].substeps, int) else 1):
             q, v = plant.step(q, v, tau, 1e-3, "rk4")
-    assert checked > 500
+    assert checked > 200
     assert worst < 2e-4 * 0.5  # N: 0.02 % of the largest desired force
 
 

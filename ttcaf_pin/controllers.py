@@ -738,7 +738,9 @@ class _IdentifiedLaw:
         self._obs_gain = getattr(est, "gain", None) if est.name == "momentum" else None
         if est.name == "sensor":
             self._obs_gain = 0.5 / ctrl.dt
-        if mode == "auto":
+        if ctrl.force_loop is not None:
+            mode = "loop"  # TTC / TTCA / SPR: the identified law sets c0 only
+        elif mode == "auto":
             _, _, s = normal_axis(ctrl.robot, q, self.n, ctrl.gains.K, ctrl.gains.Lambda)
             mode = "force" if k_b > 10.0 * s else "position"
         self.mode = mode
@@ -801,6 +803,11 @@ class _IdentifiedLaw:
             fd = self.task.force.value(t)
             g = self.force_gains
             sig = f_hat_n if self._obs_gain is not None else ident.y
+            if ident.trusted and ident.feedforward == "model":
+                # the identified law at the measured penetration: no observer lag
+                self.w += self.ctrl.dt / ident.time_constant * (1.0 - self.w)
+                f_model = max(ident.force(ident.d_meas, ident.v_meas), 0.0)
+                sig = self.w * f_model + (1.0 - self.w) * sig
             e = fd - sig
             f_n = fd + g.k_p * e + self.i_f
             self.i_f += self.ctrl.dt * g.k_i * e
@@ -808,7 +815,7 @@ class _IdentifiedLaw:
             np.multiply(n, f_hat_n - f_n, out=out)
             out += f_hat
             return out
-        if not ident.trusted or ident.feedforward == "estimator":
+        if not ident.trusted or ident.feedforward == "estimator" or self.mode == "loop":
             return f_hat
         self.w += self.ctrl.dt / ident.time_constant * (1.0 - self.w)
         f_model = max(ident.force(ident.d_meas, ident.v_meas), 0.0)
