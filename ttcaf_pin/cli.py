@@ -127,6 +127,17 @@ def _print_summary(args, result, paper_key=None) -> None:
         + (f" (paper: {paper})" if paper else "")
         + f"; saturated samples {m['saturated_samples']}",
     )
+    idt = m.get("identification")
+    if idt:  # online contact identification (issue 11)
+        when = idt.get("time_trusted")
+        _say(
+            args,
+            f"  identified ({idt['model']}, {idt.get('basis', '-')} basis, {idt.get('law')} law): "
+            f"stiffness {idt['stiffness']:.4g} N/m, surface offset "
+            f"{idt['surface_offset'] * 1e3:.3g} mm, exponent {idt['exponent']:.3g}, damping "
+            f"{idt['damping']:.3g} N s/m; "
+            + (f"trusted from {when:.2f} s" if when is not None else "never trusted (belief used)"),
+        )
 
 
 def cmd_paper(args) -> int:
