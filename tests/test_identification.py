@@ -283,3 +283,20 @@ def test_stiff_contact_shortened(tmp_path, capsys):
     m = _cli_run(tmp_path, capsys, "paper_stiff_1e5", duration=8.0, window=[4.0, 8.0])
     assert m["force_error_peak_pct"] <= 2.0
     assert m["identification"]["law"] == "force"
+
+
+def test_compare_identified_rows():
+    from ttcaf_pin.compare import COMPARE_ROWS, identified_row
+
+    assert "ttcaf+id" in COMPARE_ROWS and "ttca+id" in COMPARE_ROWS
+    sc = paper_scenario("ttcaf")
+    assert identified_row(sc, "ttcaf") is None
+    over = identified_row(sc, "ttca+id")
+    assert over == {
+        "controller.type": "ttca",
+        "estimator": {"type": "momentum"},
+        "identification": {"model": "auto"},
+    }
+    b = sc.replace(duration=0.01, **over).build()
+    assert b["controller"].identifier.name == "auto"
+    assert b["controller"].params()["identification"]["law"] == "loop"

@@ -292,7 +292,7 @@ class Controller:
         g = self.gains
         out = {
             "K": (np.diag(g.K) if _is_diag(g.K) else g.K).tolist(),
-            "Lambda": np.diag(g.Lambda).tolist(),
+            "Lambda": (np.diag(g.Lambda) if _is_diag(g.Lambda) else g.Lambda).tolist(),
             "rho": bool(self.rho_term and g.rho),
         }
         if self.rho_term and g.rho:
@@ -323,8 +323,8 @@ class Controller:
         """One control period: torque (nv) to hold until the next sample.
 
         ``f_measured`` is the sensed contact force (3, world, N), used by
-        estimators that need a measurement (``sensor``). The returned array is
-        owned by the controller and overwritten by the next call.
+        estimators that need a measurement (``sensor``). The returned array is a
+        new array at every call (also kept as ``tau`` and ``tau_prev``).
         """
         robot = self.robot
         k = int(t * self._rate + 0.5)

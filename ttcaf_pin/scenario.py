@@ -81,7 +81,8 @@ type = "fuzzy"
 """
 
 # ----------------------------------------------------------------- schema
-# key -> (kind, required, constraint). kinds: str, num, int, bool, vec3, nums, strs, any
+# key -> (kind, required, constraint). kinds: str, num, int, bool, vec3, nums, strs,
+# table (a sub-table), substeps (an integer >= 1 or "auto")
 _NUM, _INT, _STR, _BOOL = "number", "integer", "string", "boolean"
 _VEC3, _NUMS, _STRS = "vec3", "numbers", "strings"
 _POS, _NONNEG = "positive", "non-negative"

@@ -135,6 +135,10 @@ class Plant:
 
     def step(self, q, v, tau, h: float, integrator: str):
         """Advance ``(q, v)`` by ``h`` seconds under constant ``tau``."""
+        if integrator not in INTEGRATORS:
+            raise ConfigurationError(
+                f"unknown integrator {integrator!r}; valid: {', '.join(INTEGRATORS)}"
+            )
         if integrator == "rk4":
             acc, plain, hh = self.acceleration, self._plain, 0.5 * h
             a1 = acc(q, v, tau)
@@ -256,6 +260,7 @@ class Result:
         self.estimator = estimator
         self.config = config
         self.window = (float(window[0]), float(window[1]))
+        extra = dict(extra)  # the caller's dict stays as it was
         for k, val in log.items():
             setattr(self, k, val)
         self.metrics = {
