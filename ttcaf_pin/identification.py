@@ -618,6 +618,10 @@ class BasisIdentifier(ContactIdentifier):
         self._ring_d = np.zeros(lag + 1)
         self._count = 0
         self._surface = -math.inf
+        self._previous: _Fit | None = None  # the law being blended out after a switch
+        self._beta = 1.0
+        #: ``(t, basis)`` each time a law took over (first trust, then a richer basis).
+        self.switches: list[tuple[float, str]] = []
         self._held = 0  # consecutive samples in contact
         self._lost = 0  # consecutive samples without contact
         self.contact = False
@@ -677,6 +681,10 @@ class BasisIdentifier(ContactIdentifier):
         else:
             y = -float(f_hat @ n)
         self.y = y
+        if self._previous is not None:
+            self._beta += self.dt / self.time_constant
+            if self._beta >= 1.0:
+                self._previous = None
         if self.trusted:
             contact = d > self._surface
         else:  # a force is seen where the law in use (the belief) says contact
@@ -770,10 +778,15 @@ class BasisIdentifier(ContactIdentifier):
             elif fit.rls.s2 < (self.auto_ratio**2) * best.rls.s2 and fit.p > best.p:
                 best = fit
         if best is not None:
+            if self.trusted and best is not self.current:
+                # a richer law takes over: blend from the old one over time_constant
+                self._previous, self._beta = self.current, 0.0
+                self.switches.append((float(t), self.bases[self.fits.index(best)]))
             self.current = best
             if not self.trusted:
                 self.trusted = True
                 self.t_trusted = float(t)
+                self.switches.append((float(t), self.bases[self.fits.index(best)]))
 
     # ------------------------------------------------------------ the law
     def _clamped(self, fit: _Fit, d: float) -> tuple[float, float]:
@@ -807,13 +820,18 @@ class BasisIdentifier(ContactIdentifier):
     def force(self, d, v=0.0):
         if not self.trusted:
             return self.belief.normal_force(d - self.search, v)
-        return self._force(self.current, d, v)
+        f = self._force(self.current, d, v)
+        if self._previous is not None:
+            f = self._beta * f + (1.0 - self._beta) * self._force(self._previous, d, v)
+        return f
 
     def slope(self, d):
         if not self.trusted:
             return self.belief.stiffness(d - self.search)
         lo, hi = self.stiffness_bounds
         k = self._slope(self.current, d)
+        if self._previous is not None:
+            k = self._beta * k + (1.0 - self._beta) * self._slope(self._previous, d)
         return min(max(k, lo * self.k_belief), hi * self.k_belief)
 
     def surface(self, fit: _Fit) -> float:

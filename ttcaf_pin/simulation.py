@@ -223,6 +223,9 @@ def identification_metrics(controller, id_log: dict) -> dict:
         val = id_log[f"id_{k}"][-1]
         out[k] = bool(val) if k == "trusted" else float(val)
     out["time_trusted"] = None if ident.t_trusted is None else float(ident.t_trusted)
+    switches = getattr(ident, "switches", None)
+    if switches:
+        out["switches"] = [[t, basis] for t, basis in switches]
     return out
 
 
