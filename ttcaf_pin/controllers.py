@@ -764,9 +764,13 @@ class _IdentifiedLaw:
         d_nom, dd_nom, ddd_nom = task.penetration(t)
         tc = ident.time_constant
         if ident.trusted:
+            # F(target) = f_d: target' = f_d' / F', target'' = (f_d'' - F'' target'^2) / F'
             target = ident.inverse(fd, self.delta_c, self.delta_c_dot)
             kt = ident.slope(target)
-            rate_t, acc_t = fd_dot / kt, fd_dd / kt
+            h = 1e-3 * abs(target) + 1e-9
+            k2 = (ident.slope(target + h) - ident.slope(target - h)) / (2.0 * h)
+            rate_t = fd_dot / kt
+            acc_t = (fd_dd - k2 * rate_t * rate_t) / kt
         else:
             if (
                 ident.search_rate > 0.0
