@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import copy
 import difflib
+import inspect
 import math
 import os
 from collections.abc import Iterable
@@ -46,6 +47,7 @@ from .exceptions import (
     UnreachablePath,
     URDFError,
 )
+from .identification import IDENTIFIERS, make_identifier
 from .reference import (
     CosinePath,
     ForceProfile,
@@ -127,6 +129,9 @@ SCHEMA: dict[str, dict[str, tuple]] = {
         "controller": ("table", False, None),
         "estimator": ("table", False, None),
         "simulation": ("table", False, None),
+        # online contact identification (issue 11)
+        "belief": ("table", False, None),
+        "identification": ("table", False, None),
     },
     "robot": {
         "model": (_STR, False, None),
@@ -218,6 +223,45 @@ KEY_DOCS: dict[str, str] = {
     "controller class.",
     "estimator": "Force estimator; extra keys are constructor parameters of the estimator class.",
     "simulation": "Sampling, integration, noise and divergence limits.",
+    "belief": "What the controller is told about the surface and its contact law; each key "
+    "defaults to the truth in [surface] / [environment].",
+    "identification": "Online identification of the contact law (see the identification page).",
+    "belief.point": "Believed surface point [m], world axes.",
+    "belief.normal": "Believed outward normal; any non-zero vector, normalised.",
+    "belief.model": "Believed contact law (a registered contact model name).",
+    "belief.stiffness": "Believed stiffness [N/m, or N/m^exponent for hunt-crossley]; "
+    "`controller.nominal_stiffness` means the same for a linear belief.",
+    "belief.damping": "Believed damping [N s/m for kelvin-voigt, s/m for hunt-crossley].",
+    "belief.exponent": "Believed Hunt-Crossley exponent.",
+    "identification.model": '`"none"`, `"linear"` (stiffness and surface offset), '
+    '`"hunt-crossley"` (a richer basis) or `"auto"` (picked by fit); default `"auto"` '
+    'when a [belief] differs from the truth, else `"none"`.',
+    "identification.source": 'Force signal the fit reads: `"momentum"` (default, its own '
+    'low-gain observer), `"fuzzy"` (the controller\'s estimate) or `"sensor"`.',
+    "identification.forgetting": "Forgetting factor per accepted sample (default 0.9995: about "
+    "2 s of memory at 1 kHz).",
+    "identification.gain": "Gain of the identification's own momentum observer [1/s] (default 20).",
+    "identification.prior_weight": "Weight of the ridge prior at the belief, in samples.",
+    "identification.trust_samples": "Accepted samples needed before the identified law is "
+    "trusted (default 1000).",
+    "identification.trust_tolerance": "Largest predicted standard deviation of the force at the "
+    "ends of the operating range, as a fraction of the largest desired force, for trust.",
+    "identification.outlier_sigma": "Samples farther than this many standard deviations from "
+    "the fit are dropped once trusted.",
+    "identification.stiffness_bounds": "[lo, hi]: the identified stiffness is kept within these "
+    "multiples of the believed one (default [0.1, 10]).",
+    "identification.feedforward": 'Once trusted: `"model"` (the identified law at the '
+    'measured penetration) or `"estimator"` (the controller\'s estimate).',
+    "identification.k_i": "Integral gain on f_d - F(measured penetration) [1/s], normalised by "
+    "the law's local slope; 0 disables it.",
+    "identification.time_constant": "Time constant of the blend to the identified law and of "
+    "the reference following [s] (default 0.3).",
+    "identification.search_rate": "Speed at which the reference moves into the surface while "
+    "no force is seen, before trust [m/s]; 0 disables the search.",
+    "identification.law": '`"position"` (reference penetration + feed-forward), `"force"` '
+    '(stiff contacts: feed-forward of f_d plus PI on the force error) or `"auto"`.',
+    "identification.auto_ratio": 'With model = "auto": the richer basis takes over once its '
+    "residual is below this fraction of the affine fit's (default 0.8).",
     "robot.model": "Bundled or example-robot-data name (see `ttcaf-pin robots`); "
     "give exactly one of `model` and `urdf`.",
     "robot.urdf": "Path of a URDF file, relative to the scenario file.",
@@ -434,6 +478,38 @@ SCHEMA["simulation"].update(
     }
 )
 
+# ---- [belief] and [identification] (issue 11): what the controller is told, and
+# the online identification of the contact law. Each [belief] key defaults to the
+# truth ([surface] / [environment]); controller.nominal_stiffness keeps its meaning
+# (a linear belief of that stiffness) and cannot be combined with belief.model.
+SCHEMA["belief"] = {
+    "point": (_VEC3, False, None),
+    "normal": (_VEC3, False, None),
+    "model": (_STR, False, None),
+    "stiffness": (_NUM, False, _POS),
+    "damping": (_NUM, False, _NONNEG),
+    "exponent": (_NUM, False, _POS),
+}
+SCHEMA["identification"] = {
+    "model": (_STR, False, None),
+    "source": (_STR, False, None),
+    "forgetting": (_NUM, False, _POS),
+    "gain": (_NUM, False, _POS),
+    "prior_weight": (_NUM, False, _NONNEG),
+    "trust_samples": (_INT, False, _POS),
+    "trust_tolerance": (_NUM, False, _POS),
+    "outlier_sigma": (_NUM, False, _POS),
+    "stiffness_bounds": (_NUMS, False, None),
+    "feedforward": (_STR, False, None),
+    "k_i": (_NUM, False, _NONNEG),
+    "time_constant": (_NUM, False, _POS),
+    "search_rate": (_NUM, False, _NONNEG),
+    "law": (_STR, False, None),
+    "auto_ratio": (_NUM, False, _POS),
+}
+#: Controllers that use an identifier (the others ignore [identification]).
+IDENTIFIED_CONTROLLERS = ("ttcaf", "ttcaf-fb", "ttc", "ttca", "spr")
+
 
 #: Sections whose keys beyond :data:`SCHEMA` are parameters of the class they
 #: name (``environment.model``, ``estimator.type``, ``controller.type``).
@@ -497,6 +573,8 @@ class Scenario:
     simulation: dict = field(default_factory=dict)
     window: list | None = None
     file: str | None = None  # where it came from (for error messages and relative paths)
+    belief: dict = field(default_factory=dict)  # [belief]: what the controller is told
+    identification: dict | None = None  # [identification]; None: default (see build)
 
     # ------------------------------------------------------------ loading
     @classmethod
@@ -520,6 +598,8 @@ class Scenario:
             simulation=d.get("simulation", {}),
             window=d.get("window"),
             file=file,
+            belief=d.get("belief", {}),
+            identification=d.get("identification"),
         )
         sc.check()
         return sc
@@ -532,6 +612,10 @@ class Scenario:
             out[k] = copy.deepcopy(getattr(self, k))
         if self.simulation:
             out["simulation"] = copy.deepcopy(self.simulation)
+        if self.belief:
+            out["belief"] = copy.deepcopy(self.belief)
+        if self.identification is not None:
+            out["identification"] = copy.deepcopy(self.identification)
         return out
 
     def to_toml(self) -> str:
@@ -592,6 +676,7 @@ class Scenario:
         _kwargs_for(ccls, self._controller_params(), "controller", self.file,
                     also=SCHEMA["controller"], skip=_CONTROLLER_RESERVED)  # fmt: skip
         self._contact_model()  # parameter names and values
+        self._check_identification()
 
     def _resolve(self, registry: Registry, name: str, key: str) -> type:
         """The class of a registered name or import path, or a ScenarioError naming ``key``."""
@@ -662,6 +747,90 @@ class Scenario:
         except TypeError as exc:
             raise self._err(str(exc), "environment") from None
 
+    # ------------------------------------------- belief and identification
+    def _check_identification(self) -> None:
+        b = self.belief
+        if b:
+            if "model" in b and b["model"] not in CONTACT_MODELS:
+                raise self._err(
+                    f"unknown contact model {b['model']!r}; valid: {', '.join(CONTACT_MODELS)}",
+                    "belief.model",
+                )
+            if "nominal_stiffness" in self.controller and any(
+                k in b for k in ("model", "stiffness", "damping", "exponent")
+            ):
+                raise self._err(
+                    "give the believed law either as controller.nominal_stiffness or in "
+                    "[belief], not both",
+                    "controller.nominal_stiffness",
+                )
+            if "normal" in b and np.linalg.norm(np.asarray(b["normal"])) < 1e-12:
+                raise self._err("the believed normal must not be zero", "belief.normal")
+            self._belief_model(self._contact_model())
+        idt = self.identification_settings()
+        name = idt.get("model", "none")
+        if name not in IDENTIFIERS:
+            raise self._err(
+                f"unknown identification model {name!r}; valid: {', '.join(IDENTIFIERS)}",
+                "identification.model",
+            )
+        kw = {k: v for k, v in idt.items() if k != "model"}
+        _kwargs_for(IDENTIFIERS[name], kw, "identification", self.file)
+        try:
+            make_identifier(name, **kw)
+        except ConfigurationError as exc:
+            raise self._err(str(exc), "identification") from None
+
+    def identification_settings(self) -> dict:
+        """The ``[identification]`` table in use.
+
+        Default (no table): ``model = "auto"`` when the scenario has a ``[belief]``
+        table and its controller uses a contact law (TTCAF, TTC, TTCA, SPR,
+        TTCAF-fb): a scenario that says the controller is told something other
+        than the truth gets the identification that corrects it. Otherwise
+        ``"none"``: the paper preset and every scenario without a belief run the
+        paper's law unchanged.
+        """
+        if self.identification is not None:
+            return dict(self.identification)
+        ctype = self.controller.get("type", "ttcaf")
+        if self.belief and ctype in IDENTIFIED_CONTROLLERS:
+            return {"model": "auto"}
+        return {"model": "none"}
+
+    def _belief_model(self, contact):
+        """The believed contact law: [belief] keys over the truth's, or nominal_stiffness."""
+        c, b = self.controller, self.belief
+        if "nominal_stiffness" in c:
+            return self._contact_model(c["nominal_stiffness"])
+        keys = ("model", "stiffness", "damping", "exponent")
+        if not any(k in b for k in keys):
+            return contact
+        env = dict(self.environment)
+        name = b.get("model", env.get("model", "spring"))
+        true_name = env.get("model", "spring")
+        params = {}
+        if name == true_name:
+            params = {k: v for k, v in env.items() if k not in ("model",) and k in keys}
+        params.update({k: b[k] for k in ("stiffness", "damping", "exponent") if k in b})
+        cls = CONTACT_MODELS[name]
+        valid = [p for p in inspect.signature(cls.__init__).parameters if p != "self"]
+        params = {k: v for k, v in params.items() if k in valid}
+        try:
+            return make_contact_model(name, **params)
+        except (ConfigurationError, TypeError) as exc:
+            raise self._err(f"believed contact law: {exc}", "belief") from None
+
+    def _belief_plane(self, plane):
+        b = self.belief
+        if "point" not in b and "normal" not in b:
+            return plane
+        try:
+            n = np.asarray(b.get("normal", self.surface["normal"]), dtype=float)
+            return Plane(b.get("point", self.surface["point"]), n / np.linalg.norm(n))
+        except ConfigurationError as exc:
+            raise self._err(str(exc), "belief.normal") from None
+
     def build(self, *, progress: bool = False, on_note=None) -> dict:
         """Build every object the run needs. Returns a dict with ``robot``,
         ``plane``, ``contact``, ``belief``, ``task``, ``trajectory``,
@@ -696,13 +865,12 @@ class Scenario:
             raise self._err(str(exc), "surface.normal") from None
         contact = self._contact_model()
         c = self.controller
-        belief = (
-            self._contact_model(c["nominal_stiffness"]) if "nominal_stiffness" in c else contact
-        )
+        belief = self._belief_model(contact)
+        believed_plane = self._belief_plane(plane)
         t = self.task
         fo = t["force"]
         task = TaskReference(
-            plane=plane,
+            plane=believed_plane,
             path=CosinePath(t["start"], t["end"], t["period"]),
             force=ForceProfile(fo["offset"], fo.get("amplitude", 0.0), fo.get("frequency", 0.0)),
             belief=belief,
@@ -765,6 +933,16 @@ class Scenario:
         except ConfigurationError as exc:
             raise self._err(str(exc), "estimator") from None
         loop_kw = {k: c[k] for k in ("k_f", "gamma", "c0_scale", "loop") if k in c}
+        idt = self.identification_settings()
+        identifier = None
+        if idt.get("model", "none") != "none" and ctype in IDENTIFIED_CONTROLLERS:
+            try:
+                identifier = make_identifier(
+                    idt["model"], **{k: v for k, v in idt.items() if k != "model"}
+                )
+            except ConfigurationError as exc:
+                raise self._err(str(exc), "identification") from None
+            loop_kw["identifier"] = identifier
         try:
             controller = make_controller(
                 ctype,
@@ -777,7 +955,7 @@ class Scenario:
                 **self._controller_params(),
             )
         except ConfigurationError as exc:
-            raise self._err(str(exc), "controller") from None
+            raise self._err(str(exc), "identification" if identifier else "controller") from None
         return dict(
             robot=robot,
             plane=plane,

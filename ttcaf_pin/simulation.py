@@ -35,7 +35,6 @@ from .robot import Robot
 
 __all__ = [
     "SimulationConfig",
-    "SimulationConfig",
     "BasePlant",
     "Plant",
     "make_plant",
@@ -44,6 +43,7 @@ __all__ = [
     "plan_plant_step",
     "simulate",
     "compute_metrics",
+    "identification_metrics",
     "INTEGRATORS",
     "ENGINES",
 ]
@@ -248,6 +248,10 @@ class Plant(BasePlant):
         self, q: np.ndarray, v: np.ndarray, tau: np.ndarray, h: float, integrator: str
     ) -> tuple[np.ndarray, np.ndarray]:
         """Advance ``(q, v)`` by ``h`` seconds under constant ``tau``."""
+        if integrator not in INTEGRATORS:
+            raise ConfigurationError(
+                f"unknown integrator {integrator!r}; valid: {', '.join(INTEGRATORS)}"
+            )
         if integrator == "rk4":
             acc, plain, hh = self.acceleration, self._plain, 0.5 * h
             a1 = acc(q, v, tau)
@@ -356,6 +360,26 @@ def compute_metrics(t, f_n, f_d_n, f, f_hat, p, p_ref, window) -> dict:
     }
 
 
+def identification_metrics(controller, id_log: dict) -> dict:
+    """What the identifier found: final estimates, when it was first trusted (s),
+    the basis in use and the controller's law."""
+    ident = controller.identifier
+    out = {"model": ident.name, "source": ident.source}
+    law = getattr(controller, "_law", None)
+    if law is not None:
+        out["law"] = law.mode
+    if hasattr(ident, "basis_in_use"):
+        out["basis"] = ident.basis_in_use()
+    for k in ident.LOG_FIELDS:
+        val = id_log[f"id_{k}"][-1]
+        out[k] = bool(val) if k == "trusted" else float(val)
+    out["time_trusted"] = None if ident.t_trusted is None else float(ident.t_trusted)
+    switches = getattr(ident, "switches", None)
+    if switches:
+        out["switches"] = [[t, basis] for t, basis in switches]
+    return out
+
+
 class Result:
     """A finished run: the log, its metrics, and ways to look at it.
 
@@ -364,11 +388,22 @@ class Result:
     ``edot``, ``p``, ``p_ref`` (m), ``f``, ``f_hat``, ``f_d`` (N, world),
     ``f_n``, ``f_hat_n``, ``f_d_n`` (normal components, N), ``delta`` (m),
     ``saturated`` (bool). ``metrics`` is the dict written to ``metrics.json``.
+
+    With online identification also ``id_stiffness`` (N/m), ``id_surface_offset``
+    (m, from the believed plane), ``id_exponent``, ``id_damping`` (N s/m),
+    ``id_residual`` (N), ``id_trusted`` (bool) and ``delta_c`` (the reference
+    penetration, m), in :attr:`ID_KEYS`; ``metrics["identification"]`` holds the
+    final estimates and ``time_trusted`` (s).
     """
 
     LOG_KEYS = (
         "t", "q", "q_angles", "v", "tau", "q_d_angles", "v_d", "e", "edot",
         "p", "p_ref", "f", "f_hat", "f_d", "f_n", "f_hat_n", "f_d_n", "delta", "saturated",
+    )  # fmt: skip
+
+    ID_KEYS = (
+        "id_stiffness", "id_surface_offset", "id_exponent", "id_damping", "id_residual",
+        "id_trusted", "delta_c",
     )  # fmt: skip
 
     def __init__(self, name, robot, plane, controller, estimator, log, config, window, extra):
@@ -379,6 +414,7 @@ class Result:
         self.estimator = estimator
         self.config = config
         self.window = (float(window[0]), float(window[1]))
+        extra = dict(extra)  # the caller's dict stays as it was
         for k, val in log.items():
             setattr(self, k, val)
         self.metrics = {
@@ -407,7 +443,8 @@ class Result:
     def to_npz(self, path: str | os.PathLike) -> Path:
         """Write the log as a compressed ``.npz`` (one array per :attr:`LOG_KEYS`)."""
         path = Path(path)
-        np.savez_compressed(path, **{k: getattr(self, k) for k in self.LOG_KEYS})
+        keys = self.LOG_KEYS + tuple(k for k in self.ID_KEYS if hasattr(self, k))
+        np.savez_compressed(path, **{k: getattr(self, k) for k in keys})
         return path
 
     def plot(self) -> dict:
@@ -618,6 +655,13 @@ def simulate(
     rng = np.random.default_rng(config.seed)
     noisy = config.q_noise > 0 or config.v_noise > 0
     controller.reset(0.0, q, v)
+    # Online identification (issue 11): its estimates, one row per sample.
+    ident = getattr(controller, "identifier", None)
+    id_rec = None
+    if ident is not None and ident.active:
+        id_log, id_rec = ident.recorder(N)
+        id_log["delta_c"] = np.zeros(N)
+        L_dc = id_log["delta_c"]
     bar = _progress(n_steps, progress)
     t_wall = time.perf_counter()
     integ = config.integrator
@@ -672,6 +716,9 @@ def simulate(
                 L_f[j], L_fh[j], L_delta[j] = f, controller.f_hat, delta
                 L_sat[j] = sat
                 L_p[j] = p_k
+                if id_rec is not None:
+                    id_rec(j)
+                    L_dc[j] = controller.delta_c
                 j += 1
             if k == n_steps:
                 break
@@ -719,6 +766,9 @@ def simulate(
         "controller_params": controller.params(),
         "estimator_params": controller.estimator.params(),
     }
+    if id_rec is not None:
+        log.update(id_log)
+        extra["identification"] = identification_metrics(controller, id_log)
     if phased:
         extra.update(more)
     result = Result(
