@@ -95,12 +95,21 @@ class SimulationConfig:
 
 
 class Plant:
-    """Rigid arm + contact model, integrated with RK4 or semi-implicit Euler."""
+    """Rigid arm + contact model, integrated with RK4 or semi-implicit Euler.
 
-    def __init__(self, robot: Robot, plane: Plane, contact: ContactModel):
+    ``model`` (default ``robot.model``) is the arm actually simulated, e.g. a
+    perturbed copy from :mod:`ttcaf_pin.plant_model` (same joints and frames);
+    ``friction`` (a :class:`~ttcaf_pin.plant_model.JointFriction` or ``None``)
+    is subtracted from the applied torque: ``M a + h = tau - J^T f - tau_f(v)``.
+    """
+
+    def __init__(
+        self, robot: Robot, plane: Plane, contact: ContactModel, model=None, friction=None
+    ):
         self.robot = robot
-        self.model = robot.model
-        self.data = robot.model.createData()
+        self.model = robot.model if model is None else model
+        self.data = self.model.createData()
+        self.friction = friction if friction else None
         self.fid = robot.frame_id
         self.plane = plane
         self.contact = contact
@@ -123,6 +132,8 @@ class Plant:
         f, delta, _, J = self.contact_force(q, v)
         if delta > 0.0:
             tau = tau - f @ J  # f @ J == J^T f, without a strided transpose
+        if self.friction is not None:
+            tau = tau - self.friction.torque(v)
         return pin.aba(self.model, self.data, q, v, tau)
 
     def step(self, q, v, tau, h: float, integrator: str):
@@ -157,6 +168,13 @@ class Plant:
         v_new = v + h * a
         q_new = q + h * v_new if self._plain else pin.integrate(self.model, q, h * v_new)
         return q_new, v_new
+
+    def friction_rate(self, q) -> float:
+        """Fastest decay rate (1/s) of the joint friction at ``q`` (0 without friction)."""
+        if self.friction is None:
+            return 0.0
+        Minv = pin.computeMinverse(self.model, self.data, q)
+        return self.friction.max_rate(np.triu(Minv) + np.triu(Minv, 1).T)
 
     def effective_mass(self, q) -> float:
         """Mass (kg) the contact sees along the normal, ``1 / (n^T J M^-1 J^T n)``."""
@@ -353,6 +371,8 @@ def simulate(
     name: str = "run",
     window=None,
     progress: bool = False,
+    plant_model=None,
+    friction=None,
 ) -> Result:
     """Run the closed loop and return the :class:`Result`.
 
@@ -366,6 +386,9 @@ def simulate(
         q0, v0: Initial Pinocchio configuration and velocity.
         window: Metrics window ``(t0, t1)``; default ``[T/2, T]``.
         progress: Show a tqdm bar on a terminal for runs over about a second.
+        plant_model, friction: The simulated arm when it is not ``robot.model``
+            (see :class:`Plant`); the controller never sees them. Auto substeps
+            also resolve the friction's fastest decay (``h rate <= 1``).
 
     Raises:
         UnstableStep: The plant step cannot be stable for this contact.
@@ -378,7 +401,7 @@ def simulate(
             f"controller period {controller.dt} s does not match "
             f"control_rate {config.control_rate} Hz"
         )
-    plant = Plant(robot, plane, contact)
+    plant = Plant(robot, plane, contact, model=plant_model, friction=friction)
     q = np.asarray(q0, dtype=float).copy()
     v = np.zeros(robot.nv) if v0 is None else np.asarray(v0, dtype=float).copy()
     hints = controller.task.hints(T)
@@ -390,6 +413,8 @@ def simulate(
     if config.substeps == "auto":
         limit = 2.0 if config.integrator == "semi-implicit-euler" else 2.0 * math.sqrt(2.0)
         h_acc = 0.3 / limit * h_max  # omega h <= 0.3 for an undamped contact
+        if plant.friction is not None:  # resolve the friction's decay: h rate <= 1
+            h_acc = min(h_acc, 1.0 / max(plant.friction_rate(q), 1e-12))
         sub = max(1, math.ceil(dt / h_acc - 1e-9)) if math.isfinite(h_acc) else 1
     else:
         sub = int(config.substeps)
