@@ -198,6 +198,11 @@ class Controller:
         estimator: Force estimator instance or registry name; default per class.
         gains: :class:`Gains`; default :meth:`Gains.default_for`.
         force_loop: Optional :class:`ForceLoop` (outer loop on the estimate).
+        joint_friction: Optional model of the joint friction (an object with
+            ``torque(v) -> (nv,)``, e.g. an identified
+            :class:`~ttcaf_pin.plant_model.JointFriction`): its torque at the
+            measured ``v`` is added to the law, and the estimator is given the
+            torque that reaches the rigid body, ``tau - tau_f(v)``.
 
     After each :meth:`step`, ``f_hat``, ``e``, ``edot``, ``q_d``, ``v_d``,
     ``delta_c`` and ``saturated`` describe that sample.
@@ -223,8 +228,10 @@ class Controller:
         gamma: float = 0.1,
         c0_scale: float = 1.0,
         loop: str | None = None,
+        joint_friction=None,
     ):
         self.robot = robot
+        self.joint_friction = joint_friction
         self.task = task
         self.traj = trajectory
         if estimator is None or isinstance(estimator, str):
@@ -287,6 +294,8 @@ class Controller:
             out.update(loop=fl.kind, k_f=fl.k_f, c0=fl.c0)
             if fl.kind == "ttca":
                 out.update(gamma=fl.gamma, c_hat0=fl.c_hat0)
+        if self.joint_friction is not None and hasattr(self.joint_friction, "params"):
+            out["joint_friction"] = self.joint_friction.params()
         return out
 
     def reset(self, t0: float, q, v) -> None:
@@ -343,6 +352,10 @@ class Controller:
                 tau += rho * r
         if self.force_loop is not None:
             self._loop_f_n = -float(f_hat @ self.n)
+        tau_f = None
+        if self.joint_friction is not None:
+            tau_f = self.joint_friction.torque(v)
+            tau += tau_f
         if self._finite_limit:
             # Fast path: below the smallest limit nothing can saturate.
             peak = float(np.abs(tau).max())
@@ -350,7 +363,7 @@ class Controller:
             if self.saturated:
                 np.clip(tau, -self._limit, self._limit, out=tau)
         self.tau = tau
-        self.tau_prev = tau
+        self.tau_prev = tau if tau_f is None else tau - tau_f
         return tau
 
     # ----------------------------------------------------------- pieces

@@ -31,10 +31,12 @@ from typing import Any
 
 import numpy as np
 
+from .calibration import CalibrationConfig, calibrate
 from .contact import CONTACT_MODELS, Friction, Plane, make_contact_model
 from .controllers import CONTROLLERS, Gains, make_controller
 from .estimators import ESTIMATORS, make_estimator
 from .exceptions import ConfigurationError, ScenarioError, TTCAFError, UnreachablePath, URDFError
+from .plant_model import FRICTION_V_EPS, Payload, PlantError
 from .reference import (
     CosinePath,
     ForceProfile,
@@ -250,6 +252,34 @@ def _validate(data: dict, file, section: str = "", open_keys: bool = False) -> d
 
 SCHEMA["estimator"] = {"type": (_STR, False, None)}
 
+# --- plant error and calibration (the simulated arm is not the URDF) -------
+SCHEMA[""]["plant"] = ("table", False, None)
+SCHEMA[""]["calibration"] = ("table", False, None)
+SCHEMA["task"]["calibrate"] = (_BOOL, False, None)
+SCHEMA["plant"] = {
+    "link_mass_scale": ("table", False, None),  # {link name: factor}, checked in check()
+    "payload": ("table", False, None),
+    "joint_friction": ("table", False, None),
+}
+SCHEMA["plant.payload"] = {
+    "mass": (_NUM, True, _POS),
+    "com": (_VEC3, False, None),
+    "inertia": (_NUMS, False, None),
+}
+SCHEMA["plant.joint_friction"] = {
+    "coulomb": (_NUMS, False, None),
+    "viscous": (_NUMS, False, None),
+    "v_eps": (_NUM, False, _POS),
+}
+SCHEMA["calibration"] = {
+    "duration": (_NUM, False, _POS),
+    "amplitude": (_NUM, False, _POS),
+    "bandwidth": (_NUM, False, _POS),
+    "ridge": (_NUM, False, _NONNEG),
+    "friction": (_BOOL, False, None),
+    "smoothing": (_NUM, False, _NONNEG),
+}
+
 
 def _kwargs_for(cls, params: dict, section: str, file) -> dict:
     """Check ``params`` against ``cls.__init__``'s parameters (names the bad key)."""
@@ -294,6 +324,8 @@ class Scenario:
     estimator: dict = field(default_factory=dict)
     simulation: dict = field(default_factory=dict)
     window: list | None = None
+    plant: dict = field(default_factory=dict)  # plant error (the controller never sees it)
+    calibration: dict = field(default_factory=dict)  # options of [task] calibrate
     file: str | None = None  # where it came from (for error messages and relative paths)
 
     # ------------------------------------------------------------ loading
@@ -317,6 +349,8 @@ class Scenario:
             estimator=d.get("estimator", {}),
             simulation=d.get("simulation", {}),
             window=d.get("window"),
+            plant=d.get("plant", {}),
+            calibration=d.get("calibration", {}),
             file=file,
         )
         sc.check()
@@ -330,6 +364,9 @@ class Scenario:
             out[k] = copy.deepcopy(getattr(self, k))
         if self.simulation:
             out["simulation"] = copy.deepcopy(self.simulation)
+        for k in ("plant", "calibration"):
+            if getattr(self, k):
+                out[k] = copy.deepcopy(getattr(self, k))
         return out
 
     def to_toml(self) -> str:
@@ -393,6 +430,54 @@ class Scenario:
         _kwargs_for(est, {k: v for k, v in self.estimator.items() if k != "type"}, "estimator",
                     self.file)  # fmt: skip
         self._contact_model()  # parameter names and values
+        self._plant_error()  # plant error values (link names need the robot: build)
+        self._calibration_config()
+
+    def _plant_error(self):
+        """The :class:`~ttcaf_pin.plant_model.PlantError` of ``[plant]`` (``None`` if empty)."""
+        pl = self.plant
+        if not pl:
+            return None
+        scales = pl.get("link_mass_scale", {})
+        for name, val in scales.items():
+            if (
+                isinstance(val, bool)
+                or not isinstance(val, int | float)
+                or not (math.isfinite(val) and val > 0)
+            ):
+                raise self._err(f"expected a factor > 0, got {val!r}",
+                                f"plant.link_mass_scale.{name}")  # fmt: skip
+        fr = pl.get("joint_friction", {})
+        try:
+            payload = None
+            if "payload" in pl:
+                p = pl["payload"]
+                inertia = p.get("inertia")
+                if inertia is not None and len(inertia) not in (3, 9):
+                    raise ConfigurationError(
+                        "payload inertia: 3 diagonal values or 9 (a 3x3 matrix, row by row)"
+                    )
+                if inertia is not None and len(inertia) == 9:
+                    inertia = np.reshape(inertia, (3, 3))
+                payload = Payload(p["mass"], tuple(p.get("com", (0.0, 0.0, 0.0))), inertia)
+        except ConfigurationError as exc:
+            raise self._err(str(exc), "plant.payload") from None
+        for k in ("coulomb", "viscous"):
+            if any(x < 0 for x in fr.get(k, [])):
+                raise self._err("must be >= 0", f"plant.joint_friction.{k}")
+        return PlantError(
+            link_mass_scale={k: float(v) for k, v in scales.items()},
+            payload=payload,
+            coulomb=fr.get("coulomb", 0.0),
+            viscous=fr.get("viscous", 0.0),
+            v_eps=fr.get("v_eps", FRICTION_V_EPS),
+        )
+
+    def _calibration_config(self) -> CalibrationConfig:
+        try:
+            return CalibrationConfig(**self.calibration)
+        except ConfigurationError as exc:
+            raise self._err(str(exc), "calibration") from None
 
     # ------------------------------------------------------------ building
     def _path(self, p: str) -> str:
@@ -489,18 +574,16 @@ class Scenario:
             traj = plan_joint_reference(robot, task, self.duration, config.control_rate, q0)
         except TTCAFError as exc:
             raise self._err(str(exc), "task", exc) from None
-        gains = self._gains(robot, q0)
-        est_params = {k: v for k, v in self.estimator.items() if k != "type"}
-        ctype = c.get("type", "ttcaf")
-        etype = self.estimator.get("type") or CONTROLLERS[ctype].default_estimator
-        try:
-            estimator = make_estimator(etype, **est_params)
-        except ConfigurationError as exc:
-            raise self._err(str(exc), "estimator") from None
-        loop_kw = {k: c[k] for k in ("k_f", "gamma", "c0_scale", "loop") if k in c}
-        controller = make_controller(
-            ctype, robot, task, traj, estimator=estimator, gains=gains, **loop_kw
-        )
+        controller = self._controller(robot, task, traj, q0)
+        # the simulated arm (never given to the controller)
+        perr = self._plant_error()
+        plant_model, friction = None, None
+        if perr is not None:
+            try:
+                plant_model = perr.model(robot)
+                friction = perr.friction(robot.nv)
+            except TTCAFError as exc:
+                raise self._err(str(exc), "plant") from None
         return dict(
             robot=robot,
             plane=plane,
@@ -511,6 +594,31 @@ class Scenario:
             controller=controller,
             config=config,
             q0=q0,
+            plant_error=perr,
+            plant_model=plant_model,
+            friction=friction,
+        )
+
+    def _controller(self, robot, task, traj, q0, model_robot=None, joint_friction=None):
+        """The controller; ``model_robot`` (default ``robot``) is the dynamic model it uses.
+
+        Gains always come from the URDF ``robot``, so that a calibrated and an
+        uncalibrated run differ by the model only.
+        """
+        c = self.controller
+        gains = self._gains(robot, q0)
+        est_params = {k: v for k, v in self.estimator.items() if k != "type"}
+        ctype = c.get("type", "ttcaf")
+        etype = self.estimator.get("type") or CONTROLLERS[ctype].default_estimator
+        try:
+            estimator = make_estimator(etype, **est_params)
+        except ConfigurationError as exc:
+            raise self._err(str(exc), "estimator") from None
+        loop_kw = {k: c[k] for k in ("k_f", "gamma", "c0_scale", "loop") if k in c}
+        if joint_friction is not None:
+            loop_kw["joint_friction"] = joint_friction
+        return make_controller(
+            ctype, model_robot or robot, task, traj, estimator=estimator, gains=gains, **loop_kw
         )
 
     def _gains(self, robot, q0) -> Gains:
@@ -534,7 +642,13 @@ class Scenario:
         """Build and simulate; returns a :class:`~ttcaf_pin.simulation.Result`."""
         b = self.build()
         window = tuple(self.window) if self.window else None
-        return simulate(
+        cal = None
+        if self.task.get("calibrate", False):
+            cal = self.run_calibration(b)
+            b["controller"] = self._controller(
+                b["robot"], b["task"], b["trajectory"], b["q0"], cal.robot, cal.friction
+            )
+        result = simulate(
             b["robot"],
             b["plane"],
             b["contact"],
@@ -544,6 +658,36 @@ class Scenario:
             name=self.name,
             window=window,
             progress=progress,
+            plant_model=b["plant_model"],
+            friction=b["friction"],
+        )
+        if b["plant_error"] is not None:
+            result.metrics["plant"] = b["plant_error"].params()
+        if cal is not None:
+            result.metrics["calibration"] = cal.info
+            result.extra_logs["calibration"] = cal.log
+        return result
+
+    def run_calibration(self, built: dict | None = None):
+        """The free-space calibration phase before ``t = 0`` on this scenario's plant.
+
+        :func:`~ttcaf_pin.calibration.calibrate` about the start pose; returns
+        its :class:`~ttcaf_pin.calibration.Calibration`.
+        """
+        b = built or self.build()
+        cfg = b["config"]
+        return calibrate(
+            b["robot"],
+            b["contact"],
+            b["q0"],
+            dt=cfg.dt,
+            config=self._calibration_config(),
+            plant_model=b["plant_model"],
+            friction=b["friction"],
+            integrator=cfg.integrator,
+            q_noise=cfg.q_noise,
+            v_noise=cfg.v_noise,
+            seed=cfg.seed,
         )
 
 

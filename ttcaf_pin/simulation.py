@@ -223,6 +223,8 @@ class Result:
     ``edot``, ``p``, ``p_ref`` (m), ``f``, ``f_hat``, ``f_d`` (N, world),
     ``f_n``, ``f_hat_n``, ``f_d_n`` (normal components, N), ``delta`` (m),
     ``saturated`` (bool). ``metrics`` is the dict written to ``metrics.json``.
+    ``extra_logs`` (``{name: {key: array}}``, empty by default) are written
+    next to ``log.npz`` as ``name.npz`` (e.g. a calibration phase before ``t = 0``).
     """
 
     LOG_KEYS = (
@@ -238,6 +240,7 @@ class Result:
         self.estimator = estimator
         self.config = config
         self.window = (float(window[0]), float(window[1]))
+        self.extra_logs: dict[str, dict] = {}
         for k, val in log.items():
             setattr(self, k, val)
         self.metrics = {
@@ -299,6 +302,8 @@ class Result:
         info = {"files": [], "animation_bytes": None}
         try:
             self.to_npz(stage / "log.npz")
+            for log_name, arrays in self.extra_logs.items():
+                np.savez_compressed(stage / f"{log_name}.npz", **arrays)
             if figures:
                 figs = self.plot()
                 save_figures(figs, stage, formats=formats)
