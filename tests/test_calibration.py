@@ -122,3 +122,13 @@ def test_calibrated_run_reports_in_metrics(tmp_path):
     log = np.load(tmp_path / "calibration.npz")
     assert log["t"][0] == pytest.approx(-1.0) and log["t"][-1] == pytest.approx(0.0)
     assert json.loads((tmp_path / "metrics.json").read_text())["calibration"]["rank"] > 0
+
+
+def test_calibration_figure(calibrated):
+    from ttcaf_pin.plotting import calibration_figure
+
+    _, cal = calibrated
+    log = cal.log
+    assert log["tau_fit"].shape == log["tau_fit_identified"].shape == (len(log["t_fit"]), 2)
+    fig = calibration_figure(log, ["joint1", "joint2"])
+    assert len(fig.axes) == 2 and len(fig.axes[1].lines) == 4

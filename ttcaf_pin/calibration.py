@@ -105,7 +105,10 @@ class Calibration:
         friction: Identified :class:`~ttcaf_pin.plant_model.JointFriction`
             (``None`` when not identified).
         info: JSON-ready summary (identified parameters, fit quality).
-        log: Calibration log (``t``, ``q``, ``v``, ``tau``, ``q_d``): arrays.
+        log: Calibration log, arrays: ``t`` (s, negative: before the run),
+            measured ``q``, ``v``, applied ``tau``, reference ``q_d``, and the
+            fit: ``t_fit``, ``tau_fit`` (measured), ``tau_fit_urdf``,
+            ``tau_fit_identified`` (predicted by each model).
     """
 
     robot: Robot
@@ -219,7 +222,12 @@ def _regressor(robot: Robot, log: dict, cfg: CalibrationConfig, dt: float, smoot
 
 
 def identify(robot: Robot, log: dict, cfg: CalibrationConfig, dt: float, noisy: bool):
-    """Ridge least squares toward the URDF; returns ``(theta, theta0, n_in, stats)``."""
+    """Ridge least squares toward the URDF.
+
+    Returns ``(theta, theta0, n_in, stats, fit)``: identified and URDF
+    parameters, the number of inertial ones, fit statistics, and the fitted
+    torques (``t_fit``, ``tau_fit``, ``tau_fit_urdf``, ``tau_fit_identified``).
+    """
     smooth = max(1, int(round(cfg.smoothing / dt))) if noisy else 1
     Y, tau, n_in = _regressor(robot, log, cfg, dt, smooth)
     m = robot.model
@@ -239,6 +247,13 @@ def identify(robot: Robot, log: dict, cfg: CalibrationConfig, dt: float, noisy: 
     x = x0 + np.linalg.solve(A, Ys.T @ (tau - Ys @ x0))
     theta = theta0.copy()
     theta[live] = x / scale[live]
+    nv = robot.nv
+    fit = {  # what was fitted (midpoints, smoothed): measured and predicted torques
+        "t_fit": log["t"][:-1][: Y.shape[0] // nv] + 0.5 * dt + 0.5 * (smooth - 1) * dt,
+        "tau_fit": tau.reshape(-1, nv),
+        "tau_fit_urdf": (Y @ theta0).reshape(-1, nv),
+        "tau_fit_identified": (Y @ theta).reshape(-1, nv),
+    }
     rms = lambda th: float(np.sqrt(np.mean((Y @ th - tau) ** 2)))  # noqa: E731
     stats = {
         "samples": int(Y.shape[0] // robot.nv),
@@ -250,7 +265,7 @@ def identify(robot: Robot, log: dict, cfg: CalibrationConfig, dt: float, noisy: 
         "torque_rms_identified": rms(theta),
         "smoothing_samples": smooth,
     }
-    return theta, theta0, n_in, stats
+    return theta, theta0, n_in, stats, fit
 
 
 def calibrate(
@@ -287,7 +302,8 @@ def calibrate(
     substeps = max(2, math.ceil(dt * plant.friction_rate(q_c) - 1e-9))
     log = _run(robot, plant, cfg, q_c, dt, substeps, integrator, q_noise, v_noise, seed)
     noisy = q_noise > 0 or v_noise > 0
-    theta, theta0, n_in, stats = identify(robot, log, cfg, dt, noisy)
+    theta, theta0, n_in, stats, fit = identify(robot, log, cfg, dt, noisy)
+    log.update(fit)
     model = pin.Model(robot.model)
     names = []
     for j in range(1, model.njoints):

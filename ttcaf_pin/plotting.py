@@ -40,6 +40,7 @@ __all__ = [
     "force_figure",
     "errors_figure",
     "compare_figure",
+    "calibration_figure",
     "save_figures",
     "FORCE_COLORS",
 ]
@@ -207,12 +208,50 @@ def errors_figure(result) -> Figure:
 
 
 def paper_figures(result) -> dict[str, Figure]:
-    """The paper's figures for one run: ``{"tracking", "force", "errors"}``."""
-    return {
+    """The paper's figures for one run: ``{"tracking", "force", "errors"}``.
+
+    With a calibration phase (``result.extra_logs["calibration"]``), also
+    ``"calibration"`` (:func:`calibration_figure`).
+    """
+    figs = {
         "tracking": tracking_figure(result),
         "force": force_figure(result),
         "errors": errors_figure(result),
     }
+    cal = getattr(result, "extra_logs", {}).get("calibration")
+    if cal is not None and "tau_fit" in cal:
+        figs["calibration"] = calibration_figure(cal, _joint_labels(result, cal["tau"].shape[1]))
+    return figs
+
+
+def calibration_figure(log: Mapping, labels=None) -> Figure:
+    """Free-space calibration: per joint, the measured torque and what the URDF and the
+    identified model predict from the measured motion (top), and both prediction errors
+    (bottom). ``log`` is :attr:`ttcaf_pin.calibration.Calibration.log`."""
+    t = np.asarray(log["t_fit"])
+    tau = np.asarray(log["tau_fit"])
+    urdf, ident = np.asarray(log["tau_fit_urdf"]), np.asarray(log["tau_fit_identified"])
+    nv = tau.shape[1]
+    labels = labels or [f"joint {i + 1}" for i in range(nv)]
+    fig = Figure(figsize=(10, 7), layout="constrained")
+    axes = fig.subplots(2, 1, sharex=True)
+    for i in range(nv):
+        (line,) = axes[0].plot(t, tau[:, i], lw=1.2, label=labels[i])
+        axes[0].plot(t, ident[:, i], lw=0.8, ls="--", color=line.get_color())
+        axes[1].plot(t, urdf[:, i] - tau[:, i], lw=1.0, color=line.get_color())
+        axes[1].plot(t, ident[:, i] - tau[:, i], lw=1.0, ls="--", color=line.get_color())
+    axes[0].set_title("measured torque (solid), identified model (dashed)", loc="left",
+                      fontsize=10)  # fmt: skip
+    axes[0].set_ylabel("N m")
+    axes[1].set_title("prediction error: URDF (solid), identified (dashed)", loc="left",
+                      fontsize=10)  # fmt: skip
+    axes[1].set_ylabel("N m")
+    axes[1].set_xlabel("t (s, before the task)")
+    for ax in axes:
+        ax.grid(True, alpha=0.3)
+    axes[0].legend(fontsize=8, loc="best")
+    fig.suptitle("free-space calibration")
+    return fig
 
 
 # ------------------------------------------------------------------ comparison
