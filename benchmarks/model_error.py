@@ -31,7 +31,6 @@ EXAMPLES = HERE.parent / "examples" / "model_error"
 ROWS = [
     ("ttcaf", "fuzzy"),
     ("ttcaf", "momentum"),
-    ("ttcaf-fb", "fuzzy"),
     ("ttcaf-fb", "momentum"),
     ("ttca", "momentum"),
 ]

@@ -685,3 +685,8 @@ class NoEstimator(ForceEstimator):
     def update(self, t, terms, v, r, tau_prev, f_measured):
         self.f_hat[:] = 0.0
         return self.f_hat
+
+
+# The momentum observer with online robot-model correction lives in its own
+# module (it needs the regressors); importing it here registers it.
+from . import model_correction as _model_correction  # noqa: E402,F401

@@ -162,6 +162,8 @@ class RobotTerms:
         R: Contact frame orientation in world (3 x 3).
         pdot: Contact point velocity in world (3), m/s.
         J6: Full 6 x nv frame Jacobian (linear; angular), LOCAL_WORLD_ALIGNED.
+        q: The configuration of the last :meth:`Robot.compute` (the caller's
+            array, not a copy), for terms that need it (regressors).
     """
 
     M: np.ndarray
@@ -173,6 +175,7 @@ class RobotTerms:
     R: np.ndarray
     pdot: np.ndarray
     J6: np.ndarray = field(repr=False)
+    q: np.ndarray | None = field(default=None, repr=False)
 
     @classmethod
     def empty(cls, nv: int) -> RobotTerms:
@@ -346,6 +349,7 @@ class Robot:
         # the frame's classical acceleration there is exactly Jdot v.
         t.Jdot_v[:] = pin.getFrameClassicalAcceleration(m, d, fid, pin.LOCAL_WORLD_ALIGNED).linear
         np.dot(t.J, v, out=t.pdot)
+        t.q = q
         return t
 
     def contact_kinematics(
