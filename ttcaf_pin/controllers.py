@@ -352,6 +352,9 @@ class Controller:
                 tau += rho * r
         if self.force_loop is not None:
             self._loop_f_n = -float(f_hat @ self.n)
+        mt = getattr(self.estimator, "model_torque", None)
+        if mt is not None:  # an estimator that fits the robot's model error
+            tau += mt
         tau_f = None
         if self.joint_friction is not None:
             tau_f = self.joint_friction.torque(v)

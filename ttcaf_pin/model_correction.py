@@ -55,14 +55,26 @@ class CorrectedMomentumObserver(MomentumObserver):
         damping: Damping of the force pseudo-inverse (m^2).
         memory: Time constant of the exponential forgetting (s); the robot
             parameters are constant, so a long memory is safe.
-        friction: Also fit per-joint Coulomb and viscous friction.
+        payload: Fit the mass and first moment of the contact frame's body
+            (an unknown tool) instead of only its mass scale.
+        friction: Also fit per-joint Coulomb and viscous friction. Off by
+            default: on slow contact tasks ``tanh(v / v_eps)`` is nearly
+            constant between reversals and the fit confuses it with gravity
+            (paper preset, 8 s: 10 % peak with it, 1.7 % without).
         v_eps: Coulomb regularisation velocity (rad/s).
         ridge: Relative ridge weight (on the Jacobi-normalised normal
             equations): directions excited less than this fraction stay at 0.
-        warmup: Time (s) before the correction is applied (the fit needs data).
+        warmup: Time (s) before the correction may be applied (the fit needs data).
+        trust: The correction is blended in (over 0.3 s) while the predicted
+            standard deviation of its normal force, ``sqrt(s2 g^T A^-1 g)``
+            (``s2`` the fit's residual variance), is below ``trust`` times the
+            peak desired force, and out again otherwise.
 
     After each update: ``theta`` (the fitted parameter errors: mass and first moment
-    per body, then Coulomb, then viscous per joint) and ``correction`` (the torque removed, nv).
+    per body, then Coulomb, then viscous per joint), ``correction`` (the torque removed,
+    nv), ``model_torque`` (the fitted model error's torque at this sample, which a
+    controller adds to its law: ``Controller.step`` does), ``trusted``, ``weight``
+    (0-1 blend) and ``std_normal`` (N).
     """
 
     name: ClassVar[str] = "momentum-corrected"
@@ -73,10 +85,11 @@ class CorrectedMomentumObserver(MomentumObserver):
         damping: float = 1e-6,
         memory: float = 10.0,
         payload: bool = True,
-        friction: bool = True,
+        friction: bool = False,
         v_eps: float = FRICTION_V_EPS,
         ridge: float = 1e-6,
         warmup: float = 0.5,
+        trust: float = 0.002,
     ):
         super().__init__(gain=gain, damping=damping)
         self.memory = _positive("momentum-corrected", "memory", memory)
@@ -85,6 +98,7 @@ class CorrectedMomentumObserver(MomentumObserver):
         self.v_eps = _positive("momentum-corrected", "v_eps", v_eps)
         self.ridge = _positive("momentum-corrected", "ridge", ridge)
         self.warmup = _nonnegative("momentum-corrected", "warmup", warmup)
+        self.trust = _positive("momentum-corrected", "trust", trust)
 
     def reset(self, robot, plane, dt, q, v, hints=None) -> None:
         super().reset(robot, plane, dt, q, v, hints)
@@ -113,6 +127,7 @@ class CorrectedMomentumObserver(MomentumObserver):
         self._bb = np.zeros(p)
         self.theta = np.zeros(p)
         self.correction = np.zeros(nv)
+        self.model_torque = np.zeros(nv)
         self._lam = math.exp(-self.dt / self.memory)
         self._a = 1.0 - self.gain * self.dt
         self._k = 0
@@ -120,6 +135,33 @@ class CorrectedMomentumObserver(MomentumObserver):
         self._n = np.asarray(plane.normal, dtype=float)
         self._res_c = np.zeros(nv)
         self._zero = np.zeros(nv)
+        self._s2 = 0.0
+        self.std_normal = math.inf
+        self.trusted = False
+        self.weight = 0.0
+
+    def _solve(self, J, Yf) -> None:
+        """Jacobi-normalised ridge solve, and the trust test on the normal correction."""
+        A, b = self._AA, self._bb
+        d = np.sqrt(np.diag(A))
+        live = d > 1e-12 * max(float(d.max()), 1e-300)
+        th = np.zeros(self._p)
+        if not live.any():
+            return
+        dl = d[live]
+        An = A[np.ix_(live, live)] / np.outer(dl, dl)
+        An[np.diag_indices_from(An)] += self.ridge
+        # normal force of the correction, f_n = g^T theta (g = -(n^T B J Yf)^T)
+        B = np.linalg.inv(J @ J.T + self.damping * np.eye(3))
+        g = -(self._n @ B @ J @ Yf)[live] / dl
+        sol = np.linalg.solve(An, np.column_stack([b[live] / dl, g]))
+        th[live] = sol[:, 0] / dl
+        self.theta = th
+        # with the residual variance per equation s2 (nv - 1 equations a sample)
+        s2 = self._s2 / max(1, self.robot.nv - 1)
+        self.std_normal = math.sqrt(max(0.0, s2 * float(g @ sol[:, 1])))
+        f_ref = self.hints.f_max if self.hints is not None and self.hints.f_max > 0 else 1.0
+        self.trusted = self._k * self.dt >= self.warmup and self.std_normal < self.trust * f_ref
 
     def _regressor(self, q, v) -> np.ndarray:
         Y = self._Y
@@ -157,20 +199,23 @@ class CorrectedMomentumObserver(MomentumObserver):
         A += PY.T @ PY
         b *= self._lam
         b += PY.T @ Pr
+        e = Pr - PY @ self.theta  # a-posteriori residual of the fit
+        self._s2 = self._lam * self._s2 + (1.0 - self._lam) * float(e @ e)
         self._k += 1
         if self._k % 10 == 0:
-            d = np.sqrt(np.diag(A))
-            live = d > 1e-12 * max(float(d.max()), 1e-300)
-            th = np.zeros(self._p)
-            if live.any():
-                dl = d[live]
-                An = A[np.ix_(live, live)] / np.outer(dl, dl)
-                An[np.diag_indices_from(An)] += self.ridge
-                th[live] = np.linalg.solve(An, b[live] / dl) / dl
-            self.theta = th
-        if self._k * self.dt < self.warmup:
-            return self.f_hat
+            self._solve(terms.J, Yf)
+        # trust: blend the correction in (0.3 s) while its predicted normal-force
+        # std is below `trust` x the peak desired force, out otherwise
+        step = self.dt / 0.3
+        target = 1.0 if self.trusted else 0.0
+        self.weight += max(-step, min(step, target - self.weight))
         np.dot(Yf, self.theta, out=self.correction)
+        self.correction *= self.weight
+        # the controller compensates the fitted model error (no filter lag there)
+        np.dot(self._Y_prev, self.theta, out=self.model_torque)
+        self.model_torque *= -self.weight
+        if self.weight == 0.0:
+            return self.f_hat
         np.subtract(res, self.correction, out=self._res_c)
         J = terms.J
         A3 = J @ J.T
@@ -191,4 +236,5 @@ class CorrectedMomentumObserver(MomentumObserver):
             "v_eps": self.v_eps,
             "ridge": self.ridge,
             "warmup": self.warmup,
+            "trust": self.trust,
         }
