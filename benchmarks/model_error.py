@@ -28,11 +28,15 @@ from ttcaf_pin.scenario import Scenario
 HERE = Path(__file__).resolve().parent
 EXAMPLES = HERE.parent / "examples" / "model_error"
 
+#: (controller, estimator, identification) rows and the columns each is run in.
+UNCAL, CAL, CAL_K = "uncalibrated", "calibrated", "calibrated, k x0.5"
+COLUMNS = ["exact", UNCAL, CAL, CAL_K]
 ROWS = [
-    ("ttcaf", "fuzzy"),
-    ("ttcaf", "momentum"),
-    ("ttcaf-fb", "momentum"),
-    ("ttca", "momentum"),
+    ("ttcaf", "fuzzy", False, ["exact", UNCAL, CAL, CAL_K]),
+    ("ttcaf", "momentum", False, ["exact", UNCAL, CAL]),
+    ("ttcaf", "momentum-corrected", False, [UNCAL]),
+    ("ttca", "momentum", False, [UNCAL, CAL]),
+    ("ttcaf", "momentum", True, [UNCAL, CAL]),  # + online contact identification, k x0.5
 ]
 
 CASES = {
@@ -40,8 +44,6 @@ CASES = {
     # the UR5 fuzzy gain of examples/ur5_table.toml
     "ur5": ("ur5_payload_friction.toml", {"gain": 5.0e4}),
 }
-
-COLUMNS = ["exact", "uncalibrated", "calibrated", "calibrated, k x0.5"]
 
 
 def _half_stiffness(sc: Scenario) -> float:
@@ -54,29 +56,47 @@ def _half_stiffness(sc: Scenario) -> float:
     return 0.5 * f_max / delta
 
 
-def variants(case: str):
+def variants(case: str, exact_from_readme: bool = False):
+    """``(row, column, scenario)`` for every run of ``case``.
+
+    Identified rows (``+ id``) believe half the contact stiffness and identify the
+    contact online (``[belief]``, ``[identification] model = "auto"``); the other
+    rows' ``k x0.5`` column is ``controller.nominal_stiffness`` at half the true
+    secant stiffness (no identification).
+    """
     fname, fuzzy_kw = CASES[case]
     base = Scenario.from_toml(EXAMPLES / fname)
     k_half = _half_stiffness(base)
-    for ctrl, est in ROWS:
+    for ctrl, est, ident, cols in ROWS:
         est_tab = {"type": est, **(fuzzy_kw if est == "fuzzy" else {})}
-        for col in COLUMNS:
+        row = f"{ctrl} + {est}" + (" + id (k x0.5)" if ident else "")
+        for col in cols:
+            if col == "exact" and exact_from_readme:
+                continue
             d = base.to_dict()
             d["controller"] = {"type": ctrl}
             d["estimator"] = est_tab
-            d["name"] = f"{case}-{ctrl}-{est}-{col.replace(', ', '-').replace(' ', '')}"
+            tag = col.replace(", ", "-").replace(" ", "")
+            d["name"] = f"{case}-{ctrl}-{est}{'-id' if ident else ''}-{tag}"
             d["task"]["calibrate"] = col.startswith("calibrated")
             if col == "exact":
                 d.pop("plant", None)
-            if col.endswith("k x0.5"):
+            if col == CAL_K:
                 d["controller"]["nominal_stiffness"] = k_half
-            yield ctrl, est, col, Scenario.from_dict(d, file=str(EXAMPLES / fname))
+            if ident:
+                env = dict(base.environment)
+                belief = {k: env[k] for k in ("model", "damping", "exponent") if k in env}
+                belief["stiffness"] = 0.5 * env["stiffness"]
+                d["belief"] = belief
+                d["identification"] = {"model": "auto", "source": "momentum"}
+            yield row, col, Scenario.from_dict(d, file=str(EXAMPLES / fname))
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--out", default="ttcaf-out/model-error")
     ap.add_argument("--only", choices=sorted(CASES), default=None)
+    ap.add_argument("--skip-exact", action="store_true", help="no runs of the exact plant")
     args = ap.parse_args(argv)
     out = Path(args.out)
     (out / "scenarios").mkdir(parents=True, exist_ok=True)
@@ -86,7 +106,7 @@ def main(argv=None) -> int:
     tables = {}
     for case in [args.only] if args.only else list(CASES):
         res = {}
-        for ctrl, est, col, sc in variants(case):
+        for row, col, sc in variants(case, args.skip_exact):
             toml = out / "scenarios" / f"{sc.name}.toml"
             toml.write_text(sc.to_toml(), encoding="utf-8")
             run_dir = out / "runs" / sc.name
@@ -95,21 +115,20 @@ def main(argv=None) -> int:
                        str(run_dir), "--no-animation", "--quiet"]  # fmt: skip
                 p = subprocess.run(cmd, env=env, capture_output=True, text=True)
                 if p.returncode != 0:
-                    res[(ctrl, est, col)] = f"exit {p.returncode}"
+                    res[(row, col)] = f"exit {p.returncode}"
                     print(f"{sc.name}: {p.stderr.strip().splitlines()[-1:]}", flush=True)
                     continue
             m = json.loads((run_dir / "metrics.json").read_text())
-            res[(ctrl, est, col)] = (
-                f"{m['force_error_peak_pct']:.3g} / {m['force_error_rms_pct']:.3g}"
-            )
-            print(f"{sc.name}: {res[(ctrl, est, col)]}", flush=True)
+            res[(row, col)] = f"{m['force_error_peak_pct']:.3g} / {m['force_error_rms_pct']:.3g}"
+            print(f"{sc.name}: {res[(row, col)]}", flush=True)
         lines = [
-            f"| controller | estimator | {' | '.join(COLUMNS)} |",
-            "|---|---|" + "---:|" * len(COLUMNS),
+            f"| controller + estimator | {' | '.join(COLUMNS)} |",
+            "|---|" + "---:|" * len(COLUMNS),
         ]
-        for ctrl, est in ROWS:
-            cells = " | ".join(res.get((ctrl, est, c), "-") for c in COLUMNS)
-            lines.append(f"| {ctrl} | {est} | {cells} |")
+        for ctrl, est, ident, _ in ROWS:
+            row = f"{ctrl} + {est}" + (" + id (k x0.5)" if ident else "")
+            cells = " | ".join(res.get((row, c), "-") for c in COLUMNS)
+            lines.append(f"| {row} | {cells} |")
         tables[case] = "\n".join(lines)
         print(f"\n{case}:\n{tables[case]}\n", flush=True)
     (out / "model_error.md").write_text(
