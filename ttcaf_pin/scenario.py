@@ -660,7 +660,6 @@ class Scenario:
         except ConfigurationError as exc:
             raise self._err(str(exc), "surface.normal") from None
         contact = self._contact_model()
-        c = self.controller
         belief = self._belief_model(contact)
         believed_plane = self._belief_plane(plane)
         t = self.task
