@@ -132,3 +132,15 @@ def test_calibration_figure(calibrated):
     assert log["tau_fit"].shape == log["tau_fit_identified"].shape == (len(log["t_fit"]), 2)
     fig = calibration_figure(log, ["joint1", "joint2"])
     assert len(fig.axes) == 2 and len(fig.axes[1].lines) == 4
+
+
+def test_model_error_examples_validate():
+    from pathlib import Path
+
+    from ttcaf_pin.scenario import Scenario
+
+    files = sorted((Path(__file__).parent.parent / "examples" / "model_error").glob("*.toml"))
+    assert len(files) == 4
+    for f in files:
+        sc = Scenario.from_toml(f)
+        assert sc.plant and sc.task["calibrate"] is True
