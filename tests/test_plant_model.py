@@ -119,3 +119,11 @@ def test_plant_subtracts_friction(arm):
     M, h = _M_h(q, v, 1.03, 1.0)
     np.testing.assert_allclose(a, np.linalg.solve(M, tau - h - fr.torque(v)), atol=1e-12)
     assert plant.friction_rate(q) > 0
+
+
+def test_plant_step_refuses_an_unknown_integrator(arm):
+    plant = Plant(
+        arm, Plane([5.0, 0, 0], [-1.0, 0, 0]), make_contact_model("spring", stiffness=1.0)
+    )
+    with pytest.raises(ConfigurationError, match="unknown integrator 'RK4'"):
+        plant.step(np.zeros(2), np.zeros(2), np.zeros(2), 1e-3, "RK4")

@@ -299,7 +299,7 @@ class Controller:
         g = self.gains
         out = {
             "K": (np.diag(g.K) if _is_diag(g.K) else g.K).tolist(),
-            "Lambda": np.diag(g.Lambda).tolist(),
+            "Lambda": (np.diag(g.Lambda) if _is_diag(g.Lambda) else g.Lambda).tolist(),
             "rho": bool(self.rho_term and g.rho),
         }
         if self.rho_term and g.rho:

@@ -172,6 +172,10 @@ class Plant:
             a2 += v
             q_new = q + v2 if plain else pin.integrate(self.model, q, v2)
             return q_new, a2
+        if integrator != "semi-implicit-euler":
+            raise ConfigurationError(
+                f"unknown integrator {integrator!r}; valid: {', '.join(INTEGRATORS)}"
+            )
         a = self.acceleration(q, v, tau)
         v_new = v + h * a
         q_new = q + h * v_new if self._plain else pin.integrate(self.model, q, h * v_new)
