@@ -473,6 +473,7 @@ class Scenario:
         _kwargs_for(est, {k: v for k, v in self.estimator.items() if k != "type"}, "estimator",
                     self.file)  # fmt: skip
         self._contact_model()  # parameter names and values
+        self._check_identification()
         self._plant_error()  # plant error values (link names need the robot: build)
         self._calibration_config()
 
@@ -521,7 +522,6 @@ class Scenario:
             return CalibrationConfig(**self.calibration)
         except ConfigurationError as exc:
             raise self._err(str(exc), "calibration") from None
-        self._check_identification()
 
     # ------------------------------------------------------------ building
     def _path(self, p: str) -> str:
