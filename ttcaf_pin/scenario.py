@@ -35,6 +35,7 @@ import numpy as np
 
 from . import preflight
 from .approach import ApproachReference
+from .calibration import CalibrationConfig, calibrate
 from .contact import CONTACT_MODELS, Friction, Plane, make_contact_model
 from .controllers import CONTROLLERS, Gains, make_controller
 from .estimators import ESTIMATORS, make_estimator
@@ -48,6 +49,7 @@ from .exceptions import (
     URDFError,
 )
 from .identification import IDENTIFIERS, make_identifier
+from .plant_model import FRICTION_V_EPS, Payload, PlantError
 from .reference import (
     CosinePath,
     ForceProfile,
@@ -262,6 +264,33 @@ KEY_DOCS: dict[str, str] = {
     '(stiff contacts: feed-forward of f_d plus PI on the force error) or `"auto"`.',
     "identification.auto_ratio": 'With model = "auto": the richer basis takes over once its '
     "residual is below this fraction of the affine fit's (default 0.8).",
+    "plant": "How the simulated arm differs from the URDF (the controller never sees it).",
+    "calibration": "Settings of the free-space calibration (`task.calibrate = true`).",
+    "task.calibrate": "Run a free-space calibration of the arm's own parameters (gravity, "
+    "payload, joint friction) before the task; the controller then uses the identified model.",
+    "plant.link_mass_scale": "Link name -> factor on its mass and rotational inertia (about "
+    "its centre of mass) in the simulated arm.",
+    "plant.payload": "A rigid payload fixed to the contact frame of the simulated arm.",
+    "plant.joint_friction": "Joint friction of the simulated arm.",
+    "plant.payload.mass": "Payload mass [kg].",
+    "plant.payload.com": "Payload centre of mass in the contact frame [m] (default the origin).",
+    "plant.payload.inertia": "Payload rotational inertia about its centre of mass [kg m^2]: 3 "
+    "diagonal values or 9 (row-major); default zero (a point mass).",
+    "plant.joint_friction.coulomb": "Coulomb friction [N m or N], one value or one per joint.",
+    "plant.joint_friction.viscous": "Viscous friction [N m s/rad or N s/m], one value or one "
+    "per joint.",
+    "plant.joint_friction.v_eps": "Velocity scale of the smooth Coulomb term [rad/s] "
+    "(default 0.01).",
+    "calibration.duration": "Excitation time [s] (default 5).",
+    "calibration.amplitude": "Largest joint excursion from the start pose [rad or m] (default "
+    "0.3; reduced to stay inside the joint limits).",
+    "calibration.bandwidth": "Natural frequency of the excitation's tracking loop [rad/s] "
+    "(default 20).",
+    "calibration.ridge": "Relative ridge weight toward the URDF's parameters (default 1e-8).",
+    "calibration.friction": "Also identify joint friction, Coulomb and viscous per joint "
+    "(default true).",
+    "calibration.smoothing": "Moving-average window on regressor and torque for noisy "
+    "measurements [s] (default 0.02; 0: none).",
     "robot.model": "Bundled or example-robot-data name (see `ttcaf-pin robots`); "
     "give exactly one of `model` and `urdf`.",
     "robot.urdf": "Path of a URDF file, relative to the scenario file.",
@@ -478,6 +507,33 @@ SCHEMA["simulation"].update(
     }
 )
 
+# --- plant error and calibration (the simulated arm is not the URDF) -------
+SCHEMA[""]["plant"] = ("table", False, None)
+SCHEMA[""]["calibration"] = ("table", False, None)
+SCHEMA["task"]["calibrate"] = (_BOOL, False, None)
+SCHEMA["plant"] = {
+    "link_mass_scale": ("table", False, None),  # {link name: factor}, checked in check()
+    "payload": ("table", False, None),
+    "joint_friction": ("table", False, None),
+}
+SCHEMA["plant.payload"] = {
+    "mass": (_NUM, True, _POS),
+    "com": (_VEC3, False, None),
+    "inertia": (_NUMS, False, None),
+}
+SCHEMA["plant.joint_friction"] = {
+    "coulomb": (_NUMS, False, None),
+    "viscous": (_NUMS, False, None),
+    "v_eps": (_NUM, False, _POS),
+}
+SCHEMA["calibration"] = {
+    "duration": (_NUM, False, _POS),
+    "amplitude": (_NUM, False, _POS),
+    "bandwidth": (_NUM, False, _POS),
+    "ridge": (_NUM, False, _NONNEG),
+    "friction": (_BOOL, False, None),
+    "smoothing": (_NUM, False, _NONNEG),
+}
 # ---- [belief] and [identification] (issue 11): what the controller is told, and
 # the online identification of the contact law. Each [belief] key defaults to the
 # truth ([surface] / [environment]); controller.nominal_stiffness keeps its meaning
@@ -572,6 +628,8 @@ class Scenario:
     estimator: dict = field(default_factory=dict)
     simulation: dict = field(default_factory=dict)
     window: list | None = None
+    plant: dict = field(default_factory=dict)  # plant error (the controller never sees it)
+    calibration: dict = field(default_factory=dict)  # options of [task] calibrate
     file: str | None = None  # where it came from (for error messages and relative paths)
     belief: dict = field(default_factory=dict)  # [belief]: what the controller is told
     identification: dict | None = None  # [identification]; None: default (see build)
@@ -597,6 +655,8 @@ class Scenario:
             estimator=d.get("estimator", {}),
             simulation=d.get("simulation", {}),
             window=d.get("window"),
+            plant=d.get("plant", {}),
+            calibration=d.get("calibration", {}),
             file=file,
             belief=d.get("belief", {}),
             identification=d.get("identification"),
@@ -612,6 +672,9 @@ class Scenario:
             out[k] = copy.deepcopy(getattr(self, k))
         if self.simulation:
             out["simulation"] = copy.deepcopy(self.simulation)
+        for k in ("plant", "calibration"):
+            if getattr(self, k):
+                out[k] = copy.deepcopy(getattr(self, k))
         if self.belief:
             out["belief"] = copy.deepcopy(self.belief)
         if self.identification is not None:
@@ -677,6 +740,54 @@ class Scenario:
                     also=SCHEMA["controller"], skip=_CONTROLLER_RESERVED)  # fmt: skip
         self._contact_model()  # parameter names and values
         self._check_identification()
+        self._plant_error()  # plant error values (link names need the robot: build)
+        self._calibration_config()
+
+    def _plant_error(self):
+        """The :class:`~ttcaf_pin.plant_model.PlantError` of ``[plant]`` (``None`` if empty)."""
+        pl = self.plant
+        if not pl:
+            return None
+        scales = pl.get("link_mass_scale", {})
+        for name, val in scales.items():
+            if (
+                isinstance(val, bool)
+                or not isinstance(val, int | float)
+                or not (math.isfinite(val) and val > 0)
+            ):
+                raise self._err(f"expected a factor > 0, got {val!r}",
+                                f"plant.link_mass_scale.{name}")  # fmt: skip
+        fr = pl.get("joint_friction", {})
+        try:
+            payload = None
+            if "payload" in pl:
+                p = pl["payload"]
+                inertia = p.get("inertia")
+                if inertia is not None and len(inertia) not in (3, 9):
+                    raise ConfigurationError(
+                        "payload inertia: 3 diagonal values or 9 (a 3x3 matrix, row by row)"
+                    )
+                if inertia is not None and len(inertia) == 9:
+                    inertia = np.reshape(inertia, (3, 3))
+                payload = Payload(p["mass"], tuple(p.get("com", (0.0, 0.0, 0.0))), inertia)
+        except ConfigurationError as exc:
+            raise self._err(str(exc), "plant.payload") from None
+        for k in ("coulomb", "viscous"):
+            if any(x < 0 for x in fr.get(k, [])):
+                raise self._err("must be >= 0", f"plant.joint_friction.{k}")
+        return PlantError(
+            link_mass_scale={k: float(v) for k, v in scales.items()},
+            payload=payload,
+            coulomb=fr.get("coulomb", 0.0),
+            viscous=fr.get("viscous", 0.0),
+            v_eps=fr.get("v_eps", FRICTION_V_EPS),
+        )
+
+    def _calibration_config(self) -> CalibrationConfig:
+        try:
+            return CalibrationConfig(**self.calibration)
+        except ConfigurationError as exc:
+            raise self._err(str(exc), "calibration") from None
 
     def _resolve(self, registry: Registry, name: str, key: str) -> type:
         """The class of a registered name or import path, or a ScenarioError naming ``key``."""
@@ -864,7 +975,6 @@ class Scenario:
         except ConfigurationError as exc:
             raise self._err(str(exc), "surface.normal") from None
         contact = self._contact_model()
-        c = self.controller
         belief = self._belief_model(contact)
         believed_plane = self._belief_plane(plane)
         t = self.task
@@ -924,6 +1034,38 @@ class Scenario:
             if bar is not None:
                 bar.close()
         ref, q0 = self._approach(robot, task, traj, q0)
+        controller = self._controller(robot, ref, traj, q0)
+        # the simulated arm (never given to the controller)
+        perr = self._plant_error()
+        plant_model, friction = None, None
+        if perr is not None:
+            try:
+                plant_model = perr.model(robot)
+                friction = perr.friction(robot.nv)
+            except TTCAFError as exc:
+                raise self._err(str(exc), "plant") from None
+        return dict(
+            robot=robot,
+            plane=plane,
+            contact=contact,
+            belief=belief,
+            task=ref,
+            trajectory=traj,
+            controller=controller,
+            config=config,
+            q0=q0,
+            plant_error=perr,
+            plant_model=plant_model,
+            friction=friction,
+        )
+
+    def _controller(self, robot, task, traj, q0, model_robot=None, joint_friction=None):
+        """The controller; ``model_robot`` (default ``robot``) is the dynamic model it uses.
+
+        Gains always come from the URDF ``robot``, so that a calibrated and an
+        uncalibrated run differ by the model only.
+        """
+        c = self.controller
         gains = self._gains(robot, q0)
         est_params = {k: v for k, v in self.estimator.items() if k != "type"}
         ctype = c.get("type", "ttcaf")
@@ -933,6 +1075,8 @@ class Scenario:
         except ConfigurationError as exc:
             raise self._err(str(exc), "estimator") from None
         loop_kw = {k: c[k] for k in ("k_f", "gamma", "c0_scale", "loop") if k in c}
+        if joint_friction is not None:
+            loop_kw["joint_friction"] = joint_friction
         idt = self.identification_settings()
         identifier = None
         if idt.get("model", "none") != "none" and ctype in IDENTIFIED_CONTROLLERS:
@@ -944,10 +1088,10 @@ class Scenario:
                 raise self._err(str(exc), "identification") from None
             loop_kw["identifier"] = identifier
         try:
-            controller = make_controller(
+            return make_controller(
                 ctype,
-                robot,
-                ref,
+                model_robot or robot,
+                task,
                 traj,
                 estimator=estimator,
                 gains=gains,
@@ -956,17 +1100,6 @@ class Scenario:
             )
         except ConfigurationError as exc:
             raise self._err(str(exc), "identification" if identifier else "controller") from None
-        return dict(
-            robot=robot,
-            plane=plane,
-            contact=contact,
-            belief=belief,
-            task=ref,
-            trajectory=traj,
-            controller=controller,
-            config=config,
-            q0=q0,
-        )
 
     # ---------------------------------------------- geometry (issue 12)
     def _start(self, robot, task):
@@ -1074,6 +1207,12 @@ class Scenario:
             for w in warns:
                 on_warning(w)
         window = tuple(self.window) if self.window else None
+        cal = None
+        if self.task.get("calibrate", False):
+            cal = self.run_calibration(b)
+            b["controller"] = self._controller(
+                b["robot"], b["task"], b["trajectory"], b["q0"], cal.robot, cal.friction
+            )
         result = simulate(
             b["robot"],
             b["plane"],
@@ -1084,11 +1223,40 @@ class Scenario:
             name=self.name,
             window=window,
             progress=progress,
+            plant_model=b["plant_model"],
+            friction=b["friction"],
         )
+        if b["plant_error"] is not None:
+            result.metrics["plant"] = b["plant_error"].params()
+        if cal is not None:
+            result.metrics["calibration"] = cal.info
+            result.extra_logs["calibration"] = cal.log
         result.metrics.setdefault("warnings", [])
         for w in warns:
             preflight.add_warning(result.metrics, w)
         return result
+
+    def run_calibration(self, built: dict | None = None):
+        """The free-space calibration phase before ``t = 0`` on this scenario's plant.
+
+        :func:`~ttcaf_pin.calibration.calibrate` about the start pose; returns
+        its :class:`~ttcaf_pin.calibration.Calibration`.
+        """
+        b = built or self.build()
+        cfg = b["config"]
+        return calibrate(
+            b["robot"],
+            b["contact"],
+            b["q0"],
+            dt=cfg.dt,
+            config=self._calibration_config(),
+            plant_model=b["plant_model"],
+            friction=b["friction"],
+            integrator=cfg.integrator,
+            q_noise=cfg.q_noise,
+            v_noise=cfg.v_noise,
+            seed=cfg.seed,
+        )
 
 
 # ------------------------------------------------------------ plug-ins in workers

@@ -206,14 +206,23 @@ class BasePlant(ABC):
 
 
 class Plant(BasePlant):
-    """Rigid arm + contact model, integrated with RK4 or semi-implicit Euler."""
+    """Rigid arm + contact model, integrated with RK4 or semi-implicit Euler.
+
+    ``model`` (default ``robot.model``) is the arm actually simulated, e.g. a
+    perturbed copy from :mod:`ttcaf_pin.plant_model` (same joints and frames);
+    ``friction`` (a :class:`~ttcaf_pin.plant_model.JointFriction` or ``None``)
+    is subtracted from the applied torque: ``M a + h = tau - J^T f - tau_f(v)``.
+    """
 
     engine = "pinocchio"
 
-    def __init__(self, robot: Robot, plane: Plane, contact: ContactModel):
+    def __init__(
+        self, robot: Robot, plane: Plane, contact: ContactModel, model=None, friction=None
+    ):
         self.robot = robot
-        self.model = robot.model
-        self.data = robot.model.createData()
+        self.model = robot.model if model is None else model
+        self.data = self.model.createData()
+        self.friction = friction if friction else None
         self.fid = robot.frame_id
         self.plane = plane
         self.contact = contact
@@ -242,16 +251,14 @@ class Plant(BasePlant):
         f, delta, _, J = self.contact_force(q, v)
         if delta > 0.0:
             tau = tau - f @ J  # f @ J == J^T f, without a strided transpose
+        if self.friction is not None:
+            tau = tau - self.friction.torque(v)
         return pin.aba(self.model, self.data, q, v, tau)
 
     def step(
         self, q: np.ndarray, v: np.ndarray, tau: np.ndarray, h: float, integrator: str
     ) -> tuple[np.ndarray, np.ndarray]:
         """Advance ``(q, v)`` by ``h`` seconds under constant ``tau``."""
-        if integrator not in INTEGRATORS:
-            raise ConfigurationError(
-                f"unknown integrator {integrator!r}; valid: {', '.join(INTEGRATORS)}"
-            )
         if integrator == "rk4":
             acc, plain, hh = self.acceleration, self._plain, 0.5 * h
             a1 = acc(q, v, tau)
@@ -287,6 +294,13 @@ class Plant(BasePlant):
         q_new = q + h * v_new if self._plain else pin.integrate(self.model, q, h * v_new)
         return q_new, v_new
 
+    def friction_rate(self, q) -> float:
+        """Fastest decay rate (1/s) of the joint friction at ``q`` (0 without friction)."""
+        if self.friction is None:
+            return 0.0
+        Minv = pin.computeMinverse(self.model, self.data, q)
+        return self.friction.max_rate(np.triu(Minv) + np.triu(Minv, 1).T)
+
     def effective_mass(self, q: np.ndarray) -> float:
         """Mass (kg) the contact sees along the normal, ``1 / (n^T J M^-1 J^T n)``."""
         m, d = self.model, self.data
@@ -299,16 +313,31 @@ class Plant(BasePlant):
 
 
 def make_plant(
-    robot: Robot, plane: Plane, contact: ContactModel, config: SimulationConfig, task=None, q0=None
+    robot: Robot,
+    plane: Plane,
+    contact: ContactModel,
+    config: SimulationConfig,
+    task=None,
+    q0=None,
+    *,
+    model: pin.Model | None = None,
+    friction=None,
 ) -> BasePlant:
     """The plant :attr:`SimulationConfig.engine` names.
 
     ``task`` (a :class:`~ttcaf_pin.reference.TaskReference`) gives MuJoCo's
     calibrated contact its operating point, the mean desired force; ``q0`` is
-    added to MuJoCo's load check.
+    added to MuJoCo's load check. ``model`` and ``friction``: the simulated
+    arm when it is not the URDF (see :class:`Plant`); MuJoCo takes the model,
+    not (yet) the joint friction.
     """
     if config.engine == "pinocchio":
-        return Plant(robot, plane, contact)
+        return Plant(robot, plane, contact, model=model, friction=friction)
+    if friction:
+        raise ConfigurationError(
+            'plant joint friction is not supported with engine = "mujoco" yet; '
+            "use the pinocchio engine or drop [plant.joint_friction]"
+        )
     from .mujoco_plant import MujocoPlant
 
     f_op = 1.0
@@ -324,6 +353,7 @@ def make_plant(
         robot,
         plane,
         contact,
+        model,
         mode=config.mujoco_contact,
         f_op=f_op,
         native=native,
@@ -388,6 +418,8 @@ class Result:
     ``edot``, ``p``, ``p_ref`` (m), ``f``, ``f_hat``, ``f_d`` (N, world),
     ``f_n``, ``f_hat_n``, ``f_d_n`` (normal components, N), ``delta`` (m),
     ``saturated`` (bool). ``metrics`` is the dict written to ``metrics.json``.
+    ``extra_logs`` (``{name: {key: array}}``, empty by default) are written
+    next to ``log.npz`` as ``name.npz`` (e.g. a calibration phase before ``t = 0``).
 
     With online identification also ``id_stiffness`` (N/m), ``id_surface_offset``
     (m, from the believed plane), ``id_exponent``, ``id_damping`` (N s/m),
@@ -415,6 +447,7 @@ class Result:
         self.config = config
         self.window = (float(window[0]), float(window[1]))
         extra = dict(extra)  # the caller's dict stays as it was
+        self.extra_logs: dict[str, dict] = {}
         for k, val in log.items():
             setattr(self, k, val)
         self.metrics = {
@@ -487,6 +520,8 @@ class Result:
         metrics = self.to_dict()
         with staging(out) as stage:
             self.to_npz(stage / "log.npz")
+            for log_name, arrays in self.extra_logs.items():
+                np.savez_compressed(stage / f"{log_name}.npz", **arrays)
             if figures:
                 figs = self.plot()
                 save_figures(figs, stage, formats=formats)
@@ -574,6 +609,8 @@ def plan_plant_step(robot, plane, contact, task, config, q0, *, plant=None) -> S
     if config.substeps == "auto":
         limit = 2.0 if config.integrator == "semi-implicit-euler" else 2.0 * math.sqrt(2.0)
         h_acc = 0.3 / limit * h_max  # omega h <= 0.3 for an undamped contact
+        if getattr(plant, "friction", None) is not None:  # resolve the friction's decay
+            h_acc = min(h_acc, 1.0 / max(plant.friction_rate(np.asarray(q0, dtype=float)), 1e-12))
         sub = max(1, math.ceil(dt / h_acc - 1e-9)) if math.isfinite(h_acc) else 1
     else:
         sub = int(config.substeps)
@@ -602,6 +639,8 @@ def simulate(
     name: str = "run",
     window: tuple[float, float] | None = None,
     progress: bool = False,
+    plant_model=None,
+    friction=None,
 ) -> Result:
     """Run the closed loop and return the :class:`Result`.
 
@@ -616,6 +655,9 @@ def simulate(
         v0: Initial velocity (nv, rad/s or m/s); default zero.
         window: Metrics window ``(t0, t1)``; default ``[T/2, T]``.
         progress: Show a tqdm bar on a terminal for runs over about a second.
+        plant_model, friction: The simulated arm when it is not ``robot.model``
+            (see :class:`Plant`); the controller never sees them. Auto substeps
+            also resolve the friction's fastest decay (``h rate <= 1``).
 
     Raises:
         UnstableStep: The plant step cannot be stable for this contact.
@@ -629,7 +671,9 @@ def simulate(
             f"control_rate {config.control_rate} Hz"
         )
     q = np.asarray(q0, dtype=float).copy()
-    plant = make_plant(robot, plane, contact, config, controller.task, q)
+    plant = make_plant(
+        robot, plane, contact, config, controller.task, q, model=plant_model, friction=friction
+    )
     v = np.zeros(robot.nv) if v0 is None else np.asarray(v0, dtype=float).copy()
     sp = plan_plant_step(robot, plane, contact, controller.task, config, q, plant=plant)
     m_eff, sub, h = sp.m_eff, sp.substeps, sp.h
