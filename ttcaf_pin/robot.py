@@ -785,7 +785,7 @@ def load_robot(
         if getattr(loader, "free_flyer", False):
             # A desk arm that example-robot-data mounts on a free flyer (SO-100):
             # this library's arms are fixed to the world, so build it fixed.
-            model, vis, col = _build_from_urdf(urdf_path, pdirs)
+            model, vis, col, missing = _build_from_urdf(urdf_path, pdirs)
             posture = pin.neutral(model)
         else:
             wrapper = erd.load(what)
