@@ -39,6 +39,7 @@ ERRORS = [
     exceptions.SimulationDiverged(1.25, "the state became non-finite"),
     exceptions.InvalidSample("non-finite q"),
     exceptions.NotReady("step before reset"),
+    exceptions.ResourceLimit("the run needs 830 TiB"),
     ScenarioUnreachablePath("out of reach", key="task", file="b.toml"),
     ScenarioURDFError("bad mesh", key="robot.urdf", file="c.toml"),
 ]
