@@ -300,3 +300,13 @@ def test_compare_identified_rows():
     b = sc.replace(duration=0.01, **over).build()
     assert b["controller"].identifier.name == "auto"
     assert b["controller"].params()["identification"]["law"] == "loop"
+
+
+def test_shipped_scenario_files_are_valid():
+    files = sorted(FILES.glob("*.toml"))
+    assert len(files) >= 13
+    for f in files:
+        sc = Scenario.from_toml(f)
+        assert sc.identification_settings()["model"] in ("auto", "linear")
+        assert sc.estimator["type"] == "momentum"
+        assert Scenario.from_dict(sc.to_dict()).to_dict() == sc.to_dict()

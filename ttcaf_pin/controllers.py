@@ -699,13 +699,14 @@ class _IdentifiedLaw:
         self.task = ctrl.task
         self.n = ctrl.task.plane.normal
         self.corr = _NormalCorrection(ctrl.robot, ctrl.traj, self.n, ctrl.task.path)
-        self.mode = "position"
+        # the law is chosen at reset (it needs the start state); "loop" for TTC/TTCA/SPR
+        self.mode = "loop" if ctrl.force_loop is not None else ident.law
         self.force_gains: NormalForceGains | None = None
         self.replaces_rho = False
         self._fh = np.zeros(3)
 
     def params(self) -> dict:
-        out = {"model": self.ident.name, "law": self.mode, **self.ident.params()}
+        out = {"model": self.ident.name, **self.ident.params(), "law": self.mode}
         if self.force_gains is not None:
             g = self.force_gains
             out.update(
