@@ -468,13 +468,21 @@ class ContactIdentifier(ABC):
     # Logging: preallocated arrays, one row per sample.
     LOG_FIELDS = ("stiffness", "surface_offset", "exponent", "damping", "residual", "trusted")
 
-    def recorder(self, n: int):
-        """``(arrays, record)``: ``record(k)`` stores :meth:`estimates` into row ``k``."""
+    def recorder(self, n: int, every: int = 10):
+        """``(arrays, record)``: ``record(k)`` stores :meth:`estimates` into row ``k``.
+
+        The estimates are evaluated every ``every`` samples and at the last one
+        (held in between): logging stays off the control's cost.
+        """
         arrays = {f"id_{k}": np.full(n, np.nan) for k in self.LOG_FIELDS}
         arrays["id_trusted"] = np.zeros(n, dtype=bool)
+        last = {}
 
         def record(k: int) -> None:
-            for key, val in self.estimates().items():
+            if k % every == 0 or k == n - 1 or not last:
+                last.clear()
+                last.update(self.estimates())
+            for key, val in last.items():
                 arrays[f"id_{key}"][k] = val
 
         return arrays, record
@@ -745,7 +753,8 @@ class BasisIdentifier(ContactIdentifier):
         self.d_hi = max(self.d_hi, d)
         self._check_trust(t)
         if self.trusted:
-            self._surface = self.surface(self.current)
+            s0 = self._surface if math.isfinite(self._surface) else None
+            self._surface = self.surface(self.current, s0)
 
     # ------------------------------------------------------------ trust
     def _check_trust(self, t: float) -> None:
@@ -834,9 +843,10 @@ class BasisIdentifier(ContactIdentifier):
             k = self._beta * k + (1.0 - self._beta) * self._slope(self._previous, d)
         return min(max(k, lo * self.k_belief), hi * self.k_belief)
 
-    def surface(self, fit: _Fit) -> float:
-        """Penetration (m, believed plane) where the identified static law is zero."""
-        d = self.d_lo if math.isfinite(self.d_lo) else 0.0
+    def surface(self, fit: _Fit, d0: float | None = None) -> float:
+        """Penetration (m, believed plane) where the identified static law is zero
+        (Newton from ``d0``, default the lowest penetration of the data)."""
+        d = d0 if d0 is not None else (self.d_lo if math.isfinite(self.d_lo) else 0.0)
         for _ in range(20):
             k = self._slope(fit, d)
             if not k > 0:
