@@ -310,3 +310,22 @@ def test_shipped_scenario_files_are_valid():
         assert sc.identification_settings()["model"] in ("auto", "linear")
         assert sc.estimator["type"] == "momentum"
         assert Scenario.from_dict(sc.to_dict()).to_dict() == sc.to_dict()
+
+
+def test_identification_figure_panels():
+    from types import SimpleNamespace
+
+    from ttcaf_pin.plotting import identification_figure
+
+    n = 50
+    t = np.linspace(0.0, 1.0, n)
+    trusted = t > 0.4
+    r = SimpleNamespace(
+        t=t, name="x", controller="ttcaf", estimator="momentum", window=(0.5, 1.0),
+        id_stiffness=np.full(n, 86.9), id_surface_offset=np.zeros(n), id_exponent=np.ones(n),
+        id_damping=np.zeros(n), id_residual=np.full(n, 1e-3), id_trusted=trusted,
+        delta=np.full(n, 3e-3), delta_c=np.full(n, 3e-3),
+    )  # fmt: skip
+    fig = identification_figure(r)
+    assert len(fig.axes) == 6
+    assert "trusted from 0.41 s" in fig._suptitle.get_text()
