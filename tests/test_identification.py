@@ -164,6 +164,7 @@ def test_observer_constant_torque_closed_form():
         np.testing.assert_allclose(r, (1.0 - a**k) * tau_ext, rtol=1e-9, atol=1e-12)
 
 
+@pytest.mark.slow
 def test_matched_filter_matches_the_observer_in_closed_loop():
     """In a 2 s closed-loop run on the paper's spring, the observer's force equals the
     matched regressor times the true law, sample by sample (once contact is held)."""
