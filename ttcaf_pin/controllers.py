@@ -776,11 +776,11 @@ class _IdentifiedLaw:
             if (
                 ident.search_rate > 0.0
                 and not ident.contact
-                and getattr(ident, "_lost", 0) > self._lost_limit
+                and ident.lost_samples > self._lost_limit
                 and fd > 0.0
             ):
                 self.search += dt * ident.search_rate
-            elif ident.contact and self.search != self._moved and hasattr(ident, "move_prior"):
+            elif ident.contact and self.search != self._moved:
                 ident.move_prior(self.search)
                 self._moved = self.search
             target = d_nom + self.search

@@ -404,6 +404,12 @@ class ContactIdentifier(ABC):
         self.trusted = False
         self.t_trusted: float | None = None
         self.contact = False
+        #: Consecutive samples without contact (the controller's contact search reads it).
+        self.lost_samples = 0
+
+    def move_prior(self, shift: float) -> None:
+        """Move the prior's surface by ``shift`` m (what a contact search took); no-op here."""
+        return None
 
     def params(self) -> dict:
         return {
@@ -631,7 +637,7 @@ class BasisIdentifier(ContactIdentifier):
         #: ``(t, basis)`` each time a law took over (first trust, then a richer basis).
         self.switches: list[tuple[float, str]] = []
         self._held = 0  # consecutive samples in contact
-        self._lost = 0  # consecutive samples without contact
+        self.lost_samples = 0  # consecutive samples without contact
         self.contact = False
         self.trusted = False
         self.t_trusted = None
@@ -700,10 +706,10 @@ class BasisIdentifier(ContactIdentifier):
         self.contact = contact
         if contact:
             self._held += 1
-            self._lost = 0
+            self.lost_samples = 0
         else:
             self._held = 0
-            self._lost += 1
+            self.lost_samples += 1
         # Matched regressor (momentum) or the plain one.
         col = 0
         gn = None
