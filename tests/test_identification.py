@@ -164,6 +164,7 @@ def test_observer_constant_torque_closed_form():
         np.testing.assert_allclose(r, (1.0 - a**k) * tau_ext, rtol=1e-9, atol=1e-12)
 
 
+@pytest.mark.slow
 def test_matched_filter_matches_the_observer_in_closed_loop():
     """In a 2 s closed-loop run on the paper's spring, the observer's force equals the
     matched regressor times the true law, sample by sample (once contact is held)."""
@@ -300,3 +301,32 @@ def test_compare_identified_rows():
     b = sc.replace(duration=0.01, **over).build()
     assert b["controller"].identifier.name == "auto"
     assert b["controller"].params()["identification"]["law"] == "loop"
+
+
+def test_shipped_scenario_files_are_valid():
+    files = sorted(FILES.glob("*.toml"))
+    assert len(files) >= 13
+    for f in files:
+        sc = Scenario.from_toml(f)
+        assert sc.identification_settings()["model"] in ("auto", "linear")
+        assert sc.estimator["type"] == "momentum"
+        assert Scenario.from_dict(sc.to_dict()).to_dict() == sc.to_dict()
+
+
+def test_identification_figure_panels():
+    from types import SimpleNamespace
+
+    from ttcaf_pin.plotting import identification_figure
+
+    n = 50
+    t = np.linspace(0.0, 1.0, n)
+    trusted = t > 0.4
+    r = SimpleNamespace(
+        t=t, name="x", controller="ttcaf", estimator="momentum", window=(0.5, 1.0),
+        id_stiffness=np.full(n, 86.9), id_surface_offset=np.zeros(n), id_exponent=np.ones(n),
+        id_damping=np.zeros(n), id_residual=np.full(n, 1e-3), id_trusted=trusted,
+        delta=np.full(n, 3e-3), delta_c=np.full(n, 3e-3),
+    )  # fmt: skip
+    fig = identification_figure(r)
+    assert len(fig.axes) == 6
+    assert "trusted from 0.41 s" in fig._suptitle.get_text()
