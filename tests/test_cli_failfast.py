@@ -260,10 +260,14 @@ def test_compare_records_a_diverged_row_and_goes_on(tmp_path, capsys):
     )
     assert code == 0, err
     line = first_line(err)
-    assert line.startswith("warning: 4 of 7 rows failed"), line
+    from ttcaf_pin.compare import COMPARE_ROWS
+
+    looped = [r for r in COMPARE_ROWS if r in ("ttc", "ttca", "spr", "ttcaf-fb", "ttca+id")]
+    assert line.startswith(f"warning: {len(looped)} of {len(COMPARE_ROWS)} rows failed"), line
     assert "ttc: simulation diverged at t = " in line
     data = json.loads((out / "compare.json").read_text())
-    assert list(data) == ["ttcaf", "ttc", "ttca", "spr", "no-force", "sensor", "ttcaf-fb"]
+    assert list(data) == list(COMPARE_ROWS)
+    assert all(data[r]["status"] == "diverged" for r in looped)
     assert data["ttc"]["status"] == "diverged" and data["ttc"]["diverged_at"] > 0
     assert "force_error_peak_pct" in data["ttcaf"] and "force_error_peak_pct" in data["sensor"]
     assert "diverged at t = " in (out / "compare.md").read_text()
