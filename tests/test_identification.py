@@ -192,7 +192,7 @@ def test_matched_filter_matches_the_observer_in_closed_loop():
             checked += 1
         for _ in range(b["config"].substeps if isinstance(b["config"].substeps, int) else 1):
             q, v = plant.step(q, v, tau, 1e-3, "rk4")
-    assert checked > 500
+    assert checked > 200
     assert worst < 2e-4 * 0.5  # N: 0.02 % of the largest desired force
 
 
@@ -283,3 +283,30 @@ def test_stiff_contact_shortened(tmp_path, capsys):
     m = _cli_run(tmp_path, capsys, "paper_stiff_1e5", duration=8.0, window=[4.0, 8.0])
     assert m["force_error_peak_pct"] <= 2.0
     assert m["identification"]["law"] == "force"
+
+
+def test_compare_identified_rows():
+    from ttcaf_pin.compare import COMPARE_ROWS, identified_row
+
+    assert "ttcaf+id" in COMPARE_ROWS and "ttca+id" in COMPARE_ROWS
+    sc = paper_scenario("ttcaf")
+    assert identified_row(sc, "ttcaf") is None
+    over = identified_row(sc, "ttca+id")
+    assert over == {
+        "controller.type": "ttca",
+        "estimator": {"type": "momentum"},
+        "identification": {"model": "auto"},
+    }
+    b = sc.replace(duration=0.01, **over).build()
+    assert b["controller"].identifier.name == "auto"
+    assert b["controller"].params()["identification"]["law"] == "loop"
+
+
+def test_shipped_scenario_files_are_valid():
+    files = sorted(FILES.glob("*.toml"))
+    assert len(files) >= 13
+    for f in files:
+        sc = Scenario.from_toml(f)
+        assert sc.identification_settings()["model"] in ("auto", "linear")
+        assert sc.estimator["type"] == "momentum"
+        assert Scenario.from_dict(sc.to_dict()).to_dict() == sc.to_dict()

@@ -332,8 +332,8 @@ class Controller:
         """One control period: torque (nv) to hold until the next sample.
 
         ``f_measured`` is the sensed contact force (3, world, N), used by
-        estimators that need a measurement (``sensor``). The returned array is
-        owned by the controller and overwritten by the next call.
+        estimators that need a measurement (``sensor``). The returned array is a
+        new array at every call (also kept as ``tau`` and ``tau_prev``).
         """
         robot = self.robot
         k = int(t * self._rate + 0.5)
@@ -715,13 +715,14 @@ class _IdentifiedLaw:
         self.task = ctrl.task
         self.n = ctrl.task.plane.normal
         self.corr = _NormalCorrection(ctrl.robot, ctrl.traj, self.n, ctrl.task.path)
-        self.mode = "position"
+        # the law is chosen at reset (it needs the start state); "loop" for TTC/TTCA/SPR
+        self.mode = "loop" if ctrl.force_loop is not None else ident.law
         self.force_gains: NormalForceGains | None = None
         self.replaces_rho = False
         self._fh = np.zeros(3)
 
     def params(self) -> dict:
-        out = {"model": self.ident.name, "law": self.mode, **self.ident.params()}
+        out = {"model": self.ident.name, **self.ident.params(), "law": self.mode}
         if self.force_gains is not None:
             g = self.force_gains
             out.update(
@@ -754,7 +755,9 @@ class _IdentifiedLaw:
         self._obs_gain = getattr(est, "gain", None) if est.name == "momentum" else None
         if est.name == "sensor":
             self._obs_gain = 0.5 / ctrl.dt
-        if mode == "auto":
+        if ctrl.force_loop is not None:
+            mode = "loop"  # TTC / TTCA / SPR: the identified law sets c0 only
+        elif mode == "auto":
             _, _, s = normal_axis(ctrl.robot, q, self.n, ctrl.gains.K, ctrl.gains.Lambda)
             mode = "force" if k_b > 10.0 * s else "position"
         self.mode = mode
@@ -778,9 +781,13 @@ class _IdentifiedLaw:
         d_nom, dd_nom, ddd_nom = task.penetration(t)
         tc = ident.time_constant
         if ident.trusted:
+            # F(target) = f_d: target' = f_d' / F', target'' = (f_d'' - F'' target'^2) / F'
             target = ident.inverse(fd, self.delta_c, self.delta_c_dot)
             kt = ident.slope(target)
-            rate_t, acc_t = fd_dot / kt, fd_dd / kt
+            h = 1e-3 * abs(target) + 1e-9
+            k2 = (ident.slope(target + h) - ident.slope(target - h)) / (2.0 * h)
+            rate_t = fd_dot / kt
+            acc_t = (fd_dd - k2 * rate_t * rate_t) / kt
         else:
             if (
                 ident.search_rate > 0.0
@@ -817,6 +824,11 @@ class _IdentifiedLaw:
             fd = self.task.force.value(t)
             g = self.force_gains
             sig = f_hat_n if self._obs_gain is not None else ident.y
+            if ident.trusted and ident.feedforward == "model":
+                # the identified law at the measured penetration: no observer lag
+                self.w += self.ctrl.dt / ident.time_constant * (1.0 - self.w)
+                f_model = max(ident.force(ident.d_meas, ident.v_meas), 0.0)
+                sig = self.w * f_model + (1.0 - self.w) * sig
             e = fd - sig
             f_n = fd + g.k_p * e + self.i_f
             self.i_f += self.ctrl.dt * g.k_i * e
@@ -824,7 +836,7 @@ class _IdentifiedLaw:
             np.multiply(n, f_hat_n - f_n, out=out)
             out += f_hat
             return out
-        if not ident.trusted or ident.feedforward == "estimator":
+        if not ident.trusted or ident.feedforward == "estimator" or self.mode == "loop":
             return f_hat
         self.w += self.ctrl.dt / ident.time_constant * (1.0 - self.w)
         f_model = max(ident.force(ident.d_meas, ident.v_meas), 0.0)

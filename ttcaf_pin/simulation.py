@@ -146,6 +146,10 @@ class Plant:
 
     def step(self, q, v, tau, h: float, integrator: str):
         """Advance ``(q, v)`` by ``h`` seconds under constant ``tau``."""
+        if integrator not in INTEGRATORS:
+            raise ConfigurationError(
+                f"unknown integrator {integrator!r}; valid: {', '.join(INTEGRATORS)}"
+            )
         if integrator == "rk4":
             acc, plain, hh = self.acceleration, self._plain, 0.5 * h
             a1 = acc(q, v, tau)
@@ -172,10 +176,6 @@ class Plant:
             a2 += v
             q_new = q + v2 if plain else pin.integrate(self.model, q, v2)
             return q_new, a2
-        if integrator != "semi-implicit-euler":
-            raise ConfigurationError(
-                f"unknown integrator {integrator!r}; valid: {', '.join(INTEGRATORS)}"
-            )
         a = self.acceleration(q, v, tau)
         v_new = v + h * a
         q_new = q + h * v_new if self._plain else pin.integrate(self.model, q, h * v_new)
@@ -241,6 +241,9 @@ def identification_metrics(controller, id_log: dict) -> dict:
         val = id_log[f"id_{k}"][-1]
         out[k] = bool(val) if k == "trusted" else float(val)
     out["time_trusted"] = None if ident.t_trusted is None else float(ident.t_trusted)
+    switches = getattr(ident, "switches", None)
+    if switches:
+        out["switches"] = [[t, basis] for t, basis in switches]
     return out
 
 
@@ -281,6 +284,7 @@ class Result:
         self.config = config
         self.window = (float(window[0]), float(window[1]))
         self.extra_logs: dict[str, dict] = {}
+        extra = dict(extra)  # the caller's dict stays as it was
         for k, val in log.items():
             setattr(self, k, val)
         self.metrics = {
