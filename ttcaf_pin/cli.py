@@ -1,4 +1,4 @@
-"""Command line: ``ttcaf-pin robots | frames | paper | run | compare | sweep``.
+"""Command line: ``ttcaf-pin robots | frames | paper | run | check | compare | sweep``.
 
 Exit codes (SPEC section 9): 0 success; 2 bad input, with one ``error: ...``
 line on stderr and no traceback; 3 a simulation diverged (with its time).
@@ -129,6 +129,22 @@ def _print_summary(args, result, paper_key=None) -> None:
     )
 
 
+def _print_warnings(result) -> None:
+    for w in result.metrics.get("warnings", []):
+        print(f"warning: {w}", file=sys.stderr, flush=True)
+
+
+def cmd_check(args) -> int:
+    from .scenario import load_scenario
+
+    sc = load_scenario(args.scenario)
+    report = sc.check_built(sc.build())
+    print(report.format(), flush=True)
+    for w in report.warnings:
+        print(f"warning: {w}", file=sys.stderr, flush=True)
+    return 0
+
+
 def cmd_paper(args) -> int:
     from .scenario import paper_scenario
 
@@ -144,6 +160,7 @@ def cmd_paper(args) -> int:
     result = sc.run(progress=not args.quiet)
     info = _save_result(result, out, args)
     _print_summary(args, result)
+    _print_warnings(result)
     _report_files(args, out, info)
     return 0
 
@@ -162,6 +179,7 @@ def cmd_run(args) -> int:
     result = sc.run(progress=not args.quiet)
     info = _save_result(result, out, args)
     _print_summary(args, result)
+    _print_warnings(result)
     _report_files(args, out, info)
     return 0
 
@@ -230,6 +248,14 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("scenario", help="scenario .toml")
     outputs(s, "ttcaf-out/run")
     s.set_defaults(func=cmd_run)
+
+    s = sub.add_parser(
+        "check",
+        help="check a scenario without simulating it: start pose, reach and joint-limit "
+        "margins, tuned gains, plant step, stability of the sampled loop",
+    )
+    s.add_argument("scenario", help="scenario .toml (or 'paper')")
+    s.set_defaults(func=cmd_check)
 
     s = sub.add_parser("compare", help="every controller on one scenario (paper by default)")
     s.add_argument("scenario", nargs="?", default=None, help="scenario .toml (default: paper)")

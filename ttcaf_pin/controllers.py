@@ -26,17 +26,19 @@ once, then :meth:`Controller.step` once per control period.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import ClassVar
 
 import numpy as np
 
-from .estimators import ForceEstimator, make_estimator
+from .estimators import ForceEstimator, TaskHints, make_estimator
 from .exceptions import ConfigurationError, UnknownName
 from .reference import JointTrajectory, TaskReference
-from .robot import Robot
+from .robot import BUNDLED_ROBOTS, Robot
 
 __all__ = [
+    "KAPPA_T",
+    "LAM_RATIO",
     "Gains",
     "ForceLoop",
     "Controller",
@@ -73,6 +75,12 @@ def _is_diag(a: np.ndarray) -> bool:
     return bool(np.count_nonzero(a - np.diag(np.diag(a))) == 0)
 
 
+#: Default ``kappa T`` of :meth:`Gains.default_for` (dimensionless).
+KAPPA_T = 0.1
+#: Default ``lam / kappa`` of :meth:`Gains.default_for` (dimensionless).
+LAM_RATIO = 1.0
+
+
 @dataclass
 class Gains:
     """Gains of the inner tracking law and of the ``rho r`` term.
@@ -87,6 +95,11 @@ class Gains:
         rho_bound_force_error: Also bound ``||rho r||`` by ``||J^T (f_d - f_hat)||``,
             the torque of the force error the term is meant to dominate.
         rho_r_min: ``rho r`` is switched off for ``||r|| <`` this (rad/s).
+        rho_gain_max: Bound on the scalar ``|rho|`` (N m s/rad); ``inf``: none
+            (the paper's). A negative ``rho`` removes damping along ``r``: with
+            ``|rho| <= rho_gain_max < lambda_min(K)`` the sum ``K + rho I`` stays
+            positive definite, so the term can never turn the inner loop unstable
+            (on arms with light wrists ``rho_max`` alone cannot ensure that).
     """
 
     K: np.ndarray
@@ -97,6 +110,7 @@ class Gains:
     rho_max: float = 1.0
     rho_r_min: float = 1e-6
     rho_bound_force_error: bool = True
+    rho_gain_max: float = math.inf
 
     @classmethod
     def paper(cls, **overrides) -> Gains:
@@ -106,24 +120,51 @@ class Gains:
         return cls.make(2, **base)
 
     @classmethod
-    def default_for(cls, robot: Robot, q, *, kappa: float = 50.0, lam: float = 10.0, **overrides):
-        """Default gains for any arm, scaled by its inertia at ``q``.
+    def default_for(
+        cls,
+        robot: Robot,
+        q,
+        *,
+        kappa: float | None = None,
+        lam: float | None = None,
+        dt: float = 1e-3,
+        **overrides,
+    ):
+        """Default gains for any arm, scaled by its inertia at ``q`` and by the control period.
 
         ``K = kappa M(q)`` (``kappa`` 1/s: the rate at which ``r`` decays,
         ``M r' = -K r``, the same in every direction at ``q``; a *diagonal*
         ``kappa diag(M)`` is not enough on arms with strongly coupled light
         wrists, where ``M^-1 K`` then has eigenvalues far above ``kappa`` and the
         1 kHz loop goes unstable), ``Lambda = lam I`` (1/s), ``K_Delta = I``.
-        ``rho_max`` is 1 % of the smallest effort limit (1 N m if unlimited).
+        Defaults (``docs/tuning.md``): ``kappa = KAPPA_T / dt`` (``kappa T = 0.1``:
+        100 1/s at 1 kHz, a tenth of the sampling rate, far inside the sampled
+        inner loop's limit ``kappa T < 2``) and ``lam = LAM_RATIO * kappa`` (``= kappa``:
+        ``e`` and ``r`` decay at the same rate). Along the contact normal the inner
+        law is a spring ``kappa lam Lambda_c`` (N/m) in parallel with the contact:
+        every error of the force estimate moves the contact force by
+        ``k / (kappa lam Lambda_c)`` times itself, so a stiff inner loop is what
+        makes a sensorless estimate usable on a light arm.
+        ``rho_max`` is 1 % of the smallest effort limit (1 N m if unlimited) and
+        ``rho_gain_max = lambda_min(K) / 2``: the ``rho r`` term removes at most
+        half of the damping ``K`` in any direction (without that bound it spun
+        the xarm7's last joint, inertia 1e-4 kg m^2, past 30 rad/s in 0.4 s).
         """
+        if not (math.isfinite(dt) and dt > 0):
+            raise ConfigurationError(f"control period dt must be > 0 s, got {dt!r}")
+        kappa = KAPPA_T / dt if kappa is None else kappa
+        lam = LAM_RATIO * kappa if lam is None else lam
         M = robot.compute(q, np.zeros(robot.nv)).M
         eff = robot.effort_limit[np.isfinite(robot.effort_limit)]
+        K = kappa * 0.5 * (M + M.T)
         base = dict(
-            K=kappa * 0.5 * (M + M.T),
+            K=K,
             Lambda=lam * np.eye(robot.nv),
             K_delta=np.eye(3),
             rho_max=0.01 * float(eff.min()) if eff.size else 1.0,
         )
+        if "K" not in overrides:
+            base["rho_gain_max"] = 0.5 * float(np.linalg.eigvalsh(K).min())
         base.update(overrides)
         return cls.make(robot.nv, **base)
 
@@ -132,7 +173,7 @@ class Gains:
         kw["K"] = _matrix(kw["K"], nv, "gain K")
         kw["Lambda"] = _matrix(kw["Lambda"], nv, "gain Lambda")
         kw["K_delta"] = _matrix(kw.get("K_delta", np.eye(3)), 3, "gain K_delta")
-        for k in ("W", "rho_max", "rho_r_min"):
+        for k in ("W", "rho_max", "rho_r_min", "rho_gain_max"):
             if k in kw and not (math.isfinite(kw[k]) and kw[k] >= 0):
                 raise ConfigurationError(f"gain {k} must be finite and >= 0, got {kw[k]!r}")
         return cls(**kw)
@@ -231,7 +272,10 @@ class Controller:
             estimator = make_estimator(estimator or self.default_estimator)
         self.estimator = estimator
         if gains is None:
-            gains = Gains.default_for(robot, trajectory.q[0])
+            if robot.name in BUNDLED_ROBOTS:  # the paper's arm: the paper's gains
+                gains = Gains.paper()
+            else:
+                gains = Gains.default_for(robot, trajectory.q[0], dt=trajectory.dt)
         self.gains = gains
         loop = loop or self.default_loop
         k_f = self.default_k_f if k_f is None else k_f
@@ -282,6 +326,8 @@ class Controller:
         }
         if self.rho_term and g.rho:
             out.update(rho_max=g.rho_max, W=g.W)
+            if math.isfinite(g.rho_gain_max):
+                out.update(rho_gain_max=g.rho_gain_max)
         if self.force_loop is not None:
             fl = self.force_loop
             out.update(loop=fl.kind, k_f=fl.k_f, c0=fl.c0)
@@ -289,11 +335,83 @@ class Controller:
                 out.update(gamma=fl.gamma, c_hat0=fl.c_hat0)
         return out
 
+    def get_state(self) -> np.ndarray:
+        """What the controller carries between samples, flattened: the last torque
+        (nv), the outer loop's ``(delta_c, c_hat, f_n)`` when there is one, then the
+        estimator's :meth:`~ttcaf_pin.estimators.ForceEstimator.get_state`. The
+        ``rho r`` term's previous force error is not included (a linearisation
+        is done with ``rho`` off: it is a saturated, bounded torque)."""
+        parts = [self.tau_prev.copy()]
+        if self.force_loop is not None:
+            fl = self.force_loop
+            f_n = self._loop_f_n if self._loop_f_n is not None else math.nan
+            parts.append(np.array([fl.delta_c, fl.c_hat, f_n]))
+        parts.append(self.estimator.get_state())
+        return np.concatenate(parts)
+
+    def set_state(self, x) -> None:
+        """Restore a state of :meth:`get_state` (after :meth:`reset`)."""
+        x = np.asarray(x, dtype=float)
+        nv = self.robot.nv
+        self.tau_prev = x[:nv].copy()
+        i = nv
+        if self.force_loop is not None:
+            fl = self.force_loop
+            fl.delta_c, fl.c_hat = float(x[i]), float(x[i + 1])
+            self._loop_f_n = None if math.isnan(x[i + 2]) else float(x[i + 2])
+            i += 3
+        self.estimator.set_state(x[i:])
+
+    def tuning(self) -> dict:
+        """What the tuning rules used and gave, after :meth:`reset` (for ``metrics.json``)."""
+        h = getattr(self, "last_hints", None)
+        out = {}
+        if h is not None:
+            out.update(
+                contact_inertia_kg=h.contact_inertia,
+                loop_rate_kappa_c=h.loop_rate,
+                lam_c=h.lam,
+                believed_stiffness=h.stiffness,
+                believed_damping=h.damping,
+                control_period_s=self.dt,
+            )
+        out["controller"] = self.params()
+        out["estimator"] = self.estimator.tuned()
+        return out
+
+    def hints(self, q) -> TaskHints:
+        """The task's hints plus what the tuning rules need from the arm and this law.
+
+        At ``q``: ``contact_inertia = Lambda_c = 1 / (n^T J M^-1 J^T n)`` (kg),
+        ``loop_rate = kappa_c = n^T J M^-1 K w`` and ``lam = n^T J Lambda w`` with
+        ``w = Lambda_c M^-1 J^T n`` (the joint motion of a unit normal force), i.e.
+        ``kappa`` and ``lam`` for ``K = kappa M`` and ``Lambda = lam I``; the believed
+        stiffness and damping at the deepest reference penetration.
+        """
+        hints = self.task.hints(len(self.traj) * self.dt)
+        robot, n = self.robot, self.task.plane.normal
+        M = robot.compute(q, np.zeros(robot.nv)).M
+        Jn = robot.terms.J.T @ n
+        w = np.linalg.solve(M, Jn)
+        den = float(Jn @ w)
+        b = self.task.belief
+        extra = {
+            "stiffness": max(0.0, b.stiffness(hints.delta_max)),
+            "damping": max(0.0, b.damping(hints.delta_max)),
+        }
+        if den > 1e-12:
+            w /= den
+            extra.update(
+                contact_inertia=1.0 / den,
+                loop_rate=max(0.0, float(Jn @ np.linalg.solve(M, self._K @ w))),
+                lam=max(0.0, float(Jn @ (self._lam @ w))),
+            )
+        return replace(hints, **extra)
+
     def reset(self, t0: float, q, v) -> None:
         """Prepare for a run starting at ``t0`` from the measured ``(q, v)``."""
-        self.estimator.reset(
-            self.robot, self.task.plane, self.dt, q, v, self.task.hints(len(self.traj) * self.dt)
-        )
+        self.last_hints = self.hints(q)
+        self.estimator.reset(self.robot, self.task.plane, self.dt, q, v, self.last_hints)
         self.tau_prev[:] = 0.0
         self._dfd_prev = None
         if self.force_loop is not None:
@@ -393,6 +511,8 @@ class Controller:
         scale = num / rr
         if mag > bound:
             scale *= bound / mag
+        if abs(scale) > g.rho_gain_max:
+            scale = math.copysign(g.rho_gain_max, scale)
         return scale
 
     def _shifted_reference(self, t, terms, q_d, v_d):

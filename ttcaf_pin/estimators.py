@@ -67,15 +67,40 @@ class TaskHints:
         delta_dot_max: Largest ``|reference penetration rate|`` (m/s).
         speed_max: Largest tangential speed of the reference path (m/s);
             0 when unknown (used only by a tangential fuzzy estimate).
+        stiffness: Believed contact stiffness ``d f_n / d delta`` at ``delta_max`` (N/m).
+        damping: Believed contact damping ``d f_n / d delta_dot`` there (N s/m).
+        contact_inertia: Operational-space inertia of the arm along the normal at the
+            start, ``Lambda_c = 1 / (n^T J M^-1 J^T n)`` (kg).
+        loop_rate: Rate at which the inner law damps a contact-space speed error
+            along the normal, ``kappa_c = Lambda_c n^T J M^-1 K M^-1 J^T n`` (1/s;
+            ``kappa`` for ``K = kappa M``).
+        lam: The inner law's ``Lambda`` along the normal (1/s).
+
+    The last five are 0 when unknown; a controller fills them in at reset.
     """
 
     f_max: float
     delta_max: float
     delta_dot_max: float
     speed_max: float = 0.0
+    stiffness: float = 0.0
+    damping: float = 0.0
+    contact_inertia: float = 0.0
+    loop_rate: float = 0.0
+    lam: float = 0.0
 
     def __post_init__(self):
-        for name in ("f_max", "delta_max", "delta_dot_max", "speed_max"):
+        for name in (
+            "f_max",
+            "delta_max",
+            "delta_dot_max",
+            "speed_max",
+            "stiffness",
+            "damping",
+            "contact_inertia",
+            "loop_rate",
+            "lam",
+        ):
             val = getattr(self, name)
             try:
                 x = float(val)
@@ -182,6 +207,29 @@ class ForceEstimator(ABC):
         """Constructor arguments (``make_estimator(e.name, **e.params())`` rebuilds it)."""
         return {}
 
+    def get_state(self) -> np.ndarray:
+        """The internal state carried from one sample to the next, as a flat copy.
+
+        Together with :meth:`set_state` this lets a caller evaluate the sampled
+        loop's one-period map (``ttcaf_pin.check`` linearises it by finite
+        differences). Stateless estimators return an empty array; a user
+        estimator with memory should override both.
+        """
+        return np.zeros(0)
+
+    def set_state(self, x) -> None:
+        """Restore a state returned by :meth:`get_state` (after :meth:`reset`)."""
+        if np.asarray(x).size:
+            raise ConfigurationError(
+                f"{type(self).__name__} keeps no state between samples; got {np.asarray(x).size} "
+                "values (override get_state and set_state in an estimator with memory)"
+            )
+
+    def tuned(self) -> dict:
+        """The values actually used after :meth:`reset`, with the quantities they
+        were derived from (what ``metrics.json`` reports as ``tuning``)."""
+        return {}
+
     def __repr__(self) -> str:
         args = ", ".join(f"{k}={v!r}" for k, v in self.params().items())
         return f"{type(self).__name__}({args})"
@@ -222,6 +270,8 @@ def available_estimators() -> list[str]:
 # ---------------------------------------------------------------------- fuzzy
 #: The paper's adaptation gain over its environment stiffness (1000 / 86.9 N/m).
 PAPER_GAIN_RATIO = 1000.0 / 86.9
+#: Default dimensionless adaptation rate of :class:`FuzzyEstimator` (see its ``adaptation``).
+DEFAULT_ADAPTATION = 0.25
 
 
 @register_estimator
@@ -245,14 +295,33 @@ class FuzzyEstimator(ForceEstimator):
     (projected onto ``bounds`` when given).
 
     Layout: when ``delta_max`` / ``v_max`` are not given they come from the
-    task hints at :meth:`reset`: ``delta_max = 2 * hints.delta_max`` (so the
-    reference penetration spans the lower half of the sets) and
-    ``v_max = max(1.5 * hints.delta_dot_max, delta_max / (1 s))`` (the floor
-    keeps a usable rate range for a constant desired force, where the
+    task hints at :meth:`reset`: ``delta_max = delta_range * hints.delta_max``
+    (``delta_range = 2``: the reference penetration spans the lower half of the
+    sets) and ``v_max = max(rate_range * hints.delta_dot_max, lam * delta_max)``
+    (``rate_range = 1.5``; the floor, the rate at which the inner law closes a
+    penetration error of the whole range, ``lam = hints.lam`` or 1/s when
+    unknown, keeps a usable rate range for a constant desired force, where the
     reference rate is 0). A zero ``hints.delta_max`` (no force asked) falls
     back to ``delta_max = 1 mm``. For the paper preset that gives 11.5 mm and
     21.7 mm/s. The tangential speed range is ``vt_max`` or
     ``max(1.5 * hints.speed_max, 0.1 m/s)``.
+
+    Adaptation gain, when ``gain`` is not given (``docs/tuning.md``): the
+    adaptation raises ``f_hat`` by ``gain |zeta|^2`` per metre of contact-space
+    error, and the inner law turns a force error into such an error through
+    the arm's inertia along the normal ``Lambda_c`` and its damping rate
+    ``kappa_c``; the loop this closes is sampled, so its rate
+    ``gain |zeta|^2 / (Lambda_c kappa_c)`` must stay a fraction of the sampling
+    rate ``1 / T``. Hence
+
+        gain = adaptation * kappa_c * Lambda_c / (z_max * T)
+
+    with ``z_max`` the largest ``|zeta(x)|^2`` of the layout (at a rule centre)
+    and the dimensionless ``adaptation`` (default 0.25; the loop goes unstable
+    near 1.5, ``ttcaf_pin.check`` measures it). ``Lambda_c``, ``kappa_c`` come
+    from the hints a controller fills in at reset; without them (an estimator
+    used on its own) the gain is ``gain_ratio`` times the believed secant
+    stiffness ``hints.f_max / hints.delta_max``.
 
     What it needs: the plane geometry (its inputs), ``J`` and the
     controller's ``r``; the adaptation only converges where the controller
@@ -262,11 +331,13 @@ class FuzzyEstimator(ForceEstimator):
     Args:
         gain: Adaptation gain ``K_phi^-1`` (> 0), N/m (consequents in N grow at
             ``gain`` times the contact-space speed ``B^T J r`` in m/s); 1000 in the
-            paper. Default ``None``: ``gain_ratio`` times the believed contact
-            stiffness (the secant ``hints.f_max / hints.delta_max``), which is
-            exactly the paper's 1000 on its 86.9 N/m beam and keeps the same
-            dimensionless ratio on other environments.
-        gain_ratio: The paper's ``1000 / 86.9`` (dimensionless), used when ``gain`` is None.
+            paper. Default ``None``: derived (see above).
+        adaptation: Dimensionless adaptation rate of the rule above (> 0).
+        gain_ratio: When given, ``gain = gain_ratio * hints.f_max / hints.delta_max``
+            (dimensionless; the paper's ratio is ``1000 / 86.9``), the rule of
+            earlier versions. Default ``None``.
+        delta_range: ``delta_max`` over the deepest reference penetration (> 0).
+        rate_range: ``v_max`` over the largest reference penetration rate (> 0).
         delta_max: Upper end of the penetration sets (m); default from hints.
         v_max: Half range of the penetration-rate sets (m/s); default from hints.
         width_delta: ``sigma / spacing`` of the penetration sets.
@@ -296,7 +367,10 @@ class FuzzyEstimator(ForceEstimator):
     def __init__(
         self,
         gain: float | None = None,
-        gain_ratio: float = PAPER_GAIN_RATIO,
+        adaptation: float = DEFAULT_ADAPTATION,
+        gain_ratio: float | None = None,
+        delta_range: float = 2.0,
+        rate_range: float = 1.5,
         delta_max: float | None = None,
         v_max: float | None = None,
         width_delta: float = 0.6,
@@ -310,7 +384,10 @@ class FuzzyEstimator(ForceEstimator):
         super().__init__()
         own = "fuzzy estimator"
         self.gain = None if gain is None else _positive(own, "gain", gain)
-        self.gain_ratio = _positive(own, "gain_ratio", gain_ratio)
+        self.adaptation = _positive(own, "adaptation", adaptation)
+        self.gain_ratio = None if gain_ratio is None else _positive(own, "gain_ratio", gain_ratio)
+        self.delta_range = _positive(own, "delta_range", delta_range)
+        self.rate_range = _positive(own, "rate_range", rate_range)
         self.delta_max = None if delta_max is None else _positive(own, "delta_max", delta_max)
         self.v_max = None if v_max is None else _positive(own, "v_max", v_max)
         self.width_delta = _positive(own, "width_delta", width_delta)
@@ -351,7 +428,7 @@ class FuzzyEstimator(ForceEstimator):
         if self.delta_max is not None:
             dmax = self.delta_max
         elif hints is not None:
-            dmax = 2.0 * hints.delta_max if hints.delta_max > 0.0 else 1e-3
+            dmax = self.delta_range * hints.delta_max if hints.delta_max > 0.0 else 1e-3
         else:
             raise ConfigurationError(
                 f"{own}: give delta_max and v_max, or task hints to derive them from"
@@ -359,7 +436,8 @@ class FuzzyEstimator(ForceEstimator):
         if self.v_max is not None:
             vmax = self.v_max
         elif hints is not None:
-            vmax = max(1.5 * hints.delta_dot_max, dmax / 1.0)
+            lam = hints.lam if hints.lam > 0.0 else 1.0  # 1/s
+            vmax = max(self.rate_range * hints.delta_dot_max, lam * dmax)
         else:
             raise ConfigurationError(
                 f"{own}: give v_max (and delta_max), or task hints to derive them from"
@@ -403,14 +481,7 @@ class FuzzyEstimator(ForceEstimator):
         self._Jr = np.zeros(3)
         self._s = np.zeros(m)
         self._x = np.zeros(2)
-        gain = self.gain
-        if gain is None:
-            if hints is None or not (hints.f_max > 0 and hints.delta_max > 0):
-                raise ConfigurationError(
-                    f"{own}: give gain, or task hints with f_max > 0 and delta_max > 0 to "
-                    "derive it from the believed stiffness"
-                )
-            gain = self.gain_ratio * hints.f_max / hints.delta_max
+        gain, self._tuning = self._derive_gain(hints)
         resolved["gain"] = gain
         self._step = self.dt * gain
         sys_ = self.system
@@ -424,6 +495,48 @@ class FuzzyEstimator(ForceEstimator):
             big = max(abs(lo), abs(hi))
             self._lo = np.array([lo] + [-big] * (m - 1)).reshape(m, 1)
             self._hi = np.array([hi] + [big] * (m - 1)).reshape(m, 1)
+
+    def _derive_gain(self, hints) -> tuple[float, dict]:
+        """The adaptation gain (N/m) and how it was obtained (see the class doc)."""
+        own = "fuzzy estimator"
+        if self.gain is not None:
+            return self.gain, {"gain_rule": "given"}
+        if hints is None:
+            raise ConfigurationError(f"{own}: give gain, or task hints to derive it from")
+        sys_ = self.system
+        mid = [inp.centers[len(inp.centers) // 2] for inp in sys_.inputs]
+        z_max = float(np.sum(sys_.basis(np.array(mid)) ** 2))
+        if (
+            self.gain_ratio is None
+            and hints.contact_inertia > 0.0
+            and math.isfinite(hints.contact_inertia)
+            and hints.loop_rate > 0.0
+        ):
+            gain = self.adaptation * hints.loop_rate * hints.contact_inertia / (z_max * self.dt)
+            return gain, {
+                "gain_rule": "adaptation * kappa_c * Lambda_c / (z_max * T)",
+                "adaptation": self.adaptation,
+                "loop_rate_kappa_c": hints.loop_rate,
+                "contact_inertia_kg": hints.contact_inertia,
+                "z_max": z_max,
+                "period_s": self.dt,
+            }
+        if not (hints.f_max > 0 and hints.delta_max > 0):
+            raise ConfigurationError(
+                f"{own}: give gain, or task hints with f_max > 0 and delta_max > 0 to "
+                "derive it from the believed stiffness"
+            )
+        ratio = PAPER_GAIN_RATIO if self.gain_ratio is None else self.gain_ratio
+        return ratio * hints.f_max / hints.delta_max, {
+            "gain_rule": "gain_ratio * f_max / delta_max",
+            "gain_ratio": ratio,
+            "believed_secant_stiffness": hints.f_max / hints.delta_max,
+        }
+
+    def tuned(self) -> dict:
+        out = dict(getattr(self, "_tuning", {}))
+        out.update(self._resolved)
+        return out
 
     def update(self, t, terms, v, r, tau_prev, f_measured):
         plane = self.plane
@@ -473,10 +586,20 @@ class FuzzyEstimator(ForceEstimator):
             np.clip(self.phi, self._lo, self._hi, out=self.phi)
         return self.f_hat
 
+    def get_state(self) -> np.ndarray:
+        """The consequents ``phi``, flattened (N)."""
+        return self.phi.ravel().copy()
+
+    def set_state(self, x) -> None:
+        self.phi[...] = np.asarray(x, dtype=float).reshape(self.phi.shape)
+
     def params(self) -> dict:
         out = {
             "gain": self.gain,
+            "adaptation": self.adaptation,
             "gain_ratio": self.gain_ratio,
+            "delta_range": self.delta_range,
+            "rate_range": self.rate_range,
             "delta_max": self.delta_max,
             "v_max": self.v_max,
             "width_delta": self.width_delta,
@@ -518,8 +641,21 @@ class MomentumObserver(ForceEstimator):
     only the part of ``tau_ext`` in the range of ``J^T`` is observable as a
     force (a contact moment is not modelled).
 
+    Gain, when not given (``docs/tuning.md``): ``K_O = bandwidth / T`` with the
+    dimensionless ``bandwidth = K_O T = 0.5`` (the observer's discrete pole at
+    0.5: half-way between no update and the dead-beat estimate). Why so fast:
+    the estimate's lag ``e`` (N) is not seen by the contact, whose own stiffness
+    the feed-forward cancels, so it moves the contact point by
+    ``e / (kappa lam Lambda_c)`` (the inner law's stiffness along the normal) and
+    the force by ``k / (kappa lam Lambda_c)`` times ``e``: 20 times on a light
+    4-DOF arm on a 3000 N/m table. The lag of a first-order observer on a force
+    changing at ``fdot`` is ``fdot / K_O``, so ``K_O`` is set by the sampling, not
+    by the task; the sampled loop's stability with the arm and the contact is
+    then measured by ``ttcaf_pin.check`` before every run.
+
     Args:
-        gain: Observer gain ``K_O`` (> 0), 1/s.
+        gain: Observer gain ``K_O`` (> 0), 1/s; default ``bandwidth / T``.
+        bandwidth: ``K_O T`` when ``gain`` is not given (0 < bandwidth < 2).
         damping: ``lambda^2`` of the damped pseudo-inverse (>= 0), in units of
             ``J J^T`` (m^2 for revolute joints); small, it only regularises
             directions the arm cannot push in.
@@ -527,14 +663,23 @@ class MomentumObserver(ForceEstimator):
 
     name: ClassVar[str] = "momentum"
 
-    def __init__(self, gain: float = 100.0, damping: float = 1e-6):
+    def __init__(self, gain: float | None = None, bandwidth: float = 0.5, damping: float = 1e-6):
         super().__init__()
-        self.gain = _positive("momentum observer", "gain", gain)
-        self.damping = _nonnegative("momentum observer", "damping", damping)
+        own = "momentum observer"
+        self.gain_given = None if gain is None else _positive(own, "gain", gain)
+        self.gain = self.gain_given if gain is not None else math.nan
+        self.bandwidth = _positive(own, "bandwidth", bandwidth)
+        if not self.bandwidth < 2.0:
+            raise ConfigurationError(
+                f"{own}: bandwidth = K_O T must be < 2 for a stable observer, got {bandwidth!r}"
+            )
+        self.damping = _nonnegative(own, "damping", damping)
         self.residual = np.zeros(0)
 
     def reset(self, robot, plane, dt, q, v, hints=None) -> None:
         super().reset(robot, plane, dt, q, v, hints)
+        if self.gain_given is None:
+            self.gain = self.bandwidth / self.dt
         kt = self.gain * self.dt
         if not (0.0 < kt < 2.0):
             raise ConfigurationError(
@@ -583,8 +728,31 @@ class MomentumObserver(ForceEstimator):
         np.negative(self.f_hat, out=self.f_hat)
         return self.f_hat
 
+    def get_state(self) -> np.ndarray:
+        """``(p_hat_k, r_k, beta_k)`` (3 nv) after the last update."""
+        return np.concatenate([self._p_hat, self.residual, self._beta])
+
+    def set_state(self, x) -> None:
+        x = np.asarray(x, dtype=float)
+        nv = self.residual.size
+        self._p_hat[:] = x[:nv]
+        self.residual[:] = x[nv : 2 * nv]
+        self._beta[:] = x[2 * nv :]
+        self._first = False
+
     def params(self) -> dict:
-        return {"gain": self.gain, "damping": self.damping}
+        gain = self.gain if math.isfinite(self.gain) else None
+        return {"gain": gain, "bandwidth": self.bandwidth, "damping": self.damping}
+
+    def tuned(self) -> dict:
+        if self.gain_given is not None:
+            return {"gain": self.gain, "gain_rule": "given"}
+        return {
+            "gain": self.gain,
+            "gain_rule": "bandwidth / T",
+            "bandwidth": self.bandwidth,
+            "period_s": self.dt,
+        }
 
 
 # --------------------------------------------------------------------- sensor
@@ -665,6 +833,15 @@ class SensorEstimator(ForceEstimator):
             self.f_hat *= a
             self.f_hat += (1.0 - a) * u
         return self.f_hat
+
+    def get_state(self) -> np.ndarray:
+        """The filtered output ``f_hat`` (3) when a low-pass is on, else nothing."""
+        return self.f_hat.copy() if self._a > 0.0 else np.zeros(0)
+
+    def set_state(self, x) -> None:
+        if self._a > 0.0:
+            self.f_hat[:] = x
+            self._started = True
 
     def params(self) -> dict:
         return {

@@ -20,6 +20,7 @@ __all__ = [
     "UnknownName",
     "UnreachablePath",
     "UnstableStep",
+    "GainRefused",
     "SimulationDiverged",
 ]
 
@@ -104,6 +105,18 @@ class UnreachablePath(ConfigurationError):
 
 class UnstableStep(ConfigurationError):
     """The plant step is too large for the contact stiffness to be integrated stably."""
+
+
+class GainRefused(ConfigurationError):
+    """The sampled closed loop is unstable with a gain the scenario sets.
+
+    Attributes:
+        gain: The dotted key of the gain to lower (``"estimator.gain"``, ...).
+    """
+
+    def __init__(self, gain: str, message: str):
+        self.gain = gain
+        super().__init__(f"gain {gain} refused: {message}")
 
 
 class SimulationDiverged(TTCAFError):

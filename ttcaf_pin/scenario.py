@@ -77,6 +77,7 @@ frequency = 1.0
 type = "ttcaf"
 [estimator]
 type = "fuzzy"
+gain = 1000.0
 """
 
 # ----------------------------------------------------------------- schema
@@ -140,6 +141,7 @@ SCHEMA: dict[str, dict[str, tuple]] = {
         "rho_max": (_NUM, False, _NONNEG),
         "rho_r_min": (_NUM, False, _NONNEG),
         "rho_bound_force_error": (_BOOL, False, None),
+        "rho_gain_max": (_NUM, False, _NONNEG),
         "W": (_NUM, False, _NONNEG),
         "k_f": (_NUM, False, _POS),
         "gamma": (_NUM, False, _POS),
@@ -519,22 +521,44 @@ class Scenario:
         for k in ("K", "Lambda", "K_delta"):
             if k in c:
                 over[k] = c[k] if len(c[k]) > 1 else c[k][0]
-        for k in ("rho", "rho_max", "rho_r_min", "W", "rho_bound_force_error"):
+        for k in ("rho", "rho_max", "rho_r_min", "W", "rho_bound_force_error", "rho_gain_max"):
             if k in c:
                 over[k] = c[k]
         scale = {k: c[k] for k in ("kappa", "lam") if k in c}
         try:
             if robot.name in BUNDLED_ROBOTS and not scale:
                 return Gains.paper(**over)
-            return Gains.default_for(robot, q0, **scale, **over)
+            dt = 1.0 / self.simulation.get("control_rate", 1000.0)
+            return Gains.default_for(robot, q0, dt=dt, **scale, **over)
         except ConfigurationError as exc:
             raise self._err(str(exc), "controller") from None
 
-    def run(self, *, progress: bool = False):
-        """Build and simulate; returns a :class:`~ttcaf_pin.simulation.Result`."""
+    def user_gains(self) -> set[str]:
+        """Dotted keys of the gains this scenario sets (the check refuses, never lowers, them)."""
+        out = {f"estimator.{k}" for k in ("gain",) if k in self.estimator}
+        out |= {f"controller.{k}" for k in ("K", "kappa") if k in self.controller}
+        return out
+
+    def check_built(self, built: dict, *, auto_lower: bool = True):
+        """The pre-run check of :mod:`ttcaf_pin.check` on objects of :meth:`build`."""
+        from .check import check_built
+
+        return check_built(built, self.duration, user_set=self.user_gains(), auto_lower=auto_lower)
+
+    def run(self, *, progress: bool = False, check: bool = True):
+        """Build, check (:mod:`ttcaf_pin.check`, unless ``check=False``) and simulate.
+
+        Returns a :class:`~ttcaf_pin.simulation.Result`; what the check found is in
+        ``metrics["check"]`` and its warnings (a lowered default gain) in
+        ``metrics["warnings"]``.
+
+        Raises:
+            GainRefused: The sampled loop is unstable with a gain the file sets.
+        """
         b = self.build()
+        report = self.check_built(b) if check else None
         window = tuple(self.window) if self.window else None
-        return simulate(
+        result = simulate(
             b["robot"],
             b["plane"],
             b["contact"],
@@ -545,6 +569,11 @@ class Scenario:
             window=window,
             progress=progress,
         )
+        if report is not None:
+            result.metrics["check"] = report.to_dict()
+            warns = result.metrics.setdefault("warnings", [])
+            warns[:0] = report.warnings  # before the run's own
+        return result
 
 
 def read_toml(path, what: str = "scenario") -> dict:
@@ -592,6 +621,15 @@ def paper_scenario(controller: str = "ttcaf", force_frequency: float = 1.0, **do
     d["task"]["force"]["frequency"] = float(force_frequency)
     for k, v in dotted.items():
         set_dotted(d, k, v)
+    # The paper's adaptation gain (1000 N/m) belongs to the fuzzy estimator, whichever
+    # controller uses it; other estimators keep their own defaults.
+    cls = CONTROLLERS.get(controller)
+    etype = d["estimator"].get("type") or (cls.default_estimator if cls else None)
+    if "estimator.gain" not in dotted:
+        if etype == "fuzzy":
+            d["estimator"].setdefault("gain", 1000.0)
+        else:
+            d["estimator"].pop("gain", None)
     return Scenario.from_dict(d, file=None)
 
 

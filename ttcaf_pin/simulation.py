@@ -28,7 +28,18 @@ from .controllers import Controller
 from .exceptions import ConfigurationError, SimulationDiverged, UnstableStep
 from .robot import Robot
 
-__all__ = ["SimulationConfig", "Plant", "Result", "simulate", "compute_metrics", "INTEGRATORS"]
+__all__ = [
+    "SimulationConfig",
+    "Plant",
+    "Result",
+    "simulate",
+    "compute_metrics",
+    "plant_step",
+    "tracking_warnings",
+    "WARN_PEAK_PCT",
+    "WARN_ESTIMATE_PCT",
+    "INTEGRATORS",
+]
 
 INTEGRATORS = ("rk4", "semi-implicit-euler")
 
@@ -167,6 +178,28 @@ class Plant:
         n = self.plane.normal
         w = float(n @ J @ Minv @ J.T @ n)
         return 1.0 / w if w > 0 else math.inf
+
+
+def plant_step(plant: Plant, contact: ContactModel, hints, config: SimulationConfig, q) -> dict:
+    """The plant step a run uses: ``{"substeps", "step", "max_step", "m_eff", "probe"}``.
+
+    ``max_step`` (s) is the largest stable step of ``config.integrator`` on the
+    contact linearised at twice the deepest reference penetration (``probe``, m,
+    margin for overshoot) with the effective mass ``m_eff`` (kg) at ``q``;
+    ``substeps="auto"`` takes the fewest steps per control period with
+    ``omega h <= 0.3`` (a tenth of the RK4 limit).
+    """
+    dt = config.dt
+    m_eff = plant.effective_mass(q)
+    d_probe = max(hints.delta_max * 2.0, 1e-6)
+    h_max = contact.max_stable_step(m_eff, d_probe, config.integrator)
+    if config.substeps == "auto":
+        limit = 2.0 if config.integrator == "semi-implicit-euler" else 2.0 * math.sqrt(2.0)
+        h_acc = 0.3 / limit * h_max  # omega h <= 0.3 for an undamped contact
+        sub = max(1, math.ceil(dt / h_acc - 1e-9)) if math.isfinite(h_acc) else 1
+    else:
+        sub = int(config.substeps)
+    return {"substeps": sub, "step": dt / sub, "max_step": h_max, "m_eff": m_eff, "probe": d_probe}
 
 
 def compute_metrics(t, f_n, f_d_n, f, f_hat, p, p_ref, window) -> dict:
@@ -382,18 +415,9 @@ def simulate(
     q = np.asarray(q0, dtype=float).copy()
     v = np.zeros(robot.nv) if v0 is None else np.asarray(v0, dtype=float).copy()
     hints = controller.task.hints(T)
-    m_eff = plant.effective_mass(q)
-    # The stiffest point the task is expected to reach: twice the deepest
-    # reference penetration (margin for overshoot).
-    d_probe = max(hints.delta_max * 2.0, 1e-6)
-    h_max = contact.max_stable_step(m_eff, d_probe, config.integrator)
-    if config.substeps == "auto":
-        limit = 2.0 if config.integrator == "semi-implicit-euler" else 2.0 * math.sqrt(2.0)
-        h_acc = 0.3 / limit * h_max  # omega h <= 0.3 for an undamped contact
-        sub = max(1, math.ceil(dt / h_acc - 1e-9)) if math.isfinite(h_acc) else 1
-    else:
-        sub = int(config.substeps)
-    h = dt / sub
+    ps = plant_step(plant, contact, hints, config, q)
+    m_eff, d_probe, h_max = ps["m_eff"], ps["probe"], ps["max_step"]
+    sub, h = ps["substeps"], ps["step"]
     if config.check_step:
         if h > h_max:
             need = math.ceil(dt / (0.9 * h_max))
@@ -511,8 +535,9 @@ def simulate(
         "contact_params": contact.params(),
         "controller_params": controller.params(),
         "estimator_params": controller.estimator.params(),
+        "tuning": controller.tuning(),
     }
-    return Result(
+    result = Result(
         name,
         robot,
         plane,
@@ -523,3 +548,48 @@ def simulate(
         window,
         extra,
     )
+    result.metrics.setdefault("warnings", []).extend(tracking_warnings(result))
+    return result
+
+
+#: A run whose peak force error (over the metrics window) exceeds this is reported (%).
+WARN_PEAK_PCT = 5.0
+#: ... and one whose RMS estimate error exceeds this share of the largest desired force (%).
+WARN_ESTIMATE_PCT = 10.0
+
+
+def tracking_warnings(result: Result) -> list[str]:
+    """Warnings of a finished run that does not do what was asked (exit code stays 0).
+
+    A peak force error above :data:`WARN_PEAK_PCT`; an estimate whose RMS
+    distance to the plant's force exceeds :data:`WARN_ESTIMATE_PCT` of the
+    largest desired force (both over the metrics window; sensor-free
+    estimators only); a saturated arm (any sample, whole run).
+    """
+    m = result.metrics
+    out = []
+    peak = m["force_error_peak_pct"]
+    t0, t1 = result.window
+    if not math.isfinite(peak) or peak > WARN_PEAK_PCT:
+        out.append(
+            f"the run does not track: peak force error {peak:.3g} % over [{t0:g}, {t1:g}] s "
+            f"(above {WARN_PEAK_PCT:g} %)"
+        )
+    sel = (result.t >= t0 - 1e-12) & (result.t <= t1 + 1e-12)
+    fd_max = float(np.max(np.abs(result.f_d_n[sel]))) if sel.any() else 0.0
+    est = m["force_estimate_rms_error"]
+    if (
+        result.estimator not in ("none", "sensor")
+        and fd_max > 0
+        and (not math.isfinite(est) or est > WARN_ESTIMATE_PCT / 100.0 * fd_max)
+    ):
+        out.append(
+            f"the force estimate is far from the plant's force: RMS error {est:.3g} N "
+            f"({100.0 * est / fd_max:.3g} % of the largest desired force {fd_max:.3g} N)"
+        )
+    n_sat = m["saturated_samples"]
+    if n_sat:
+        out.append(
+            f"the arm saturated: {n_sat} of {len(result.t)} samples hit a joint effort limit"
+        )
+    return out

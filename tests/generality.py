@@ -1,0 +1,163 @@
+"""Contact cases generated from each arm's own kinematics (the generality grid of issue 12).
+
+For an arm, its reference posture puts the contact frame at ``p0``; three planes
+through ``p0`` are generated from the horizontal direction ``u`` from the base
+(first joint) to ``p0``:
+
+* ``wall``: outward normal ``-u`` (facing the robot), path vertical;
+* ``table``: normal ``+z``, path horizontal, across ``u``;
+* ``tilted``: normal ``(-u + z) / sqrt(2)`` (45 degrees), path up the slope.
+
+A path direction the arm cannot move along (the planar arm across its plane)
+is replaced by the plane's other tangent. The path length is a fifth of the
+horizontal reach ``|p0 - base|`` (capped at 0.2 m); the desired force is
+``f_max (0.7 + 0.3 sin(pi t))`` with ``f_max`` a tenth of what the weakest joint
+can push along the normal at ``p0`` (capped at 10 N); each contact law is sized
+from ``f_max`` (5 mm of penetration at ``f_max``) and from the arm's effective
+mass along the normal (the Kelvin-Voigt damping is 0.3 of critical). The cases
+are deterministic: nothing is random.
+
+Shared by ``tests/test_generality.py`` and ``benchmarks/generality_table.py``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+ARMS = ("planar-2link", "ur3", "ur5", "ur10", "panda", "kinova", "xarm7", "z1", "so100")
+PLANES = ("wall", "table", "tilted")
+CONTACTS = ("spring", "kelvin-voigt", "hunt-crossley")
+ESTIMATORS = ("fuzzy", "momentum")
+DURATION = 10.0
+DEPTH = 5e-3  # m of penetration at the largest desired force
+
+
+def _unit(x):
+    x = np.asarray(x, dtype=float)
+    return x / np.linalg.norm(x)
+
+
+def arm_geometry(robot) -> dict:
+    """``p0`` (contact point at the posture), the base point and the horizontal ``u``."""
+    import pinocchio as pin
+
+    q = robot.posture
+    p0 = robot.frame_position(q)
+    data = robot.model.createData()
+    pin.forwardKinematics(robot.model, data, q)
+    base = data.oMi[1].translation.copy()
+    d = p0 - base
+    d[2] = 0.0
+    if np.linalg.norm(d) < 1e-6:
+        d = np.array([1.0, 0.0, 0.0])
+    return {"p0": p0, "base": base, "u": _unit(d), "reach": float(np.linalg.norm(p0 - base))}
+
+
+def plane_of(kind: str, u) -> tuple[np.ndarray, list[np.ndarray]]:
+    """Outward normal and the preferred path directions (first choice first)."""
+    z = np.array([0.0, 0.0, 1.0])
+    across = _unit(np.cross(z, u))
+    if kind == "wall":
+        n = -u
+        return n, [z, across]
+    if kind == "table":
+        return z, [across, u]
+    if kind == "tilted":
+        n = _unit(-u + z)
+        up = _unit(np.cross(across, n))
+        return n, [up, across]
+    raise ValueError(kind)
+
+
+def case(arm: str, plane: str, contact: str, estimator: str, robot=None) -> dict:
+    """The scenario dict (TOML layout) of one grid cell."""
+    from ttcaf_pin.robot import load_robot
+
+    robot = robot or load_robot(arm)
+    g = arm_geometry(robot)
+    p0 = g["p0"]
+    n, dirs = plane_of(plane, g["u"])
+    J = robot.frame_jacobian(robot.posture)
+    Jp = np.linalg.pinv(J, rcond=1e-8)
+
+    def movable(t):
+        return float(np.linalg.norm(J @ (Jp @ t)))
+
+    t = max(dirs, key=lambda d: movable(d) > 0.99)  # first direction the arm can move along
+    if movable(t) < 0.99:
+        t = dirs[0]
+    length = min(0.2, 0.2 * g["reach"])
+    start = p0 - 0.5 * length * t
+    end = p0 + 0.5 * length * t
+    # the force the weakest joint allows along the normal, at p0
+    lever = np.abs(J.T @ n)
+    eff = robot.effort_limit
+    ok = (lever > 1e-6) & np.isfinite(eff)
+    f_cap = float(np.min(eff[ok] / lever[ok])) if ok.any() else 100.0
+    f_max = min(10.0, 0.1 * f_cap)
+    f_max = float(f"{f_max:.2g}")
+    Minv = np.linalg.inv(robot.compute(robot.posture, np.zeros(robot.nv)).M)
+    m_eff = 1.0 / float(n @ J @ Minv @ J.T @ n)
+    env: dict = {"model": contact}
+    k_lin = f_max / DEPTH
+    if contact == "spring":
+        env["stiffness"] = float(f"{k_lin:.3g}")
+    elif contact == "kelvin-voigt":
+        env["stiffness"] = float(f"{k_lin:.3g}")
+        env["damping"] = float(f"{0.6 * math.sqrt(k_lin * m_eff):.3g}")
+    else:
+        env["stiffness"] = float(f"{f_max / DEPTH**1.5:.3g}")
+        env["damping"] = 0.3
+        env["exponent"] = 1.5
+    return {
+        "name": f"{arm}-{plane}-{contact}-{estimator}",
+        "duration": DURATION,
+        "robot": {"model": arm},
+        "surface": {"point": [float(x) for x in p0], "normal": [float(x) for x in n]},
+        "environment": env,
+        "task": {
+            "start": [float(x) for x in start],
+            "end": [float(x) for x in end],
+            "period": DURATION,
+            "force": {"offset": 0.7 * f_max, "amplitude": 0.3 * f_max, "frequency": 0.5},
+        },
+        "controller": {"type": "ttcaf"},
+        "estimator": {"type": estimator},
+    }
+
+
+def grid(arms=ARMS):
+    """Every (arm, plane, contact, estimator) cell, in a fixed order."""
+    for arm in arms:
+        for plane in PLANES:
+            for contact in CONTACTS:
+                for est in ESTIMATORS:
+                    yield arm, plane, contact, est
+
+
+def representative(arms=ARMS):
+    """One cell per (arm, estimator): plane and contact rotate with the arm's index,
+    so that across the arms every plane meets every contact law with both estimators."""
+    for i, arm in enumerate(arms):
+        for j, est in enumerate(ESTIMATORS):
+            yield arm, PLANES[(i + j) % 3], CONTACTS[(i + 2 * j) % 3], est
+
+
+def run_case(d: dict, duration: float | None = None) -> dict:
+    """Run one scenario dict; returns its metrics (``diverged`` set on a divergence)."""
+    from ttcaf_pin.exceptions import SimulationDiverged
+    from ttcaf_pin.scenario import Scenario
+
+    d = dict(d)
+    if duration is not None:
+        d["duration"] = duration
+    sc = Scenario.from_dict(d)
+    try:
+        res = sc.run()
+    except SimulationDiverged as exc:
+        return {"name": d["name"], "diverged": exc.time, "force_error_peak_pct": math.inf}
+    m = dict(res.metrics)
+    m["diverged"] = None
+    return m

@@ -1,0 +1,519 @@
+"""Before a run: is the sampled closed loop stable, and is the task inside the arm?
+
+:func:`check_built` looks at a built scenario (``Scenario.build()``) without
+simulating it:
+
+* the **start pose** of the contact frame, the **reach margin** (smallest
+  singular value of the contact Jacobian along the reference, m/rad: 0 at a
+  singularity) and the **joint-limit margin** (closest approach of the
+  reference to a joint limit, rad or m, with the joint and the time);
+* the **tuned gains** (controller and estimator, with what they were derived
+  from) and the **plant step** (the chosen step, the largest stable one);
+* the **loop stability margin**: at a few points along the path the sampled
+  closed loop (controller with its estimator, zero-order hold, plant and the
+  true contact, integrated exactly as the simulation does) is linearised
+  around the contact operating point by central finite differences of its
+  one-period map ``x_k -> x_{k+1}``, with ``x = (q, v, controller state,
+  estimator state)``; the largest eigenvalue modulus of that map must be
+  below 1.
+
+Operating point at sample ``k``: the arm on its reference ``(q_d, v_d)`` (so
+the penetration is the reference penetration), the estimator converged (the
+fuzzy consequents hold the believed force law at the rule centres, the
+momentum observer holds the true external torque, a sensor the true force),
+the last torque the one the law gives there. The ``rho r`` term is left out: it
+is a saturated (bounded) torque, switched off near ``r = 0``, so it has no
+linearisation there. Eigenvalues within ``1e-6`` of exactly 1 are *neutral*
+modes (for the fuzzy estimator the consequent combinations that the current
+input does not fire: they neither move nor act) and are reported apart.
+
+When the loop is unstable the check names the gain to lower: with the
+estimate frozen at the true force the loop is the inner tracking law alone;
+if that is stable the estimator's gain is the culprit (``estimator.gain``),
+else the inner gain (``controller.kappa``, or ``controller.K`` when the file
+sets ``K``). A gain that was a default is halved until the loop is stable
+(at most 8 times) and the run goes on with a warning; a gain the file set is
+refused with :class:`~ttcaf_pin.exceptions.GainRefused`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .controllers import Controller, ForceLoop, Gains, make_controller
+from .estimators import (
+    ForceEstimator,
+    FuzzyEstimator,
+    MomentumObserver,
+    SensorEstimator,
+    make_estimator,
+)
+from .exceptions import GainRefused
+from .simulation import Plant, plant_step
+
+__all__ = [
+    "LoopPoint",
+    "CheckReport",
+    "contact_inertia",
+    "loop_spectrum",
+    "check_built",
+    "NEUTRAL_TOL",
+    "AMPLIFICATION_WARN",
+]
+
+#: Eigenvalues closer than this to exactly 1 are neutral modes (not counted).
+NEUTRAL_TOL = 1e-6
+#: ``check`` warns when the contact is this many times stiffer than the inner law.
+AMPLIFICATION_WARN = 10.0
+_MAX_HALVINGS = 8
+
+
+def contact_inertia(robot, q, normal) -> float:
+    """Operational-space inertia along the normal, ``Lambda_c = 1 / (n^T J M^-1 J^T n)`` (kg).
+
+    ``J`` is the linear contact Jacobian (world axes) at ``q``; ``inf`` when the
+    arm cannot move along ``n`` at ``q``.
+    """
+    M = robot.compute(q, np.zeros(robot.nv)).M
+    J = robot.terms.J
+    n = np.asarray(normal, dtype=float)
+    Jn = J.T @ n
+    w = float(Jn @ np.linalg.solve(0.5 * (M + M.T), Jn))
+    return 1.0 / w if w > 1e-12 else math.inf
+
+
+@dataclass
+class LoopPoint:
+    """The linearised sampled loop at one time of the path.
+
+    Attributes:
+        t: Time (s).
+        radius: Largest eigenvalue modulus of the one-period map, neutral modes excluded.
+        inner_radius: The same with the estimate frozen (inner law alone), or ``None``.
+        neutral: Number of neutral modes (eigenvalue 1 within :data:`NEUTRAL_TOL`).
+        states: Size of the linearised state.
+    """
+
+    t: float
+    radius: float
+    inner_radius: float | None
+    neutral: int
+    states: int
+
+    @property
+    def stable(self) -> bool:
+        return self.radius < 1.0
+
+
+@dataclass
+class CheckReport:
+    """What :func:`check_built` found (see the module docstring)."""
+
+    start_position: list
+    start_rotation: list
+    reach_margin: float
+    reach_margin_t: float
+    limit_margin: float
+    limit_margin_joint: str
+    limit_margin_t: float
+    plant_step: float
+    plant_step_max: float
+    substeps: int
+    contact_inertia: float
+    gains: dict
+    points: list = field(default_factory=list)
+    lowered: dict = field(default_factory=dict)
+    warnings: list = field(default_factory=list)
+    amplification: float = math.nan
+
+    @property
+    def radius(self) -> float:
+        return max(p.radius for p in self.points) if self.points else math.nan
+
+    @property
+    def stable(self) -> bool:
+        return all(p.stable for p in self.points)
+
+    def to_dict(self) -> dict:
+        return {
+            "loop_radius": self.radius,
+            "loop_points": [
+                {"t": p.t, "radius": p.radius, "inner_radius": p.inner_radius, "neutral": p.neutral}
+                for p in self.points
+            ],
+            "start_position": self.start_position,
+            "reach_margin": self.reach_margin,
+            "limit_margin": self.limit_margin,
+            "limit_margin_joint": self.limit_margin_joint,
+            "plant_step_s": self.plant_step,
+            "plant_step_max_s": self.plant_step_max,
+            "contact_inertia_kg": self.contact_inertia,
+            "amplification": self.amplification,
+            "lowered": dict(self.lowered),
+        }
+
+    def format(self) -> str:
+        """The human-readable report ``ttcaf-pin check`` prints."""
+        p = np.round(self.start_position, 4).tolist()
+        R = np.asarray(self.start_rotation)
+        lines = [
+            f"start pose of the contact frame: position {p} m, approach axis (z) "
+            f"{np.round(R[:, 2], 3).tolist()}",
+            f"reach margin: smallest singular value of J along the path "
+            f"{self.reach_margin:.3g} m/rad (at t = {self.reach_margin_t:.2f} s)",
+            f"joint-limit margin: {self.limit_margin:.3g} (joint {self.limit_margin_joint!r} "
+            f"at t = {self.limit_margin_t:.2f} s)",
+            f"contact inertia along the normal: {self.contact_inertia:.3g} kg; estimate error "
+            f"to force error: x {self.amplification:.3g} (believed stiffness over the inner "
+            "law's along the normal)",
+            f"plant step: {self.plant_step:.3g} s ({self.substeps} per control period); "
+            f"largest stable step {self.plant_step_max:.3g} s",
+            "tuned gains:",
+        ]
+        for k, v in self.gains.items():
+            lines.append(f"  {k} = {_short(v)}")
+        for pt in self.points:
+            inner = "" if pt.inner_radius is None else f", inner law alone {pt.inner_radius:.6f}"
+            lines.append(
+                f"loop at t = {pt.t:.2f} s: largest eigenvalue modulus {pt.radius:.6f}"
+                f"{inner} ({pt.states} states, {pt.neutral} neutral)"
+            )
+        for k, (old, new) in self.lowered.items():
+            lines.append(f"lowered default {k} from {old:.4g} to {new:.4g}")
+        verdict = "stable" if self.stable else "UNSTABLE"
+        lines.append(f"sampled loop: {verdict}, largest eigenvalue modulus {self.radius:.6f}")
+        return "\n".join(lines)
+
+
+def _short(v):
+    if isinstance(v, float):
+        return f"{v:.4g}"
+    if isinstance(v, list | tuple) and len(v) > 8:
+        return "[" + ", ".join(_short(x) for x in v[:8]) + ", ...]"
+    if isinstance(v, list | tuple):
+        return "[" + ", ".join(str(_short(x)) for x in v) + "]"
+    return v
+
+
+# --------------------------------------------------------------- one period
+class _Held(ForceEstimator):
+    """A frozen estimate (the inner law alone, with the force compensated exactly)."""
+
+    name = "held"
+
+    def __init__(self, f):
+        super().__init__()
+        self._f = np.array(f, dtype=float)
+
+    def reset(self, robot, plane, dt, q, v, hints=None) -> None:
+        super().reset(robot, plane, dt, q, v, hints)
+        self.f_hat[:] = self._f
+
+    def update(self, t, terms, v, r, tau_prev, f_measured):
+        self.f_hat[:] = self._f
+        return self.f_hat
+
+
+def _set_operating_state(ctrl: Controller, plant: Plant, t: float, q, v, f) -> None:
+    """Controller and estimator state of the converged loop at ``(t, q, v)``."""
+    robot, est = ctrl.robot, ctrl.estimator
+    ctrl.reset(0.0, q, v)
+    terms = robot.compute(q, v)
+    if isinstance(est, FuzzyEstimator):
+        belief = ctrl.task.belief
+        sys_ = est.system
+        cd = sys_.inputs[0].centers
+        cv = sys_.inputs[1].centers
+        phi = np.array([[belief.normal_force(a, b) if a > 0 else 0.0 for b in cv] for a in cd])
+        x = est.get_state()
+        x[: phi.size] = phi.ravel()
+        est.set_state(x)
+    elif isinstance(est, MomentumObserver):
+        tau_ext = -(robot.terms.J.T @ f)
+        beta = terms.h - terms.Mdot @ v
+        Mv = terms.M @ v
+        est.set_state(np.concatenate([Mv - tau_ext / est.gain, tau_ext, beta]))
+    elif isinstance(est, SensorEstimator):
+        est.set_state(f)
+    # the torque the law applies on the reference with the force compensated
+    terms = robot.compute(q, v)
+    k = int(round(t / ctrl.dt))
+    tau = terms.M @ ctrl.traj.a[k] + terms.h + f @ terms.J
+    x = ctrl.get_state()
+    x[: robot.nv] = tau
+    ctrl.set_state(x)
+
+
+def _one_period(ctrl, plant, t, q, v, s, sub, h, integ, out_q0):
+    """``x_{k+1}`` from ``x_k = (q, v, s)``; returns ``(dq from out_q0, v, s)`` flattened."""
+    robot = ctrl.robot
+    ctrl.set_state(s)
+    f, _, _, _ = plant.contact_force(q, v)
+    tau = ctrl.step(t, q, v, f).copy()
+    lim = robot.effort_limit
+    np.clip(tau, -lim, lim, out=tau)
+    for _ in range(sub):
+        q, v = plant.step(q, v, tau, h, integ)
+    return np.concatenate([robot.difference(out_q0, q), v, ctrl.get_state()])
+
+
+def loop_spectrum(ctrl: Controller, plant: Plant, t: float, sub: int, h: float, integ: str):
+    """Eigenvalues of the linearised one-period map at sample time ``t`` (see module doc).
+
+    The operating point is the reference ``(q_d(t), v_d(t))`` with the controller
+    and estimator set to their converged state. Returns ``(eigenvalues, n_states)``.
+    """
+    robot = ctrl.robot
+    k = int(round(t / ctrl.dt))
+    q0 = ctrl.traj.q[k].copy()
+    v0 = ctrl.traj.v[k].copy()
+    f0, _, _, _ = plant.contact_force(q0, v0)
+    _set_operating_state(ctrl, plant, t, q0, v0, f0)
+    s0 = ctrl.get_state()
+    nv = robot.nv
+    n = 2 * nv + s0.size
+    # the reference point of the output: the unperturbed successor
+    base_q = _step_q(ctrl, plant, t, q0, v0, s0, sub, h, integ)
+    A = np.zeros((n, n))
+    x_scale = np.concatenate(
+        [np.full(nv, 1e-6), np.full(nv, 1e-5), 1e-6 * np.maximum(1.0, np.abs(s0))]
+    )
+    for j in range(n):
+        eps = x_scale[j]
+        cols = []
+        for sgn in (1.0, -1.0):
+            dq = np.zeros(nv)
+            v = v0.copy()
+            s = s0.copy()
+            if j < nv:
+                dq[j] = sgn * eps
+            elif j < 2 * nv:
+                v[j - nv] += sgn * eps
+            else:
+                s[j - 2 * nv] += sgn * eps
+            q = robot.integrate(q0, dq)
+            cols.append(_one_period(ctrl, plant, t, q, v, s, sub, h, integ, base_q))
+        A[:, j] = (cols[0] - cols[1]) / (2.0 * eps)
+    return np.linalg.eigvals(A), n
+
+
+def _step_q(ctrl, plant, t, q, v, s, sub, h, integ):
+    ctrl.set_state(s)
+    f, _, _, _ = plant.contact_force(q, v)
+    tau = ctrl.step(t, q, v, f).copy()
+    np.clip(tau, -ctrl.robot.effort_limit, ctrl.robot.effort_limit, out=tau)
+    for _ in range(sub):
+        q, v = plant.step(q, v, tau, h, integ)
+    return q
+
+
+def _radius(eig) -> tuple[float, int]:
+    neutral = np.abs(eig - 1.0) < NEUTRAL_TOL
+    rest = np.abs(eig[~neutral])
+    return (float(rest.max()) if rest.size else 0.0), int(np.count_nonzero(neutral))
+
+
+# ------------------------------------------------------------------ rebuild
+def _with(ctrl: Controller, *, estimator: ForceEstimator | None = None, gains: Gains | None = None,
+          rho: bool | None = None) -> Controller:  # fmt: skip
+    """A new controller of the same kind on the same reference, with parts replaced."""
+    g = gains if gains is not None else ctrl.gains
+    if rho is not None:
+        g = Gains(**{**g.__dict__, "rho": rho})
+    if estimator is None:
+        e = ctrl.estimator
+        estimator = make_estimator(e.name, **e.params())
+    loop = None
+    if ctrl.force_loop is not None:
+        fl = ctrl.force_loop
+        loop = ForceLoop(fl.kind, fl.c0, fl.k_f, fl.gamma, fl.c_hat0)
+    return make_controller(
+        ctrl.name, ctrl.robot, ctrl.task, ctrl.traj, estimator=estimator, gains=g, force_loop=loop
+    )
+
+
+def _path_times(ctrl: Controller, duration: float) -> list[float]:
+    """A few sample times: 0, T/3, 2T/3 and the time of the largest desired force."""
+    T = duration
+    ts = np.linspace(0.0, T, 401)
+    fd = np.array([ctrl.task.force.value(t) for t in ts])
+    times = {0.0, T / 3.0, 2.0 * T / 3.0, float(ts[int(np.argmax(fd))])}
+    dt = ctrl.dt
+    return sorted({round(t / dt) * dt for t in times if t <= T})
+
+
+def _points(ctrl, plant, duration, sub, h, integ, inner: bool) -> list[LoopPoint]:
+    lin = _with(ctrl, rho=False)
+    out = []
+    for t in _path_times(ctrl, duration):
+        eig, n = loop_spectrum(lin, plant, t, sub, h, integ)
+        r, neutral = _radius(eig)
+        ri = None
+        if inner:
+            k = int(round(t / ctrl.dt))
+            f0, _, _, _ = plant.contact_force(ctrl.traj.q[k], ctrl.traj.v[k])
+            held = _with(lin, estimator=_Held(f0))
+            ri = _radius(loop_spectrum(held, plant, t, sub, h, integ)[0])[0]
+        out.append(LoopPoint(t=t, radius=r, inner_radius=ri, neutral=neutral, states=n))
+    return out
+
+
+# -------------------------------------------------------------------- check
+def _margins(robot, traj) -> dict:
+    nv = robot.nv
+    smin, smin_k = math.inf, 0
+    lim, lim_j, lim_k = math.inf, "", 0
+    step = max(1, len(traj) // 200)
+    for k in range(0, len(traj), step):
+        q = traj.q[k]
+        J = robot.frame_jacobian(q)
+        s = float(np.linalg.svd(J, compute_uv=False)[min(2, nv - 1) if nv >= 3 else -1])
+        if s < smin:
+            smin, smin_k = s, k
+        a = robot.angles_from_q(q)
+        m = np.minimum(a - robot.lower, robot.upper - a)
+        j = int(np.argmin(m))
+        if m[j] < lim:
+            lim, lim_j, lim_k = float(m[j]), robot.joint_names[j], k
+    return dict(
+        reach_margin=smin,
+        reach_margin_t=smin_k * traj.dt,
+        limit_margin=lim,
+        limit_margin_joint=lim_j,
+        limit_margin_t=lim_k * traj.dt,
+    )
+
+
+def _gain_table(ctrl: Controller) -> dict:
+    out = {f"controller.{k}": v for k, v in ctrl.params().items()}
+    tuned = ctrl.estimator.tuned()
+    for k, v in ctrl.estimator.params().items():
+        out[f"estimator.{k}"] = v
+    for k, v in tuned.items():
+        out[f"estimator.{k}"] = v
+    return out
+
+
+def check_built(
+    built: dict,
+    duration: float,
+    *,
+    user_set: set | frozenset = frozenset(),
+    auto_lower: bool = True,
+) -> CheckReport:
+    """Check a built scenario (the dict of ``Scenario.build()``); see the module doc.
+
+    Args:
+        built: ``robot``, ``plane``, ``contact``, ``controller``, ``config``, ``q0``.
+        duration: Length of the run (s): the points are taken along it.
+        user_set: Dotted keys the scenario file set (``"estimator.gain"``,
+            ``"controller.kappa"``, ``"controller.K"``): those are refused, not lowered.
+        auto_lower: Lower an unstable default gain (else refuse it too).
+
+    Returns:
+        The report; ``built["controller"]`` is replaced when a default was lowered.
+
+    Raises:
+        GainRefused: The loop is unstable and the gain to lower was set by the file
+            (or ``auto_lower`` is false); the message names it.
+    """
+    robot, ctrl, config = built["robot"], built["controller"], built["config"]
+    plant = Plant(robot, built["plane"], built["contact"])
+    hints = ctrl.task.hints(duration)
+    step = plant_step(plant, built["contact"], hints, config, built["q0"])
+    sub, h, integ = step["substeps"], step["step"], config.integrator
+    ctrl.reset(0.0, built["q0"], np.zeros(robot.nv))  # resolve the tuned values
+    pose = robot.frame_pose(built["q0"])
+    k_mid = len(ctrl.traj) // 2
+    report = CheckReport(
+        start_position=pose.translation.tolist(),
+        start_rotation=pose.rotation.tolist(),
+        plant_step=h,
+        plant_step_max=step["max_step"],
+        substeps=sub,
+        contact_inertia=contact_inertia(robot, ctrl.traj.q[k_mid], built["plane"].normal),
+        gains=_gain_table(ctrl),
+        **_margins(robot, ctrl.traj),
+    )
+    report.amplification = _amplification(ctrl)
+    if report.amplification > AMPLIFICATION_WARN:
+        report.warnings.append(
+            f"check: the contact (believed stiffness {ctrl.last_hints.stiffness:.3g} N/m) is "
+            f"{report.amplification:.3g} times stiffer than the inner law along the normal "
+            f"(kappa lam Lambda_c): any error of the force estimate reaches the contact force "
+            f"multiplied by that; raise controller.kappa / controller.lam or use a sensor"
+        )
+    report.points = _points(ctrl, plant, duration, sub, h, integ, inner=True)
+    if report.stable:
+        return report
+    inner_bad = any(p.inner_radius is not None and p.inner_radius >= 1.0 for p in report.points)
+    if inner_bad:
+        key = "controller.K" if "controller.K" in user_set else "controller.kappa"
+    else:
+        key = "estimator.gain"
+    why = (
+        f"the sampled closed loop is unstable (largest eigenvalue modulus "
+        f"{report.radius:.4f} >= 1 at t = "
+        f"{max(report.points, key=lambda p: p.radius).t:.2f} s)"
+    )
+    if key in user_set or not auto_lower or key == "controller.K":
+        raise GainRefused(key, f"{why}; lower {key}")
+
+    def halved(c):
+        if key == "estimator.gain":
+            e = c.estimator
+            params = {**e.params(), "gain": 0.5 * _current_gain(e)}
+            c = _with(c, estimator=make_estimator(e.name, **params))
+        else:
+            c = _with(c, gains=Gains(**{**c.gains.__dict__, "K": 0.5 * c.gains.K}))
+        c.reset(0.0, built["q0"], np.zeros(robot.nv))
+        return c
+
+    ctrl_new = ctrl
+    for _ in range(_MAX_HALVINGS):
+        ctrl_new = halved(ctrl_new)
+        pts = _points(ctrl_new, plant, duration, sub, h, integ, inner=False)
+        if all(p.stable for p in pts):
+            break
+    else:
+        raise GainRefused(key, f"{why}; halving the default {key} 8 times does not help: lower it")
+    ctrl_new = halved(ctrl_new)  # a factor 2 of margin
+    pts = _points(ctrl_new, plant, duration, sub, h, integ, inner=False)
+    first = (
+        _current_gain(ctrl.estimator)
+        if key == "estimator.gain"
+        else float(np.trace(ctrl.gains.K) / robot.nv)
+    )
+    now = (
+        _current_gain(ctrl_new.estimator)
+        if key == "estimator.gain"
+        else float(np.trace(ctrl_new.gains.K) / robot.nv)
+    )
+    report.lowered[key] = (first, now)
+    report.points = pts
+    report.gains = _gain_table(ctrl_new)
+    report.warnings.append(
+        f"check: {why} with the default {key} = {first:.4g}; lowered to {now:.4g} "
+        f"(largest eigenvalue modulus now {report.radius:.4f})"
+    )
+    built["controller"] = ctrl_new
+    return report
+
+
+def _amplification(ctrl: Controller) -> float:
+    """``A = k / (kappa_c lam_c Lambda_c)``: estimate error to force error (docs/tuning.md)."""
+    h = ctrl.last_hints
+    den = h.loop_rate * h.lam * h.contact_inertia
+    return h.stiffness / den if den > 0 and math.isfinite(den) else math.inf
+
+
+def _current_gain(e: ForceEstimator) -> float:
+    g = e.params().get("gain")
+    if g is None:
+        g = e.tuned().get("gain")
+    if g is None:
+        raise GainRefused("estimator.gain", f"estimator {e.name!r} has no gain to lower")
+    return float(g)
