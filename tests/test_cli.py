@@ -70,13 +70,15 @@ def free_arm_urdf(tmp_path) -> Path:
 
 
 def diverging_scenario(tmp_path) -> Path:
-    """K = 1e9 at 1 kHz on an arm without torque limits: unstable at once."""
+    """K = 1e9 at 1 kHz on an arm without torque limits: unstable at once (the
+    stability check, which would refuse K, is switched off)."""
     free_arm_urdf(tmp_path)
     return write(
         tmp_path,
         variant(
             ('model = "planar-2link"', 'urdf = "free.urdf"\ngravity = [0.0, 0.0, -9.8]'),
-            ('type = "ttcaf"', 'type = "ttcaf"\nK = [1e9, 1e9]'),
+            ("K = [100.0, 80.0]", "K = [1e9, 1e9]"),
+            extra="[simulation]\ncheck = false\n",
         ),
         "diverge.toml",
     )

@@ -59,6 +59,7 @@ __all__ = [
     "CheckReport",
     "contact_inertia",
     "loop_spectrum",
+    "spectral_radius",
     "check_built",
     "NEUTRAL_TOL",
     "AMPLIFICATION_WARN",
@@ -310,7 +311,8 @@ def _step_q(ctrl, plant, t, q, v, s, sub, h, integ):
     return q
 
 
-def _radius(eig) -> tuple[float, int]:
+def spectral_radius(eig) -> tuple[float, int]:
+    """``(largest modulus among non-neutral eigenvalues, number of neutral ones)``."""
     neutral = np.abs(eig - 1.0) < NEUTRAL_TOL
     rest = np.abs(eig[~neutral])
     return (float(rest.max()) if rest.size else 0.0), int(np.count_nonzero(neutral))
@@ -350,13 +352,13 @@ def _points(ctrl, plant, duration, sub, h, integ, inner: bool) -> list[LoopPoint
     out = []
     for t in _path_times(ctrl, duration):
         eig, n = loop_spectrum(lin, plant, t, sub, h, integ)
-        r, neutral = _radius(eig)
+        r, neutral = spectral_radius(eig)
         ri = None
         if inner:
             k = int(round(t / ctrl.dt))
             f0, _, _, _ = plant.contact_force(ctrl.traj.q[k], ctrl.traj.v[k])
             held = _with(lin, estimator=_Held(f0))
-            ri = _radius(loop_spectrum(held, plant, t, sub, h, integ)[0])[0]
+            ri = spectral_radius(loop_spectrum(held, plant, t, sub, h, integ)[0])[0]
         out.append(LoopPoint(t=t, radius=r, inner_radius=ri, neutral=neutral, states=n))
     return out
 

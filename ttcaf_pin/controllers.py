@@ -34,7 +34,7 @@ import numpy as np
 from .estimators import ForceEstimator, TaskHints, make_estimator
 from .exceptions import ConfigurationError, UnknownName
 from .reference import JointTrajectory, TaskReference
-from .robot import BUNDLED_ROBOTS, Robot
+from .robot import Robot
 
 __all__ = [
     "KAPPA_T",
@@ -272,10 +272,7 @@ class Controller:
             estimator = make_estimator(estimator or self.default_estimator)
         self.estimator = estimator
         if gains is None:
-            if robot.name in BUNDLED_ROBOTS:  # the paper's arm: the paper's gains
-                gains = Gains.paper()
-            else:
-                gains = Gains.default_for(robot, trajectory.q[0], dt=trajectory.dt)
+            gains = Gains.default_for(robot, trajectory.q[0], dt=trajectory.dt)
         self.gains = gains
         loop = loop or self.default_loop
         k_f = self.default_k_f if k_f is None else k_f
@@ -321,7 +318,7 @@ class Controller:
         g = self.gains
         out = {
             "K": (np.diag(g.K) if _is_diag(g.K) else g.K).tolist(),
-            "Lambda": np.diag(g.Lambda).tolist(),
+            "Lambda": (np.diag(g.Lambda) if _is_diag(g.Lambda) else g.Lambda).tolist(),
             "rho": bool(self.rho_term and g.rho),
         }
         if self.rho_term and g.rho:

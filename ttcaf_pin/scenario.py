@@ -42,7 +42,7 @@ from .reference import (
     inverse_kinematics,
     plan_joint_reference,
 )
-from .robot import BUNDLED_ROBOTS, load_robot
+from .robot import load_robot
 from .simulation import INTEGRATORS, SimulationConfig, simulate
 
 try:  # Python >= 3.11
@@ -75,6 +75,9 @@ amplitude = 0.2
 frequency = 1.0
 [controller]
 type = "ttcaf"
+K = [100.0, 80.0]
+Lambda = [1.0, 1.0]
+rho_max = 1.0
 [estimator]
 type = "fuzzy"
 gain = 1000.0
@@ -157,6 +160,7 @@ SCHEMA: dict[str, dict[str, tuple]] = {
         "v_noise": (_NUM, False, _NONNEG),
         "max_speed": (_NUM, False, _POS),
         "max_position_error": (_NUM, False, _POS),
+        "check": (_BOOL, False, None),  # the stability check before the run (ttcaf_pin.check)
     },
 }
 
@@ -526,8 +530,6 @@ class Scenario:
                 over[k] = c[k]
         scale = {k: c[k] for k in ("kappa", "lam") if k in c}
         try:
-            if robot.name in BUNDLED_ROBOTS and not scale:
-                return Gains.paper(**over)
             dt = 1.0 / self.simulation.get("control_rate", 1000.0)
             return Gains.default_for(robot, q0, dt=dt, **scale, **over)
         except ConfigurationError as exc:
@@ -556,6 +558,7 @@ class Scenario:
             GainRefused: The sampled loop is unstable with a gain the file sets.
         """
         b = self.build()
+        check = check and self.simulation.get("check", True)
         report = self.check_built(b) if check else None
         window = tuple(self.window) if self.window else None
         result = simulate(

@@ -1,0 +1,129 @@
+"""The generality grid of issue 12: every listed arm, three planes, three contact laws,
+two sensorless estimators, all at defaults (10 s runs, window [5, 10] s).
+
+The cases come from each arm's own kinematics (``tests/generality.py``). Prints
+one line per run, writes ``generality.json`` and ``generality.md`` (the table the
+README shows) to ``--out``, and with ``--readme`` replaces the table between the
+``<!-- generality:begin -->`` / ``<!-- generality:end -->`` markers of README.md.
+
+    python benchmarks/generality_table.py [--arms ur5,panda] [--workers 1] [--readme]
+
+The whole grid is 162 runs (about 15 s each on one idle core).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import statistics
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "tests"))
+
+import generality as G  # noqa: E402
+
+
+def _one(cell):
+    arm, plane, contact, est = cell
+    from ttcaf_pin.robot import load_robot
+
+    t0 = time.perf_counter()
+    try:
+        robot = load_robot(arm)
+    except Exception as exc:  # an arm of the list that does not load
+        return {"cell": cell, "skipped": f"does not load: {str(exc).splitlines()[0][:120]}"}
+    try:
+        m = G.run_case(G.case(arm, plane, contact, est, robot=robot))
+    except Exception as exc:
+        return {"cell": cell, "error": f"{type(exc).__name__}: {str(exc)[:200]}"}
+    return {
+        "cell": cell,
+        "peak": m["force_error_peak_pct"],
+        "diverged": m.get("diverged"),
+        "warnings": m.get("warnings", []),
+        "wall_s": time.perf_counter() - t0,
+    }
+
+
+def table(rows) -> str:
+    """Markdown: one row per (arm, plane), one column per (contact, estimator)."""
+    cols = [(c, e) for c in G.CONTACTS for e in G.ESTIMATORS]
+    short = {"spring": "spring", "kelvin-voigt": "KV", "hunt-crossley": "HC"}
+    by = {tuple(r["cell"]): r for r in rows}
+    head = "| arm | plane | " + " | ".join(f"{short[c]} {e}" for c, e in cols) + " |"
+    out = [head, "|" + "---|" * (2 + len(cols))]
+    arms = list(dict.fromkeys(r["cell"][0] for r in rows))
+    for arm in arms:
+        for plane in G.PLANES:
+            cells = []
+            for c, e in cols:
+                r = by.get((arm, plane, c, e))
+                if r is None:
+                    cells.append("")
+                elif "skipped" in r:
+                    cells.append("skipped")
+                elif "error" in r:
+                    cells.append("error")
+                elif r["diverged"] is not None:
+                    cells.append(f"diverged {r['diverged']:.2f} s")
+                else:
+                    cells.append(f"{r['peak']:.2f} %")
+            out.append(f"| {arm} | {plane} | " + " | ".join(cells) + " |")
+    out.append("")
+    for e in G.ESTIMATORS:
+        vals = [
+            r["peak"]
+            for r in rows
+            if r["cell"][3] == e and "peak" in r and r["diverged"] is None
+        ]
+        bad = [r for r in rows if r["cell"][3] == e and r.get("diverged") is not None]
+        if vals:
+            out.append(
+                f"- {e}: {len(vals)} runs, median peak force error "
+                f"{statistics.median(vals):.2f} %, worst {max(vals):.2f} %, "
+                f"{len(bad)} diverged"
+            )
+    skipped = sorted({r["cell"][0] + ": " + r["skipped"] for r in rows if "skipped" in r})
+    for s in skipped:
+        out.append(f"- skipped {s}")
+    return "\n".join(out) + "\n"
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("--arms", default=",".join(G.ARMS))
+    p.add_argument("--workers", type=int, default=1)
+    p.add_argument("--out", default="ttcaf-out/generality")
+    p.add_argument("--readme", action="store_true", help="update README.md's table")
+    args = p.parse_args(argv)
+    cells = list(G.grid(args.arms.split(",")))
+    rows = []
+    with ProcessPoolExecutor(max_workers=args.workers) as ex:
+        for r in ex.map(_one, cells):
+            rows.append(r)
+            peak = r.get("peak", math.nan)
+            print(json.dumps({**r, "peak": peak}), flush=True)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "generality.json").write_text(json.dumps(rows, indent=1) + "\n")
+    md = table(rows)
+    (out / "generality.md").write_text(md)
+    print(md)
+    if args.readme:
+        readme = ROOT / "README.md"
+        text = readme.read_text()
+        a, b = "<!-- generality:begin -->", "<!-- generality:end -->"
+        if a in text and b in text:
+            pre, rest = text.split(a, 1)
+            _, post = rest.split(b, 1)
+            readme.write_text(pre + a + "\n" + md + b + post)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
