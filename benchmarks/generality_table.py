@@ -77,9 +77,7 @@ def table(rows) -> str:
     out.append("")
     for e in G.ESTIMATORS:
         vals = [
-            r["peak"]
-            for r in rows
-            if r["cell"][3] == e and "peak" in r and r["diverged"] is None
+            r["peak"] for r in rows if r["cell"][3] == e and "peak" in r and r["diverged"] is None
         ]
         bad = [r for r in rows if r["cell"][3] == e and r.get("diverged") is not None]
         if vals:
