@@ -6,7 +6,8 @@ one line per run, writes ``generality.json`` and ``generality.md`` (the table th
 README shows) to ``--out``, and with ``--readme`` replaces the table between the
 ``<!-- generality:begin -->`` / ``<!-- generality:end -->`` markers of README.md.
 
-    python benchmarks/generality_table.py [--arms ur5,panda] [--workers 1] [--readme]
+    python benchmarks/generality_table.py [--arms ur5,panda] [--representative]
+                                          [--workers 1] [--readme]
 
 The whole grid is 162 runs (about 15 s each on one idle core).
 """
@@ -98,8 +99,14 @@ def main(argv=None) -> int:
     p.add_argument("--workers", type=int, default=1)
     p.add_argument("--out", default="ttcaf-out/generality")
     p.add_argument("--readme", action="store_true", help="update README.md's table")
+    p.add_argument(
+        "--representative",
+        action="store_true",
+        help="only the default suite's cells (two per arm) instead of the whole grid",
+    )
     args = p.parse_args(argv)
-    cells = list(G.grid(args.arms.split(",")))
+    arms = args.arms.split(",")
+    cells = list(G.representative(arms) if args.representative else G.grid(arms))
     rows = []
     with ProcessPoolExecutor(max_workers=args.workers) as ex:
         for r in ex.map(_one, cells):

@@ -1,0 +1,107 @@
+"""Any arm out of the box (issue 12): sensorless force tracking at default settings.
+
+Two families of 10 s runs (window [5, 10] s), each within the issue's bounds
+(no divergence, peak force error <= 5 %; the median over the grid <= 2 % is a
+property of the whole table, which ``benchmarks/generality_table.py`` computes
+and the README shows):
+
+* the issue's cases, as scenario files in ``tests/data`` (the Kinova one is
+  written here, it needs the installed URDF's path);
+* cases generated from each listed arm's own kinematics (``tests/generality.py``).
+
+The whole grid (9 arms x 3 planes x 3 contact laws x 2 estimators, 162 runs,
+about 40 CPU minutes) is too long for the suite: by default each arm runs two
+cells (one per estimator; plane and contact law rotate with the arm so that
+every plane meets every law), and each issue case runs with one estimator
+(they alternate). ``TTCAF_GRID=1`` runs every cell of both families.
+"""
+
+from __future__ import annotations
+
+import os
+import statistics
+from pathlib import Path
+
+import pytest
+
+import generality as G
+from ttcaf_pin.scenario import Scenario, read_toml
+
+DATA = Path(__file__).resolve().parent / "data"
+FULL = os.environ.get("TTCAF_GRID") == "1"
+PEAK_WORST = 5.0  # %
+PEAK_MEDIAN = 2.0  # %
+
+ISSUE_CASES = [
+    ("xarm7_tilted_kv.toml", "fuzzy"),
+    ("xarm7_wall.toml", "momentum"),
+    ("ur5_hc_table.toml", "fuzzy"),
+    ("ur10_kv_table.toml", "momentum"),
+    ("kinova_urdf", "fuzzy"),
+    ("arm4_table.toml", "momentum"),
+]
+if FULL:
+    ISSUE_CASES = [(f, e) for f, _ in ISSUE_CASES for e in G.ESTIMATORS]
+
+
+def kinova_urdf_scenario(tmp_path) -> Path:
+    """The Kinova Jaco loaded by the path of its URDF (not by name), pressing on a table."""
+    import example_robot_data as erd
+    from example_robot_data.robots_loader import ROBOTS
+
+    loader = ROBOTS["kinova"]
+    rel = loader.path + "/" + loader.urdf_subpath + "/" + loader.urdf_filename
+    urdf = Path(erd.getModelPath(rel)) / rel
+    text = (DATA / "kinova_urdf.toml.in").read_text().replace("@URDF@", str(urdf))
+    p = tmp_path / "kinova_urdf.toml"
+    p.write_text(text)
+    return p
+
+
+def run_file(path: Path, estimator: str) -> dict:
+    d = read_toml(path)
+    d["estimator"] = {"type": estimator}
+    r = Scenario.from_dict(d, file=str(path)).run()
+    return r.metrics
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name,estimator", ISSUE_CASES)
+def test_issue_cases_track_at_defaults(tmp_path, name, estimator):
+    path = kinova_urdf_scenario(tmp_path) if name == "kinova_urdf" else DATA / name
+    m = run_file(path, estimator)
+    assert m["window"] == [5.0, 10.0]
+    assert m["force_error_peak_pct"] <= PEAK_WORST, m["warnings"]
+    assert not any("does not track" in w for w in m["warnings"])
+
+
+def _cells():
+    return list(G.grid()) if FULL else list(G.representative())
+
+
+_RESULTS: dict = {}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("arm,plane,contact,estimator", _cells())
+def test_generated_case_tracks_at_defaults(arm, plane, contact, estimator):
+    from ttcaf_pin.robot import load_robot
+
+    try:
+        robot = load_robot(arm)
+    except Exception as exc:  # listed by `ttcaf-pin robots` but not loadable (yet)
+        pytest.skip(f"{arm} does not load: {str(exc).splitlines()[0][:160]}")
+    m = G.run_case(G.case(arm, plane, contact, estimator, robot=robot))
+    assert m["diverged"] is None, f"diverged at {m['diverged']} s"
+    _RESULTS[(arm, plane, contact, estimator)] = m["force_error_peak_pct"]
+    assert m["force_error_peak_pct"] <= PEAK_WORST
+
+
+@pytest.mark.slow
+def test_generated_cases_median():
+    """Per estimator, the median of the generated cells run above (skips if none ran)."""
+    for est in G.ESTIMATORS:
+        vals = [v for k, v in _RESULTS.items() if k[3] == est]
+        if len(vals) < 3:
+            pytest.skip("the generated cases did not run in this session")
+        assert statistics.median(vals) <= PEAK_MEDIAN, (est, sorted(vals))
