@@ -22,9 +22,9 @@ import os
 import statistics
 from pathlib import Path
 
+import generality as G
 import pytest
 
-import generality as G
 from ttcaf_pin.scenario import Scenario, read_toml
 
 DATA = Path(__file__).resolve().parent / "data"

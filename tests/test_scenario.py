@@ -92,8 +92,9 @@ def test_round_trip_paper():
 
 def test_round_trip_many_keys(tmp_path):
     text = variant(
-        ('type = "fuzzy"', 'type = "fuzzy"\ngain = 2500.0\ninit = "table"\ncontact_gate = true'),
-        ('type = "ttcaf"', 'type = "ttcaf"\nK = [120.0, 90.0]\nrho = false\nrho_max = 0.5'),
+        ("gain = 1000.0", 'gain = 2500.0\ninit = "table"\ncontact_gate = true'),
+        ("K = [100.0, 80.0]", "K = [120.0, 90.0]\nrho = false"),
+        ("rho_max = 1.0", "rho_max = 0.5"),
         ('model = "spring"', 'model = "kelvin-voigt"\ndamping = 2.0\nfriction = 0.1'),
         extra='[simulation]\ncontrol_rate = 500.0\nintegrator = "semi-implicit-euler"\n'
         "substeps = 4\nseed = 3\nq_noise = 1e-5\n",
@@ -318,11 +319,11 @@ def test_unknown_estimator_parameter(tmp_path):
 
 def test_estimator_parameter_of_the_default_estimator(tmp_path):
     """Parameters are checked against the estimator actually used (the controller's default)."""
-    text = variant(('[estimator]\ntype = "fuzzy"\n', "[estimator]\ngain = 10.0\n"))
+    text = variant(('[estimator]\ntype = "fuzzy"\ngain = 1000.0\n', "[estimator]\ngain = 10.0\n"))
     assert Scenario.from_toml(write(tmp_path, text)).estimator == {"gain": 10.0}
     text = variant(
         ('type = "ttcaf"', 'type = "sensor"'),
-        ('[estimator]\ntype = "fuzzy"\n', "[estimator]\ngain = 10.0\n"),
+        ('[estimator]\ntype = "fuzzy"\ngain = 1000.0\n', "[estimator]\ngain = 10.0\n"),
     )
     exc = load_error(tmp_path, text)
     assert exc.key == "estimator.gain"
@@ -417,14 +418,16 @@ def test_contact_too_stiff_for_fixed_substeps(tmp_path):
 
 
 def test_diverging_gains_raise_with_time(tmp_path):
-    """Without torque limits, absurd gains make the 1 kHz loop unstable."""
+    """Without torque limits, absurd gains make the 1 kHz loop unstable (with the
+    stability check off: it would refuse them, see test_check.py)."""
     urdf = (bundled_urdf_dir() / "planar_2link.urdf").read_text()
     assert 'effort="500"' in urdf
     (tmp_path / "free.urdf").write_text(urdf.replace('effort="500"', 'effort="0"'))
     text = variant(
         SHORT,
         ('model = "planar-2link"', 'urdf = "free.urdf"\ngravity = [0.0, 0.0, -9.8]'),
-        ('type = "ttcaf"', 'type = "ttcaf"\nK = [1e9, 1e9]'),
+        ("K = [100.0, 80.0]", "K = [1e9, 1e9]"),
+        extra="[simulation]\ncheck = false\n",
     )
     with pytest.raises(SimulationDiverged) as info:
         Scenario.from_toml(write(tmp_path, text)).run()

@@ -52,7 +52,7 @@ from .estimators import (
     make_estimator,
 )
 from .exceptions import GainRefused
-from .simulation import Plant, plant_step
+from .simulation import Plant, check_plant_step, plant_step
 
 __all__ = [
     "LoopPoint",
@@ -426,6 +426,8 @@ def check_built(
     plant = Plant(robot, built["plane"], built["contact"])
     hints = ctrl.task.hints(duration)
     step = plant_step(plant, built["contact"], hints, config, built["q0"])
+    if config.check_step:
+        check_plant_step(step, built["contact"], config)  # else the loop check would blame K
     sub, h, integ = step["substeps"], step["step"], config.integrator
     ctrl.reset(0.0, built["q0"], np.zeros(robot.nv))  # resolve the tuned values
     pose = robot.frame_pose(built["q0"])

@@ -35,6 +35,7 @@ __all__ = [
     "simulate",
     "compute_metrics",
     "plant_step",
+    "check_plant_step",
     "tracking_warnings",
     "WARN_PEAK_PCT",
     "WARN_ESTIMATE_PCT",
@@ -200,6 +201,19 @@ def plant_step(plant: Plant, contact: ContactModel, hints, config: SimulationCon
     else:
         sub = int(config.substeps)
     return {"substeps": sub, "step": dt / sub, "max_step": h_max, "m_eff": m_eff, "probe": d_probe}
+
+
+def check_plant_step(ps: dict, contact: ContactModel, config: SimulationConfig) -> None:
+    """Raise :class:`UnstableStep` when the step of :func:`plant_step` cannot be stable."""
+    h, h_max = ps["step"], ps["max_step"]
+    if h > h_max:
+        need = math.ceil(config.dt / (0.9 * h_max))
+        raise UnstableStep(
+            f"plant step {h:.3g} s is too large for this contact (effective mass "
+            f"{ps['m_eff']:.3g} kg, stiffness {contact.stiffness(ps['probe']):.3g} N/m): the "
+            f"largest stable {config.integrator} step is {h_max:.3g} s; use substeps >= {need} "
+            f"at control_rate {config.control_rate:g} Hz"
+        )
 
 
 def compute_metrics(t, f_n, f_d_n, f, f_hat, p, p_ref, window) -> dict:
@@ -416,17 +430,10 @@ def simulate(
     v = np.zeros(robot.nv) if v0 is None else np.asarray(v0, dtype=float).copy()
     hints = controller.task.hints(T)
     ps = plant_step(plant, contact, hints, config, q)
-    m_eff, d_probe, h_max = ps["m_eff"], ps["probe"], ps["max_step"]
+    m_eff = ps["m_eff"]
     sub, h = ps["substeps"], ps["step"]
     if config.check_step:
-        if h > h_max:
-            need = math.ceil(dt / (0.9 * h_max))
-            raise UnstableStep(
-                f"plant step {h:.3g} s is too large for this contact (effective mass "
-                f"{m_eff:.3g} kg, stiffness {contact.stiffness(d_probe):.3g} N/m): the largest "
-                f"stable {config.integrator} step is {h_max:.3g} s; use substeps >= {need} "
-                f"at control_rate {config.control_rate:g} Hz"
-            )
+        check_plant_step(ps, contact, config)
     n_steps = int(round(T / dt))
     N = n_steps + 1
     nq, nv = robot.nq, robot.nv
