@@ -65,7 +65,7 @@ def wall_scenario(duration: float = 10.0, estimator: dict | None = None) -> Scen
                 "period": 10.0,
                 "force": {"offset": 5.0, "amplitude": 2.0, "frequency": 0.5},
             },
-            # Default gains for any arm: K = 50 M(q0), Lambda = 10 I.
+            # Default gains for any arm: K = kappa M(q0), Lambda = kappa I, kappa = 0.1 / T.
             "controller": {"type": "ttcaf"},
             "estimator": estimator or {"type": "momentum"},
             "simulation": {"control_rate": 1000.0},

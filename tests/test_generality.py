@@ -10,10 +10,11 @@ and the README shows):
 * cases generated from each listed arm's own kinematics (``tests/generality.py``).
 
 The whole grid (9 arms x 3 planes x 3 contact laws x 2 estimators, 162 runs,
-about 40 CPU minutes) is too long for the suite: by default each arm runs two
-cells (one per estimator; plane and contact law rotate with the arm so that
-every plane meets every law), and each issue case runs with one estimator
-(they alternate). ``TTCAF_GRID=1`` runs every cell of both families.
+about 40 CPU minutes) is too long for the suite (10 s runs cost about 15 s of
+CPU each): by default each arm runs one cell (plane, contact law and estimator
+rotate with the arm; ``benchmarks/generality_table.py --representative`` runs
+both estimators of each), and each issue case runs with one estimator (they
+alternate). ``TTCAF_GRID=1`` runs every cell of both families.
 """
 
 from __future__ import annotations
@@ -76,7 +77,11 @@ def test_issue_cases_track_at_defaults(tmp_path, name, estimator):
 
 
 def _cells():
-    return list(G.grid()) if FULL else list(G.representative())
+    if FULL:
+        return list(G.grid())
+    # one of the two representative cells per arm, the estimator alternating with the arm
+    rep = list(G.representative())
+    return [rep[2 * i + (i % 2)] for i in range(len(G.ARMS))]
 
 
 _RESULTS: dict = {}
