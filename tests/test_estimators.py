@@ -255,7 +255,7 @@ def test_registry():
     assert ESTIMATORS["sensor"].needs_measurement and not ESTIMATORS["momentum"].needs_measurement
     with pytest.raises(UnknownName, match="fuzzy, momentum, sensor, none"):
         make_estimator("kalman")
-    with pytest.raises(ConfigurationError, match="valid parameters: gain, damping"):
+    with pytest.raises(ConfigurationError, match="valid parameters: gain, bandwidth, damping"):
         make_estimator("momentum", gian=1.0)
     with pytest.raises(ConfigurationError, match="init must be 'zeros' or 'table'"):
         make_estimator("fuzzy", init="random")

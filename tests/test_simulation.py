@@ -211,7 +211,14 @@ def test_unstable_discrete_loop_diverges_with_its_time():
 def test_unstable_step_is_refused_with_the_substeps_needed(integrator, limit):
     """A 1e8 N/m wall at 1 kHz: omega = sqrt(k / m_eff), stable steps h < limit / omega."""
     k, dt = 1e8, 1e-3
-    over = {"duration": 0.03, "environment.stiffness": k, "simulation.integrator": integrator}
+    # The loop itself is unstable on such a wall (ttcaf_pin.check refuses it, see
+    # test_check.py): the check is off here, this test is about the plant step.
+    over = {
+        "duration": 0.03,
+        "environment.stiffness": k,
+        "simulation.integrator": integrator,
+        "simulation.check": False,
+    }
     b = paper_scenario(**over).build()
     omega = math.sqrt(k / m_eff_cf(b["q0"]))
     h_max = limit / omega

@@ -279,9 +279,14 @@ def loop_spectrum(ctrl: Controller, plant: Plant, t: float, sub: int, h: float, 
     # the reference point of the output: the unperturbed successor
     base_q = _step_q(ctrl, plant, t, q0, v0, s0, sub, h, integ)
     A = np.zeros((n, n))
-    x_scale = np.concatenate(
-        [np.full(nv, 1e-6), np.full(nv, 1e-5), 1e-6 * np.maximum(1.0, np.abs(s0))]
-    )
+    # Perturbations must not cross the contact boundary: the contact point moves
+    # by at most 1 % of the penetration (the law is not smooth at delta = 0).
+    delta = plant.plane.penetration(plant.data.oMf[plant.fid].translation)
+    J = robot.frame_jacobian(q0)
+    reach = float(np.abs(J).sum(axis=0).max())
+    qs = min(1e-6, 0.01 * delta / reach) if delta > 0 and reach > 0 else 1e-6
+    vs = min(1e-5, qs / ctrl.dt)
+    x_scale = np.concatenate([np.full(nv, qs), np.full(nv, vs), 1e-6 * np.maximum(1.0, np.abs(s0))])
     for j in range(n):
         eps = x_scale[j]
         cols = []

@@ -296,7 +296,6 @@ class Controller:
         self.v_d = trajectory.v[0].copy()
         self.delta_c = 0.0
         self.saturated = False
-        self._tmp = np.zeros(nv)
         self._dfd_prev = None
         self._limit = robot.effort_limit
         self._finite_limit = bool(np.all(np.isfinite(self._limit)))
@@ -419,8 +418,10 @@ class Controller:
         """One control period: torque (nv) to hold until the next sample.
 
         ``f_measured`` is the sensed contact force (3, world, N), used by
-        estimators that need a measurement (``sensor``). The returned array is
-        owned by the controller and overwritten by the next call.
+        estimators that need a measurement (``sensor``). The returned array is a
+        fresh one each call (also kept as ``tau`` and ``tau_prev``). Each call
+        advances the estimator by one period: calling twice with the same
+        ``(t, q, v)`` is two samples, not one.
         """
         robot = self.robot
         k = int(t * self._rate + 0.5)

@@ -117,7 +117,6 @@ class Plant:
         self.plane = plane
         self.contact = contact
         self._plain = robot._all_plain
-        self.limit = robot.effort_limit
         pin.framesForwardKinematics(self.model, self.data, pin.neutral(self.model))
         self._p = self.data.oMf[self.fid].translation  # a view, updated in place
 
@@ -165,6 +164,10 @@ class Plant:
             a2 += v
             q_new = q + v2 if plain else pin.integrate(self.model, q, v2)
             return q_new, a2
+        if integrator != "semi-implicit-euler":
+            raise ConfigurationError(
+                f"unknown integrator {integrator!r}; valid: {', '.join(INTEGRATORS)}"
+            )
         a = self.acceleration(q, v, tau)
         v_new = v + h * a
         q_new = q + h * v_new if self._plain else pin.integrate(self.model, q, h * v_new)
@@ -269,6 +272,7 @@ class Result:
         self.window = (float(window[0]), float(window[1]))
         for k, val in log.items():
             setattr(self, k, val)
+        extra = dict(extra)  # the caller's dict is left alone
         self.metrics = {
             "name": name,
             "controller": controller,
