@@ -15,7 +15,9 @@ horizontal reach ``|p0 - base|`` (capped at 0.2 m); the desired force is
 can push along the normal at ``p0`` (capped at 10 N); each contact law is sized
 from ``f_max`` (5 mm of penetration at ``f_max``) and from the arm's effective
 mass along the normal (the Kelvin-Voigt damping is 0.3 of critical). The cases
-are deterministic: nothing is random.
+are deterministic: nothing is random. Where the model's reference posture is
+outside its own joint limits (the Kinova's), its revolute angles are wrapped by
+2 pi into the limits and the run starts there (``robot.q0``).
 
 Shared by ``tests/test_generality.py`` and ``benchmarks/generality_table.py``.
 """
@@ -39,11 +41,28 @@ def _unit(x):
     return x / np.linalg.norm(x)
 
 
+def posture_in_limits(robot):
+    """The reference posture as angles, revolute angles wrapped by 2 pi into the joint
+    limits where the model's own posture lies outside them (the Kinova's does);
+    ``(angles, changed)``."""
+    a = robot.angles_from_q(robot.posture)
+    out = a.copy()
+    for j in range(robot.nv):
+        lo, hi = robot.lower[j], robot.upper[j]
+        if lo - 1e-9 <= out[j] <= hi + 1e-9:
+            continue
+        for k in range(-3, 4):
+            if lo <= a[j] + 2 * math.pi * k <= hi:
+                out[j] = a[j] + 2 * math.pi * k
+                break
+    return out, bool(np.any(out != a))
+
+
 def arm_geometry(robot) -> dict:
     """``p0`` (contact point at the posture), the base point and the horizontal ``u``."""
     import pinocchio as pin
 
-    q = robot.posture
+    q = robot.q_from_angles(posture_in_limits(robot)[0])
     p0 = robot.frame_position(q)
     data = robot.model.createData()
     pin.forwardKinematics(robot.model, data, q)
@@ -79,7 +98,9 @@ def case(arm: str, plane: str, contact: str, estimator: str, robot=None) -> dict
     g = arm_geometry(robot)
     p0 = g["p0"]
     n, dirs = plane_of(plane, g["u"])
-    J = robot.frame_jacobian(robot.posture)
+    angles, wrapped = posture_in_limits(robot)
+    q_ref = robot.q_from_angles(angles)
+    J = robot.frame_jacobian(q_ref)
     Jp = np.linalg.pinv(J, rcond=1e-8)
 
     def movable(t):
@@ -89,8 +110,9 @@ def case(arm: str, plane: str, contact: str, estimator: str, robot=None) -> dict
     if movable(t) < 0.99:
         t = dirs[0]
     length = min(0.2, 0.2 * g["reach"])
-    start = p0 - 0.5 * length * t
-    end = p0 + 0.5 * length * t
+    # centred on p0; from p0 when the run starts at the (wrapped) posture itself
+    start = p0 if wrapped else p0 - 0.5 * length * t
+    end = start + length * t
     # the force the weakest joint allows along the normal, at p0
     lever = np.abs(J.T @ n)
     eff = robot.effort_limit
@@ -98,7 +120,7 @@ def case(arm: str, plane: str, contact: str, estimator: str, robot=None) -> dict
     f_cap = float(np.min(eff[ok] / lever[ok])) if ok.any() else 100.0
     f_max = min(10.0, 0.1 * f_cap)
     f_max = float(f"{f_max:.2g}")
-    Minv = np.linalg.inv(robot.compute(robot.posture, np.zeros(robot.nv)).M)
+    Minv = np.linalg.inv(robot.compute(q_ref, np.zeros(robot.nv)).M)
     m_eff = 1.0 / float(n @ J @ Minv @ J.T @ n)
     env: dict = {"model": contact}
     k_lin = f_max / DEPTH
@@ -111,10 +133,13 @@ def case(arm: str, plane: str, contact: str, estimator: str, robot=None) -> dict
         env["stiffness"] = float(f"{f_max / DEPTH**1.5:.3g}")
         env["damping"] = 0.3
         env["exponent"] = 1.5
+    rob = {"model": arm}
+    if wrapped:  # start there (the IK seed would otherwise leave the limits)
+        rob["q0"] = [float(x) for x in angles]
     return {
         "name": f"{arm}-{plane}-{contact}-{estimator}",
         "duration": DURATION,
-        "robot": {"model": arm},
+        "robot": rob,
         "surface": {"point": [float(x) for x in p0], "normal": [float(x) for x in n]},
         "environment": env,
         "task": {

@@ -112,12 +112,12 @@ def test_paper_preset_keeps_the_paper_values():
     assert ctrl.gains.rho_max == 1.0 and math.isinf(ctrl.gains.rho_gain_max)
     ctrl.reset(0.0, b["q0"], np.zeros(2))
     t = ctrl.estimator.tuned()
-    assert t["gain"] == 1000.0
+    assert t["gain"] == pytest.approx(1000.0, rel=1e-15)
     assert t["delta_max"] == pytest.approx(2 * 0.5 / 86.9)
     assert t["v_max"] == pytest.approx(1.5 * 0.2 * 2 * math.pi / 86.9, rel=1e-4)
     # the momentum observer on the preset keeps its own default
     sc = paper_scenario(duration=0.5, **{"estimator.type": "momentum"})
-    assert "gain" not in sc.estimator
+    assert "gain_ratio" not in sc.estimator
 
 
 # -------------------------------------------------------------- linearisation
@@ -155,7 +155,7 @@ def test_check_passes_and_reports_on_the_paper_preset():
     assert rep.stable and rep.radius < 1.0
     assert rep.lowered == {}
     np.testing.assert_allclose(rep.start_position, [1.2, 0.0, 1.0], atol=1e-9)
-    assert rep.gains["estimator.gain"] == 1000.0
+    assert rep.gains["estimator.gain"] == pytest.approx(1000.0, rel=1e-15)
     text = rep.format()
     for needle in ("start pose", "reach margin", "joint-limit margin", "plant step", "stable"):
         assert needle in text
@@ -164,7 +164,7 @@ def test_check_passes_and_reports_on_the_paper_preset():
 # ------------------------------------------------------------ refusals
 def test_check_cli_refuses_a_too_high_gain_and_names_it(tmp_path, capsys):
     p = tmp_path / "hot.toml"
-    p.write_text(short_paper([("gain = 1000.0", "gain = 1.0e7")]))
+    p.write_text(short_paper([("gain_ratio = 11.507479861910241", "gain = 1.0e7")]))
     code = main(["check", str(p)])
     err = capsys.readouterr().err
     assert code == 2
@@ -182,7 +182,7 @@ def test_check_refuses_a_too_high_inner_gain():
 
 def test_check_lowers_a_default_gain_and_warns():
     """A default gain (here from an absurd adaptation setting) is halved until stable."""
-    text = short_paper([("gain = 1000.0", "adaptation = 50.0")])
+    text = short_paper([("gain_ratio = 11.507479861910241", "adaptation = 50.0")])
     sc = Scenario.from_dict(tomllib.loads(text))
     b = sc.build()
     first = b["controller"]
@@ -199,7 +199,7 @@ def test_check_lowers_a_default_gain_and_warns():
 # ------------------------------------------------------------ warnings
 def test_a_run_that_does_not_track_warns(tmp_path, capsys):
     p = tmp_path / "slow.toml"
-    p.write_text(short_paper([("gain = 1000.0", "gain = 1.0")], duration=1.0))
+    p.write_text(short_paper([("gain_ratio = 11.507479861910241", "gain = 1.0")], duration=1.0))
     code = main(["run", str(p), "--out", str(tmp_path / "o"), "--no-animation", "--quiet"])
     err = capsys.readouterr().err
     assert code == 0

@@ -92,7 +92,7 @@ def test_round_trip_paper():
 
 def test_round_trip_many_keys(tmp_path):
     text = variant(
-        ("gain = 1000.0", 'gain = 2500.0\ninit = "table"\ncontact_gate = true'),
+        ("gain_ratio = 11.507479861910241", 'gain = 2500.0\ninit = "table"\ncontact_gate = true'),
         ("K = [100.0, 80.0]", "K = [120.0, 90.0]\nrho = false"),
         ("rho_max = 1.0", "rho_max = 0.5"),
         ('model = "spring"', 'model = "kelvin-voigt"\ndamping = 2.0\nfriction = 0.1'),
@@ -319,11 +319,19 @@ def test_unknown_estimator_parameter(tmp_path):
 
 def test_estimator_parameter_of_the_default_estimator(tmp_path):
     """Parameters are checked against the estimator actually used (the controller's default)."""
-    text = variant(('[estimator]\ntype = "fuzzy"\ngain = 1000.0\n', "[estimator]\ngain = 10.0\n"))
+    text = variant(
+        (
+            '[estimator]\ntype = "fuzzy"\ngain_ratio = 11.507479861910241\n',
+            "[estimator]\ngain = 10.0\n",
+        )
+    )
     assert Scenario.from_toml(write(tmp_path, text)).estimator == {"gain": 10.0}
     text = variant(
         ('type = "ttcaf"', 'type = "sensor"'),
-        ('[estimator]\ntype = "fuzzy"\ngain = 1000.0\n', "[estimator]\ngain = 10.0\n"),
+        (
+            '[estimator]\ntype = "fuzzy"\ngain_ratio = 11.507479861910241\n',
+            "[estimator]\ngain = 10.0\n",
+        ),
     )
     exc = load_error(tmp_path, text)
     assert exc.key == "estimator.gain"

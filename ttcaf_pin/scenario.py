@@ -33,7 +33,7 @@ import numpy as np
 
 from .contact import CONTACT_MODELS, Friction, Plane, make_contact_model
 from .controllers import CONTROLLERS, Gains, make_controller
-from .estimators import ESTIMATORS, make_estimator
+from .estimators import ESTIMATORS, PAPER_GAIN_RATIO, make_estimator
 from .exceptions import ConfigurationError, ScenarioError, TTCAFError, UnreachablePath, URDFError
 from .reference import (
     CosinePath,
@@ -80,7 +80,7 @@ Lambda = [1.0, 1.0]
 rho_max = 1.0
 [estimator]
 type = "fuzzy"
-gain = 1000.0
+gain_ratio = 11.507479861910241
 """
 
 # ----------------------------------------------------------------- schema
@@ -537,7 +537,7 @@ class Scenario:
 
     def user_gains(self) -> set[str]:
         """Dotted keys of the gains this scenario sets (the check refuses, never lowers, them)."""
-        out = {f"estimator.{k}" for k in ("gain",) if k in self.estimator}
+        out = {"estimator.gain"} if {"gain", "gain_ratio"} & set(self.estimator) else set()
         out |= {f"controller.{k}" for k in ("K", "kappa") if k in self.controller}
         return out
 
@@ -624,15 +624,17 @@ def paper_scenario(controller: str = "ttcaf", force_frequency: float = 1.0, **do
     d["task"]["force"]["frequency"] = float(force_frequency)
     for k, v in dotted.items():
         set_dotted(d, k, v)
-    # The paper's adaptation gain (1000 N/m) belongs to the fuzzy estimator, whichever
-    # controller uses it; other estimators keep their own defaults.
+    # The paper's adaptation gain, 1000 N/m on its 86.9 N/m beam, written as that
+    # ratio (gain_ratio = 1000 / 86.9, times the believed secant stiffness: the
+    # paper's 1000 to the last bit of the rule it was first computed with),
+    # belongs to the fuzzy estimator whichever controller uses it.
     cls = CONTROLLERS.get(controller)
     etype = d["estimator"].get("type") or (cls.default_estimator if cls else None)
-    if "estimator.gain" not in dotted:
-        if etype == "fuzzy":
-            d["estimator"].setdefault("gain", 1000.0)
+    if "estimator.gain_ratio" not in dotted:
+        if etype == "fuzzy" and "estimator.gain" not in dotted:
+            d["estimator"].setdefault("gain_ratio", PAPER_GAIN_RATIO)
         else:
-            d["estimator"].pop("gain", None)
+            d["estimator"].pop("gain_ratio", None)
     return Scenario.from_dict(d, file=None)
 
 
