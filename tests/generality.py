@@ -9,7 +9,9 @@ through ``p0`` are generated from the horizontal direction ``u`` from the base
 * ``tilted``: normal ``(-u + z) / sqrt(2)`` (45 degrees), path up the slope.
 
 A path direction the arm cannot move along (the planar arm across its plane)
-is replaced by the plane's other tangent. The path length is a fifth of the
+is replaced by the plane's other tangent, and the opposite sense (or the other
+tangent) is taken when it keeps at least twice the distance to a singularity
+(the Kinova's wrist aligns going up its wall). The path length is a fifth of the
 horizontal reach ``|p0 - base|`` (capped at 0.2 m); the desired force is
 ``f_max (0.7 + 0.3 sin(pi t))`` with ``f_max`` a tenth of what the weakest joint
 can push along the normal at ``p0`` (capped at 10 N); each contact law is sized
@@ -90,6 +92,29 @@ def plane_of(kind: str, u) -> tuple[np.ndarray, list[np.ndarray]]:
     raise ValueError(kind)
 
 
+def _path_margin(robot, q_ref, start, end) -> float:
+    """Smallest singular value of the task Jacobian at the start, middle and end of a
+    straight path (inverse kinematics from ``q_ref``; 0 when a point is not reached)."""
+    import pinocchio as pin
+
+    from ttcaf_pin.exceptions import UnreachablePath
+    from ttcaf_pin.reference import inverse_kinematics
+
+    R = robot.frame_pose(q_ref).rotation if robot.nv >= 6 else None
+    out = math.inf
+    for p in (start, 0.5 * (start + end), end):
+        try:
+            q = inverse_kinematics(robot, p, R, q_ref)
+        except UnreachablePath:
+            return 0.0
+        J = pin.computeFrameJacobian(
+            robot.model, robot.data, q, robot.frame_id, pin.LOCAL_WORLD_ALIGNED
+        )
+        J = J if robot.nv >= 6 else J[:3]
+        out = min(out, float(np.linalg.svd(J, compute_uv=False)[-1]))
+    return out
+
+
 def case(arm: str, plane: str, contact: str, estimator: str, robot=None) -> dict:
     """The scenario dict (TOML layout) of one grid cell."""
     from ttcaf_pin.robot import load_robot
@@ -106,13 +131,20 @@ def case(arm: str, plane: str, contact: str, estimator: str, robot=None) -> dict
     def movable(t):
         return float(np.linalg.norm(J @ (Jp @ t)))
 
-    t = max(dirs, key=lambda d: movable(d) > 0.99)  # first direction the arm can move along
-    if movable(t) < 0.99:
-        t = dirs[0]
     length = min(0.2, 0.2 * g["reach"])
-    # centred on p0; from p0 when the run starts at the (wrapped) posture itself
-    start = p0 if wrapped else p0 - 0.5 * length * t
-    end = start + length * t
+
+    def path(d):  # centred on p0; from p0 when the run starts at the (wrapped) posture
+        start = p0 if wrapped else p0 - 0.5 * length * d
+        return start, start + length * d
+
+    cands = [d for d in dirs if movable(d) > 0.99] or dirs[:1]
+    cands = [s * d for d in cands for s in (1.0, -1.0)]
+    # Away from singularities (wrist ones included, the reference keeps the tool's
+    # orientation): the first candidate unless another keeps twice its margin.
+    margins = [_path_margin(robot, q_ref, *path(d)) for d in cands]
+    best = int(np.argmax(margins))
+    t = cands[0] if margins[0] >= 0.5 * margins[best] else cands[best]
+    start, end = path(t)
     # the force the weakest joint allows along the normal, at p0
     lever = np.abs(J.T @ n)
     eff = robot.effort_limit

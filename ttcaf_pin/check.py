@@ -4,8 +4,9 @@
 simulating it:
 
 * the **start pose** of the contact frame, the **reach margin** (smallest
-  singular value of the contact Jacobian along the reference, m/rad: 0 at a
-  singularity) and the **joint-limit margin** (closest approach of the
+  singular value along the reference of the task Jacobian, the linear 3 x nv
+  one, or the full 6 x nv one when the reference is a 6-D task: 0 at a
+  singularity, wrist singularities included) and the **joint-limit margin** (closest approach of the
   reference to a joint limit, rad or m, with the joint and the time);
 * the **tuned gains** (controller and estimator, with what they were derived
   from) and the **plant step** (the chosen step, the largest stable one);
@@ -42,6 +43,7 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
+import pinocchio as pin
 
 from .controllers import Controller, ForceLoop, Gains, make_controller
 from .estimators import (
@@ -163,7 +165,7 @@ class CheckReport:
         lines = [
             f"start pose of the contact frame: position {p} m, approach axis (z) "
             f"{np.round(R[:, 2], 3).tolist()}",
-            f"reach margin: smallest singular value of J along the path "
+            f"reach margin: smallest singular value of the task Jacobian along the path "
             f"{self.reach_margin:.3g} m/rad (at t = {self.reach_margin_t:.2f} s)",
             f"joint-limit margin: {self.limit_margin:.3g} (joint {self.limit_margin_joint!r} "
             f"at t = {self.limit_margin_t:.2f} s)",
@@ -343,11 +345,11 @@ def _with(ctrl: Controller, *, estimator: ForceEstimator | None = None, gains: G
 
 
 def _path_times(ctrl: Controller, duration: float) -> list[float]:
-    """A few sample times: 0, T/3, 2T/3 and the time of the largest desired force."""
+    """A few sample times: 0, T/4, T/2, 3T/4 and the time of the largest desired force."""
     T = duration
     ts = np.linspace(0.0, T, 401)
     fd = np.array([ctrl.task.force.value(t) for t in ts])
-    times = {0.0, T / 3.0, 2.0 * T / 3.0, float(ts[int(np.argmax(fd))])}
+    times = {0.0, T / 4.0, T / 2.0, 3.0 * T / 4.0, float(ts[int(np.argmax(fd))])}
     dt = ctrl.dt
     return sorted({round(t / dt) * dt for t in times if t <= T})
 
@@ -377,7 +379,11 @@ def _margins(robot, traj) -> dict:
     for k in range(0, len(traj), step):
         q = traj.q[k]
         J = robot.frame_jacobian(q)
-        s = float(np.linalg.svd(J, compute_uv=False)[min(2, nv - 1) if nv >= 3 else -1])
+        if nv >= 6:  # the reference is a 6-D task: a wrist singularity counts
+            J = pin.computeFrameJacobian(
+                robot.model, robot.data, q, robot.frame_id, pin.LOCAL_WORLD_ALIGNED
+            )
+        s = float(np.linalg.svd(J, compute_uv=False)[-1 if nv >= 3 else -1])
         if s < smin:
             smin, smin_k = s, k
         a = robot.angles_from_q(q)
@@ -491,16 +497,11 @@ def check_built(
         raise GainRefused(key, f"{why}; halving the default {key} 8 times does not help: lower it")
     ctrl_new = halved(ctrl_new)  # a factor 2 of margin
     pts = _points(ctrl_new, plant, duration, sub, h, integ, inner=False)
-    first = (
-        _current_gain(ctrl.estimator)
-        if key == "estimator.gain"
-        else float(np.trace(ctrl.gains.K) / robot.nv)
-    )
-    now = (
-        _current_gain(ctrl_new.estimator)
-        if key == "estimator.gain"
-        else float(np.trace(ctrl_new.gains.K) / robot.nv)
-    )
+    if key == "estimator.gain":
+        first, now = _current_gain(ctrl.estimator), _current_gain(ctrl_new.estimator)
+    else:  # the scale of K (kappa when K = kappa M)
+        first = float(ctrl.last_hints.loop_rate)
+        now = first * float(ctrl_new.gains.K[0, 0] / ctrl.gains.K[0, 0])
     report.lowered[key] = (first, now)
     report.points = pts
     report.gains = _gain_table(ctrl_new)
