@@ -483,7 +483,9 @@ def check_built(
             params = {**e.params(), "gain": 0.5 * _current_gain(e)}
             c = _with(c, estimator=make_estimator(e.name, **params))
         else:
-            c = _with(c, gains=Gains(**{**c.gains.__dict__, "K": 0.5 * c.gains.K}))
+            g = c.gains  # rho's bound follows K (it is a share of its damping)
+            c = _with(c, gains=Gains(**{**g.__dict__, "K": 0.5 * g.K,
+                                        "rho_gain_max": 0.5 * g.rho_gain_max}))  # fmt: skip
         c.reset(0.0, built["q0"], np.zeros(robot.nv))
         return c
 
