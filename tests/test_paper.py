@@ -120,7 +120,12 @@ def test_no_force_information_does_not_track(paper_run):
 
 
 def test_paper_toml_is_the_spec_preset():
-    assert tomllib.loads(PAPER_TOML) == tomllib.loads(SPEC_PAPER_TOML)
+    """SPEC's preset plus the paper's gains, which the file now states: without them
+    every gain is derived from the arm and the control period (docs/tuning.md)."""
+    spec = tomllib.loads(SPEC_PAPER_TOML)
+    spec["controller"].update(K=[100.0, 80.0], Lambda=[1.0, 1.0], rho_max=1.0)
+    spec["estimator"]["gain_ratio"] = 1000.0 / 86.9  # 1000 N/m on the 86.9 N/m beam
+    assert tomllib.loads(PAPER_TOML) == spec
     assert Scenario.from_dict(tomllib.loads(PAPER_TOML)).to_dict() == paper_scenario().to_dict()
 
 

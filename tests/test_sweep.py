@@ -91,7 +91,7 @@ def test_variants_product_zip_and_range(tmp_path):
     assert all(v.scenario["duration"] == SHORT for v in vs)
     assert len({v.key for v in vs}) == 4
     # another controller than the base's gets its own default estimator (as compare does)
-    assert vs[0].scenario["estimator"] == {"type": "fuzzy"}
+    assert vs[0].scenario["estimator"] == {"type": "fuzzy", "gain_ratio": 1000.0 / 86.9}
     assert vs[1].scenario["estimator"] == {}
     # the key is the hash of the canonical scenario dict
     assert vs[0].key == variant_hash(vs[0].scenario)

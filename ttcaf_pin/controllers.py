@@ -340,7 +340,9 @@ class Controller:
         parts = [self.tau_prev.copy()]
         if self.force_loop is not None:
             fl = self.force_loop
-            f_n = self._loop_f_n if self._loop_f_n is not None else math.nan
+            f_n = self._loop_f_n
+            if f_n is None:  # before the first step the loop takes f_n = f_d
+                f_n = self.task.force.value(0.0)
             parts.append(np.array([fl.delta_c, fl.c_hat, f_n]))
         parts.append(self.estimator.get_state())
         return np.concatenate(parts)
@@ -354,7 +356,7 @@ class Controller:
         if self.force_loop is not None:
             fl = self.force_loop
             fl.delta_c, fl.c_hat = float(x[i]), float(x[i + 1])
-            self._loop_f_n = None if math.isnan(x[i + 2]) else float(x[i + 2])
+            self._loop_f_n = float(x[i + 2])
             i += 3
         self.estimator.set_state(x[i:])
 
