@@ -69,7 +69,7 @@ def wall_scenario(duration: float = 10.0, estimator: dict | None = None) -> Scen
                 # "normal" (the default) turns it to face the wall.
                 "orientation": "keep",
             },
-            # Default gains for any arm: K = 50 M(q0), Lambda = 10 I.
+            # Default gains for any arm: K = kappa M(q0), Lambda = kappa I, kappa = 0.1 / T.
             "controller": {"type": "ttcaf"},
             "estimator": estimator or {"type": "momentum"},
             "simulation": {"control_rate": 1000.0},

@@ -40,6 +40,7 @@ ERRORS = [
     exceptions.InvalidSample("non-finite q"),
     exceptions.NotReady("step before reset"),
     exceptions.ResourceLimit("the run needs 830 TiB"),
+    exceptions.GainRefused("estimator.gain", "spectral radius 1.2"),
     ScenarioUnreachablePath("out of reach", key="task", file="b.toml"),
     ScenarioURDFError("bad mesh", key="robot.urdf", file="c.toml"),
 ]

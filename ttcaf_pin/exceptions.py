@@ -21,6 +21,7 @@ __all__ = [
     "UnreachablePath",
     "UnstableStep",
     "ResourceLimit",
+    "GainRefused",
     "SimulationDiverged",
     "InvalidSample",
     "NotReady",
@@ -126,6 +127,18 @@ class UnstableStep(ConfigurationError):
 
 class ResourceLimit(ConfigurationError):
     """A run (or sweep) would need more memory or variants than the limit allows."""
+
+
+class GainRefused(ConfigurationError):
+    """The sampled closed loop is unstable with a gain the scenario sets.
+
+    Attributes:
+        gain: The dotted key of the gain to lower (``"estimator.gain"``, ...).
+    """
+
+    def __init__(self, gain: str, message: str):
+        self.gain = gain
+        super().__init__(f"gain {gain} refused: {message}")
 
 
 class SimulationDiverged(TTCAFError):

@@ -38,7 +38,7 @@ from .approach import ApproachReference
 from .calibration import CalibrationConfig, calibrate
 from .contact import CONTACT_MODELS, Friction, Plane, make_contact_model
 from .controllers import CONTROLLERS, Gains, make_controller
-from .estimators import ESTIMATORS, make_estimator
+from .estimators import ESTIMATORS, PAPER_GAIN_RATIO, make_estimator
 from .exceptions import (
     ConfigurationError,
     ResourceLimit,
@@ -59,7 +59,7 @@ from .reference import (
     target_rotation,
 )
 from .registry import Registry, init_params, install_plugins, plugin_payload
-from .robot import BUNDLED_ROBOTS, load_robot
+from .robot import load_robot
 from .simulation import ENGINES, INTEGRATORS, Result, SimulationConfig, plan_plant_step, simulate
 
 try:  # Python >= 3.11
@@ -106,8 +106,12 @@ amplitude = 0.2
 frequency = 1.0
 [controller]
 type = "ttcaf"
+K = [100.0, 80.0]
+Lambda = [1.0, 1.0]
+rho_max = 1.0
 [estimator]
 type = "fuzzy"
+gain_ratio = 11.507479861910241
 """
 
 # ----------------------------------------------------------------- schema
@@ -187,6 +191,7 @@ SCHEMA: dict[str, dict[str, tuple]] = {
         "rho_max": (_NUM, False, _NONNEG),
         "rho_r_min": (_NUM, False, _NONNEG),
         "rho_bound_force_error": (_BOOL, False, None),
+        "rho_gain_max": (_NUM, False, _NONNEG),
         "W": (_NUM, False, _NONNEG),
         "k_f": (_NUM, False, _POS),
         "gamma": (_NUM, False, _POS),
@@ -204,6 +209,7 @@ SCHEMA: dict[str, dict[str, tuple]] = {
         "max_position_error": (_NUM, False, _POS),
         # keep every N-th control sample in the log (long runs)
         "log_every": ("log_every", False, None),
+        "check": (_BOOL, False, None),  # the stability check before the run (ttcaf_pin.check)
     },
 }
 
@@ -291,6 +297,10 @@ KEY_DOCS: dict[str, str] = {
     "(default true).",
     "calibration.smoothing": "Moving-average window on regressor and torque for noisy "
     "measurements [s] (default 0.02; 0: none).",
+    "controller.rho_gain_max": "Bound on the scalar rho of the rho r term [N m s/rad] (default "
+    "lambda_min(K) / 2 for arms other than the paper's; inf: none).",
+    "simulation.check": "Run the stability check of the sampled loop before the run "
+    "(default true; see `ttcaf-pin check`).",
     "robot.model": "Bundled or example-robot-data name (see `ttcaf-pin robots`); "
     "give exactly one of `model` and `urdf`.",
     "robot.urdf": "Path of a URDF file, relative to the scenario file.",
@@ -1157,16 +1167,27 @@ class Scenario:
         for k in ("K", "Lambda", "K_delta"):
             if k in c:
                 over[k] = c[k] if len(c[k]) > 1 else c[k][0]
-        for k in ("rho", "rho_max", "rho_r_min", "W", "rho_bound_force_error"):
+        for k in ("rho", "rho_max", "rho_r_min", "W", "rho_bound_force_error", "rho_gain_max"):
             if k in c:
                 over[k] = c[k]
         scale = {k: c[k] for k in ("kappa", "lam") if k in c}
         try:
-            if robot.name in BUNDLED_ROBOTS and not scale:
-                return Gains.paper(**over)
-            return Gains.default_for(robot, q0, **scale, **over)
+            dt = 1.0 / self.simulation.get("control_rate", 1000.0)
+            return Gains.default_for(robot, q0, dt=dt, **scale, **over)
         except ConfigurationError as exc:
             raise self._err(str(exc), "controller") from None
+
+    def user_gains(self) -> set[str]:
+        """Dotted keys of the gains this scenario sets (the check refuses, never lowers, them)."""
+        out = {"estimator.gain"} if {"gain", "gain_ratio"} & set(self.estimator) else set()
+        out |= {f"controller.{k}" for k in ("K", "kappa") if k in self.controller}
+        return out
+
+    def check_built(self, built: dict, *, auto_lower: bool = True):
+        """The pre-run check of :mod:`ttcaf_pin.check` on objects of :meth:`build`."""
+        from .check import check_built
+
+        return check_built(built, self.duration, user_set=self.user_gains(), auto_lower=auto_lower)
 
     def preflight(self, b: dict, on_note=None) -> list[str]:
         """Checks of built objects (:meth:`build`) before the first sample: the
@@ -1194,8 +1215,15 @@ class Scenario:
             k_contact=sp.k_probe,
         )
 
-    def run(self, *, progress: bool = False, on_warning=None, on_note=None) -> Result:
+    def run(
+        self, *, progress: bool = False, on_warning=None, on_note=None, check: bool = True
+    ) -> Result:
         """Build, check and simulate; returns a :class:`~ttcaf_pin.simulation.Result`.
+
+        The stability check of :mod:`ttcaf_pin.check` runs first unless ``check=False``
+        (or ``simulation.check = false``): what it found is in ``metrics["check"]``, a
+        default gain it lowered in ``metrics["warnings"]``; it raises
+        :class:`~ttcaf_pin.exceptions.GainRefused` for an unstable gain the file sets.
 
         The warnings of :meth:`preflight` go to ``on_warning(message)`` before
         the simulation starts (when given) and into ``metrics["warnings"]``.
@@ -1203,6 +1231,10 @@ class Scenario:
         """
         b = self.build(progress=progress, on_note=on_note)
         warns = self.preflight(b, on_note=on_note)
+        check = check and self.simulation.get("check", True)
+        report = self.check_built(b) if check else None
+        if report is not None:
+            warns = [*report.warnings, *warns]
         if on_warning is not None:
             for w in warns:
                 on_warning(w)
@@ -1231,6 +1263,8 @@ class Scenario:
         if cal is not None:
             result.metrics["calibration"] = cal.info
             result.extra_logs["calibration"] = cal.log
+        if report is not None:
+            result.metrics["check"] = report.to_dict()
         result.metrics.setdefault("warnings", [])
         for w in warns:
             preflight.add_warning(result.metrics, w)
@@ -1343,6 +1377,17 @@ def paper_scenario(controller: str = "ttcaf", force_frequency: float = 1.0, **do
     d["task"]["force"]["frequency"] = float(force_frequency)
     for k, v in dotted.items():
         set_dotted(d, k, v)
+    # The paper's adaptation gain, 1000 N/m on its 86.9 N/m beam, written as that
+    # ratio (gain_ratio = 1000 / 86.9, times the believed secant stiffness: the
+    # paper's 1000 to the last bit of the rule it was first computed with),
+    # belongs to the fuzzy estimator whichever controller uses it.
+    cls = CONTROLLERS.get(controller)
+    etype = d["estimator"].get("type") or (cls.default_estimator if cls else None)
+    if "estimator.gain_ratio" not in dotted:
+        if etype == "fuzzy" and "estimator.gain" not in dotted:
+            d["estimator"].setdefault("gain_ratio", PAPER_GAIN_RATIO)
+        else:
+            d["estimator"].pop("gain_ratio", None)
     return Scenario.from_dict(d, file=None)
 
 

@@ -46,6 +46,9 @@ __all__ = [
     "identification_metrics",
     "INTEGRATORS",
     "ENGINES",
+    "tracking_warnings",
+    "WARN_PEAK_PCT",
+    "WARN_ESTIMATE_PCT",
 ]
 
 INTEGRATORS = ("rk4", "semi-implicit-euler")
@@ -285,6 +288,10 @@ class Plant(BasePlant):
             a2 += v
             q_new = q + v2 if plain else pin.integrate(self.model, q, v2)
             return q_new, a2
+        if integrator != "semi-implicit-euler":
+            raise ConfigurationError(
+                f"unknown integrator {integrator!r}; valid: {', '.join(INTEGRATORS)}"
+            )
         a = self.acceleration(q, v, tau)
         v_new = v + h * a
         q_new = q + h * v_new if self._plain else pin.integrate(self.model, q, h * v_new)
@@ -446,6 +453,7 @@ class Result:
         self.extra_logs: dict[str, dict] = {}
         for k, val in log.items():
             setattr(self, k, val)
+        extra = dict(extra)  # the caller's dict is left alone
         self.metrics = {
             "name": name,
             "controller": controller,
@@ -805,6 +813,7 @@ def simulate(
         "contact_params": contact.params(),
         "controller_params": controller.params(),
         "estimator_params": controller.estimator.params(),
+        "tuning": controller.tuning(),
     }
     if id_rec is not None:
         log.update(id_log)
@@ -824,4 +833,48 @@ def simulate(
     )
     if phase_warnings:
         result.metrics.setdefault("warnings", []).extend(phase_warnings)
+    result.metrics.setdefault("warnings", []).extend(tracking_warnings(result))
     return result
+
+
+#: A run whose peak force error (over the metrics window) exceeds this is reported (%).
+WARN_PEAK_PCT = 5.0
+#: ... and one whose RMS estimate error exceeds this share of the largest desired force (%).
+WARN_ESTIMATE_PCT = 10.0
+
+
+def tracking_warnings(result: Result) -> list[str]:
+    """Warnings of a finished run that does not do what was asked (exit code stays 0).
+
+    A peak force error above :data:`WARN_PEAK_PCT`; an estimate whose RMS
+    distance to the plant's force exceeds :data:`WARN_ESTIMATE_PCT` of the
+    largest desired force (both over the metrics window; sensor-free
+    estimators only); a saturated arm (any sample, whole run).
+    """
+    m = result.metrics
+    out = []
+    peak = m["force_error_peak_pct"]
+    t0, t1 = result.window
+    if not math.isfinite(peak) or peak > WARN_PEAK_PCT:
+        out.append(
+            f"the run does not track: peak force error {peak:.3g} % over [{t0:g}, {t1:g}] s "
+            f"(above {WARN_PEAK_PCT:g} %)"
+        )
+    sel = (result.t >= t0 - 1e-12) & (result.t <= t1 + 1e-12)
+    fd_max = float(np.max(np.abs(result.f_d_n[sel]))) if sel.any() else 0.0
+    est = m["force_estimate_rms_error"]
+    if (
+        result.estimator not in ("none", "sensor")
+        and fd_max > 0
+        and (not math.isfinite(est) or est > WARN_ESTIMATE_PCT / 100.0 * fd_max)
+    ):
+        out.append(
+            f"the force estimate is far from the plant's force: RMS error {est:.3g} N "
+            f"({100.0 * est / fd_max:.3g} % of the largest desired force {fd_max:.3g} N)"
+        )
+    n_sat = m["saturated_samples"]
+    if n_sat:
+        out.append(
+            f"the arm saturated: {n_sat} of {len(result.t)} samples hit a joint effort limit"
+        )
+    return out
