@@ -558,9 +558,11 @@ class Scenario:
             q_ik, R = start_configuration(
                 robot, task.path.position(0.0), orientation, task.plane.normal, seed
             )
-        except ConfigurationError as exc:
-            raise self._err(str(exc), "task.orientation" if "orientation" in str(exc) else key,
-                            exc) from None  # fmt: skip
+        except UnreachablePath as exc:
+            raise self._err(f"initial configuration: {exc}", key, exc) from None
+        except ConfigurationError as exc:  # a bad rotation, or seed / q0 of the wrong length
+            bad_rotation = str(exc).startswith("orientation") or "unknown orientation" in str(exc)
+            raise self._err(str(exc), "task.orientation" if bad_rotation else key) from None
         except TTCAFError as exc:
             raise self._err(f"initial configuration: {exc}", key, exc) from None
         # "keep": the plan takes the rotation at its start, as it always did
