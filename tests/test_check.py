@@ -172,6 +172,7 @@ def test_check_cli_refuses_a_too_high_gain_and_names_it(tmp_path, capsys):
     assert len(err.strip().splitlines()) == 1
 
 
+@pytest.mark.slow
 def test_check_refuses_a_too_high_inner_gain():
     text = short_paper([("K = [100.0, 80.0]\nLambda = [1.0, 1.0]\n", "kappa = 3000.0\n")])
     sc = Scenario.from_dict(tomllib.loads(text))
@@ -180,6 +181,7 @@ def test_check_refuses_a_too_high_inner_gain():
     assert info.value.gain == "controller.kappa"
 
 
+@pytest.mark.slow
 def test_check_lowers_a_default_gain_and_warns():
     """A default gain (here from an absurd adaptation setting) is halved until stable."""
     text = short_paper([("gain_ratio = 11.507479861910241", "adaptation = 50.0")])
@@ -197,6 +199,7 @@ def test_check_lowers_a_default_gain_and_warns():
 
 
 # ------------------------------------------------------------ warnings
+@pytest.mark.slow
 def test_a_run_that_does_not_track_warns(tmp_path, capsys):
     p = tmp_path / "slow.toml"
     p.write_text(short_paper([("gain_ratio = 11.507479861910241", "gain = 1.0")], duration=1.0))
@@ -211,6 +214,7 @@ def test_a_run_that_does_not_track_warns(tmp_path, capsys):
     assert m["check"]["loop_radius"] < 1.0
 
 
+@pytest.mark.slow
 def test_tracking_warnings_name_each_failure():
     r = paper_scenario(duration=0.4).run(check=False)
     r.metrics["force_estimate_rms_error"] = 0.2  # N, 40 % of the largest f_d (0.5 N)
