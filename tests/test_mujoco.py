@@ -330,4 +330,6 @@ def test_cli_compare_engine(tmp_path, monkeypatch):
     argv = ["compare", str(path), "--engine", "mujoco", "--out", str(out), "--quiet"]
     assert main([*argv, "--no-animation"]) == 0
     rows = json.loads((out / "compare.json").read_text())
-    assert len(rows) == 7 and {m["engine"] for m in rows.values()} == {"mujoco"}
+    from ttcaf_pin.compare import COMPARE_ROWS
+
+    assert len(rows) == len(COMPARE_ROWS) and {m["engine"] for m in rows.values()} == {"mujoco"}

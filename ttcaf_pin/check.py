@@ -471,7 +471,9 @@ def check_built(
     if report.stable:
         return report
     inner_bad = any(p.inner_radius is not None and p.inner_radius >= 1.0 for p in report.points)
-    if inner_bad:
+    if getattr(ctrl, "force_loop", None) is not None and "controller.k_f" in user_set:
+        key = "controller.k_f"  # an outer force loop the file tunes: its gain first
+    elif inner_bad:
         key = "controller.K" if "controller.K" in user_set else "controller.kappa"
     else:
         key = "estimator.gain"

@@ -51,7 +51,9 @@ class CorrectedMomentumObserver(MomentumObserver):
     """Momentum observer with an online fit of gravity and joint-friction errors.
 
     Args:
-        gain: Observer gain ``K_O`` (1/s), as :class:`~ttcaf_pin.estimators.MomentumObserver`.
+        gain: Observer gain ``K_O`` (1/s), as :class:`~ttcaf_pin.estimators.MomentumObserver`
+            (default 100; ``None``: ``bandwidth / T``).
+        bandwidth: ``K_O T`` when ``gain`` is ``None``.
         damping: Damping of the force pseudo-inverse (m^2).
         memory: Time constant of the exponential forgetting (s); the robot
             parameters are constant, so a long memory is safe.
@@ -81,7 +83,8 @@ class CorrectedMomentumObserver(MomentumObserver):
 
     def __init__(
         self,
-        gain: float = 100.0,
+        gain: float | None = 100.0,
+        bandwidth: float = 0.5,
         damping: float = 1e-6,
         memory: float = 10.0,
         payload: bool = True,
@@ -91,7 +94,9 @@ class CorrectedMomentumObserver(MomentumObserver):
         warmup: float = 0.5,
         trust: float = 0.002,
     ):
-        super().__init__(gain=gain, damping=damping)
+        # gain 100 1/s (not the plain observer's bandwidth / T default): the
+        # setting the correction's gates were measured at; gain=None follows bandwidth
+        super().__init__(gain=gain, bandwidth=bandwidth, damping=damping)
         self.memory = _positive("momentum-corrected", "memory", memory)
         self.payload = bool(payload)
         self.friction = bool(friction)

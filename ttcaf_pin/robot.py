@@ -422,7 +422,8 @@ class Robot:
         a = self.angles_from_q(q)
         w = self.wrap_angles(a)
         lo, hi = self.lower, self.upper
-        span = np.where(np.isfinite(hi - lo), hi - lo, 0.0)
+        finite = np.isfinite(lo) & np.isfinite(hi)  # (hi - lo overflows for +-DBL_MAX limits)
+        span = np.where(finite, np.where(finite, hi, 0.0) - np.where(finite, lo, 0.0), 0.0)
         inner_lo, inner_hi = lo + 0.05 * span, hi - 0.05 * span
         out = np.where((w < lo) | (w > hi), np.clip(w, inner_lo, inner_hi), w)
         moved = [self.joint_names[i] for i in range(self.nv) if abs(out[i] - a[i]) > 1e-12]

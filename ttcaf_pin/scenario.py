@@ -1182,7 +1182,7 @@ class Scenario:
     def user_gains(self) -> set[str]:
         """Dotted keys of the gains this scenario sets (the check refuses, never lowers, them)."""
         out = {"estimator.gain"} if {"gain", "gain_ratio"} & set(self.estimator) else set()
-        out |= {f"controller.{k}" for k in ("K", "kappa") if k in self.controller}
+        out |= {f"controller.{k}" for k in ("K", "kappa", "k_f") if k in self.controller}
         return out
 
     def check_built(self, built: dict, *, auto_lower: bool = True):
@@ -1233,13 +1233,16 @@ class Scenario:
         """
         b = self.build(progress=progress, on_note=on_note)
         warns = self.preflight(b, on_note=on_note)
+        if on_warning is not None:  # before the check, which may refuse the run
+            for w in warns:
+                on_warning(w)
         check = check and self.simulation.get("check", True)
         report = self.check_built(b) if check else None
         if report is not None:
-            warns = [*report.warnings, *warns]
-        if on_warning is not None:
-            for w in warns:
-                on_warning(w)
+            if on_warning is not None:
+                for w in report.warnings:
+                    on_warning(w)
+            warns = [*warns, *report.warnings]
         window = tuple(self.window) if self.window else None
         cal = None
         if self.task.get("calibrate", False):
@@ -1267,8 +1270,9 @@ class Scenario:
             result.extra_logs["calibration"] = cal.log
         if report is not None:
             result.metrics["check"] = report.to_dict()
-        result.metrics.setdefault("warnings", [])
-        for w in warns:
+        after = result.metrics.get("warnings", [])  # the run's own, after the pre-run ones
+        result.metrics["warnings"] = []
+        for w in [*warns, *after]:
             preflight.add_warning(result.metrics, w)
         return result
 
