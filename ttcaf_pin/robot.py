@@ -422,8 +422,9 @@ class Robot:
         a = self.angles_from_q(q)
         w = self.wrap_angles(a)
         lo, hi = self.lower, self.upper
-        finite = np.isfinite(lo) & np.isfinite(hi)  # (hi - lo overflows for +-DBL_MAX limits)
-        span = np.where(finite, np.where(finite, hi, 0.0) - np.where(finite, lo, 0.0), 0.0)
+        with np.errstate(over="ignore", invalid="ignore"):  # +-DBL_MAX limits: unbounded
+            span = hi - lo
+        span = np.where(np.isfinite(span), span, 0.0)
         inner_lo, inner_hi = lo + 0.05 * span, hi - 0.05 * span
         out = np.where((w < lo) | (w > hi), np.clip(w, inner_lo, inner_hi), w)
         moved = [self.joint_names[i] for i in range(self.nv) if abs(out[i] - a[i]) > 1e-12]
