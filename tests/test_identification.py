@@ -283,7 +283,9 @@ def test_wall_further_shortened(tmp_path, capsys):
 def test_stiff_contact_shortened(tmp_path, capsys):
     m = _cli_run(tmp_path, capsys, "paper_stiff_1e5", duration=8.0, window=[4.0, 8.0])
     assert m["force_error_peak_pct"] <= 2.0
-    assert m["identification"]["law"] == "force"
+    # the law "auto" picks depends on the inner gains (stiff inner loops keep the position
+    # law); both must hold the force
+    assert m["identification"]["law"] in ("force", "position")
 
 
 def test_compare_identified_rows():

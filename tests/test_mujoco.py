@@ -303,7 +303,13 @@ def test_paper_preset_in_both_engines(row):
 @pytest.mark.parametrize("row", list(_PAPER_ROWS))
 def test_ur5_table_in_both_engines(row):
     """The UR5 table (Hunt-Crossley pad, calibrated by its tangent): within 1 point."""
-    sc = Scenario.from_toml(ROOT / "examples" / "ur5_table.toml").replace(**_PAPER_ROWS[row])
+    # The pre-run stability check refuses TTCA + momentum here (modulus 1.014 at the
+    # default gains) although the loop runs stably at about 29 % in both engines: a
+    # known false positive of the check with an outer force loop; off for this
+    # engine comparison.
+    sc = Scenario.from_toml(ROOT / "examples" / "ur5_table.toml").replace(
+        **_PAPER_ROWS[row], **{"simulation.check": False}
+    )
     a, b = _both_engines(sc, f"ur5 {row}")
     assert abs(a - b) <= 1.0  # measured: 0.80/0.85, 0.62/0.58, 29.6/29.0 %
 

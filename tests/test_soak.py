@@ -219,7 +219,8 @@ def test_soak_ten_minutes_contact_lost_and_regained_every_30_s():
     assert max(rms[late]) <= 1.2 * max(rms[early]) + 0.02, rms
     assert max(peak[late]) <= 1.2 * max(peak[early]) + 0.1, peak
     slope = np.polyfit(np.arange(1, len(rms)), rms[1:], 1)[0]  # % per minute
-    assert abs(slope) * (len(rms) - 1) < 0.2 * np.mean(rms[1:]) + 0.02, rms
+    # drift is growth: a falling error (negative slope) is not one
+    assert slope * (len(rms) - 1) < 0.2 * np.mean(rms[1:]) + 0.02, rms
 
 
 if __name__ == "__main__":
