@@ -278,7 +278,7 @@ class Controller:
         gamma: float = 0.1,
         c0_scale: float = 1.0,
         loop: str | None = None,
-        joint_friction=None,
+        joint_friction: Any = None,
         identifier: ContactIdentifier | str | None = None,
     ):
         self.robot = robot

@@ -23,6 +23,7 @@ import time
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
@@ -643,8 +644,8 @@ def simulate(
     name: str = "run",
     window: tuple[float, float] | None = None,
     progress: bool = False,
-    plant_model=None,
-    friction=None,
+    plant_model: pin.Model | None = None,
+    friction: Any = None,
 ) -> Result:
     """Run the closed loop and return the :class:`Result`.
 
@@ -659,9 +660,10 @@ def simulate(
         v0: Initial velocity (nv, rad/s or m/s); default zero.
         window: Metrics window ``(t0, t1)``; default ``[T/2, T]``.
         progress: Show a tqdm bar on a terminal for runs over about a second.
-        plant_model, friction: The simulated arm when it is not ``robot.model``
-            (see :class:`Plant`); the controller never sees them. Auto substeps
-            also resolve the friction's fastest decay (``h rate <= 1``).
+        plant_model: The simulated arm when it is not ``robot.model`` (see
+            :class:`Plant`); the controller never sees it.
+        friction: Joint friction of the simulated arm (see :class:`Plant`); auto
+            substeps also resolve its fastest decay (``h rate <= 1``).
 
     Raises:
         UnstableStep: The plant step cannot be stable for this contact.
