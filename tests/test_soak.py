@@ -80,7 +80,6 @@ def _rss_mb() -> float:
 def soak(duration: float = DURATION) -> dict:
     """The soak run (in this process); returns its figures."""
     import dataclasses
-    import resource
     import threading
     import time
 
@@ -175,7 +174,9 @@ def soak(duration: float = DURATION) -> dict:
         "plan_cpu_s": plan_cpu,
         "sim_cpu_s": sim_cpu,
         "total_cpu_s": time.process_time() - c0,
-        "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024 / 1e6,
+        # the sampled RSS, not ru_maxrss: a child's ru_maxrss keeps the high-water mark
+        # of the parent it was forked from (a long pytest session: 700 MB), not its own
+        "peak_rss_mb": max([rss0, _rss_mb(), *(m for _, m in samples)]),
         "rss_before_mb": rss0,
         "rss_after_fifth_mb": samples[third][1] if samples else math.nan,
         "rss_end_mb": samples[-1][1] if samples else math.nan,
