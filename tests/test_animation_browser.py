@@ -209,9 +209,9 @@ def test_arrows_and_robot_visible(shots):
 
 
 @pytest.mark.xfail(
-    reason="known defect found at this round's end: from a non-editable install, after "
-    "tests/test_animation.py in the same session, the seeks to t = 0 s and t = 10 s give "
-    "identical screenshots (passes alone and from an editable install); to be fixed next",
+    reason="known intermittent defect found at this round's end: in some full-suite runs "
+    "the seeks to t = 0 s and t = 10 s give identical screenshots (it passes alone, and "
+    "passed in others); to be fixed next",
     strict=False,
 )
 def test_robot_moved_between_replay_times(shots):
