@@ -18,6 +18,7 @@ import time
 from pathlib import Path
 
 import pytest
+from test_cli import write  # one helper for both CLI test files
 
 from ttcaf_pin import preflight
 from ttcaf_pin.cli import main
@@ -33,12 +34,6 @@ def variant(*subs: tuple[str, str], duration: float = 0.3, extra: str = "") -> s
         assert text.count(old) == 1, f"test bug: {old!r} not found exactly once"
         text = text.replace(old, new)
     return text + extra
-
-
-def write(tmp_path, text: str, name: str = "scenario.toml") -> Path:
-    p = tmp_path / name
-    p.write_text(text, encoding="utf-8")
-    return p
 
 
 def cli(capsys, *argv, env=None) -> tuple[int, str, str]:
