@@ -512,3 +512,19 @@ def test_inspect_bundled_urdf():
         assert j["velocity"] == pytest.approx(10.0)
     tip = joints["tip_joint"]
     assert tip["type"] == "fixed" and tip["lower"] is None and tip["child"] == "tip"
+
+
+def test_stderr_capture_gives_back_what_others_wrote(capfd):
+    """The URDF parse captures fd 2 (process-wide): a successful block writes back what
+    landed there meanwhile, so another thread's output is delayed, not lost."""
+    from ttcaf_pin.robot import _stderr_fd_captured
+
+    with _stderr_fd_captured() as cap:
+        os.write(2, b"from another thread\n")
+    assert cap["text"] == "from another thread\n"
+    assert "from another thread" in capfd.readouterr().err
+    with pytest.raises(RuntimeError), _stderr_fd_captured() as cap:
+        os.write(2, b"Error: parse failed\n")
+        raise RuntimeError("parse")
+    assert cap["text"] == "Error: parse failed\n"
+    assert "parse failed" not in capfd.readouterr().err  # reported as one error line instead

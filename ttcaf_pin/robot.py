@@ -19,6 +19,7 @@ import contextlib
 import math
 import os
 import tempfile
+import threading
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -592,25 +593,39 @@ def _resolve(spec: str | os.PathLike):
     raise RobotNotFound(s, known + [n for n in names if n not in known])
 
 
+_CAPTURE_LOCK = threading.Lock()
+
+
 @contextlib.contextmanager
 def _stderr_fd_captured():
     """Collect what C++ code writes to file descriptor 2 (urdfdom prints its
     parse errors there), so that a malformed URDF gives one error line."""
     out = {"text": ""}
-    try:
-        saved = os.dup(2)
-    except OSError:  # no fd 2: nothing to capture
-        yield out
-        return
-    with tempfile.TemporaryFile() as tmp:
-        os.dup2(tmp.fileno(), 2)
+    # fd 2 is process-wide: one capture at a time, and what was written there
+    # is written back when the block succeeds (other threads' output is delayed,
+    # never lost).
+    with _CAPTURE_LOCK:
         try:
+            saved = os.dup(2)
+        except OSError:  # no fd 2: nothing to capture
             yield out
-        finally:
-            os.dup2(saved, 2)
-            os.close(saved)
-            tmp.seek(0)
-            out["text"] = tmp.read().decode("utf-8", errors="replace")
+            return
+        failed = False
+        with tempfile.TemporaryFile() as tmp:
+            os.dup2(tmp.fileno(), 2)
+            try:
+                yield out
+            except BaseException:
+                failed = True
+                raise
+            finally:
+                os.dup2(saved, 2)
+                os.close(saved)
+                tmp.seek(0)
+                raw = tmp.read()
+                out["text"] = raw.decode("utf-8", errors="replace")
+                if raw and not failed:
+                    os.write(2, raw)
 
 
 def _urdf_xml(path: Path):
