@@ -450,7 +450,6 @@ class Result:
         self.estimator = estimator
         self.config = config
         self.window = (float(window[0]), float(window[1]))
-        extra = dict(extra)  # the caller's dict stays as it was
         self.extra_logs: dict[str, dict] = {}
         for k, val in log.items():
             setattr(self, k, val)
