@@ -76,7 +76,7 @@ def test_plane_is_read_only_and_validated():
         WALL.point[0] = 1.0
     with pytest.raises(ConfigurationError, match=r"unit vector.*norm 2"):
         Plane([0, 0, 0], [0, 0, 2])
-    with pytest.raises(ConfigurationError, match="3 numbers, got 2"):
+    with pytest.raises(ConfigurationError, match="3 finite numbers, got 2"):
         Plane([0, 0, 0], [0, 1])
     with pytest.raises(ConfigurationError, match="finite"):
         Plane([0, float("nan"), 0], [0, 0, 1])
@@ -352,15 +352,15 @@ def test_registry_errors_list_valid_choices():
         make_contact_model("kelvin-voigt", stiffness=1.0, damping=1.0, dampng=2.0)
     with pytest.raises(ConfigurationError, match="needs parameter"):
         make_contact_model("kelvin-voigt", stiffness=1.0)
-    with pytest.raises(ConfigurationError, match="stiffness must be > 0, got -1"):
+    with pytest.raises(ConfigurationError, match="stiffness must be finite and > 0, got -1"):
         make_contact_model("spring", stiffness=-1)
     with pytest.raises(ConfigurationError, match="stiffness must be finite"):
         Spring(float("inf"))
-    with pytest.raises(ConfigurationError, match="damping must be >= 0"):
+    with pytest.raises(ConfigurationError, match="damping must be finite and >= 0"):
         KelvinVoigt(1.0, -0.1)
     with pytest.raises(ConfigurationError, match="exponent must be >= 1"):
         HuntCrossley(1.0, 0.1, exponent=0.5)
-    with pytest.raises(ConfigurationError, match="v_eps must be > 0"):
+    with pytest.raises(ConfigurationError, match="v_eps must be finite and > 0"):
         Friction(0.3, v_eps=0.0)
     with pytest.raises(ConfigurationError, match="unknown parameter 'nu'"):
         Spring(1.0, friction={"nu": 0.3})

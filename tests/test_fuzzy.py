@@ -224,7 +224,7 @@ def test_three_inputs_ragged_grid():
 
 
 def test_validation_errors():
-    with pytest.raises(ConfigurationError, match="sigma must be > 0"):
+    with pytest.raises(ConfigurationError, match="sigma must be finite and > 0"):
         GaussianSet("VS", 0.0, 0.0)
     with pytest.raises(ConfigurationError, match="finite"):
         GaussianSet("VS", float("nan"), 1.0)

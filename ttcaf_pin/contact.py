@@ -40,7 +40,9 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .exceptions import ConfigurationError, UnknownName
+from .integrators import INTEGRATORS, oscillator_max_step
 from .registry import Registry, init_params
+from .validate import finite, nonnegative, positive, vector3
 
 __all__ = [
     "Plane",
@@ -56,47 +58,7 @@ __all__ = [
     "available_contact_models",
 ]
 
-#: Integrator names :meth:`ContactModel.max_stable_step` knows the stability region of.
-INTEGRATORS: tuple[str, ...] = ("rk4", "rk3", "rk2", "euler", "semi-implicit-euler")
-
 _NORMAL_TOL = 1e-6
-
-
-# ------------------------------------------------------------------ validation
-def _finite(name: str, value, owner: str) -> float:
-    try:
-        x = float(value)
-    except (TypeError, ValueError):
-        raise ConfigurationError(f"{owner}: {name} must be a number, got {value!r}") from None
-    if not math.isfinite(x):
-        raise ConfigurationError(f"{owner}: {name} must be finite, got {value!r}")
-    return x
-
-
-def _positive(name: str, value, owner: str) -> float:
-    x = _finite(name, value, owner)
-    if x <= 0.0:
-        raise ConfigurationError(f"{owner}: {name} must be > 0, got {value!r}")
-    return x
-
-
-def _nonnegative(name: str, value, owner: str) -> float:
-    x = _finite(name, value, owner)
-    if x < 0.0:
-        raise ConfigurationError(f"{owner}: {name} must be >= 0, got {value!r}")
-    return x
-
-
-def _vector3(name: str, value, owner: str) -> np.ndarray:
-    try:
-        a = np.asarray(value, dtype=float).reshape(-1)
-    except (TypeError, ValueError):
-        raise ConfigurationError(f"{owner}: {name} must be 3 numbers, got {value!r}") from None
-    if a.size != 3:
-        raise ConfigurationError(f"{owner}: {name} must be 3 numbers, got {a.size}: {value!r}")
-    if not np.all(np.isfinite(a)):
-        raise ConfigurationError(f"{owner}: {name} must be finite, got {value!r}")
-    return a
 
 
 # ----------------------------------------------------------------------- plane
@@ -125,8 +87,8 @@ class Plane:
     __slots__ = ("_point", "_normal", "_tangents", "_n", "_d")
 
     def __init__(self, point: ArrayLike, normal: ArrayLike):
-        p0 = _vector3("point", point, "Plane")
-        n = _vector3("normal", normal, "Plane")
+        p0 = vector3("Plane", "point", point)
+        n = vector3("Plane", "normal", normal)
         norm = float(np.linalg.norm(n))
         if abs(norm - 1.0) > _NORMAL_TOL:
             raise ConfigurationError(
@@ -218,9 +180,9 @@ class Friction:
     __slots__ = ("mu", "viscous", "v_eps", "_inv_eps")
 
     def __init__(self, mu: float, viscous: float = 0.0, v_eps: float = 1e-3):
-        self.mu = _nonnegative("mu", mu, "Friction")
-        self.viscous = _nonnegative("viscous", viscous, "Friction")
-        self.v_eps = _positive("v_eps", v_eps, "Friction")
+        self.mu = nonnegative("Friction", "mu", mu)
+        self.viscous = nonnegative("Friction", "viscous", viscous)
+        self.v_eps = positive("Friction", "v_eps", v_eps)
         self._inv_eps = 1.0 / self.v_eps
 
     def magnitude(self, f_n: float, speed: float) -> float:
@@ -270,75 +232,12 @@ def _as_friction(value) -> Friction | None:
             f"friction must be a Friction, a number (mu) or None, got {value!r}"
         )
     if isinstance(value, (int, float, np.floating, np.integer)):
-        mu = _nonnegative("friction", value, "contact model")
+        mu = nonnegative("contact model", "friction", value)
         return Friction(mu) if mu > 0.0 else None
     raise ConfigurationError(
         f"friction must be a Friction, a number (mu), a dict of Friction parameters or None, "
         f"got {value!r}"
     )
-
-
-# ------------------------------------------------------------ step stability
-def _rk_polynomial(order: int) -> np.ndarray:
-    """Coefficients (highest first) of ``R(z) = sum_{j<=order} z^j / j!``."""
-    return np.array([1.0 / math.factorial(j) for j in range(order, -1, -1)])
-
-
-_RK_ORDER = {"rk4": 4, "rk3": 3, "rk2": 2, "euler": 1}
-
-
-def _rk_stable_radius(order: int, direction: complex) -> float:
-    """Largest ``s`` with ``|R(s' u)| <= 1`` for all ``0 < s' <= s``, ``u = direction/|direction|``.
-
-    Found by a fine scan from the origin outward (the first exit of the
-    stability region along the ray) refined by bisection.
-    """
-    u = direction / abs(direction)
-    coeffs = _rk_polynomial(order)
-    s = np.linspace(0.0, 6.0, 6001)[1:]
-    growth = np.abs(np.polyval(coeffs, s * u))
-    bad = np.nonzero(growth > 1.0 + 1e-14)[0]
-    if bad.size == 0:
-        return float(s[-1])
-    i = int(bad[0])
-    if i == 0:
-        return 0.0
-    lo, hi = float(s[i - 1]), float(s[i])
-    for _ in range(60):
-        mid = 0.5 * (lo + hi)
-        if abs(np.polyval(coeffs, mid * u)) > 1.0 + 1e-14:
-            hi = mid
-        else:
-            lo = mid
-    return lo
-
-
-def _oscillator_max_step(m: float, k: float, c: float, integrator: str) -> float:
-    """Largest stable step of ``m x'' + c x' + k x = 0`` (s) for ``integrator``."""
-    if k <= 0.0 and c <= 0.0:
-        return math.inf
-    if not (math.isfinite(k) and math.isfinite(c)):
-        return 0.0
-    if integrator == "semi-implicit-euler":
-        if k <= 0.0:  # pure damper, explicit in v: |1 - h c/m| <= 1
-            return 2.0 * m / c
-        omega = math.sqrt(k / m)
-        zeta = c / (2.0 * math.sqrt(k * m))
-        # Jury conditions on [[1 - z^2, h (1 - 2 zeta z)], [-omega^2 h, 1 - 2 zeta z]], z = omega h:
-        # det = 1 - 2 zeta z, trace = 2 - z^2 - 2 zeta z; |trace| < 1 + det gives
-        # z^2 + 4 zeta z < 4, i.e. z < 2 (sqrt(zeta^2 + 1) - zeta) (< 1 / zeta, the det bound).
-        return 2.0 * (math.sqrt(zeta * zeta + 1.0) - zeta) / omega
-    order = _RK_ORDER[integrator]
-    # Eigenvalues of the linear oscillator (the conjugate one gives the same bound).
-    disc = complex(c * c - 4.0 * m * k)
-    lams = [(-c + np.sqrt(disc)) / (2.0 * m), (-c - np.sqrt(disc)) / (2.0 * m)]
-    best = math.inf
-    for lam in lams:
-        lam = complex(lam)
-        if abs(lam) == 0.0:
-            continue
-        best = min(best, _rk_stable_radius(order, lam) / abs(lam))
-    return best
 
 
 # ------------------------------------------------------------------ the family
@@ -456,7 +355,7 @@ class ContactModel(ABC):
         return self._bisect_penetration(f)
 
     def _check_force(self, f_n) -> float:
-        f = _finite("f_n", f_n, f"{type(self).__name__}.penetration_for")
+        f = finite(f"{type(self).__name__}.penetration_for", "f_n", f_n)
         if f < 0.0:
             raise ConfigurationError(
                 f"{type(self).__name__}.penetration_for: a contact cannot pull, "
@@ -535,24 +434,24 @@ class ContactModel(ABC):
             ConfigurationError: Non-positive ``m_eff``.
             UnknownName: Unknown ``integrator``.
         """
-        m = _positive("m_eff", m_eff, f"{type(self).__name__}.max_stable_step")
+        m = positive(f"{type(self).__name__}.max_stable_step", "m_eff", m_eff)
         if integrator not in INTEGRATORS:
             raise UnknownName("integrator", integrator, INTEGRATORS)
-        d = _finite("delta", delta, f"{type(self).__name__}.max_stable_step")
+        d = finite(f"{type(self).__name__}.max_stable_step", "delta", delta)
         k = float(self.stiffness(d))
         c = float(self.damping(d))
-        h = _oscillator_max_step(m, max(k, 0.0), max(c, 0.0), integrator)
+        h = oscillator_max_step(m, max(k, 0.0), max(c, 0.0), integrator)
         if self.friction is not None:
             mt = (
                 m
                 if m_eff_tangential is None
-                else _positive(
-                    "m_eff_tangential", m_eff_tangential, f"{type(self).__name__}.max_stable_step"
+                else positive(
+                    f"{type(self).__name__}.max_stable_step", "m_eff_tangential", m_eff_tangential
                 )
             )
             ct = self.friction.damping(self.normal_force(max(d, 0.0), 0.0))
             if ct > 0.0:
-                h = min(h, _oscillator_max_step(mt, 0.0, ct, integrator))
+                h = min(h, oscillator_max_step(mt, 0.0, ct, integrator))
         return h
 
     # --------------------------------------------------------------- reports
@@ -652,7 +551,7 @@ class Spring(ContactModel):
 
     def __init__(self, stiffness: float, friction: Friction | None = None):
         super().__init__(friction=friction)
-        self.k = _positive("stiffness", stiffness, "spring")
+        self.k = positive("spring", "stiffness", stiffness)
 
     def normal_force(self, delta: float, delta_dot: float) -> float:
         return self.k * delta if delta > 0.0 else 0.0
@@ -689,8 +588,8 @@ class KelvinVoigt(ContactModel):
 
     def __init__(self, stiffness: float, damping: float, friction: Friction | None = None):
         super().__init__(friction=friction)
-        self.k = _positive("stiffness", stiffness, "kelvin-voigt")
-        self.b = _nonnegative("damping", damping, "kelvin-voigt")
+        self.k = positive("kelvin-voigt", "stiffness", stiffness)
+        self.b = nonnegative("kelvin-voigt", "damping", damping)
 
     def normal_force(self, delta: float, delta_dot: float) -> float:
         if delta <= 0.0:
@@ -737,9 +636,9 @@ class HuntCrossley(ContactModel):
         friction: Friction | None = None,
     ):
         super().__init__(friction=friction)
-        self.k = _positive("stiffness", stiffness, "hunt-crossley")
-        self.c = _nonnegative("damping", damping, "hunt-crossley")
-        self.n = _finite("exponent", exponent, "hunt-crossley")
+        self.k = positive("hunt-crossley", "stiffness", stiffness)
+        self.c = nonnegative("hunt-crossley", "damping", damping)
+        self.n = finite("hunt-crossley", "exponent", exponent)
         if self.n < 1.0:
             raise ConfigurationError(
                 f"hunt-crossley: exponent must be >= 1 (infinite stiffness at first touch "

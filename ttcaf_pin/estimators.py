@@ -44,6 +44,7 @@ from .fuzzy import (
 )
 from .registry import Registry
 from .robot import Robot, RobotTerms
+from .validate import nonnegative, positive, vector3
 
 __all__ = [
     "TaskHints",
@@ -103,36 +104,7 @@ class TaskHints:
             "loop_rate",
             "lam",
         ):
-            val = getattr(self, name)
-            try:
-                x = float(val)
-            except (TypeError, ValueError):
-                raise ConfigurationError(
-                    f"TaskHints: {name} must be a number, got {val!r}"
-                ) from None
-            if not (math.isfinite(x) and x >= 0.0):
-                raise ConfigurationError(f"TaskHints: {name} must be finite and >= 0, got {val!r}")
-            setattr(self, name, x)
-
-
-def _positive(owner: str, name: str, value) -> float:
-    try:
-        x = float(value)
-    except (TypeError, ValueError):
-        raise ConfigurationError(f"{owner}: {name} must be a number, got {value!r}") from None
-    if not (math.isfinite(x) and x > 0.0):
-        raise ConfigurationError(f"{owner}: {name} must be finite and > 0, got {value!r}")
-    return x
-
-
-def _nonnegative(owner: str, name: str, value) -> float:
-    try:
-        x = float(value)
-    except (TypeError, ValueError):
-        raise ConfigurationError(f"{owner}: {name} must be a number, got {value!r}") from None
-    if not (math.isfinite(x) and x >= 0.0):
-        raise ConfigurationError(f"{owner}: {name} must be finite and >= 0, got {value!r}")
-    return x
+            setattr(self, name, nonnegative("TaskHints", name, getattr(self, name)))
 
 
 class ForceEstimator(ABC):
@@ -175,7 +147,7 @@ class ForceEstimator(ABC):
         """
         self.robot = robot
         self.plane = plane
-        self.dt = _positive(type(self).__name__, "dt", dt)
+        self.dt = positive(type(self).__name__, "dt", dt)
         self.hints = hints
         self.f_hat = np.zeros(3)
 
@@ -388,15 +360,15 @@ class FuzzyEstimator(ForceEstimator):
     ):
         super().__init__()
         own = "fuzzy estimator"
-        self.gain = None if gain is None else _positive(own, "gain", gain)
-        self.adaptation = _positive(own, "adaptation", adaptation)
-        self.gain_ratio = None if gain_ratio is None else _positive(own, "gain_ratio", gain_ratio)
-        self.delta_range = _positive(own, "delta_range", delta_range)
-        self.rate_range = _positive(own, "rate_range", rate_range)
-        self.delta_max = None if delta_max is None else _positive(own, "delta_max", delta_max)
-        self.v_max = None if v_max is None else _positive(own, "v_max", v_max)
-        self.width_delta = _positive(own, "width_delta", width_delta)
-        self.width_v = _positive(own, "width_v", width_v)
+        self.gain = None if gain is None else positive(own, "gain", gain)
+        self.adaptation = positive(own, "adaptation", adaptation)
+        self.gain_ratio = None if gain_ratio is None else positive(own, "gain_ratio", gain_ratio)
+        self.delta_range = positive(own, "delta_range", delta_range)
+        self.rate_range = positive(own, "rate_range", rate_range)
+        self.delta_max = None if delta_max is None else positive(own, "delta_max", delta_max)
+        self.v_max = None if v_max is None else positive(own, "v_max", v_max)
+        self.width_delta = positive(own, "width_delta", width_delta)
+        self.width_v = positive(own, "width_v", width_v)
         if init not in ("zeros", "table"):
             raise ConfigurationError(f"{own}: init must be 'zeros' or 'table', got {init!r}")
         self.init = init
@@ -416,7 +388,7 @@ class FuzzyEstimator(ForceEstimator):
         if not isinstance(tangential, bool):
             raise ConfigurationError(f"{own}: tangential must be true or false, got {tangential!r}")
         self.tangential = tangential
-        self.vt_max = None if vt_max is None else _positive(own, "vt_max", vt_max)
+        self.vt_max = None if vt_max is None else positive(own, "vt_max", vt_max)
         if not isinstance(contact_gate, bool):
             raise ConfigurationError(
                 f"{own}: contact_gate must be true or false, got {contact_gate!r}"
@@ -669,14 +641,14 @@ class MomentumObserver(ForceEstimator):
     def __init__(self, gain: float | None = None, bandwidth: float = 0.5, damping: float = 1e-6):
         super().__init__()
         own = "momentum observer"
-        self.gain_given = None if gain is None else _positive(own, "gain", gain)
+        self.gain_given = None if gain is None else positive(own, "gain", gain)
         self.gain = self.gain_given if gain is not None else math.nan
-        self.bandwidth = _positive(own, "bandwidth", bandwidth)
+        self.bandwidth = positive(own, "bandwidth", bandwidth)
         if not self.bandwidth < 2.0:
             raise ConfigurationError(
                 f"{own}: bandwidth = K_O T must be < 2 for a stable observer, got {bandwidth!r}"
             )
-        self.damping = _nonnegative(own, "damping", damping)
+        self.damping = nonnegative(own, "damping", damping)
         self.residual = np.zeros(0)
 
     def reset(self, robot, plane, dt, q, v, hints=None) -> None:
@@ -793,15 +765,9 @@ class SensorEstimator(ForceEstimator):
     ):
         super().__init__()
         own = "sensor estimator"
-        self.noise_std = _nonnegative(own, "noise_std", noise_std)
-        try:
-            b = np.asarray(bias, dtype=float).reshape(-1)
-        except (TypeError, ValueError):
-            raise ConfigurationError(f"{own}: bias must be 3 numbers, got {bias!r}") from None
-        if b.size != 3 or not np.all(np.isfinite(b)):
-            raise ConfigurationError(f"{own}: bias must be 3 finite numbers, got {bias!r}")
-        self.bias = b
-        self.cutoff_hz = None if cutoff_hz is None else _positive(own, "cutoff_hz", cutoff_hz)
+        self.noise_std = nonnegative(own, "noise_std", noise_std)
+        self.bias = vector3(own, "bias", bias)
+        self.cutoff_hz = None if cutoff_hz is None else positive(own, "cutoff_hz", cutoff_hz)
         if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
             raise ConfigurationError(f"{own}: seed must be an integer, got {seed!r}")
         self.seed = int(seed)

@@ -35,6 +35,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .exceptions import ConfigurationError, UnknownName
+from .validate import finite, positive
 
 __all__ = [
     "GaussianSet",
@@ -79,11 +80,8 @@ class GaussianSet:
             raise ConfigurationError(
                 f"GaussianSet: label must be a non-empty string, got {self.label!r}"
             )
-        c, s = _num("center", self.center, self.label), _num("sigma", self.sigma, self.label)
-        if s <= 0.0:
-            raise ConfigurationError(
-                f"GaussianSet {self.label!r}: sigma must be > 0, got {self.sigma!r}"
-            )
+        own = f"GaussianSet {self.label!r}"
+        c, s = finite(own, "center", self.center), positive(own, "sigma", self.sigma)
         object.__setattr__(self, "center", c)
         object.__setattr__(self, "sigma", s)
 
@@ -92,18 +90,6 @@ class GaussianSet:
         z = (np.asarray(x, dtype=float) - self.center) / self.sigma
         out = np.exp(-(z * z))
         return float(out) if out.ndim == 0 else out
-
-
-def _num(name: str, value, label: str) -> float:
-    try:
-        x = float(value)
-    except (TypeError, ValueError):
-        raise ConfigurationError(
-            f"GaussianSet {label!r}: {name} must be a number, got {value!r}"
-        ) from None
-    if not math.isfinite(x):
-        raise ConfigurationError(f"GaussianSet {label!r}: {name} must be finite, got {value!r}")
-    return x
 
 
 class FuzzyInput:

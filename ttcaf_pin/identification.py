@@ -75,6 +75,7 @@ from .contact import ContactModel, Plane
 from .exceptions import ConfigurationError
 from .registry import Registry
 from .robot import Robot, RobotTerms
+from .validate import choice, nonnegative, positive
 
 __all__ = [
     "RecursiveLeastSquares",
@@ -99,26 +100,6 @@ __all__ = [
 SOURCES = ("momentum", "fuzzy", "sensor")
 LAWS = ("auto", "position", "force")
 FEEDFORWARDS = ("model", "estimator")
-
-
-def _num(owner: str, name: str, value, lo: float = 0.0, strict: bool = True) -> float:
-    try:
-        x = float(value)
-    except (TypeError, ValueError):
-        raise ConfigurationError(f"{owner}: {name} must be a number, got {value!r}") from None
-    ok = math.isfinite(x) and (x > lo if strict else x >= lo)
-    if not ok:
-        rel = ">" if strict else ">="
-        raise ConfigurationError(f"{owner}: {name} must be finite and {rel} {lo:g}, got {value!r}")
-    return x
-
-
-def _choice(owner: str, name: str, value, valid) -> str:
-    if value not in valid:
-        raise ConfigurationError(
-            f"{owner}: {name} must be one of {', '.join(valid)}, got {value!r}"
-        )
-    return value
 
 
 # ------------------------------------------------------------------ bases
@@ -190,10 +171,10 @@ class RecursiveLeastSquares:
     def __init__(self, theta0, forgetting: float = 0.9995, prior_weight: float = 1.0):
         self.theta0 = np.array(theta0, dtype=float)
         p = self.theta0.size
-        self.lam = _num("least squares", "forgetting", forgetting)
+        self.lam = positive("least squares", "forgetting", forgetting)
         if self.lam > 1.0:
             raise ConfigurationError(f"least squares: forgetting must be <= 1, got {forgetting}")
-        self.w = _num("least squares", "prior_weight", prior_weight, strict=False)
+        self.w = nonnegative("least squares", "prior_weight", prior_weight)
         self.A = self.w * np.eye(p)
         self.b = self.w * self.theta0.copy()
         self.theta = self.theta0.copy()
@@ -259,7 +240,7 @@ class MatchedMomentumSource:
     """
 
     def __init__(self, gain: float = 20.0):
-        self.gain = _num("identification", "gain", gain)
+        self.gain = positive("identification", "gain", gain)
 
     def reset(self, nv: int, p: int, dt: float) -> None:
         kt = self.gain * dt
@@ -373,19 +354,19 @@ class ContactIdentifier(ABC):
         law: str = "auto",
     ):
         own = "identification"
-        self.source = _choice(own, "source", source, SOURCES)
-        self.forgetting = _num(own, "forgetting", forgetting)
+        self.source = choice(own, "source", source, SOURCES)
+        self.forgetting = positive(own, "forgetting", forgetting)
         if self.forgetting > 1.0:
             raise ConfigurationError(f"{own}: forgetting must be in (0, 1], got {forgetting!r}")
-        self.gain = _num(own, "gain", gain)
-        self.prior_weight = _num(own, "prior_weight", prior_weight, strict=False)
+        self.gain = positive(own, "gain", gain)
+        self.prior_weight = nonnegative(own, "prior_weight", prior_weight)
         if isinstance(trust_samples, bool) or int(trust_samples) != trust_samples:
             raise ConfigurationError(
                 f"{own}: trust_samples must be an integer, got {trust_samples!r}"
             )
-        self.trust_samples = int(_num(own, "trust_samples", trust_samples))
-        self.trust_tolerance = _num(own, "trust_tolerance", trust_tolerance)
-        self.outlier_sigma = _num(own, "outlier_sigma", outlier_sigma)
+        self.trust_samples = int(positive(own, "trust_samples", trust_samples))
+        self.trust_tolerance = positive(own, "trust_tolerance", trust_tolerance)
+        self.outlier_sigma = positive(own, "outlier_sigma", outlier_sigma)
         try:
             lo, hi = (float(x) for x in stiffness_bounds)
         except (TypeError, ValueError):
@@ -397,11 +378,11 @@ class ContactIdentifier(ABC):
                 f"{own}: stiffness_bounds must satisfy 0 < lo < 1 < hi, got {stiffness_bounds!r}"
             )
         self.stiffness_bounds = (lo, hi)
-        self.feedforward = _choice(own, "feedforward", feedforward, FEEDFORWARDS)
-        self.k_i = _num(own, "k_i", k_i, strict=False)
-        self.time_constant = _num(own, "time_constant", time_constant)
-        self.search_rate = _num(own, "search_rate", search_rate, strict=False)
-        self.law = _choice(own, "law", law, LAWS)
+        self.feedforward = choice(own, "feedforward", feedforward, FEEDFORWARDS)
+        self.k_i = nonnegative(own, "k_i", k_i)
+        self.time_constant = positive(own, "time_constant", time_constant)
+        self.search_rate = nonnegative(own, "search_rate", search_rate)
+        self.law = choice(own, "law", law, LAWS)
         self.trusted = False
         self.t_trusted: float | None = None
         self.contact = False
@@ -595,7 +576,7 @@ class BasisIdentifier(ContactIdentifier):
             search_rate=search_rate,
             law=law,
         )
-        self.auto_ratio = _num("identification", "auto_ratio", auto_ratio)
+        self.auto_ratio = positive("identification", "auto_ratio", auto_ratio)
 
     def params(self) -> dict:
         out = super().params()

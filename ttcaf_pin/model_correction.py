@@ -40,8 +40,9 @@ from typing import ClassVar
 import numpy as np
 import pinocchio as pin
 
-from .estimators import MomentumObserver, _nonnegative, _positive, register_estimator
+from .estimators import MomentumObserver, register_estimator
 from .plant_model import FRICTION_V_EPS
+from .validate import nonnegative, positive
 
 __all__ = ["CorrectedMomentumObserver"]
 
@@ -97,13 +98,13 @@ class CorrectedMomentumObserver(MomentumObserver):
         # gain 100 1/s (not the plain observer's bandwidth / T default): the
         # setting the correction's gates were measured at; gain=None follows bandwidth
         super().__init__(gain=gain, bandwidth=bandwidth, damping=damping)
-        self.memory = _positive("momentum-corrected", "memory", memory)
+        self.memory = positive("momentum-corrected", "memory", memory)
         self.payload = bool(payload)
         self.friction = bool(friction)
-        self.v_eps = _positive("momentum-corrected", "v_eps", v_eps)
-        self.ridge = _positive("momentum-corrected", "ridge", ridge)
-        self.warmup = _nonnegative("momentum-corrected", "warmup", warmup)
-        self.trust = _positive("momentum-corrected", "trust", trust)
+        self.v_eps = positive("momentum-corrected", "v_eps", v_eps)
+        self.ridge = positive("momentum-corrected", "ridge", ridge)
+        self.warmup = nonnegative("momentum-corrected", "warmup", warmup)
+        self.trust = positive("momentum-corrected", "trust", trust)
 
     def reset(self, robot, plane, dt, q, v, hints=None) -> None:
         super().reset(robot, plane, dt, q, v, hints)
