@@ -7,6 +7,9 @@ a manifest (``.ttcaf-manifest.json``) of the files the last run wrote: the next
 run into the same folder removes those it does not write again (an
 ``animation.html`` left from a run with animation, after one without). Files
 that no run of this library wrote are never touched.
+
+:func:`write_atomic` replaces one file the same way: the new content appears
+whole or not at all.
 """
 
 from __future__ import annotations
@@ -16,14 +19,35 @@ import json
 import os
 import shutil
 import tempfile
+import uuid
 from pathlib import Path
 
 from .exceptions import ConfigurationError
 
-__all__ = ["MANIFEST", "staging", "publish", "written_by_library"]
+__all__ = ["MANIFEST", "staging", "publish", "write_atomic", "written_by_library"]
 
 #: Name of the manifest file in an output folder.
 MANIFEST = ".ttcaf-manifest.json"
+
+
+def write_atomic(path, data: str | bytes) -> None:
+    """Write ``data`` (text as UTF-8, or bytes) to ``path`` atomically.
+
+    The bytes go to a hidden temporary file beside ``path`` (created with the
+    umask's mode, unlike ``mkstemp``'s 0600), which then replaces ``path`` in one
+    ``os.replace``: a reader sees the old file or the new one, never a part. The
+    parent folder is created; the temporary file is removed on any failure.
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.{uuid.uuid4().hex[:8]}.tmp")
+    try:
+        with open(tmp, "xb") as fh:
+            fh.write(data.encode() if isinstance(data, str) else data)
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
 
 
 def written_by_library(out) -> list[str]:
@@ -82,8 +106,6 @@ def publish(stage, out, last: str) -> list[str]:
             p = out / name
             if p.is_file() and not p.is_symlink():
                 p.unlink(missing_ok=True)
-    tmp = stage / MANIFEST
-    tmp.write_text(json.dumps({"files": names}, indent=1) + "\n", encoding="utf-8")
-    os.replace(tmp, out / MANIFEST)
+    write_atomic(out / MANIFEST, json.dumps({"files": names}, indent=1) + "\n")
     os.replace(stage / last, out / last)
     return names

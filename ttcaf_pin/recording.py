@@ -69,6 +69,7 @@ import numpy as np
 import pinocchio as pin
 
 from .exceptions import ConfigurationError
+from .outputs import write_atomic
 
 __all__ = [
     "record_animation",
@@ -733,9 +734,7 @@ def record_animation(
     )
     html = _inject(html, overlay, f"{scene.title}: {scene.subtitle}")
     if path is not None:
-        out = Path(path)
-        out.parent.mkdir(parents=True, exist_ok=True)
-        out.write_text(html, encoding="utf-8")
+        write_atomic(path, html)
     return html
 
 
