@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import importlib
 import json
+import math
 import os
 import subprocess
 import sys
@@ -44,7 +45,7 @@ def test_example_smoke(tmp_path, name):
     assert m["duration"] == 2.0
     assert m["controller"] == "ttcaf"
     for k in ("force_error_peak_pct", "force_error_rms_pct", "force_estimate_rms_error"):
-        assert isinstance(m[k], float) and m[k] == m[k], k  # a finite-ish number, not NaN
+        assert isinstance(m[k], float) and math.isfinite(m[k]) and m[k] >= 0.0, (k, m[k])
     assert (out / "log.npz").is_file()
     assert not (out / "animation.html").exists()
 

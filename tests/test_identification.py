@@ -265,7 +265,8 @@ def _cli_run(tmp_path, capsys, name: str, **replace) -> dict:
 
 @pytest.mark.slow
 def test_stiffness_x4_through_the_cli(tmp_path, capsys):
-    m = _cli_run(tmp_path, capsys, "paper_k_x4")
+    # shortened like the two below (trusted at 1.6 s; peak 0.024 % in [8, 12] s)
+    m = _cli_run(tmp_path, capsys, "paper_k_x4", duration=12.0, window=[8.0, 12.0])
     assert m["force_error_peak_pct"] <= 0.2
     idt = m["identification"]
     assert idt["trusted"] and idt["stiffness"] == pytest.approx(86.9, rel=0.01)

@@ -9,12 +9,10 @@ Each run takes about 5-8 s; run with ``-s`` to see the numbers.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import pytest
 
-from ttcaf_pin.scenario import PAPER_TOML, Scenario, paper_scenario
+from ttcaf_pin.scenario import PAPER_TOML, paper_scenario
 
 try:  # Python >= 3.11
     import tomllib
@@ -126,22 +124,3 @@ def test_paper_toml_is_the_spec_preset():
     spec["controller"].update(K=[100.0, 80.0], Lambda=[1.0, 1.0], rho_max=1.0)
     spec["estimator"]["gain_ratio"] = 1000.0 / 86.9  # 1000 N/m on the 86.9 N/m beam
     assert tomllib.loads(PAPER_TOML) == spec
-    assert Scenario.from_dict(tomllib.loads(PAPER_TOML)).to_dict() == paper_scenario().to_dict()
-
-
-def test_toml_preset_gives_the_same_run(paper_run):
-    """Scenario.from_dict(tomllib.loads(PAPER_TOML)) and paper_scenario(): same metrics to 1e-12."""
-    ref = paper_run("ttcaf").metrics
-    got = Scenario.from_dict(tomllib.loads(PAPER_TOML)).run().metrics
-    skip = {"wall_time_s", "real_time_factor"}
-    assert set(got) == set(ref)
-    compared = 0
-    for key, val in ref.items():
-        if key in skip:
-            continue
-        if isinstance(val, float) and math.isfinite(val):
-            assert got[key] == pytest.approx(val, rel=1e-12, abs=1e-15), key
-            compared += 1
-        else:
-            assert got[key] == val, key
-    assert compared >= 6

@@ -159,16 +159,14 @@ SESSION = textwrap.dedent(
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(
-    reason="known defect since the self-tuning merge: a session controller run in a worker "
-    "gives a different peak (45.9 %) than in the parent process (58.6 %) on this 0.6 s run; "
-    "the classes do reach the workers and run (see the note of issue 14)",
-    strict=False,
-)
 def test_session_classes_run_in_process_pool_and_dask():
+    """The workers compute what this process computes (the "serial" executor runs the
+    same tasks here), and "mine" on "lin" equals "ttcaf" on "spring": the variant of
+    another controller keeps the base's estimator settings when it uses the same
+    estimator (the paper's adaptation gain; dropping it gave 45.9 % against 58.6 %)."""
     env = dict(os.environ, PYTHONPATH=str(ROOT), MPLBACKEND="Agg")
     proc = subprocess.run(
-        [sys.executable, "-c", SESSION, "process", "dask"],
+        [sys.executable, "-c", SESSION, "serial", "process", "dask"],
         capture_output=True,
         text=True,
         env=env,
@@ -177,10 +175,14 @@ def test_session_classes_run_in_process_pool_and_dask():
     )
     assert proc.returncode == 0, proc.stderr[-3000:]
     out = json.loads(proc.stdout.strip().splitlines()[-1])
-    for ex in ("process", "dask"):
+    for ex in ("serial", "process", "dask"):
         (c0, err0, peak0), (c1, err1, peak1) = out[ex]
         assert (c0, c1) == ("ttcaf", "mine")
         assert err0 is None and err1 is None, (ex, err0, err1)
         # Same law, other code path: equal up to the round-off the rho r term
-        # amplifies (1e-5 relative after 0.6 s; any other law or gain is far off).
+        # amplifies (2.4e-7 relative after 0.6 s; the dropped gain was 22 % off).
         assert np.isfinite(peak0) and abs(peak1 - peak0) <= 1e-5 * peak0
+        # A worker process is this process: same tasks, same numbers.
+        assert [p for *_, p in out[ex]] == pytest.approx(
+            [p for *_, p in out["serial"]], rel=1e-12
+        ), ex

@@ -64,12 +64,6 @@ SHORT = ("duration = 20.0", "duration = 0.5")  # builds quickly
 
 
 # ------------------------------------------------------------- the preset
-def test_paper_toml_mirrors_paper_scenario():
-    """The Python API and the file are two views of the same preset."""
-    from_file = Scenario.from_dict(tomllib.loads(PAPER_TOML))
-    assert from_file.to_dict() == paper_scenario().to_dict()
-
-
 def test_paper_toml_file_equals_preset(tmp_path):
     p = write(tmp_path, PAPER_TOML, "paper.toml")
     assert Scenario.from_toml(p).to_dict() == paper_scenario().to_dict()

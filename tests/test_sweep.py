@@ -27,7 +27,7 @@ from ttcaf_pin.sweep import (
     variant_hash,
 )
 
-SHORT = 2.0  # s of simulated time per variant: keeps the file fast
+SHORT = 0.5  # s of simulated time per variant: what is compared needs no length
 
 GOOD = f"""\
 base = "paper"
@@ -90,9 +90,12 @@ def test_variants_product_zip_and_range(tmp_path):
     ]
     assert all(v.scenario["duration"] == SHORT for v in vs)
     assert len({v.key for v in vs}) == 4
-    # another controller than the base's gets its own default estimator (as compare does)
+    # another controller with another default estimator gets it, with its defaults
     assert vs[0].scenario["estimator"] == {"type": "fuzzy", "gain_ratio": 1000.0 / 86.9}
     assert vs[1].scenario["estimator"] == {}
+    # one with the base's estimator keeps the base's settings (the paper's gain)
+    fb = SweepSpec.from_dict({"base": "paper", "axes": {"controller.type": ["ttcaf-fb"]}})
+    assert fb.variants()[0].scenario["estimator"] == vs[0].scenario["estimator"]
     # the key is the hash of the canonical scenario dict
     assert vs[0].key == variant_hash(vs[0].scenario)
 
@@ -302,7 +305,7 @@ def test_as_frame(tmp_path):
 
 
 def test_cli_sweep_writes_outputs(tmp_path, capsys):
-    sw = _write(tmp_path, WITH_BAD.replace(f"duration = {SHORT}", "duration = 0.5"))
+    sw = _write(tmp_path, WITH_BAD)
     out = tmp_path / "out"
     assert main(["sweep", str(sw), "--workers", "2", "--out", str(out)]) == 0
     cap = capsys.readouterr()
@@ -342,7 +345,7 @@ def test_separately_started_scheduler(tmp_path):
             subprocess.Popen([dask, "worker", "--scheduler-file", str(sched_file), "--nworkers",
                               "2", "--nthreads", "1", "--no-dashboard"], **common)
         )  # fmt: skip
-        sw = _write(tmp_path, GOOD.replace(f"duration = {SHORT}", "duration = 0.5"))
+        sw = _write(tmp_path, GOOD)
         out = tmp_path / "out"
         assert main(["sweep", str(sw), "--scheduler", address, "--out", str(out), "--quiet"]) == 0
         with open(out / "sweep.csv", newline="") as fh:
