@@ -38,6 +38,7 @@ ERRORS = [
     exceptions.UnstableStep("plant step too large"),
     exceptions.SimulationDiverged(1.25, "the state became non-finite"),
     exceptions.InvalidSample("non-finite q"),
+    exceptions.ReferenceEnded("t = 3 s is outside the joint reference"),
     exceptions.NotReady("step before reset"),
     exceptions.ResourceLimit("the run needs 830 TiB"),
     exceptions.GainRefused("estimator.gain", "spectral radius 1.2"),

@@ -34,8 +34,15 @@ import pinocchio as pin
 from numpy.typing import ArrayLike
 
 from .estimators import ForceEstimator, TaskHints, make_estimator
-from .exceptions import ConfigurationError, InvalidSample, NotReady, UnknownName
+from .exceptions import (
+    ConfigurationError,
+    InvalidSample,
+    NotReady,
+    ReferenceEnded,
+    UnknownName,
+)
 from .identification import ContactIdentifier, make_identifier
+from .protocol import BaseController
 from .reference import JointTrajectory, TaskReference
 from .registry import Registry
 from .robot import Robot
@@ -236,8 +243,8 @@ class ForceLoop:
         return delta
 
 
-class Controller:
-    """Base of every controller: inner tracking law + what it does with force.
+class Controller(BaseController):
+    """The built-in laws: inner tracking law + what it does with force.
 
     Args:
         robot: The arm (its :meth:`~Robot.compute` is called once per step).
@@ -252,8 +259,9 @@ class Controller:
             measured ``v`` is added to the law, and the estimator is given the
             torque that reaches the rigid body, ``tau - tau_f(v)``.
 
-    After each :meth:`step`, ``f_hat``, ``e``, ``edot``, ``q_d``, ``v_d``,
-    ``delta_c`` and ``saturated`` describe that sample. ``f_hat`` may be the
+    After each :meth:`step`, :attr:`last` (a :class:`~ttcaf_pin.protocol.StepRecord`)
+    describes that sample; ``f_hat``, ``e``, ``edot``, ``q_d``, ``v_d``, ``delta_c``,
+    ``saturated`` and ``tau`` read the same fields. ``f_hat`` may be the
     estimator's own buffer, rewritten by the next step: copy it to keep it.
     The torque :meth:`step` returns is a new array each time.
     """
@@ -281,10 +289,8 @@ class Controller:
         joint_friction: Any = None,
         identifier: ContactIdentifier | str | None = None,
     ):
-        self.robot = robot
+        BaseController.__init__(self, robot, task, trajectory)
         self.joint_friction = joint_friction
-        self.task = task
-        self.traj = trajectory
         if estimator is None or isinstance(estimator, str):
             estimator = make_estimator(estimator or self.default_estimator)
         self.estimator = estimator
@@ -297,22 +303,14 @@ class Controller:
             c0 = c0_scale / task.belief.stiffness(task.belief.penetration_for(task.force.max))
             force_loop = ForceLoop(loop, c0=c0, k_f=k_f, gamma=gamma)
         self.force_loop = force_loop
-        self.dt = trajectory.dt
         nv = robot.nv
         self.n = task.plane.normal
         self._lam = gains.Lambda
         self._K = gains.K
         self._Kd = gains.K_delta
-        self.tau = np.zeros(nv)
         self.tau_prev = np.zeros(nv)
-        self.e = np.zeros(nv)
-        self.edot = np.zeros(nv)
         self.r = np.zeros(nv)
-        self.f_hat = np.zeros(3)
-        self.q_d = trajectory.q[0].copy()
-        self.v_d = trajectory.v[0].copy()
-        self.delta_c = 0.0
-        self.saturated = False
+        self.last.v_d = np.array(trajectory.v[0], dtype=float)
         self._nq, self._nv = robot.nq, nv
         self._ready = False
         self._dfd_prev = None
@@ -322,6 +320,8 @@ class Controller:
         self._Q, self._V, self._A = trajectory.q, trajectory.v, trajectory.a
         self._rate = 1.0 / trajectory.dt
         self._last = len(trajectory) - 1
+        # A streaming reference is solved per sample: one call gives (q_d, v_d, a_d).
+        self._sample_ref = None if isinstance(trajectory, JointTrajectory) else trajectory.sample
         self._plain = robot.all_plain
         lam = gains.Lambda
         self._lam_diag = np.diag(lam).copy() if _is_diag(lam) else None
@@ -349,6 +349,26 @@ class Controller:
                 "online contact identification does not support an approach phase yet: "
                 'set identification.model = "none" or task.approach = 0'
             )
+
+    # ------------------------------------------- the record, by its old names
+    def _field(name: str, doc: str):  # noqa: N805 - a class-body helper
+        def get(self):
+            return getattr(self.last, name)
+
+        def put(self, value):
+            setattr(self.last, name, value)
+
+        return property(get, put, doc=doc)
+
+    tau = _field("tau", "Torque of the last step (nv, N m): ``last.tau``.")
+    f_hat = _field("f_hat", "Force estimate of the last step (3, world, N): ``last.f_hat``.")
+    e = _field("e", "Joint error of the last step (nv): ``last.e``.")
+    edot = _field("edot", "Velocity error of the last step (nv): ``last.edot``.")
+    q_d = _field("q_d", "Joint reference of the last step (nq): ``last.q_d``.")
+    v_d = _field("v_d", "Velocity reference of the last step (nv): ``last.v_d``.")
+    delta_c = _field("delta_c", "Outer loop's penetration command (m): ``last.delta_c``.")
+    saturated = _field("saturated", "The last torque was clipped: ``last.saturated``.")
+    del _field
 
     def params(self) -> dict:
         g = self.gains
@@ -456,6 +476,10 @@ class Controller:
             InvalidSample: ``q`` or ``v`` has the wrong size or a non-finite entry.
         """
         q, v = self._sample(q, v)
+        rec = self.last
+        rec.saturated = rec.held = False
+        rec.reason = ""
+        rec.delta_c = 0.0
         self.last_hints = self.hints(q)
         self.estimator.reset(self.robot, self.task.plane, self.dt, q, v, self.last_hints)
         self.tau_prev = np.zeros(self._nv)  # (not the array returned to the caller)
@@ -552,23 +576,28 @@ class Controller:
                 "build the controller for this rate"
             )
         robot = self.robot
+        rec = self.last
         terms = robot.compute(q, v)
         if self._phase is None:
             k = int(t * self._rate + 0.5)
-            k = 0 if k < 0 else (self._last if k > self._last else k)
-            q_d, v_d, a_d = self._Q[k], self._V[k], self._A[k]
+            if k > self._last or k < 0:
+                self._past_end(t, k)
+            if self._sample_ref is None:
+                q_d, v_d, a_d = self._Q[k], self._V[k], self._A[k]
+            else:
+                q_d, v_d, a_d = self._sample_ref(k)
         else:
             q_d, v_d, a_d = self._phase(t, self._f_n_hat)
         law = self._law
         if law is not None:  # (never with a phased task: refused at construction)
-            law.observe(t, terms, v, tau_in, self.f_hat, f_measured)
+            law.observe(t, terms, v, tau_in, rec.f_hat, f_measured)
             if self.force_loop is None:
                 q_d, v_d, a_d = law.reference(t, k, terms)
             elif law.ident.trusted:
                 self.force_loop.c0 = 1.0 / law.ident.slope(self.force_loop.delta_c)
         if self.force_loop is not None and (self._phase is None or self.task.tracking):
             q_d, v_d = self._shifted_reference(t, terms, q_d, v_d)
-        self.q_d, self.v_d = q_d, v_d
+        rec.q_d, rec.v_d = q_d, v_d
         e = q_d - q if self._plain else robot.difference(q, q_d)
         edot = v_d - v
         lam = self._lam_diag
@@ -578,9 +607,9 @@ class Controller:
         else:
             r = edot + self._lam @ e
             u = a_d + self._lam @ edot
-        self.e, self.edot, self.r = e, edot, r
+        rec.e, rec.edot, self.r = e, edot, r
         f_hat = self.estimator.update(t, terms, v, r, tau_in, f_measured)
-        self.f_hat = f_hat
+        rec.f_hat = f_hat
         if self._phase is not None:
             self._f_n_hat = -float(f_hat @ self.n)
         # tau = M (qdd_d + Lambda e_dot) + h + (0.5 Mdot + K) r  [+ J^T f_hat + rho r]
@@ -610,14 +639,24 @@ class Controller:
         if self._finite_limit:
             # Fast path: below the smallest limit nothing can saturate.
             peak = float(np.abs(tau).max())
-            self.saturated = peak > self._min_limit and bool(np.any(np.abs(tau) > self._limit))
-            if self.saturated:
+            sat = peak > self._min_limit and bool(np.any(np.abs(tau) > self._limit))
+            if sat:
                 np.clip(tau, -self._limit, self._limit, out=tau)
-        self.tau = tau
+            rec.saturated = sat
+        rec.tau = tau
         self.tau_prev = tau if tau_f is None else tau - tau_f
         return tau
 
     # ----------------------------------------------------------- pieces
+    def _past_end(self, t: float, k: int) -> None:
+        """Refuse a sample outside the joint reference (it used to be clamped silently)."""
+        end = self._last * self.dt
+        raise ReferenceEnded(
+            f"t = {t:.6g} s is outside the joint reference, which covers [0, {end:.6g}] s "
+            f"(sample {k} of 0..{self._last}): plan or stream a longer reference, or hold "
+            "the robot (a Watchdog holds the gravity torque)"
+        )
+
     def _rho_r(self, t: float, r: np.ndarray, f_hat: np.ndarray) -> float:
         """The scalar ``rho = (Delta_f_dot^T K_Delta Delta_f + W) / ||r||^2`` of ``rho r``.
 
@@ -673,7 +712,7 @@ class Controller:
         fd, fd_dot = task.force.value(t), task.force.rate(t)
         f_n = self._loop_f_n if self._loop_f_n is not None else fd
         delta_c = loop.update(self.dt, fd, fd_dot, f_n)
-        self.delta_c = delta_c
+        self.last.delta_c = delta_c
         d_nom, dd_nom, _ = task.penetration(t)
         col = np.linalg.pinv(terms.J, rcond=1e-8) @ (-self.n)
         q_d = self.robot.integrate(q_d, col * (delta_c - d_nom))
@@ -1035,7 +1074,7 @@ class _IdentifiedLaw:
                 di_dot = 0.0
         delta_ref = self.delta_c + self.delta_i
         rate = self.delta_c_dot + di_dot
-        ctrl.delta_c = delta_ref
+        ctrl.last.delta_c = delta_ref
         self.delta_c += dt * self.delta_c_dot
         self.delta_i += dt * di_dot
         return self.corr.solve(k, t, delta_ref, rate, acc_t)
@@ -1070,13 +1109,13 @@ class _IdentifiedLaw:
 
 
 #: Controllers by registry name (a :class:`~ttcaf_pin.registry.Registry`).
-CONTROLLERS: Registry[Controller] = Registry("controller", Controller)
+CONTROLLERS: Registry[BaseController] = Registry("controller", BaseController)
 
 _K = TypeVar("_K", bound=type)
 
 
 def register_controller(cls: _K | None = None, *, replace: bool = False) -> Any:
-    """Class decorator: make a :class:`Controller` subclass available by its ``name``.
+    """Class decorator: make a controller class available by its ``name``.
 
     ``@register_controller`` or ``@register_controller(replace=True)`` (to
     replace a name registered by another class, e.g. ``"ttcaf"``, on purpose).
@@ -1085,7 +1124,8 @@ def register_controller(cls: _K | None = None, *, replace: bool = False) -> Any:
     table.
 
     Raises:
-        ConfigurationError: Not a :class:`Controller` subclass, no ``name``, or
+        ConfigurationError: Not a concrete :class:`~ttcaf_pin.protocol.BaseController`
+            subclass (a :class:`Controller` or your own), no ``name``, or
             the name is taken by another class and ``replace`` is False.
     """
     return CONTROLLERS.register(cls, replace=replace)

@@ -24,6 +24,7 @@ __all__ = [
     "GainRefused",
     "SimulationDiverged",
     "InvalidSample",
+    "ReferenceEnded",
     "NotReady",
 ]
 
@@ -159,6 +160,13 @@ class InvalidSample(ConfigurationError):
     """A sample given to a controller is unusable (wrong size, not finite, off the period).
 
     The controller's state is left unchanged: the next valid sample continues.
+    """
+
+
+class ReferenceEnded(InvalidSample):
+    """A sample's time lies outside the joint reference (before 0 or past its end).
+
+    Nothing is clamped: the controller refuses the sample and its state is unchanged.
     """
 
 

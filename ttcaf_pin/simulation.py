@@ -30,8 +30,8 @@ import pinocchio as pin
 from numpy.typing import ArrayLike
 
 from .contact import ContactModel, Plane
-from .controllers import Controller
 from .exceptions import ConfigurationError, SimulationDiverged, UnstableStep
+from .protocol import BaseController
 from .robot import Robot
 
 __all__ = [
@@ -636,7 +636,7 @@ def simulate(
     robot: Robot,
     plane: Plane,
     contact: ContactModel,
-    controller: Controller,
+    controller: BaseController,
     config: SimulationConfig,
     q0: ArrayLike,
     v0: ArrayLike | None = None,
@@ -653,8 +653,10 @@ def simulate(
         robot: The arm (shared with the controller; the plant has its own data).
         plane: The true surface.
         contact: The true contact model.
-        controller: A controller built on the same robot; its trajectory sets
-            the sample period, which must match ``config.control_rate``.
+        controller: Any :class:`~ttcaf_pin.protocol.BaseController` (a built-in law,
+            a :class:`~ttcaf_pin.watchdog.Watchdog`, your own) built on the same
+            robot; its ``dt`` must match ``config.control_rate``. The log is
+            read from its :attr:`~ttcaf_pin.protocol.BaseController.last` record.
         config: Duration, rates, integrator, noise.
         q0: Initial Pinocchio configuration (nq).
         v0: Initial velocity (nv, rad/s or m/s); default zero.
@@ -668,8 +670,42 @@ def simulate(
     Raises:
         UnstableStep: The plant step cannot be stable for this contact.
         SimulationDiverged: Non-finite or runaway state (says when).
+
+    Three steps: the set-up (plant, plant step, log, ``reset``), the sampled
+    loop, the metrics and warnings of the finished log.
     """
-    T = config.duration
+    run = _set_up(robot, plane, contact, controller, config, q0, v0, plant_model, friction)
+    bar = _progress(run.n_steps, progress)
+    t_wall = time.perf_counter()
+    try:
+        _run_loop(run, controller, config, bar)
+    finally:
+        if bar is not None:
+            bar.close()
+    wall = time.perf_counter() - t_wall
+    return _finish(run, controller, plane, contact, config, name, window, wall)
+
+
+@dataclass
+class _Run:
+    """A run between its set-up and its metrics: the plant, the state, the log."""
+
+    robot: Robot
+    plant: BasePlant
+    step: StepPlan
+    q: np.ndarray
+    v: np.ndarray
+    n_steps: int
+    every: int
+    log: dict
+    max_speed: float
+    phased: bool
+    id_log: dict | None = None
+    id_rec: Any = None
+
+
+def _set_up(robot, plane, contact, controller, config, q0, v0, plant_model, friction) -> _Run:
+    """Check the controller against the config, build the plant, allocate the log, reset."""
     dt = config.dt
     if abs(controller.dt - dt) > 1e-12:
         raise ConfigurationError(
@@ -682,8 +718,7 @@ def simulate(
     )
     v = np.zeros(robot.nv) if v0 is None else np.asarray(v0, dtype=float).copy()
     sp = plan_plant_step(robot, plane, contact, controller.task, config, q, plant=plant)
-    m_eff, sub, h = sp.m_eff, sp.substeps, sp.h
-    n_steps = int(round(T / dt))
+    n_steps = int(round(config.duration / dt))
     every = int(config.log_every)
     N = n_steps // every + 1  # logged samples: k = 0, every, 2 every, ...
     nq, nv = robot.nq, robot.nv
@@ -702,30 +737,46 @@ def simulate(
         "delta": np.zeros(N),
         "saturated": np.zeros(N, dtype=bool),
     }
-    rng = np.random.default_rng(config.seed)
-    noisy = config.q_noise > 0 or config.v_noise > 0
-    controller.reset(0.0, q, v)
-    # Online identification (issue 11): its estimates, one row per sample.
-    ident = getattr(controller, "identifier", None)
-    id_rec = None
-    if ident is not None and ident.active:
-        id_log, id_rec = ident.recorder(N)
-        id_log["delta_c"] = np.zeros(N)
-        L_dc = id_log["delta_c"]
-    bar = _progress(n_steps, progress)
-    t_wall = time.perf_counter()
-    integ = config.integrator
     max_speed = config.max_speed
     if max_speed is None:
         vl = np.asarray(robot.model.velocityLimit, dtype=float)
         vl = vl[np.isfinite(vl) & (vl > 0)]
         max_speed = 10.0 * float(vl.max()) if vl.size else 1e3
-    max_perr = config.max_position_error
+    phased = getattr(controller.task, "phase_metrics", None) is not None  # approach first
+    run = _Run(robot, plant, sp, q, v, n_steps, every, log, max_speed, phased)
+    controller.reset(0.0, q, v)
+    # Online identification (issue 11): its estimates, one row per sample.
+    ident = getattr(controller, "identifier", None)
+    if ident is not None and ident.active:
+        run.id_log, run.id_rec = ident.recorder(N)
+        run.id_log["delta_c"] = np.zeros(N)
+    return run
+
+
+def _run_loop(run: _Run, controller: BaseController, config: SimulationConfig, bar=None) -> None:
+    """The sampled loop: contact force, measurement, ``controller.step``, log, plant.
+
+    Reads the controller's :class:`~ttcaf_pin.protocol.StepRecord` (``controller.last``)
+    after each step; writes the rows of ``run.log``.
+
+    Raises:
+        SimulationDiverged: Non-finite or runaway state (says when).
+    """
+    robot, plant, log = run.robot, run.plant, run.log
+    dt, nv = config.dt, robot.nv
+    n_steps, every = run.n_steps, run.every
+    sub, h, integ = run.step.substeps, run.step.h, config.integrator
+    q, v = run.q, run.v
+    rng = np.random.default_rng(config.seed)
+    noisy = config.q_noise > 0 or config.v_noise > 0
+    max_speed, max_perr = run.max_speed, config.max_position_error
     lim = robot.effort_limit
     lim_finite = bool(np.any(np.isfinite(lim)))
     lim_min = float(np.min(lim))
-    P_ref = controller.traj.p
-    phased = getattr(controller.task, "phase_metrics", None) is not None  # approach first
+    phased, task = run.phased, controller.task
+    P_ref = None if phased else controller.traj.p
+    id_rec = run.id_rec
+    L_dc = run.id_log["delta_c"] if id_rec is not None else None
     L_q, L_v, L_tau, L_qd, L_vd = log["q"], log["v"], log["tau"], log["q_d"], log["v_d"]
     L_e, L_ed, L_p, L_f, L_fh = log["e"], log["edot"], log["p"], log["f"], log["f_hat"]
     L_delta, L_sat = log["delta"], log["saturated"]
@@ -738,7 +789,7 @@ def simulate(
             f, delta, _, _ = plant.contact_force(q, v)
             p_k = plant.point
             if k % 10 == 0:
-                pe = p_k - (controller.task.p_ref if phased else P_ref[k])
+                pe = p_k - (task.p_ref if phased else P_ref[k])
                 pe = math.sqrt(float(pe @ pe))
                 if pe > max_perr:
                     raise SimulationDiverged(
@@ -752,7 +803,8 @@ def simulate(
             else:
                 qm, vm = q, v
             tau = controller.step(t, qm, vm, f)
-            sat = controller.saturated
+            rec = controller.last
+            sat = rec.saturated
             if lim_finite and float(np.abs(tau).max()) > lim_min:
                 # The actuators saturate whatever the controller asks (URDF efforts).
                 over = np.abs(tau) > lim
@@ -761,14 +813,14 @@ def simulate(
                     sat = True
             if k % every == 0:
                 L_q[j], L_v[j], L_tau[j] = q, v, tau
-                L_qd[j], L_vd[j] = controller.q_d, controller.v_d
-                L_e[j], L_ed[j] = controller.e, controller.edot
-                L_f[j], L_fh[j], L_delta[j] = f, controller.f_hat, delta
+                L_qd[j], L_vd[j] = rec.q_d, rec.v_d
+                L_e[j], L_ed[j] = rec.e, rec.edot
+                L_f[j], L_fh[j], L_delta[j] = f, rec.f_hat, delta
                 L_sat[j] = sat
                 L_p[j] = p_k
                 if id_rec is not None:
                     id_rec(j)
-                    L_dc[j] = controller.delta_c
+                    L_dc[j] = rec.delta_c
                 j += 1
             if k == n_steps:
                 break
@@ -784,14 +836,16 @@ def simulate(
                 bar.update(500 if k else 0)
     finally:
         np.seterr(**old_err)
-        if bar is not None:
-            bar.close()
-    wall = time.perf_counter() - t_wall
+    run.q, run.v = q, v
 
+
+def _finish(run, controller, plane, contact, config, name, window, wall) -> Result:
+    """Derived log columns, the metrics window, the metrics and the warnings."""
+    robot, log, plant, T = run.robot, run.log, run.plant, config.duration
     n = plane.normal
     task = controller.task
-    log["q_angles"] = np.array([robot.angles_from_q(x) for x in L_q])
-    log["q_d_angles"] = np.array([robot.angles_from_q(x) for x in L_qd])
+    log["q_angles"] = np.array([robot.angles_from_q(x) for x in log["q"]])
+    log["q_d_angles"] = np.array([robot.angles_from_q(x) for x in log["q_d"]])
     log["f_d"] = np.array([task.desired_force(t) for t in log["t"]])
     log["p_ref"] = np.array([task.point(t)[0] for t in log["t"]])
     log["f_n"] = -(log["f"] @ n)
@@ -800,43 +854,51 @@ def simulate(
     del log["q_d"]
     window = (T / 2.0, T) if window is None else window
     phase_warnings = []
-    if phased:  # the window excludes the approach; impact metrics
+    if run.phased:  # the window excludes the approach; impact metrics
         window, more, phase_warnings = task.phase_metrics(log, window)
+    estimator = getattr(controller, "estimator", None)
     extra = {
         "wall_time_s": wall,
         "real_time_factor": T / wall if wall > 0 else math.inf,
-        "effective_mass_kg": m_eff,
-        "substeps": sub,
-        "plant_step_s": h,
-        "log_every": every,
+        "effective_mass_kg": run.step.m_eff,
+        "substeps": run.step.substeps,
+        "plant_step_s": run.step.h,
+        "log_every": run.every,
         "engine": plant.engine,
         "engine_params": plant.info(),
         "contact_model": contact.name,
         "contact_params": contact.params(),
         "controller_params": controller.params(),
-        "estimator_params": controller.estimator.params(),
+        "estimator_params": {} if estimator is None else estimator.params(),
         "tuning": controller.tuning(),
     }
-    if id_rec is not None:
-        log.update(id_log)
-        extra["identification"] = identification_metrics(controller, id_log)
-    if phased:
+    if run.id_rec is not None:
+        log.update(run.id_log)
+        extra["identification"] = identification_metrics(controller, run.id_log)
+    if run.phased:
         extra.update(more)
     result = Result(
         name,
         robot,
         plane,
         controller.name,
-        controller.estimator.name,
+        "none" if estimator is None else estimator.name,
         log,
         config,
         window,
         extra,
     )
-    if phase_warnings:
-        result.metrics.setdefault("warnings", []).extend(phase_warnings)
-    result.metrics.setdefault("warnings", []).extend(tracking_warnings(result))
+    warnings = result.metrics.setdefault("warnings", [])
+    warnings.extend(phase_warnings)
+    warnings.extend(tracking_warnings(result))
+    warnings.extend(_controller_warnings(controller))
     return result
+
+
+def _controller_warnings(controller) -> list[str]:
+    """The controller's own warnings (a watchdog's holds), if it has any."""
+    fn = getattr(controller, "warnings", None)
+    return list(fn()) if callable(fn) else []
 
 
 #: A run whose peak force error (over the metrics window) exceeds this is reported (%).
