@@ -46,6 +46,7 @@ from .exceptions import (
     FrameNotFound,
     InvalidSample,
     NotReady,
+    ReferenceEnded,
     RobotNotFound,
     ScenarioError,
     SimulationDiverged,
@@ -55,6 +56,7 @@ from .exceptions import (
     UnstableStep,
     URDFError,
 )
+from .protocol import BaseController, StepRecord
 from .reference import (
     CosinePath,
     ForceProfile,
@@ -67,6 +69,7 @@ from .registry import Registry
 from .robot import Robot, RobotTerms, available_robots, load_robot
 from .scenario import Scenario, load_scenario, paper_scenario
 from .simulation import Plant, Result, SimulationConfig, simulate
+from .watchdog import Watchdog
 
 #: The package version (the one place it is written; pyproject reads it).
 __version__ = "0.1.0"
@@ -93,6 +96,9 @@ __all__ = [
     "inverse_kinematics",
     "plan_joint_reference",
     # controllers
+    "BaseController",
+    "StepRecord",
+    "Watchdog",
     "Controller",
     "Gains",
     "make_controller",
@@ -134,6 +140,7 @@ __all__ = [
     "UnstableStep",
     "SimulationDiverged",
     "InvalidSample",
+    "ReferenceEnded",
     "NotReady",
     "__version__",
 ]

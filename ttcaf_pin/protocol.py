@@ -109,6 +109,8 @@ class BaseController(ABC):
     """
 
     name: ClassVar[str] = ""
+    #: Estimator a scenario builds when it names none (only for a class that takes ``estimator``).
+    default_estimator: ClassVar[str] = "none"
     estimator: Any = None
     identifier: Any = None
     last: StepRecord

@@ -37,7 +37,7 @@ from . import preflight
 from .approach import ApproachReference
 from .calibration import CalibrationConfig, calibrate
 from .contact import CONTACT_MODELS, Friction, Plane, make_contact_model
-from .controllers import CONTROLLERS, Gains, make_controller
+from .controllers import CONTROLLERS, Controller, Gains, make_controller
 from .estimators import ESTIMATORS, PAPER_GAIN_RATIO, make_estimator
 from .exceptions import (
     ConfigurationError,
@@ -586,6 +586,16 @@ _OPEN_SECTIONS = ("environment", "estimator", "controller")
 _CONTROLLER_RESERVED = ("robot", "task", "trajectory", "estimator", "gains", "force_loop")
 
 
+def _law_kwargs(cls, estimator, gains, asked: str | None) -> dict | str:
+    """``estimator=`` and ``gains=`` for the controller class, those it takes; a
+    message (str) when the scenario names an estimator the class cannot take."""
+    valid = init_params(cls)
+    if "estimator" not in valid and asked:
+        return f"controller {cls.name!r} takes no estimator; remove [estimator] type = {asked!r}"
+    out = {"estimator": estimator, "gains": gains}
+    return {k: v for k, v in out.items() if k in valid}
+
+
 def _kwargs_for(cls, params: dict, section: str, file, also=(), skip=()) -> dict:
     """Check ``params`` against ``cls.__init__``'s parameters (names the bad key).
 
@@ -1079,11 +1089,16 @@ class Scenario:
         gains = self._gains(robot, q0)
         est_params = {k: v for k, v in self.estimator.items() if k != "type"}
         ctype = c.get("type", "ttcaf")
-        etype = self.estimator.get("type") or CONTROLLERS[ctype].default_estimator
+        cls = CONTROLLERS[ctype]
+        etype = self.estimator.get("type") or cls.default_estimator
         try:
             estimator = make_estimator(etype, **est_params)
         except ConfigurationError as exc:
             raise self._err(str(exc), "estimator") from None
+        # a controller on the bare protocol may take neither an estimator nor gains
+        law_kw = _law_kwargs(cls, estimator, gains, self.estimator.get("type"))
+        if isinstance(law_kw, str):
+            raise self._err(law_kw, "estimator.type")
         loop_kw = {k: c[k] for k in ("k_f", "gamma", "c0_scale", "loop") if k in c}
         if joint_friction is not None:
             loop_kw["joint_friction"] = joint_friction
@@ -1103,8 +1118,7 @@ class Scenario:
                 model_robot or robot,
                 task,
                 traj,
-                estimator=estimator,
-                gains=gains,
+                **law_kw,
                 **loop_kw,
                 **self._controller_params(),
             )
@@ -1237,6 +1251,11 @@ class Scenario:
             for w in warns:
                 on_warning(w)
         check = check and self.simulation.get("check", True)
+        if check and not isinstance(b["controller"], Controller):
+            # the check linearises the built-in law: a controller on the bare protocol has none
+            check = False
+            warns = [*warns, f"check: skipped for controller {b['controller'].name!r} (the "
+                     "stability check covers the built-in laws only)"]  # fmt: skip
         report = self.check_built(b) if check else None
         if report is not None:
             if on_warning is not None:
