@@ -27,7 +27,7 @@ from numpy.typing import ArrayLike
 
 from .contact import ContactModel, Plane
 from .estimators import TaskHints
-from .exceptions import ConfigurationError, UnreachablePath
+from .exceptions import ConfigurationError, ReferenceEnded, UnreachablePath
 from .robot import Robot
 
 __all__ = [
@@ -37,6 +37,10 @@ __all__ = [
     "JointTrajectory",
     "inverse_kinematics",
     "plan_joint_reference",
+    "StreamingTrajectory",
+    "joint_reference",
+    "REFERENCE_MODES",
+    "AUTO_PLANNED_SAMPLES",
     "ORIENTATIONS",
     "normal_rotation",
     "target_rotation",
@@ -214,19 +218,21 @@ class JointTrajectory:
         return 0 if k < 0 else (len(self) - 1 if k >= len(self) else k)
 
 
-def _task_error(robot: Robot, q, p_target, R_target, out: np.ndarray) -> np.ndarray:
-    pin.framesForwardKinematics(robot.model, robot.data, q)
-    oMf = robot.data.oMf[robot.frame_id]
+def _task_error(robot: Robot, q, p_target, R_target, out: np.ndarray, data=None) -> np.ndarray:
+    d = robot.data if data is None else data
+    pin.framesForwardKinematics(robot.model, d, q)
+    oMf = d.oMf[robot.frame_id]
     out[:3] = p_target - oMf.translation
     if out.size == 6:
         out[3:] = pin.log3(R_target @ oMf.rotation.T)  # world-axes rotation error
     return out
 
 
-def _task_jacobian(robot: Robot, q, dim: int) -> np.ndarray:
+def _task_jacobian(robot: Robot, q, dim: int, data=None) -> np.ndarray:
     J = pin.computeFrameJacobian(
-        robot.model, robot.data, q, robot.frame_id, pin.LOCAL_WORLD_ALIGNED
-    )
+        robot.model, robot.data if data is None else data, q, robot.frame_id,
+        pin.LOCAL_WORLD_ALIGNED,
+    )  # fmt: skip
     return J[:dim]
 
 
@@ -241,6 +247,7 @@ def inverse_kinematics(
     posture: ArrayLike | None = None,
     posture_gain: float = 0.0,
     wrap: bool = True,
+    data: pin.Data | None = None,
 ) -> np.ndarray:
     """Newton inverse kinematics of the contact frame (Pinocchio ``q``).
 
@@ -253,19 +260,20 @@ def inverse_kinematics(
     into them (:meth:`Robot.wrap_angles`, nearest the seed): the pose is the
     same, the number is one the joint can take. Raises
     :class:`UnreachablePath` when it does not converge to ``tol`` (m / rad).
+    ``data``: a Pinocchio ``Data`` to work in (default the robot's own).
     """
     dim = 3 if R_target is None else 6
     q = (robot.posture if q_seed is None else np.asarray(q_seed, dtype=float)).copy()
     err = np.zeros(dim)
     p_target = np.asarray(p_target, dtype=float)
-    _task_error(robot, q, p_target, R_target, err)
+    _task_error(robot, q, p_target, R_target, err, data)
     norm = float(np.linalg.norm(err))
     damping = 1e-9  # Levenberg-Marquardt: grows when a step fails, shrinks when it works
     eye = np.eye(dim)
     for _ in range(max_iter):
         if norm < tol and posture_gain == 0.0:
             break
-        J = _task_jacobian(robot, q, dim)
+        J = _task_jacobian(robot, q, dim, data)
         JJt = J @ J.T
         accepted = False
         for _ in range(16):
@@ -274,7 +282,7 @@ def inverse_kinematics(
                 Jp = np.linalg.pinv(J, rcond=1e-10)
                 dq += (np.eye(robot.nv) - Jp @ J) @ (posture_gain * robot.difference(q, posture))
             qn = robot.integrate(q, dq)
-            e2 = _task_error(robot, qn, p_target, R_target, np.zeros(dim))
+            e2 = _task_error(robot, qn, p_target, R_target, np.zeros(dim), data)
             n2 = float(np.linalg.norm(e2))
             if n2 < norm or n2 < tol:
                 accepted = True
@@ -473,6 +481,111 @@ def start_configuration(
     )
 
 
+class _ReferenceSolver:
+    """The joint reference, one sample after the other (both modes run this).
+
+    Sample ``k`` (``t = k dt``): Newton inverse kinematics of ``task.point(t)``
+    seeded by the previous solution advanced by its velocity and acceleration,
+    ``qdot_d = J^+ xdot`` (+ ``N k0 (q_start - q)`` on a redundant arm) and
+    ``qddot_d = J^+ (xddot - Jdot qdot_d)``, on a Pinocchio ``Data`` of its own.
+    """
+
+    def __init__(self, robot, task, dt, n, q_start, posture_gain, R_target, check_limits):
+        self.robot, self.task, self.dt, self.n = robot, task, dt, n
+        self.model, self.fid = robot.model, robot.frame_id
+        self.data = robot.model.createData()
+        m, d, fid = self.model, self.data, self.fid
+        self.q0 = np.asarray(q_start, dtype=float).copy()
+        self.dim = dim = 6 if robot.nv >= 6 else 3
+        pin.framesForwardKinematics(m, d, self.q0)
+        if dim == 6:
+            self.R = d.oMf[fid].rotation.copy() if R_target is None else np.asarray(R_target)
+        else:
+            self.R = None
+        J0 = _task_jacobian(robot, self.q0, dim, d)
+        rank = np.linalg.matrix_rank(J0, tol=1e-8)
+        self.redundant = robot.nv > rank
+        self.posture_gain = posture_gain
+        self.check_limits = check_limits
+        self._xdot = np.zeros(dim)
+        self._xddot = np.zeros(dim)
+        self._zero = np.zeros(robot.nv)
+        self._eye = np.eye(robot.nv)
+        self.restart()
+
+    def restart(self) -> None:
+        """Back to before sample 0."""
+        self.k = -1
+        self.q = self.q0
+        self.v = np.zeros(self.robot.nv)
+        self.a_seed = self.v
+        self.v_prev = None
+
+    def next(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Solve the next sample: ``(q, v, a, p)`` (new arrays; ``a`` before any
+        central difference)."""
+        robot, m, d, fid, dim, dt = self.robot, self.model, self.data, self.fid, self.dim, self.dt
+        k = self.k + 1
+        t = k * dt
+        p, pd, pdd = self.task.point(t)
+        q, v = self.q, self.v
+        seed = q if k == 0 else robot.integrate(q, v * dt + 0.5 * self.a_seed * dt * dt)
+        try:
+            q = inverse_kinematics(
+                robot, p, self.R, seed, tol=1e-11, max_iter=30, wrap=False, data=d
+            )
+        except UnreachablePath as exc:
+            raise UnreachablePath(f"path unreachable at t = {t:.3f} s: {exc}") from None
+        J = _task_jacobian(robot, q, dim, d)
+        Jp = np.linalg.pinv(J, rcond=1e-10)
+        xdot, xddot = self._xdot, self._xddot
+        xdot[:3] = pd
+        v = Jp @ xdot
+        if self.redundant:
+            v += (self._eye - Jp @ J) @ (self.posture_gain * robot.difference(q, self.q0))
+        pin.forwardKinematics(m, d, q, v, self._zero)
+        acc = pin.getFrameClassicalAcceleration(m, d, fid, pin.LOCAL_WORLD_ALIGNED)
+        xddot[:3] = pdd - acc.linear
+        if dim == 6:
+            xddot[3:] = -acc.angular
+        a = Jp @ xddot
+        # A redundant arm's null-space motion is fixed by the seed alone (Newton
+        # corrects in the row space of J): extrapolate with the full acceleration
+        # (backward difference of qdot_d, null-space part included), so that
+        # q_d is consistent with qdot_d to O(dt^2), not O(dt).
+        self.a_seed = (v - self.v_prev) / dt if (self.redundant and k > 0) else a
+        self.v_prev = v
+        self.k, self.q, self.v = k, q, v
+        if self.check_limits:
+            self._check(k, q, p)
+        return q, v, a, p
+
+    def _check(self, k: int, q: np.ndarray, p: np.ndarray) -> None:
+        robot = self.robot
+        ang = q if robot.all_plain else robot.angles_from_q(q)
+        lo, hi = robot.lower, robot.upper
+        bad = (ang < lo - 1e-9) | (ang > hi + 1e-9)
+        if bad.any():
+            _limit_error(robot, k * self.dt, int(np.argmax(bad)), ang, p)
+
+
+def _limit_error(robot: Robot, t: float, j: int, ang: np.ndarray, p: np.ndarray):
+    lo, hi = robot.lower, robot.upper
+    raise UnreachablePath(
+        f"path leaves the joint limits at t = {t:.3f} s: joint "
+        f"{robot.joint_names[j]!r} = {ang[j]:.4f} outside [{lo[j]:.4f}, {hi[j]:.4f}] "
+        f"(reference point {np.round(p, 4).tolist()})"
+    )
+
+
+def _samples(duration: float, rate: float) -> tuple[float, int]:
+    if not (rate > 0 and math.isfinite(rate)):
+        raise ConfigurationError(f"control_rate must be > 0 Hz, got {rate!r}")
+    if not (duration >= 0 and math.isfinite(duration)):
+        raise ConfigurationError(f"reference duration must be >= 0 s, got {duration!r}")
+    return 1.0 / rate, int(round(duration * rate)) + 1
+
+
 def plan_joint_reference(
     robot: Robot,
     task: TaskReference,
@@ -495,7 +608,8 @@ def plan_joint_reference(
     null-space term only for redundant arms) and
     ``qddot_d = J^+ (xddot - Jdot qdot_d)``; for a redundant arm ``qddot_d`` is
     the central difference of ``qdot_d`` instead (so that it includes the
-    null-space motion).
+    null-space motion; second-order one-sided differences at the two ends).
+    :class:`StreamingTrajectory` computes the same samples one by one.
 
     ``progress(k, n)``, when given, is called every 1000 samples and at the end.
 
@@ -503,62 +617,19 @@ def plan_joint_reference(
         UnreachablePath: A sample cannot be reached, or leaves the joint limits
             (the message gives the time, the point and the joint).
     """
-    if not (rate > 0 and math.isfinite(rate)):
-        raise ConfigurationError(f"control_rate must be > 0 Hz, got {rate!r}")
-    dt = 1.0 / rate
-    n = int(round(duration * rate)) + 1
-    m, d, fid = robot.model, robot.data, robot.frame_id
-    q0 = np.asarray(q_start, dtype=float).copy()
-    dim = 6 if robot.nv >= 6 else 3
-    pin.framesForwardKinematics(m, d, q0)
-    if dim == 6:
-        R_target = d.oMf[fid].rotation.copy() if R_target is None else np.asarray(R_target)
-    else:
-        R_target = None
-    J0 = _task_jacobian(robot, q0, dim)
-    rank = np.linalg.matrix_rank(J0, tol=1e-8)
-    redundant = robot.nv > rank
+    dt, n = _samples(duration, rate)
+    sol = _ReferenceSolver(robot, task, dt, n, q_start, posture_gain, R_target, False)
     Q = np.zeros((n, robot.nq))
     V = np.zeros((n, robot.nv))
     A = np.zeros((n, robot.nv))
     P = np.zeros((n, 3))
-    xdot = np.zeros(dim)
-    xddot = np.zeros(dim)
-    q = q0
-    v = np.zeros(robot.nv)
-    a = np.zeros(robot.nv)
-    a_seed = a  # acceleration used to extrapolate the seed of the next sample
     for k in range(n):
-        t = k * dt
-        p, pd, pdd = task.point(t)
-        seed = q if k == 0 else robot.integrate(q, v * dt + 0.5 * a_seed * dt * dt)
-        try:
-            q = inverse_kinematics(robot, p, R_target, seed, tol=1e-11, max_iter=30, wrap=False)
-        except UnreachablePath as exc:
-            raise UnreachablePath(f"path unreachable at t = {t:.3f} s: {exc}") from None
-        J = _task_jacobian(robot, q, dim)
-        Jp = np.linalg.pinv(J, rcond=1e-10)
-        xdot[:3] = pd
-        v = Jp @ xdot
-        if redundant:
-            v += (np.eye(robot.nv) - Jp @ J) @ (posture_gain * robot.difference(q, q0))
-        pin.forwardKinematics(m, d, q, v, np.zeros(robot.nv))
-        acc = pin.getFrameClassicalAcceleration(m, d, fid, pin.LOCAL_WORLD_ALIGNED)
-        xddot[:3] = pdd - acc.linear
-        if dim == 6:
-            xddot[3:] = -acc.angular
-        a = Jp @ xddot
-        # A redundant arm's null-space motion is fixed by the seed alone (Newton
-        # corrects in the row space of J): extrapolate with the full acceleration
-        # (backward difference of qdot_d, null-space part included), so that
-        # q_d is consistent with qdot_d to O(dt^2), not O(dt).
-        a_seed = (v - V[k - 1]) / dt if (redundant and k > 0) else a
-        Q[k], V[k], A[k], P[k] = q, v, a, p
+        Q[k], V[k], A[k], P[k] = sol.next()
         if progress is not None and k % 1000 == 999:
             progress(k + 1, n)
     if progress is not None:
         progress(n, n)
-    if redundant and n > 2:
+    if sol.redundant and n > 2:
         A = np.gradient(V, dt, axis=0, edge_order=2)
     if check_limits:
         ang = np.array([robot.angles_from_q(x) for x in Q]) if not robot.all_plain else Q
@@ -566,9 +637,173 @@ def plan_joint_reference(
         bad = (ang < lo - 1e-9) | (ang > hi + 1e-9)
         if bad.any():
             k, j = np.argwhere(bad)[0]
-            raise UnreachablePath(
-                f"path leaves the joint limits at t = {k * dt:.3f} s: joint "
-                f"{robot.joint_names[j]!r} = {ang[k, j]:.4f} outside [{lo[j]:.4f}, {hi[j]:.4f}] "
-                f"(reference point {np.round(P[k], 4).tolist()})"
-            )
+            _limit_error(robot, k * dt, int(j), ang[k], P[k])
     return JointTrajectory(dt=dt, q=Q, v=V, a=A, p=P)
+
+
+class _Column:
+    """``traj.q``, ``traj.v``, ``traj.a``, ``traj.p`` of a :class:`StreamingTrajectory`:
+    integer indexing only (``traj.q[k]``), solved on demand."""
+
+    __slots__ = ("_traj", "_i")
+
+    def __init__(self, traj: StreamingTrajectory, i: int):
+        self._traj, self._i = traj, i
+
+    def __getitem__(self, k):
+        if isinstance(k, slice) or not isinstance(k, int | np.integer):
+            raise TypeError(
+                "a streaming reference is looked up one sample at a time (traj.q[k], k an "
+                "integer); plan it (plan_joint_reference) for arrays"
+            )
+        return self._traj._row(int(k))[self._i]
+
+    def __len__(self) -> int:
+        return len(self._traj)
+
+
+class StreamingTrajectory:
+    """The joint reference of :func:`plan_joint_reference`, solved one sample at a time.
+
+    Nothing is planned ahead: a run or a robot loop of any length starts at
+    once and keeps only a few samples in memory. Sample ``k`` is solved when it
+    is first asked for, from sample ``k - 1`` (the same warm-started Newton
+    steps, velocity and acceleration as the planned mode, in the same order:
+    the samples are equal to the planned ones to rounding; a redundant arm's
+    central difference of ``qdot_d`` solves one sample ahead). Looking up
+    forward is cheap (the samples in between are solved); looking up a sample
+    older than the last three restarts the solver from sample 0 (the results
+    are the same, the cost is that of the samples solved again).
+
+    Past the end (``k >= len(traj)``) or before 0 is an
+    :class:`~ttcaf_pin.exceptions.ReferenceEnded` error, never a clamp; a joint
+    limit is checked per sample, when it is solved (:class:`UnreachablePath`
+    mid-run, not before the first step as with the planned mode).
+
+    Args: as :func:`plan_joint_reference` (``duration`` in s may be very long:
+    memory does not depend on it).
+
+    Attributes:
+        dt: Sample period (s).
+        q, v, a, p: Integer-indexed columns (``traj.q[k]``: nq, ...), like
+            :class:`JointTrajectory`'s arrays. The rows returned are the
+            solver's buffers, valid until three more samples are solved: copy
+            to keep them.
+    """
+
+    _WINDOW = 4  # samples kept: k - 1, k, k + 1 (central difference) and one spare
+
+    def __init__(
+        self,
+        robot: Robot,
+        task: TaskReference,
+        duration: float,
+        rate: float,
+        q_start: ArrayLike,
+        *,
+        posture_gain: float = 1.0,
+        check_limits: bool = True,
+        R_target=None,
+    ):
+        self.dt, self._n = _samples(duration, rate)
+        self.duration = float(duration)
+        self._sol = _ReferenceSolver(
+            robot, task, self.dt, self._n, q_start, posture_gain, R_target, check_limits
+        )
+        W = self._WINDOW
+        self._Q = np.zeros((W, robot.nq))
+        self._V = np.zeros((W, robot.nv))
+        self._A = np.zeros((W, robot.nv))  # the solver's a (before any difference)
+        self._P = np.zeros((W, 3))
+        self._out = np.zeros((W, robot.nv))  # the acceleration handed out
+        self._hi = -1  # the newest sample solved
+        self._diff = self._sol.redundant and self._n > 2
+        self.q, self.v, self.a, self.p = (_Column(self, i) for i in range(4))
+        # sample 0 is kept for good (controllers and tools read traj.q[0])
+        self._first = tuple(np.array(x, dtype=float) for x in self._row(0))
+
+    def __len__(self) -> int:
+        return self._n
+
+    def sample(self, k: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(q_d, v_d, a_d)`` of sample ``k`` (``t = k dt``): the controller's lookup.
+
+        Raises:
+            ReferenceEnded: ``k`` outside ``0 .. len(self) - 1``.
+            UnreachablePath: The sample cannot be reached or leaves the joint limits.
+        """
+        row = self._row(k)
+        return row[0], row[1], row[2]
+
+    def _row(self, k: int):
+        if not 0 <= k < self._n:
+            raise ReferenceEnded(
+                f"sample {k} (t = {k * self.dt:.6g} s) is outside the streaming reference, "
+                f"which covers [0, {(self._n - 1) * self.dt:.6g}] s"
+            )
+        first = getattr(self, "_first", None)
+        if k == 0 and first is not None:
+            return first
+        last = self._n - 1
+        if self._diff:  # the difference needs the neighbours (two on one side at the ends)
+            need = min(k + (2 if k == 0 else 1), last)
+            low = max(k - (2 if k == last else 1), 0)
+        else:
+            need = low = k
+        if low < self._hi - (self._WINDOW - 1):  # fallen out of the window: solve again
+            self._sol.restart()
+            self._hi = -1
+        W = self._WINDOW
+        while self._hi < need:
+            q, v, a, p = self._sol.next()
+            self._hi += 1
+            i = self._hi % W
+            self._Q[i], self._V[i], self._A[i], self._P[i] = q, v, a, p
+        i = k % W
+        if not self._diff:
+            return self._Q[i], self._V[i], self._A[i], self._P[i]
+        # np.gradient(V, dt, edge_order=2), one sample at a time
+        V, out, dt = self._V, self._out[i], self.dt
+        if k == 0:
+            out[:] = (-1.5 / dt) * V[0] + (2.0 / dt) * V[1 % W] + (-0.5 / dt) * V[2 % W]
+        elif k == self._n - 1:
+            out[:] = (0.5 / dt) * V[(k - 2) % W] + (-2.0 / dt) * V[(k - 1) % W] + (1.5 / dt) * V[i]
+        else:
+            np.subtract(V[(k + 1) % W], V[(k - 1) % W], out=out)
+            out /= 2.0 * dt
+        return self._Q[i], self._V[i], out, self._P[i]
+
+
+#: Values of a scenario's ``task.reference`` (:func:`joint_reference`).
+REFERENCE_MODES = ("auto", "planned", "streaming")
+#: ``"auto"`` plans a reference of at most this many samples and streams a longer one.
+AUTO_PLANNED_SAMPLES = 60_001
+
+
+def joint_reference(
+    robot: Robot,
+    task: TaskReference,
+    duration: float,
+    rate: float,
+    q_start: ArrayLike,
+    *,
+    mode: str = "auto",
+    **kwargs,
+) -> JointTrajectory | StreamingTrajectory:
+    """The joint reference in ``mode``: ``"planned"`` (:func:`plan_joint_reference`),
+    ``"streaming"`` (:class:`StreamingTrajectory`) or ``"auto"``: planned up to
+    :data:`AUTO_PLANNED_SAMPLES` samples (60 s at 1 kHz), streaming beyond.
+
+    ``kwargs``: those of :func:`plan_joint_reference` (``progress`` only for planned).
+    """
+    if mode not in REFERENCE_MODES:
+        raise ConfigurationError(
+            f"unknown reference mode {mode!r}; valid: {', '.join(REFERENCE_MODES)}"
+        )
+    _, n = _samples(duration, rate)
+    if mode == "auto":
+        mode = "planned" if n <= AUTO_PLANNED_SAMPLES else "streaming"
+    if mode == "planned":
+        return plan_joint_reference(robot, task, duration, rate, q_start, **kwargs)
+    kwargs.pop("progress", None)
+    return StreamingTrajectory(robot, task, duration, rate, q_start, **kwargs)

@@ -22,6 +22,7 @@ itself, the Python object, insists on a unit normal.
 from __future__ import annotations
 
 import copy
+import dataclasses
 import difflib
 import inspect
 import math
@@ -51,10 +52,12 @@ from .exceptions import (
 from .identification import IDENTIFIERS, make_identifier
 from .plant_model import FRICTION_V_EPS, Payload, PlantError
 from .reference import (
+    AUTO_PLANNED_SAMPLES,
+    REFERENCE_MODES,
     CosinePath,
     ForceProfile,
     TaskReference,
-    plan_joint_reference,
+    joint_reference,
     start_configuration,
     target_rotation,
 )
@@ -517,6 +520,15 @@ SCHEMA["simulation"].update(
     }
 )
 
+# --- how the joint reference is computed (issue 14) --------------------------
+SCHEMA["task"]["reference"] = (_STR, False, None)  # one of reference.REFERENCE_MODES
+KEY_DOCS["task.reference"] = (
+    'The joint reference: `"planned"` (solved for every sample before the first step), '
+    '`"streaming"` (solved sample by sample during the run: starts at once, memory does not '
+    'grow with duration) or `"auto"` (default: planned up to 60 001 samples, 60 s at 1 kHz, '
+    "streaming beyond)."
+)
+
 # --- plant error and calibration (the simulated arm is not the URDF) -------
 SCHEMA[""]["plant"] = ("table", False, None)
 SCHEMA[""]["calibration"] = ("table", False, None)
@@ -748,6 +760,9 @@ class Scenario:
             raise self._err(
                 "offset - |amplitude| < 0: the desired force would pull", "task.force.amplitude"
             )
+        if self.task.get("reference", "auto") not in REFERENCE_MODES:
+            raise self._err(f"unknown reference mode {self.task['reference']!r}; valid: "
+                            f"{', '.join(REFERENCE_MODES)}", "task.reference")  # fmt: skip
         if self.window is not None:
             w = self.window
             if len(w) != 2 or not (0 <= w[0] < w[1] <= self.duration):
@@ -1025,11 +1040,14 @@ class Scenario:
         est = preflight.estimate_run(
             self.duration, config.control_rate, robot.nq, robot.nv, config.log_every
         )
+        ref_mode = self.reference_mode(est.samples)
+        if ref_mode == "streaming":  # a few samples in memory, whatever the duration
+            est = dataclasses.replace(est, reference_bytes=0.0)
         try:
             preflight.check_memory(est, robot.nq, robot.nv, config.log_every)
         except ResourceLimit as exc:
             raise ScenarioError(str(exc), key="duration", file=self.file) from None
-        if on_note is not None:
+        if on_note is not None and ref_mode == "planned":
             t_plan, _ = preflight.estimate_seconds(robot, est.samples)
             if t_plan > 60.0:
                 on_note(
@@ -1037,14 +1055,16 @@ class Scenario:
                     f"{t_plan / 60:.2g} min (rough)"
                 )
         q0, q_plan, R_target = self._start(robot, task)
-        bar = preflight.progress_bar(est.samples, "planning", progress)
+        planned = ref_mode == "planned"
+        bar = preflight.progress_bar(est.samples, "planning", progress) if planned else None
         try:
-            traj = plan_joint_reference(
+            traj = joint_reference(
                 robot,
                 task,
                 self.duration,
                 config.control_rate,
                 q_plan,
+                mode=ref_mode,
                 R_target=R_target,
                 progress=None if bar is None else bar.update_to,
             )
@@ -1078,6 +1098,14 @@ class Scenario:
             plant_model=plant_model,
             friction=friction,
         )
+
+    def reference_mode(self, samples: int) -> str:
+        """``"planned"`` or ``"streaming"``: ``task.reference``, with ``"auto"`` resolved
+        for a run of ``samples`` control samples (:func:`~ttcaf_pin.reference.joint_reference`)."""
+        mode = self.task.get("reference", "auto")
+        if mode == "auto":
+            return "planned" if samples <= AUTO_PLANNED_SAMPLES else "streaming"
+        return mode
 
     def _controller(self, robot, task, traj, q0, model_robot=None, joint_friction=None):
         """The controller; ``model_robot`` (default ``robot``) is the dynamic model it uses.
