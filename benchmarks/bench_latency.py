@@ -8,6 +8,13 @@ Prints one JSON object: per arm and estimator, ``p50_us``, ``p99_us``,
 the control period.
 
     python benchmarks/bench_latency.py [--steps 3000] [--arms planar-2link ur5 panda]
+        [--reference planned|streaming] [--watchdog]
+
+``--reference streaming`` solves the joint reference inside ``step``
+(:class:`~ttcaf_pin.reference.StreamingTrajectory`): its inverse kinematics is
+then part of every step's latency. ``--watchdog`` wraps the controller in a
+:class:`~ttcaf_pin.watchdog.Watchdog`. The set-up time of the reference
+(``reference_setup_s``: planning, or nothing when streaming) is reported too.
 
 The first 200 steps are a warm-up and are not counted. Python's garbage
 collector stays on (as in a user's loop); ``--no-gc`` turns it off to see
@@ -31,16 +38,17 @@ from ttcaf_pin import (
     Plant,
     Spring,
     TaskReference,
+    Watchdog,
+    joint_reference,
     load_robot,
     make_controller,
-    plan_joint_reference,
 )
 
 WARMUP = 200
 DT = 1e-3
 
 
-def _loop(name: str, estimator: str, steps: int) -> dict:
+def _loop(name: str, estimator: str, steps: int, reference: str, watchdog: bool) -> dict:
     robot = load_robot(name)
     q0 = robot.posture.copy()
     p0 = robot.frame_position(q0)
@@ -52,11 +60,15 @@ def _loop(name: str, estimator: str, steps: int) -> dict:
     duration = (steps + WARMUP) * DT
     path = CosinePath(plane.point, plane.point + 0.02 * t_dir, 4.0)
     task = TaskReference(plane, path, ForceProfile(2.0, 1.0, 0.5), env)
-    traj = plan_joint_reference(robot, task, duration, 1.0 / DT, q0, check_limits=False)
+    t_ref = time.perf_counter()
+    traj = joint_reference(robot, task, duration, 1.0 / DT, q0, mode=reference, check_limits=False)
+    t_ref = time.perf_counter() - t_ref
     gains = Gains.paper() if name == "planar-2link" else Gains.default_for(robot, traj.q[0])
     ctrl = make_controller("ttcaf", robot, task, traj, gains=gains, estimator=estimator)
+    if watchdog:
+        ctrl = Watchdog(ctrl)
     plant = Plant(robot, plane, env)
-    q, v = traj.q[0].copy(), traj.v[0].copy()
+    q, v = np.array(traj.q[0]), np.array(traj.v[0])
     ctrl.reset(0.0, q, v)
     lat = np.empty(steps + WARMUP)
     clock = time.perf_counter_ns
@@ -75,6 +87,7 @@ def _loop(name: str, estimator: str, steps: int) -> dict:
         "p999_us": round(float(np.percentile(us, 99.9)), 1),
         "max_us": round(float(us.max()), 1),
         "over_period": int(np.count_nonzero(us > DT * 1e6)),
+        "reference_setup_s": round(t_ref, 3),
     }
 
 
@@ -84,12 +97,23 @@ def main() -> None:
     ap.add_argument("--arms", nargs="+", default=["planar-2link", "ur5", "panda"])
     ap.add_argument("--estimators", nargs="+", default=["fuzzy", "momentum"])
     ap.add_argument("--no-gc", action="store_true", help="disable the garbage collector")
+    ap.add_argument("--reference", choices=("planned", "streaming"), default="planned")
+    ap.add_argument("--watchdog", action="store_true", help="wrap the controller in a Watchdog")
     args = ap.parse_args()
     if args.no_gc:
         gc.disable()
-    out = {"control_period_us": DT * 1e6, "gc": not args.no_gc, "arms": {}}
+    out = {
+        "control_period_us": DT * 1e6,
+        "gc": not args.no_gc,
+        "reference": args.reference,
+        "watchdog": args.watchdog,
+        "arms": {},
+    }
     for arm in args.arms:
-        out["arms"][arm] = {est: _loop(arm, est, args.steps) for est in args.estimators}
+        out["arms"][arm] = {
+            est: _loop(arm, est, args.steps, args.reference, args.watchdog)
+            for est in args.estimators
+        }
     print(json.dumps(out, indent=1))
 
 

@@ -61,8 +61,10 @@ from .reference import (
     CosinePath,
     ForceProfile,
     JointTrajectory,
+    StreamingTrajectory,
     TaskReference,
     inverse_kinematics,
+    joint_reference,
     plan_joint_reference,
 )
 from .registry import Registry
@@ -93,8 +95,10 @@ __all__ = [
     "ForceProfile",
     "TaskReference",
     "JointTrajectory",
+    "StreamingTrajectory",
     "inverse_kinematics",
     "plan_joint_reference",
+    "joint_reference",
     # controllers
     "BaseController",
     "StepRecord",
