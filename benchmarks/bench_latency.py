@@ -10,6 +10,10 @@ the control period.
     python benchmarks/bench_latency.py [--steps 3000] [--arms planar-2link ur5 panda]
         [--reference planned|streaming] [--watchdog]
 
+``--clock cpu`` times each step with the thread's CPU clock instead of the wall
+clock: on a shared machine it leaves out the time other processes held the
+core (the wall clock's p99 is then the scheduler's time slice, not the step).
+
 ``--reference streaming`` solves the joint reference inside ``step``
 (:class:`~ttcaf_pin.reference.StreamingTrajectory`): its inverse kinematics is
 then part of every step's latency. ``--watchdog`` wraps the controller in a
@@ -48,7 +52,7 @@ WARMUP = 200
 DT = 1e-3
 
 
-def _loop(name: str, estimator: str, steps: int, reference: str, watchdog: bool) -> dict:
+def _loop(name: str, estimator: str, steps: int, reference: str, watchdog: bool, clock) -> dict:
     robot = load_robot(name)
     q0 = robot.posture.copy()
     p0 = robot.frame_position(q0)
@@ -71,7 +75,6 @@ def _loop(name: str, estimator: str, steps: int, reference: str, watchdog: bool)
     q, v = np.array(traj.q[0]), np.array(traj.v[0])
     ctrl.reset(0.0, q, v)
     lat = np.empty(steps + WARMUP)
-    clock = time.perf_counter_ns
     for k in range(steps + WARMUP):
         t = k * DT
         t0 = clock()
@@ -99,6 +102,7 @@ def main() -> None:
     ap.add_argument("--no-gc", action="store_true", help="disable the garbage collector")
     ap.add_argument("--reference", choices=("planned", "streaming"), default="planned")
     ap.add_argument("--watchdog", action="store_true", help="wrap the controller in a Watchdog")
+    ap.add_argument("--clock", choices=("wall", "cpu"), default="wall")
     args = ap.parse_args()
     if args.no_gc:
         gc.disable()
@@ -107,11 +111,13 @@ def main() -> None:
         "gc": not args.no_gc,
         "reference": args.reference,
         "watchdog": args.watchdog,
+        "clock": args.clock,
         "arms": {},
     }
+    clock = time.perf_counter_ns if args.clock == "wall" else time.thread_time_ns
     for arm in args.arms:
         out["arms"][arm] = {
-            est: _loop(arm, est, args.steps, args.reference, args.watchdog)
+            est: _loop(arm, est, args.steps, args.reference, args.watchdog, clock)
             for est in args.estimators
         }
     print(json.dumps(out, indent=1))

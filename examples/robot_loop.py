@@ -1,9 +1,12 @@
 """Use the controller from your own 1 kHz loop (here the "robot" is the simulator's plant).
 
 Everything a real loop needs is the sampled interface: ``reset`` once, then
-``step(t, q, v)`` every period, which returns the joint torques and exposes
-the force estimate ``f_hat``. Nothing here goes through ``simulate``: replace
-the two lines marked ROBOT with your robot's driver.
+``step(t, q, v)`` every period, which returns the joint torques; ``ctrl.last``
+records the sample (force estimate ``f_hat``, errors, reference). The joint
+reference is streamed (solved sample by sample, so a loop of any length starts
+at once), and a watchdog holds the gravity torque on a bad sample. Nothing
+here goes through ``simulate``: replace the two lines marked ROBOT with your
+robot's driver.
 
     python examples/robot_loop.py [--duration 3]
 """
@@ -20,12 +23,13 @@ from ttcaf_pin.controllers import make_controller
 from ttcaf_pin.reference import (
     CosinePath,
     ForceProfile,
+    StreamingTrajectory,
     TaskReference,
     inverse_kinematics,
-    plan_joint_reference,
 )
 from ttcaf_pin.robot import load_robot
 from ttcaf_pin.simulation import Plant
+from ttcaf_pin.watchdog import Watchdog
 
 
 def main(argv=None) -> int:
@@ -44,8 +48,8 @@ def main(argv=None) -> int:
     R0 = robot.frame_pose(robot.posture).rotation
     q0 = inverse_kinematics(robot, path.position(0.0), R0, robot.posture)
     rate = 1000.0
-    traj = plan_joint_reference(robot, task, args.duration, rate, q0)
-    ctrl = make_controller("ttcaf", robot, task, traj, estimator="momentum")
+    traj = StreamingTrajectory(robot, task, args.duration, rate, q0)  # nothing planned ahead
+    ctrl = Watchdog(make_controller("ttcaf", robot, task, traj, estimator="momentum"))
 
     plant = Plant(robot, plane, Spring(5000.0))  # ROBOT: your arm
     q, v = q0.copy(), np.zeros(robot.nv)
@@ -61,7 +65,8 @@ def main(argv=None) -> int:
             errors.append(task.force.value(t + dt) - float(-f_true @ plane.normal))
     peak = 100.0 * np.max(np.abs(errors)) / task.force.max
     print(f"UR5 table, ttcaf + momentum, own loop: peak force error {peak:.2f} % "
-          f"(last f_hat = {np.round(ctrl.f_hat, 3).tolist()} N)")  # fmt: skip
+          f"(last f_hat = {np.round(ctrl.last.f_hat, 3).tolist()} N; "
+          f"{ctrl.holds} samples held by the watchdog)")  # fmt: skip
     return 0
 
 

@@ -91,6 +91,15 @@ def test_a_protocol_controller_runs_in_a_serial_sweep(pd):
     assert len(peaks) == 2 and all(np.isfinite(peaks))
 
 
+def test_a_protocol_controller_runs_in_a_comparison(pd):
+    from ttcaf_pin.compare import comparison_table, run_rows
+
+    sc = paper_scenario(**{"duration": 0.2})
+    res = run_rows(sc, rows=["no-force", "test-pd"])
+    assert res["test-pd"].controller == "test-pd" and res["test-pd"].estimator == "none"
+    assert "test-pd" in comparison_table(res, paper=False)
+
+
 def test_the_record_is_one_object_filled_in_place():
     b = paper_scenario(duration=0.05).build()
     ctrl, q0 = b["controller"], b["q0"]
