@@ -125,6 +125,10 @@ def test_no_silent_clamping_past_the_end_of_the_reference():
         ctrl.step(0.0125, q0, np.zeros(2))
     with pytest.raises(ReferenceEnded):
         ctrl.step(-0.002, q0, np.zeros(2))
+    traj = b["trajectory"]  # the lookup the controllers use, and the same refusal
+    assert traj.index(0.0104) == 10 and traj.index(0.0) == 0
+    with pytest.raises(ReferenceEnded):
+        traj.index(0.0106)
 
 
 # ---------------------------------------------------------------- watchdog

@@ -579,8 +579,9 @@ class Controller(BaseController):
         rec = self.last
         terms = robot.compute(q, v)
         if self._phase is None:
-            k = int(t * self._rate + 0.5)
-            if k > self._last or k < 0:
+            x = t * self._rate + 0.5  # the nearest sample (JointTrajectory.index)
+            k = int(x)
+            if k > self._last or x < 0.0:
                 self._past_end(t, k)
             if self._sample_ref is None:
                 q_d, v_d, a_d = self._Q[k], self._V[k], self._A[k]

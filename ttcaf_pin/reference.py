@@ -213,9 +213,19 @@ class JointTrajectory:
         return self.q.shape[0]
 
     def index(self, t: float) -> int:
-        """Sample index for time ``t`` (nearest sample, clamped to the ends)."""
-        k = int(round(t / self.dt))
-        return 0 if k < 0 else (len(self) - 1 if k >= len(self) else k)
+        """Index of the sample a controller uses at time ``t`` (s): the nearest one.
+
+        Raises:
+            ReferenceEnded: ``t`` is outside the reference (nothing is clamped).
+        """
+        x = t * (1.0 / self.dt) + 0.5
+        k = int(x)
+        if x < 0 or k >= len(self):
+            raise ReferenceEnded(
+                f"t = {t:.6g} s is outside the joint reference, which covers "
+                f"[0, {(len(self) - 1) * self.dt:.6g}] s"
+            )
+        return k
 
 
 def _task_error(robot: Robot, q, p_target, R_target, out: np.ndarray, data=None) -> np.ndarray:
