@@ -526,7 +526,9 @@ KEY_DOCS["task.reference"] = (
     'The joint reference: `"planned"` (solved for every sample before the first step), '
     '`"streaming"` (solved sample by sample during the run: starts at once, memory does not '
     'grow with duration) or `"auto"` (default: planned up to 60 001 samples, 60 s at 1 kHz, '
-    "streaming beyond)."
+    "streaming beyond). Streaming adds one inverse-kinematics sample to every control step, "
+    "finds an unreachable point only when the run gets there, and the pre-run check "
+    "(`simulation.check`) still walks the whole path once."
 )
 
 # --- plant error and calibration (the simulated arm is not the URDF) -------
