@@ -14,7 +14,10 @@ in 30 s, so the joint reference is planned for one period and repeated: the
 planner is deterministic and converges to 1e-11 m at every sample, so the
 repeated reference equals the planned one to that tolerance (checked at the
 period's end). Planning 600 s directly would cost 20 times the 30 s period
-(about 5 s of CPU here, against 84 s for the simulation).
+(about 5 s of CPU here, against 84 s for the simulation); so would the
+streaming reference (:class:`~ttcaf_pin.reference.StreamingTrajectory`), which
+solves each of the 150 001 samples inside the loop: with a periodic task,
+planning one period and repeating it is the cheaper bounded-memory reference.
 
 The run happens in a child process, so that its peak RSS is its own. Checks:
 * the contact is really lost (f = 0 in every lifted window) and regained;
