@@ -46,6 +46,7 @@ from .exceptions import (
     FrameNotFound,
     InvalidSample,
     NotReady,
+    ReferenceEnded,
     RobotNotFound,
     ScenarioError,
     SimulationDiverged,
@@ -55,18 +56,22 @@ from .exceptions import (
     UnstableStep,
     URDFError,
 )
+from .protocol import BaseController, StepRecord
 from .reference import (
     CosinePath,
     ForceProfile,
     JointTrajectory,
+    StreamingTrajectory,
     TaskReference,
     inverse_kinematics,
+    joint_reference,
     plan_joint_reference,
 )
 from .registry import Registry
 from .robot import Robot, RobotTerms, available_robots, load_robot
 from .scenario import Scenario, load_scenario, paper_scenario
 from .simulation import Plant, Result, SimulationConfig, simulate
+from .watchdog import Watchdog
 
 #: The package version (the one place it is written; pyproject reads it).
 __version__ = "0.1.0"
@@ -90,9 +95,14 @@ __all__ = [
     "ForceProfile",
     "TaskReference",
     "JointTrajectory",
+    "StreamingTrajectory",
     "inverse_kinematics",
     "plan_joint_reference",
+    "joint_reference",
     # controllers
+    "BaseController",
+    "StepRecord",
+    "Watchdog",
     "Controller",
     "Gains",
     "make_controller",
@@ -134,6 +144,7 @@ __all__ = [
     "UnstableStep",
     "SimulationDiverged",
     "InvalidSample",
+    "ReferenceEnded",
     "NotReady",
     "__version__",
 ]

@@ -22,6 +22,7 @@ itself, the Python object, insists on a unit normal.
 from __future__ import annotations
 
 import copy
+import dataclasses
 import difflib
 import inspect
 import math
@@ -37,7 +38,7 @@ from . import preflight
 from .approach import ApproachReference
 from .calibration import CalibrationConfig, calibrate
 from .contact import CONTACT_MODELS, Friction, Plane, make_contact_model
-from .controllers import CONTROLLERS, Gains, make_controller
+from .controllers import CONTROLLERS, Controller, Gains, make_controller
 from .estimators import ESTIMATORS, PAPER_GAIN_RATIO, make_estimator
 from .exceptions import (
     ConfigurationError,
@@ -51,10 +52,12 @@ from .exceptions import (
 from .identification import IDENTIFIERS, make_identifier
 from .plant_model import FRICTION_V_EPS, Payload, PlantError
 from .reference import (
+    AUTO_PLANNED_SAMPLES,
+    REFERENCE_MODES,
     CosinePath,
     ForceProfile,
     TaskReference,
-    plan_joint_reference,
+    joint_reference,
     start_configuration,
     target_rotation,
 )
@@ -517,6 +520,17 @@ SCHEMA["simulation"].update(
     }
 )
 
+# --- how the joint reference is computed (issue 14) --------------------------
+SCHEMA["task"]["reference"] = (_STR, False, None)  # one of reference.REFERENCE_MODES
+KEY_DOCS["task.reference"] = (
+    'The joint reference: `"planned"` (solved for every sample before the first step), '
+    '`"streaming"` (solved sample by sample during the run: starts at once, memory does not '
+    'grow with duration) or `"auto"` (default: planned up to 60 001 samples, 60 s at 1 kHz, '
+    "streaming beyond). Streaming adds one inverse-kinematics sample to every control step, "
+    "finds an unreachable point only when the run gets there, and the pre-run check "
+    "(`simulation.check`) still walks the whole path once."
+)
+
 # --- plant error and calibration (the simulated arm is not the URDF) -------
 SCHEMA[""]["plant"] = ("table", False, None)
 SCHEMA[""]["calibration"] = ("table", False, None)
@@ -584,6 +598,16 @@ _OPEN_SECTIONS = ("environment", "estimator", "controller")
 #: Controller constructor parameters a scenario file cannot set directly
 #: (they are built from other keys and sections).
 _CONTROLLER_RESERVED = ("robot", "task", "trajectory", "estimator", "gains", "force_loop")
+
+
+def _law_kwargs(cls, estimator, gains, asked: str | None) -> dict | str:
+    """``estimator=`` and ``gains=`` for the controller class, those it takes; a
+    message (str) when the scenario names an estimator the class cannot take."""
+    valid = init_params(cls)
+    if "estimator" not in valid and asked:
+        return f"controller {cls.name!r} takes no estimator; remove [estimator] type = {asked!r}"
+    out = {"estimator": estimator, "gains": gains}
+    return {k: v for k, v in out.items() if k in valid}
 
 
 def _kwargs_for(cls, params: dict, section: str, file, also=(), skip=()) -> dict:
@@ -738,6 +762,9 @@ class Scenario:
             raise self._err(
                 "offset - |amplitude| < 0: the desired force would pull", "task.force.amplitude"
             )
+        if self.task.get("reference", "auto") not in REFERENCE_MODES:
+            raise self._err(f"unknown reference mode {self.task['reference']!r}; valid: "
+                            f"{', '.join(REFERENCE_MODES)}", "task.reference")  # fmt: skip
         if self.window is not None:
             w = self.window
             if len(w) != 2 or not (0 <= w[0] < w[1] <= self.duration):
@@ -1015,11 +1042,14 @@ class Scenario:
         est = preflight.estimate_run(
             self.duration, config.control_rate, robot.nq, robot.nv, config.log_every
         )
+        ref_mode = self.reference_mode(est.samples)
+        if ref_mode == "streaming":  # a few samples in memory, whatever the duration
+            est = dataclasses.replace(est, reference_bytes=0.0)
         try:
             preflight.check_memory(est, robot.nq, robot.nv, config.log_every)
         except ResourceLimit as exc:
             raise ScenarioError(str(exc), key="duration", file=self.file) from None
-        if on_note is not None:
+        if on_note is not None and ref_mode == "planned":
             t_plan, _ = preflight.estimate_seconds(robot, est.samples)
             if t_plan > 60.0:
                 on_note(
@@ -1027,14 +1057,16 @@ class Scenario:
                     f"{t_plan / 60:.2g} min (rough)"
                 )
         q0, q_plan, R_target = self._start(robot, task)
-        bar = preflight.progress_bar(est.samples, "planning", progress)
+        planned = ref_mode == "planned"
+        bar = preflight.progress_bar(est.samples, "planning", progress) if planned else None
         try:
-            traj = plan_joint_reference(
+            traj = joint_reference(
                 robot,
                 task,
                 self.duration,
                 config.control_rate,
                 q_plan,
+                mode=ref_mode,
                 R_target=R_target,
                 progress=None if bar is None else bar.update_to,
             )
@@ -1069,6 +1101,14 @@ class Scenario:
             friction=friction,
         )
 
+    def reference_mode(self, samples: int) -> str:
+        """``"planned"`` or ``"streaming"``: ``task.reference``, with ``"auto"`` resolved
+        for a run of ``samples`` control samples (:func:`~ttcaf_pin.reference.joint_reference`)."""
+        mode = self.task.get("reference", "auto")
+        if mode == "auto":
+            return "planned" if samples <= AUTO_PLANNED_SAMPLES else "streaming"
+        return mode
+
     def _controller(self, robot, task, traj, q0, model_robot=None, joint_friction=None):
         """The controller; ``model_robot`` (default ``robot``) is the dynamic model it uses.
 
@@ -1079,11 +1119,16 @@ class Scenario:
         gains = self._gains(robot, q0)
         est_params = {k: v for k, v in self.estimator.items() if k != "type"}
         ctype = c.get("type", "ttcaf")
-        etype = self.estimator.get("type") or CONTROLLERS[ctype].default_estimator
+        cls = CONTROLLERS[ctype]
+        etype = self.estimator.get("type") or cls.default_estimator
         try:
             estimator = make_estimator(etype, **est_params)
         except ConfigurationError as exc:
             raise self._err(str(exc), "estimator") from None
+        # a controller on the bare protocol may take neither an estimator nor gains
+        law_kw = _law_kwargs(cls, estimator, gains, self.estimator.get("type"))
+        if isinstance(law_kw, str):
+            raise self._err(law_kw, "estimator.type")
         loop_kw = {k: c[k] for k in ("k_f", "gamma", "c0_scale", "loop") if k in c}
         if joint_friction is not None:
             loop_kw["joint_friction"] = joint_friction
@@ -1103,8 +1148,7 @@ class Scenario:
                 model_robot or robot,
                 task,
                 traj,
-                estimator=estimator,
-                gains=gains,
+                **law_kw,
                 **loop_kw,
                 **self._controller_params(),
             )
@@ -1237,6 +1281,11 @@ class Scenario:
             for w in warns:
                 on_warning(w)
         check = check and self.simulation.get("check", True)
+        if check and not isinstance(b["controller"], Controller):
+            # the check linearises the built-in law: a controller on the bare protocol has none
+            check = False
+            warns = [*warns, f"check: skipped for controller {b['controller'].name!r} (the "
+                     "stability check covers the built-in laws only)"]  # fmt: skip
         report = self.check_built(b) if check else None
         if report is not None:
             if on_warning is not None:
