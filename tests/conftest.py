@@ -1,7 +1,8 @@
 """Suite-wide settings: the longest test files are collected first.
 
-With ``-n 2 --dist loadfile`` (pyproject's addopts) each worker takes whole
-files in collection order; a long file taken last would run alone at the end.
+With ``-n 2 --dist loadfile --no-loadscope-reorder`` (pyproject's addopts) each
+worker takes whole files in collection order; a long file taken last would run
+alone at the end (the soak: about 3 minutes).
 """
 
 from __future__ import annotations
