@@ -129,7 +129,7 @@ def test_planar_matches_closed_form(planar, record_property):
         # Include zero-velocity states and fast ones (Coriolis terms ~ v^2).
         v = np.zeros(2) if k < 5 else rng.uniform(-5.0, 5.0, 2)
         M, h, J, p, Jdot_v, Mdot = closed_form(q, v)
-        t = planar.compute(q, v)
+        t = planar.compute(q, v, jdot_v=True)
         a = q.sum()
         R = np.array([[np.cos(a), 0, -np.sin(a)], [0, 1, 0], [np.sin(a), 0, np.cos(a)]])
         for key, ours, ref in [
@@ -224,7 +224,7 @@ def test_Jdot_v_is_d_dt_of_J_v(name, arms):
     worst = 0.0
     for _ in range(20):
         q, v = random_state(robot, rng)
-        Jdot_v = robot.compute(q, v).Jdot_v.copy()
+        Jdot_v = robot.compute(q, v, jdot_v=True).Jdot_v.copy()
         fd = _fd_Jdot_v(robot, q, v)
         worst = max(worst, float(np.max(np.abs(Jdot_v - fd))))
         assert np.linalg.norm(fd) > 1e-2

@@ -201,7 +201,7 @@ class RobotTerms:
         Mdot: Time derivative of ``M``, ``C + C^T`` (nv x nv).
         J: Linear Jacobian of the contact point, world axes (3 x nv), m/rad.
         Jdot_v: ``Jdot v``, the contact point's acceleration at zero joint
-            acceleration (3), m/s^2.
+            acceleration (3), m/s^2; filled only by ``Robot.compute(q, v, jdot_v=True)``.
         p: Contact point position in world (3), m.
         R: Contact frame orientation in world (3 x 3).
         pdot: Contact point velocity in world (3), m/s.
@@ -289,22 +289,23 @@ class Robot:
         self._bind_terms()
 
     def _bind_terms(self) -> None:
-        """Allocate :attr:`terms`; ``M``, ``h``, ``p``, ``R`` are views into ``data``.
+        """Allocate :attr:`terms`; ``M``, ``p``, ``R`` are views into ``data``.
 
-        Pinocchio writes ``data.M``, ``data.nle`` and ``data.oMf`` in place, so
-        the views always show the last :meth:`compute` without a copy.
+        Pinocchio writes ``data.M``, ``data.C``, ``data.g`` and ``data.oMf`` in place,
+        so the views always show the last :meth:`compute` without a copy.
         """
         d = self.data
         pin.computeAllTerms(self.model, d, self.posture, np.zeros(self.nv))
         pin.computeCoriolisMatrix(self.model, d, self.posture, np.zeros(self.nv))
+        pin.computeGeneralizedGravity(self.model, d, self.posture)
         pin.updateFramePlacement(self.model, d, self.frame_id)
         t = RobotTerms.empty(self.nv)
         t.M = d.M
-        t.h = d.nle
         oMf = d.oMf[self.frame_id]
         t.p = oMf.translation
         t.R = oMf.rotation
         self._C = d.C
+        self._g = d.g
         self.terms = t
 
     # ------------------------------------------------------------------ joints
@@ -459,25 +460,32 @@ class Robot:
         return pin.integrate(self.model, q, dv)
 
     # --------------------------------------------------------------- hot path
-    def compute(self, q: np.ndarray, v: np.ndarray) -> RobotTerms:
+    def compute(self, q: np.ndarray, v: np.ndarray, *, jdot_v: bool = False) -> RobotTerms:
         """Evaluate all per-state terms at ``(q, v)`` into :attr:`terms` and return it.
 
-        One ``computeAllTerms`` (M, h, joint Jacobians, kinematics with the
-        bias acceleration), one ``computeCoriolisMatrix`` (for ``Mdot``), and
-        the frame quantities read from those passes: nothing is computed twice.
-        The returned object is reused (``M``, ``h``, ``p``, ``R`` are views of
+        ``crba`` (M), ``computeCoriolisMatrix`` (C, with the joint Jacobians and
+        placements), ``computeGeneralizedGravity`` (g), then ``h = C v + g``,
+        ``Mdot = C + C^T`` and the frame quantities read from those passes: the
+        fewest Pinocchio calls the laws need (``computeAllTerms`` would add
+        centroidal terms nothing reads). ``Jdot_v`` is filled only with
+        ``jdot_v=True`` (one more kinematics pass; nothing per step reads it).
+        The returned object is reused (``M``, ``p``, ``R`` are views of
         :attr:`data`; other Pinocchio calls on :attr:`data` overwrite them):
         copy what you keep.
         """
         m, d, t, fid = self.model, self.data, self.terms, self.frame_id
-        pin.computeAllTerms(m, d, q, v)
+        pin.crba(m, d, q)  # (the binding fills both triangles)
         pin.computeCoriolisMatrix(m, d, q, v)
+        pin.computeGeneralizedGravity(m, d, q)
+        np.dot(self._C, v, out=t.h)
+        t.h += self._g
         np.add(self._C, self._C.T, out=t.Mdot)
         pin.updateFramePlacement(m, d, fid)
         t.J6[:] = pin.getFrameJacobian(m, d, fid, pin.LOCAL_WORLD_ALIGNED)
-        # data.a holds the bias accelerations of computeAllTerms (zero ddq):
-        # the frame's classical acceleration there is exactly Jdot v.
-        t.Jdot_v[:] = pin.getFrameClassicalAcceleration(m, d, fid, pin.LOCAL_WORLD_ALIGNED).linear
+        if jdot_v:
+            pin.forwardKinematics(m, d, q, v, np.zeros(self.nv))
+            a = pin.getFrameClassicalAcceleration(m, d, fid, pin.LOCAL_WORLD_ALIGNED)
+            t.Jdot_v[:] = a.linear
         np.dot(t.J, v, out=t.pdot)
         t.q = q
         return t

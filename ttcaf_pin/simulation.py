@@ -29,6 +29,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike
 
+from . import native
 from .contact import ContactModel, Plane
 from .controllers import Controller
 from .exceptions import ConfigurationError, SimulationDiverged, UnstableStep
@@ -89,6 +90,10 @@ class SimulationConfig:
         mujoco_solref, mujoco_solimp, mujoco_friction, mujoco_condim: MuJoCo's
             ``solref`` (2), ``solimp`` (5), ``friction`` (1 to 5 numbers) and
             ``condim`` (1, 3, 4, 6) of ``"native"``; ``None``: MuJoCo's default.
+        backend: Who runs the closed loop, one of :data:`~ttcaf_pin.native.BACKENDS`:
+            ``"auto"`` (default) the compiled loop when it covers the run, else
+            Python; ``"native"`` the compiled loop or a :class:`ConfigurationError`
+            naming what it does not cover; ``"python"`` the reference loop.
     """
 
     duration: float
@@ -108,6 +113,7 @@ class SimulationConfig:
     mujoco_solimp: tuple | None = None
     mujoco_friction: tuple | None = None
     mujoco_condim: int | None = None
+    backend: str = "auto"
 
     def __post_init__(self):
         if not (math.isfinite(self.duration) and self.duration > 0):
@@ -137,6 +143,10 @@ class SimulationConfig:
             if not (math.isfinite(v) and v >= 0):
                 raise ConfigurationError(f"{k} must be >= 0, got {v!r}")
         self._check_engine()
+        if self.backend not in native.BACKENDS:
+            raise ConfigurationError(
+                f"unknown backend {self.backend!r}; valid: {', '.join(native.BACKENDS)}"
+            )
 
     def _check_engine(self) -> None:
         if self.engine not in ENGINES:
@@ -712,7 +722,14 @@ def simulate(
         id_log, id_rec = ident.recorder(N)
         id_log["delta_c"] = np.zeros(N)
         L_dc = id_log["delta_c"]
-    bar = _progress(n_steps, progress)
+    # The compiled loop (ttcaf_pin.native) when it covers the run: one dispatch point.
+    backend, backend_reason = native.choose_backend(
+        config.backend, controller, plant, contact, config
+    )
+    if backend == "native" and id_rec is not None:  # pragma: no cover (refused by supports)
+        backend, backend_reason = "python", "online contact identification"
+    fast = native.NativeLoop(controller, plant, n_steps + 1) if backend == "native" else None
+    bar = _progress(n_steps, progress) if fast is None else None
     t_wall = time.perf_counter()
     integ = config.integrator
     max_speed = config.max_speed
@@ -733,7 +750,10 @@ def simulate(
     # A diverging loop overflows before the checks below catch it: no numpy warnings.
     old_err = np.seterr(over="ignore", invalid="ignore")
     try:
-        for k in range(n_steps + 1):
+        if fast is not None:
+            noise = native.measurement_noise(config, n_steps + 1, nv)
+            fast.run(q, v, n_steps, every, h, sub, integ, max_speed, max_perr, noise, log)
+        for k in range(n_steps + 1 if fast is None else 0):
             t = k * dt
             f, delta, _, _ = plant.contact_force(q, v)
             p_k = plant.point
@@ -811,12 +831,15 @@ def simulate(
         "log_every": every,
         "engine": plant.engine,
         "engine_params": plant.info(),
+        "backend": backend,
         "contact_model": contact.name,
         "contact_params": contact.params(),
         "controller_params": controller.params(),
         "estimator_params": controller.estimator.params(),
         "tuning": controller.tuning(),
     }
+    if backend_reason is not None:
+        extra["backend_reason"] = backend_reason
     if id_rec is not None:
         log.update(id_log)
         extra["identification"] = identification_metrics(controller, id_log)

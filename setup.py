@@ -1,0 +1,71 @@
+"""Build of the optional compiled hot path ``ttcaf_pin._native`` (issue 16).
+
+Everything else about the package is declared in ``pyproject.toml``. The extension
+is compiled against the Pinocchio of the ``pin`` wheel (its cmeel prefix: headers and
+``libpinocchio_default``, Eigen from ``cmeel-eigen``, boost.python to read the
+``pinocchio.Model`` the Python side holds) and is ``optional``: without a C++
+compiler or headers the install still succeeds, with the pure-Python path.
+Set ``TTCAF_PIN_BUILD_NATIVE=0`` to skip it on purpose.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from pathlib import Path
+
+from setuptools import Extension, setup
+
+
+def _cmeel_prefix() -> Path | None:
+    for entry in sys.path:
+        cand = Path(entry) / "cmeel.prefix"
+        if (cand / "include" / "pinocchio").is_dir():
+            return cand
+    return None
+
+
+def _extensions() -> list[Extension]:
+    if os.environ.get("TTCAF_PIN_BUILD_NATIVE", "1") == "0":
+        print("warning: TTCAF_PIN_BUILD_NATIVE=0: ttcaf_pin._native not built", file=sys.stderr)
+        return []
+    prefix = _cmeel_prefix()
+    try:
+        import pybind11
+    except ImportError:
+        pybind11 = None
+    if prefix is None or pybind11 is None:
+        print(
+            "warning: ttcaf_pin._native not built (no pin cmeel prefix or pybind11 at build "
+            "time); the package runs on its Python path",
+            file=sys.stderr,
+        )
+        return []
+    inc = prefix / "include"
+    lib = prefix / "lib"
+    py = f"{sys.version_info.major}{sys.version_info.minor}"
+    return [
+        Extension(
+            "ttcaf_pin._native",
+            ["src/native.cpp"],
+            include_dirs=[pybind11.get_include(), str(inc), str(inc / "eigen3")],
+            library_dirs=[str(lib)],
+            libraries=["pinocchio_default", f"boost_python{py}"],
+            define_macros=[
+                ("PINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION", None),
+                ("BOOST_MPL_LIMIT_LIST_SIZE", "30"),
+                ("BOOST_MPL_LIMIT_VECTOR_SIZE", "30"),
+                ("BOOST_MPL_CFG_NO_PREPROCESSED_HEADERS", None),
+                ("BOOST_FUSION_INVOKE_MAX_ARITY", "12"),
+                ("EIGEN_MPL2_ONLY", None),
+            ],
+            extra_compile_args=["-std=c++17", "-O2", "-fvisibility=hidden", "-g0"],
+            # installed: site-packages/ttcaf_pin/_native*.so next to site-packages/cmeel.prefix
+            extra_link_args=[f"-Wl,-rpath,$ORIGIN/../cmeel.prefix/lib:{lib}"],
+            language="c++",
+            optional=True,
+        )
+    ]
+
+
+setup(ext_modules=_extensions())

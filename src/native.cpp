@@ -1,0 +1,773 @@
+// Compiled hot path of ttcaf-pin (issue 16): the built-in controller step, the plant
+// and the whole sampled closed loop with its logging. The Python implementation in
+// ttcaf_pin/{controllers,estimators,simulation}.py is the reference; this file only
+// executes what ttcaf_pin/native.py reads from the Python objects (no tuning here).
+// Every Pinocchio call takes Eigen::Ref<const VectorXd> arguments, so it binds to the
+// instantiations precompiled in libpinocchio_default (fast to build).
+
+#include <pinocchio/multibody.hpp>
+#include <pinocchio/algorithm/aba.hpp>
+#include <pinocchio/algorithm/compute-all-terms.hpp>
+#include <pinocchio/algorithm/crba.hpp>
+#include <pinocchio/algorithm/frames.hpp>
+#include <pinocchio/algorithm/jacobian.hpp>
+#include <pinocchio/algorithm/joint-configuration.hpp>
+#include <pinocchio/algorithm/rnea.hpp>
+
+#include <boost/python.hpp>
+
+#include <pybind11/eigen.h>
+#include <pybind11/numpy.h>
+#include <pybind11/pybind11.h>
+#include <pybind11/stl.h>
+
+#include <Eigen/SVD>
+#include <cmath>
+#include <limits>
+#include <string>
+#include <vector>
+
+namespace py = pybind11;
+namespace bp = boost::python;
+namespace pin = pinocchio;
+
+using Eigen::MatrixXd;
+using Eigen::Vector3d;
+using Eigen::VectorXd;
+using CRef = Eigen::Ref<const VectorXd>;
+using RowMat = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+
+namespace {
+
+const pin::Model & model_from(py::handle obj) {
+  bp::extract<pin::Model &> ex(obj.ptr());
+  if (!ex.check()) throw py::type_error("expected a pinocchio.Model");
+  return ex();
+}
+
+template <typename T> T get(const py::dict & d, const char * key) {
+  if (!d.contains(key)) throw py::key_error(std::string("native config misses ") + key);
+  return d[key].cast<T>();
+}
+
+// ------------------------------------------------------------------ contact
+struct Contact {
+  int kind = 0;  // 0 spring, 1 kelvin-voigt, 2 hunt-crossley
+  double k = 0, b = 0, c15 = 0, expo = 1;
+  bool friction = false;
+  double mu = 0, visc = 0, inv_eps = 0;
+  double pd = 0;  // p0 . n
+  Vector3d n = Vector3d::Zero();
+
+  double normal_force(double delta, double ddot) const {
+    if (kind == 0) return delta > 0.0 ? k * delta : 0.0;
+    if (delta <= 0.0) return 0.0;
+    double f = kind == 1 ? k * delta + b * ddot : k * std::pow(delta, expo) * (1.0 + c15 * ddot);
+    return f > 0.0 ? f : 0.0;
+  }
+  // f (world, N), returns delta; ddot out
+  double force(const Vector3d & p, const Vector3d & pdot, Vector3d & f, double & ddot) const {
+    const double nx = n[0], ny = n[1], nz = n[2];
+    const double delta = pd - (p[0] * nx + p[1] * ny + p[2] * nz);
+    const double vn = pdot[0] * nx + pdot[1] * ny + pdot[2] * nz;
+    ddot = -vn;
+    f.setZero();
+    if (delta <= 0.0) return delta;
+    const double fn = normal_force(delta, ddot);
+    if (fn <= 0.0) return delta;
+    f[0] = -fn * nx;
+    f[1] = -fn * ny;
+    f[2] = -fn * nz;
+    if (friction) {
+      const double tx = pdot[0] - vn * nx, ty = pdot[1] - vn * ny, tz = pdot[2] - vn * nz;
+      const double speed = std::sqrt(tx * tx + ty * ty + tz * tz);
+      if (speed > 0.0) {
+        double mag = 0.0;
+        if (fn > 0.0) mag = mu * fn * std::tanh(speed * inv_eps) + visc * speed;
+        const double s = mag / speed;
+        f[0] += s * tx;
+        f[1] += s * ty;
+        f[2] += s * tz;
+      }
+    }
+    return delta;
+  }
+};
+
+// -------------------------------------------------------------------- plant
+struct Plant {
+  pin::Model model;
+  pin::Data data;
+  pin::FrameIndex fid = 0;
+  bool plain = true;
+  Contact contact;
+  pin::Data::Matrix6x J6;
+  MatrixXd J;  // 3 x nv
+  Vector3d p = Vector3d::Zero(), pdot = Vector3d::Zero(), f = Vector3d::Zero();
+  double delta = 0, ddot = 0;
+  VectorXd tau2, a1, a2, a3, a4, v2, v3, v4, q2, q3, q4, qn, dq;
+
+  void init(const pin::Model & m, int frame) {
+    model = m;
+    data = pin::Data(model);
+    fid = frame;
+    int nv = model.nv, nq = model.nq;
+    J6 = pin::Data::Matrix6x::Zero(6, nv);
+    J = MatrixXd::Zero(3, nv);
+    for (VectorXd * x : {&tau2, &a1, &a2, &a3, &a4, &v2, &v3, &v4, &dq}) *x = VectorXd::Zero(nv);
+    for (VectorXd * x : {&q2, &q3, &q4, &qn}) *x = VectorXd::Zero(nq);
+  }
+  void contact_force(const VectorXd & q, const VectorXd & v) {
+    pin::computeJointJacobians(model, data, CRef(q));
+    pin::updateFramePlacement(model, data, fid);
+    J6.setZero();
+    pin::getFrameJacobian(model, data, fid, pin::LOCAL_WORLD_ALIGNED, J6);
+    J = J6.topRows<3>();
+    p = data.oMf[fid].translation();
+    pdot.noalias() = J * v;
+    delta = contact.force(p, pdot, f, ddot);
+  }
+  void acc(const VectorXd & q, const VectorXd & v, const VectorXd & tau, VectorXd & out) {
+    contact_force(q, v);
+    if (delta > 0.0) {
+      tau2.noalias() = tau - J.transpose() * f;
+      out = pin::aba(model, data, CRef(q), CRef(v), CRef(tau2));
+    } else {
+      out = pin::aba(model, data, CRef(q), CRef(v), CRef(tau));
+    }
+  }
+  void integ(const VectorXd & q, const VectorXd & dv, VectorXd & out) {
+    if (plain) {
+      out = q + dv;
+    } else {
+      VectorXd qq = q, dd = dv;  // the precompiled instantiation takes VectorXd
+      pin::integrate(model, qq, dd, out);
+    }
+  }
+  // one step of h; q, v updated in place
+  void step(VectorXd & q, VectorXd & v, const VectorXd & tau, double h, bool rk4) {
+    if (rk4) {
+      const double hh = 0.5 * h;
+      acc(q, v, tau, a1);
+      v2 = v + hh * a1;
+      dq = hh * v;
+      integ(q, dq, q2);
+      acc(q2, v2, tau, a2);
+      v3 = v + hh * a2;
+      dq = hh * v2;
+      integ(q, dq, q3);
+      acc(q3, v3, tau, a3);
+      v4 = v + h * a3;
+      dq = h * v3;
+      integ(q, dq, q4);
+      acc(q4, v4, tau, a4);
+      v2 += v3;
+      v2 *= 2.0;
+      v2 += v;
+      v2 += v4;
+      v2 *= h / 6.0;
+      a2 += a3;
+      a2 *= 2.0;
+      a2 += a1;
+      a2 += a4;
+      a2 *= h / 6.0;
+      a2 += v;
+      integ(q, v2, qn);
+      q = qn;
+      v = a2;
+    } else {
+      acc(q, v, tau, a1);
+      v2 = v + h * a1;
+      dq = h * v2;
+      integ(q, dq, qn);
+      q = qn;
+      v = v2;
+    }
+  }
+};
+
+// -------------------------------------------------------------- fuzzy input
+struct Input {
+  std::vector<double> c, w;  // centres, 1 / sigma
+  // normalised memberships mu / sum(mu), log-domain safe
+  void memberships(double x, std::vector<double> & out) const {
+    const size_t n = c.size();
+    out.resize(n);
+    double m = std::numeric_limits<double>::infinity();
+    for (size_t i = 0; i < n; ++i) {
+      const double z = (x - c[i]) * w[i];
+      out[i] = z * z;
+      if (out[i] < m) m = out[i];
+    }
+    double tot = 0.0;
+    for (size_t i = 0; i < n; ++i) {
+      out[i] = std::exp(m - out[i]);
+      tot += out[i];
+    }
+    for (size_t i = 0; i < n; ++i) out[i] = out[i] / tot;
+  }
+};
+
+// ------------------------------------------------------------------ the run
+struct Sim {
+  // controller's model and terms
+  pin::Model model;
+  pin::Data data;
+  pin::FrameIndex fid = 0;
+  bool plain = true;
+  int nq = 0, nv = 0;
+  MatrixXd M, Mdot, B, K, Lam;
+  VectorXd h, lam_d;
+  bool lam_diag = false;
+  pin::Data::Matrix6x J6;
+  MatrixXd J;
+  Vector3d p = Vector3d::Zero(), pdot = Vector3d::Zero();
+  // reference
+  RowMat Q, V, A, P;
+  double dt = 1e-3, rate = 1e3;
+  long last = 0;
+  double f_off = 0, f_amp = 0, f_freq = 0;
+  Vector3d n = Vector3d::Zero();  // task normal
+  // law
+  bool feedforward = false, use_rho = false, kd_identity = true, rho_bound_fe = true;
+  Eigen::Matrix3d Kd = Eigen::Matrix3d::Identity();
+  double W = 0, rho_max = 1, rho_r_min = 1e-6, rho_gain_max = 0;
+  VectorXd limit;
+  bool finite_limit = false;
+  double min_limit = 0;
+  // force loop (-1: none, 0 spr, 1 ttc, 2 ttca)
+  int loop = -1;
+  double c0 = 0, k_f = 0, gamma = 0, c_hat = 0, c_min = 0, loop_delta_c = 0, loop_u = 0;
+  bool loop_f_n_set = false;
+  double loop_f_n = 0;
+  VectorXd d_nom, dd_nom;  // reference penetration and rate per sample (loop only)
+  // estimator (0 none, 1 fuzzy, 2 momentum, 3 sensor)
+  int est = 0;
+  Vector3d f_hat = Vector3d::Zero();
+  // fuzzy
+  double e_pd = 0;
+  Vector3d e_n = Vector3d::Zero();
+  Input in_delta, in_rate, in_vt;
+  int m_comp = 1, n1 = 0, n_rules = 0;
+  RowMat phi;   // m x N
+  MatrixXd Bf;  // 3 x m
+  double fz_step = 0;
+  bool gate = false, bounded = false;
+  VectorXd lo, hi;
+  std::vector<double> ma, mb;
+  // momentum
+  double K_O = 0, damping = 0;
+  VectorXd p_hat, res, beta, tmp;
+  bool first = true;
+  // sensor
+  Vector3d bias = Vector3d::Zero();
+  double s_a = 0;
+  bool started = false;
+  RowMat s_noise;  // (samples x 3) or empty
+  // controller state
+  VectorXd tau, tau_prev, e, edot, r, u, q_d, v_d;
+  bool saturated = false, dfd_set = false;
+  double delta_c = 0;
+  Vector3d dfd_prev = Vector3d::Zero();
+  // plant
+  Plant plant;
+  bool has_plant = false;
+
+  void init(py::handle ctrl_model, py::dict c) {
+    model = model_from(ctrl_model);
+    data = pin::Data(model);
+    fid = get<int>(c, "frame_id");
+    plain = get<bool>(c, "plain");
+    nq = model.nq;
+    nv = model.nv;
+    M = MatrixXd::Zero(nv, nv);
+    Mdot = M;
+    B = M;
+    h = VectorXd::Zero(nv);
+    J6 = pin::Data::Matrix6x::Zero(6, nv);
+    J = MatrixXd::Zero(3, nv);
+    K = get<MatrixXd>(c, "K");
+    Lam = get<MatrixXd>(c, "Lambda");
+    lam_diag = get<bool>(c, "lambda_diag");
+    lam_d = Lam.diagonal();
+    Kd = get<Eigen::Matrix3d>(c, "K_delta");
+    kd_identity = get<bool>(c, "K_delta_identity");
+    W = get<double>(c, "W");
+    rho_max = get<double>(c, "rho_max");
+    rho_r_min = get<double>(c, "rho_r_min");
+    rho_gain_max = get<double>(c, "rho_gain_max");
+    rho_bound_fe = get<bool>(c, "rho_bound_force_error");
+    feedforward = get<bool>(c, "feedforward");
+    use_rho = get<bool>(c, "use_rho");
+    Q = get<RowMat>(c, "Q");
+    V = get<RowMat>(c, "V");
+    A = get<RowMat>(c, "A");
+    P = get<RowMat>(c, "P");
+    dt = get<double>(c, "dt");
+    rate = 1.0 / dt;
+    last = Q.rows() - 1;
+    f_off = get<double>(c, "f_offset");
+    f_amp = get<double>(c, "f_amplitude");
+    f_freq = get<double>(c, "f_frequency");
+    n = get<Vector3d>(c, "normal");
+    limit = get<VectorXd>(c, "limit");
+    finite_limit = limit.allFinite();
+    min_limit = nv ? limit.minCoeff() : std::numeric_limits<double>::infinity();
+    loop = get<int>(c, "loop");
+    if (loop >= 0) {
+      c0 = get<double>(c, "c0");
+      k_f = get<double>(c, "k_f");
+      gamma = get<double>(c, "gamma");
+      c_hat = get<double>(c, "c_hat");
+      c_min = get<double>(c, "c_min");
+      loop_delta_c = get<double>(c, "loop_delta_c");
+      loop_u = get<double>(c, "loop_u");
+      d_nom = get<VectorXd>(c, "d_nom");
+      dd_nom = get<VectorXd>(c, "dd_nom");
+    }
+    est = get<int>(c, "estimator");
+    if (est == 1) {
+      e_pd = get<double>(c, "est_plane_d");
+      e_n = get<Vector3d>(c, "est_normal");
+      in_delta.c = get<std::vector<double>>(c, "fz_c0");
+      in_delta.w = get<std::vector<double>>(c, "fz_w0");
+      in_rate.c = get<std::vector<double>>(c, "fz_c1");
+      in_rate.w = get<std::vector<double>>(c, "fz_w1");
+      phi = get<RowMat>(c, "phi");
+      m_comp = phi.rows();
+      n_rules = phi.cols();
+      n1 = in_rate.c.size();
+      if (m_comp > 1) {
+        in_vt.c = get<std::vector<double>>(c, "fz_c2");
+        in_vt.w = get<std::vector<double>>(c, "fz_w2");
+      }
+      Bf = get<MatrixXd>(c, "fz_B");
+      fz_step = get<double>(c, "fz_step");
+      gate = get<bool>(c, "fz_gate");
+      bounded = get<bool>(c, "fz_bounded");
+      if (bounded) {
+        lo = get<VectorXd>(c, "fz_lo");
+        hi = get<VectorXd>(c, "fz_hi");
+      }
+    } else if (est == 2) {
+      K_O = get<double>(c, "mo_gain");
+      damping = get<double>(c, "mo_damping");
+      p_hat = VectorXd::Zero(nv);
+      res = p_hat;
+      beta = p_hat;
+      tmp = p_hat;
+      first = true;
+    } else if (est == 3) {
+      bias = get<Vector3d>(c, "se_bias");
+      s_a = get<double>(c, "se_a");
+      if (c.contains("se_noise") && !c["se_noise"].is_none()) s_noise = get<RowMat>(c, "se_noise");
+      started = false;
+    }
+    tau = VectorXd::Zero(nv);
+    tau_prev = tau;
+    e = tau;
+    edot = tau;
+    r = tau;
+    u = tau;
+    q_d = Q.row(0).transpose();
+    v_d = V.row(0).transpose();
+  }
+
+  void init_plant(py::handle plant_model, py::dict c) {
+    plant.init(model_from(plant_model), get<int>(c, "frame_id"));
+    plant.plain = get<bool>(c, "plain");
+    Contact & ct = plant.contact;
+    ct.kind = get<int>(c, "kind");
+    ct.k = get<double>(c, "k");
+    ct.b = get<double>(c, "b");
+    ct.c15 = get<double>(c, "c15");
+    ct.expo = get<double>(c, "exponent");
+    ct.friction = get<bool>(c, "friction");
+    ct.mu = get<double>(c, "mu");
+    ct.visc = get<double>(c, "viscous");
+    ct.inv_eps = get<double>(c, "inv_eps");
+    ct.pd = get<double>(c, "plane_d");
+    ct.n = get<Vector3d>(c, "normal");
+    has_plant = true;
+  }
+
+  // Robot.compute: crba + computeCoriolisMatrix + computeGeneralizedGravity, h = C v + g
+  void compute(const VectorXd & q, const VectorXd & v) {
+    pin::crba(model, data, CRef(q), pin::Convention::WORLD);
+    M = data.M;
+    M.triangularView<Eigen::StrictlyLower>() = M.transpose().triangularView<Eigen::StrictlyLower>();
+    pin::computeCoriolisMatrix(model, data, CRef(q), CRef(v));
+    pin::computeGeneralizedGravity(model, data, CRef(q));
+    h.noalias() = data.C * v;
+    h += data.g;
+    Mdot = data.C + data.C.transpose();
+    pin::updateFramePlacement(model, data, fid);
+    J6.setZero();
+    pin::getFrameJacobian(model, data, fid, pin::LOCAL_WORLD_ALIGNED, J6);
+    J = J6.topRows<3>();
+    p = data.oMf[fid].translation();
+    pdot.noalias() = J * v;
+  }
+
+  double fd_value(double t) const {
+    return f_off + f_amp * std::sin(2.0 * M_PI * f_freq * t);
+  }
+  double fd_rate(double t) const {
+    const double w = 2.0 * M_PI * f_freq;
+    return f_amp * w * std::cos(w * t);
+  }
+
+  void fuzzy_update() {
+    const double delta = e_pd - (p[0] * e_n[0] + p[1] * e_n[1] + p[2] * e_n[2]);
+    if (gate && delta <= 0.0) {
+      f_hat.setZero();
+      return;
+    }
+    Vector3d Jr = J * r;
+    f_hat.setZero();
+    for (int c = 0; c < m_comp; ++c) {
+      double x1;
+      const Input * second = &in_rate;
+      if (c == 0) {
+        x1 = -(pdot[0] * e_n[0] + pdot[1] * e_n[1] + pdot[2] * e_n[2]);
+      } else {
+        x1 = Bf.col(c).dot(pdot);
+        second = &in_vt;
+      }
+      in_delta.memberships(delta, ma);
+      second->memberships(x1, mb);
+      const int nb = static_cast<int>(mb.size());
+      double comp = 0.0;
+      for (size_t i = 0; i < ma.size(); ++i) {
+        double row = 0.0;
+        for (int j = 0; j < nb; ++j) row += phi(c, i * nb + j) * mb[j];
+        comp += ma[i] * row;
+      }
+      f_hat += Bf.col(c) * comp;
+      const double s = fz_step * Bf.col(c).dot(Jr);
+      for (size_t i = 0; i < ma.size(); ++i) {
+        const double as = ma[i] * s;
+        for (int j = 0; j < nb; ++j) phi(c, i * nb + j) += as * mb[j];
+      }
+    }
+    if (bounded) {
+      for (int c = 0; c < m_comp; ++c)
+        for (int i = 0; i < n_rules; ++i) phi(c, i) = std::min(std::max(phi(c, i), lo[c]), hi[c]);
+    }
+  }
+
+  void momentum_update(const VectorXd & v, const VectorXd & tau_in) {
+    if (first) {
+      p_hat.noalias() = M * v;
+      res.setZero();
+      first = false;
+    } else {
+      tmp = tau_in - beta;
+      tmp += res;
+      tmp *= dt;
+      p_hat += tmp;
+      tmp.noalias() = M * v;
+      res = tmp - p_hat;
+      res *= K_O;
+    }
+    tmp.noalias() = Mdot * v;
+    beta = h - tmp;
+    Eigen::Matrix3d Am = J * J.transpose();
+    Am.diagonal().array() += damping;
+    Vector3d Jr = J * res;
+    f_hat = -Am.partialPivLu().solve(Jr);
+  }
+
+  void sensor_update(long k, const Vector3d & fm) {
+    Vector3d uu = fm + bias;
+    if (s_noise.rows() > 0) uu += s_noise.row(k).transpose();
+    if (!started || s_a == 0.0) {
+      f_hat = uu;
+      started = true;
+    } else {
+      f_hat *= s_a;
+      f_hat += (1.0 - s_a) * uu;
+    }
+  }
+
+  double rho_r(double t) {
+    const double n0 = n[0], n1_ = n[1], n2 = n[2];
+    const double fd = fd_value(t);
+    const double h0 = f_hat[0], h1 = f_hat[1], h2 = f_hat[2];
+    const double d0 = -n0 * fd - h0, d1 = -n1_ * fd - h1, d2 = -n2 * fd - h2;
+    double e0, e1, e2;
+    if (!dfd_set) {
+      const double rt = fd_rate(t);
+      e0 = -n0 * rt;
+      e1 = -n1_ * rt;
+      e2 = -n2 * rt;
+    } else {
+      e0 = (d0 - dfd_prev[0]) * rate;
+      e1 = (d1 - dfd_prev[1]) * rate;
+      e2 = (d2 - dfd_prev[2]) * rate;
+    }
+    dfd_prev = Vector3d(d0, d1, d2);
+    dfd_set = true;
+    const double rr = r.dot(r);
+    if (rr < rho_r_min * rho_r_min) return 0.0;
+    double num;
+    if (kd_identity) {
+      num = e0 * d0 + e1 * d1 + e2 * d2 + W;
+    } else {
+      num = Vector3d(e0, e1, e2).dot(Kd * Vector3d(d0, d1, d2)) + W;
+    }
+    const double mag = std::abs(num) / std::sqrt(rr);
+    double bound = rho_max;
+    if (rho_bound_fe) {
+      VectorXd Jd = J.transpose() * Vector3d(d0, d1, d2);
+      bound = std::min(bound, std::sqrt(Jd.dot(Jd)));
+    }
+    double scale = num / rr;
+    if (mag > bound) scale *= bound / mag;
+    if (std::abs(scale) > rho_gain_max) scale = std::copysign(rho_gain_max, scale);
+    return scale;
+  }
+
+  void shifted_reference(double t, long ks, VectorXd & qd, VectorXd & vd) {
+    const double fd = fd_value(t), fdr = fd_rate(t);
+    const double f_n = loop_f_n_set ? loop_f_n : fd;
+    // ForceLoop.update
+    const double e_f = f_n - fd;
+    const double fb = -k_f * c0 * e_f;
+    double uu;
+    if (loop == 0) {
+      uu = fb;
+    } else if (loop == 1) {
+      uu = c0 * fdr + fb;
+    } else {
+      uu = c_hat * fdr + fb;
+      c_hat = std::max(c_min, c_hat - dt * gamma * fdr * e_f);
+    }
+    const double dc = loop_delta_c;
+    loop_u = uu;
+    loop_delta_c += dt * uu;
+    delta_c = dc;
+    const long kk = std::min<long>(std::max<long>(ks, 0), d_nom.size() - 1);
+    const double dn = d_nom[kk], ddn = dd_nom[kk];
+    Eigen::JacobiSVD<MatrixXd> svd(J, Eigen::ComputeThinU | Eigen::ComputeThinV);
+    const VectorXd & s = svd.singularValues();
+    const double cut = 1e-8 * (s.size() ? s.maxCoeff() : 0.0);
+    VectorXd sinv = VectorXd::Zero(s.size());
+    for (int i = 0; i < s.size(); ++i)
+      if (s[i] > cut) sinv[i] = 1.0 / s[i];
+    VectorXd col = svd.matrixV() * (sinv.asDiagonal() * (svd.matrixU().transpose() * (-n)));
+    VectorXd dq = col * (dc - dn);
+    if (plain) {
+      qd = qd + dq;
+    } else {
+      VectorXd out(nq);
+      pin::integrate(model, qd, dq, out);
+      qd = out;
+    }
+    vd = vd + col * (loop_u - ddn);
+  }
+
+  // Controller.step for the built-in laws; k: sample index of t (for per-sample tables)
+  const VectorXd & step(double t, long ks, const VectorXd & q, const VectorXd & v,
+                        const Vector3d & fm) {
+    compute(q, v);
+    long k = static_cast<long>(t * rate + 0.5);
+    k = k < 0 ? 0 : (k > last ? last : k);
+    q_d = Q.row(k).transpose();
+    v_d = V.row(k).transpose();
+    if (loop >= 0) shifted_reference(t, ks, q_d, v_d);
+    if (plain) {
+      e = q_d - q;
+    } else {
+      VectorXd qq = q;
+      pin::difference(model, qq, q_d, e);
+    }
+    edot = v_d - v;
+    if (lam_diag) {
+      r = edot + lam_d.cwiseProduct(e);
+      u = A.row(k).transpose() + lam_d.cwiseProduct(edot);
+    } else {
+      r = edot + Lam * e;
+      u = A.row(k).transpose() + Lam * edot;
+    }
+    if (est == 1) {
+      fuzzy_update();
+    } else if (est == 2) {
+      momentum_update(v, tau_prev);
+    } else if (est == 3) {
+      sensor_update(ks, fm);
+    } else {
+      f_hat.setZero();
+    }
+    B = 0.5 * Mdot;
+    B += K;
+    tau.noalias() = M * u;
+    tau += h;
+    tau.noalias() += B * r;
+    if (feedforward) tau.noalias() += J.transpose() * f_hat;
+    if (use_rho) {
+      const double rho = rho_r(t);
+      if (rho != 0.0) tau += rho * r;
+    }
+    if (loop >= 0) {
+      loop_f_n = -f_hat.dot(n);
+      loop_f_n_set = true;
+    }
+    if (finite_limit) {
+      const double peak = tau.cwiseAbs().maxCoeff();
+      saturated = peak > min_limit && (tau.cwiseAbs().array() > limit.array()).any();
+      if (saturated) tau = tau.cwiseMax(-limit).cwiseMin(limit);
+    }
+    tau_prev = tau;
+    return tau;
+  }
+
+  // The whole simulate() loop. Returns (status, t, value, rows): status 0 ok,
+  // 1 position error, 2 non-finite state, 3 joint speed.
+  py::tuple run(VectorXd q, VectorXd v, long n_steps, long every, double hstep, int sub,
+                bool rk4, double max_speed, double max_perr, py::object noise_obj,
+                py::dict log) {
+    if (!has_plant) throw std::runtime_error("native: no plant");
+    auto L_q = log["q"].cast<py::array_t<double, py::array::c_style>>();
+    auto L_v = log["v"].cast<py::array_t<double, py::array::c_style>>();
+    auto L_tau = log["tau"].cast<py::array_t<double, py::array::c_style>>();
+    auto L_qd = log["q_d"].cast<py::array_t<double, py::array::c_style>>();
+    auto L_vd = log["v_d"].cast<py::array_t<double, py::array::c_style>>();
+    auto L_e = log["e"].cast<py::array_t<double, py::array::c_style>>();
+    auto L_ed = log["edot"].cast<py::array_t<double, py::array::c_style>>();
+    auto L_p = log["p"].cast<py::array_t<double, py::array::c_style>>();
+    auto L_f = log["f"].cast<py::array_t<double, py::array::c_style>>();
+    auto L_fh = log["f_hat"].cast<py::array_t<double, py::array::c_style>>();
+    auto L_delta = log["delta"].cast<py::array_t<double, py::array::c_style>>();
+    auto L_sat = log["saturated"].cast<py::array_t<bool, py::array::c_style>>();
+    double *pq = L_q.mutable_data(), *pv = L_v.mutable_data(), *ptau = L_tau.mutable_data();
+    double *pqd = L_qd.mutable_data(), *pvd = L_vd.mutable_data(), *pe = L_e.mutable_data();
+    double *ped = L_ed.mutable_data(), *pp = L_p.mutable_data(), *pf = L_f.mutable_data();
+    double *pfh = L_fh.mutable_data(), *pdl = L_delta.mutable_data();
+    bool * psat = L_sat.mutable_data();
+    const bool noisy = !noise_obj.is_none();
+    RowMat noise;  // (n_steps + 1) x (nq-tangent nv for q, nv for v)
+    if (noisy) noise = noise_obj.cast<RowMat>();
+    const bool lim_finite = (limit.array().abs() < std::numeric_limits<double>::infinity()).any();
+    const double lim_min = nv ? limit.minCoeff() : std::numeric_limits<double>::infinity();
+    VectorXd qm(nq), vm(nv), tq(nv), dq(nv), tau_c(nv);
+    long j = 0;
+    for (long k = 0; k <= n_steps; ++k) {
+      const double t = k * dt;
+      plant.contact_force(q, v);
+      const Vector3d fk = plant.f, pk = plant.p;
+      const double dk = plant.delta;
+      if (k % 10 == 0) {
+        Vector3d d = pk - P.row(std::min(k, (long)P.rows() - 1)).transpose();
+        const double pe_ = std::sqrt(d.dot(d));
+        if (pe_ > max_perr) return py::make_tuple(1, t, pe_, j);
+      }
+      const VectorXd * qc = &q;
+      const VectorXd * vc = &v;
+      if (noisy) {
+        dq = noise.row(k).head(nv).transpose();
+        if (plain) {
+          qm = q + dq;
+        } else {
+          pin::integrate(model, q, dq, qm);
+        }
+        vm = v + noise.row(k).tail(nv).transpose();
+        qc = &qm;
+        vc = &vm;
+      }
+      tau_c = step(t, k, *qc, *vc, fk);
+      bool sat = saturated;
+      if (lim_finite && tau_c.cwiseAbs().maxCoeff() > lim_min) {
+        if ((tau_c.cwiseAbs().array() > limit.array()).any()) {
+          tau_c = tau_c.cwiseMax(-limit).cwiseMin(limit);
+          sat = true;
+        }
+      }
+      if (k % every == 0) {
+        Eigen::Map<VectorXd>(pq + j * nq, nq) = q;
+        Eigen::Map<VectorXd>(pv + j * nv, nv) = v;
+        Eigen::Map<VectorXd>(ptau + j * nv, nv) = tau_c;
+        Eigen::Map<VectorXd>(pqd + j * nq, nq) = q_d;
+        Eigen::Map<VectorXd>(pvd + j * nv, nv) = v_d;
+        Eigen::Map<VectorXd>(pe + j * nv, nv) = e;
+        Eigen::Map<VectorXd>(ped + j * nv, nv) = edot;
+        Eigen::Map<Vector3d>(pf + j * 3) = fk;
+        Eigen::Map<Vector3d>(pfh + j * 3) = f_hat;
+        Eigen::Map<Vector3d>(pp + j * 3) = pk;
+        pdl[j] = dk;
+        psat[j] = sat;
+        ++j;
+      }
+      if (k == n_steps) break;
+      for (int s = 0; s < sub; ++s) plant.step(q, v, tau_c, hstep, rk4);
+      if (!(v.allFinite() && q.allFinite())) return py::make_tuple(2, t + dt, 0.0, j);
+      const double vmax = v.cwiseAbs().maxCoeff();
+      if (vmax > max_speed) return py::make_tuple(3, t + dt, vmax, j);
+    }
+    return py::make_tuple(0, n_steps * dt, 0.0, j);
+  }
+
+  py::dict state() const {
+    py::dict d;
+    d["tau_prev"] = tau_prev;
+    d["f_hat"] = f_hat;
+    d["e"] = e;
+    d["edot"] = edot;
+    d["r"] = r;
+    d["q_d"] = q_d;
+    d["v_d"] = v_d;
+    d["saturated"] = saturated;
+    d["delta_c"] = delta_c;
+    if (loop >= 0) {
+      d["loop_delta_c"] = loop_delta_c;
+      d["loop_u"] = loop_u;
+      d["c_hat"] = c_hat;
+    }
+    if (est == 1) d["phi"] = MatrixXd(phi);
+    if (est == 2) {
+      d["p_hat"] = p_hat;
+      d["residual"] = res;
+      d["beta"] = beta;
+    }
+    return d;
+  }
+};
+
+}  // namespace
+
+PYBIND11_MODULE(_native, m) {
+  m.doc() = "ttcaf-pin compiled hot path (see ttcaf_pin.native)";
+  m.attr("PINOCCHIO_VERSION") = PINOCCHIO_VERSION;
+  py::class_<Sim>(m, "Sim")
+      .def(py::init<>())
+      .def("init", &Sim::init)
+      .def("init_plant", &Sim::init_plant)
+      .def(
+          "step",
+          [](Sim & s, double t, long k, const VectorXd & q, const VectorXd & v,
+             const Vector3d & f) { return VectorXd(s.step(t, k, q, v, f)); })
+      .def("contact_force",
+           [](Sim & s, const VectorXd & q, const VectorXd & v) {
+             s.plant.contact_force(q, v);
+             return py::make_tuple(Vector3d(s.plant.f), s.plant.delta, Vector3d(s.plant.p));
+           })
+      .def("advance",
+           [](Sim & s, VectorXd q, VectorXd v, const VectorXd & tau, double h, int n, bool rk4) {
+             for (int i = 0; i < n; ++i) s.plant.step(q, v, tau, h, rk4);
+             return py::make_tuple(q, v);
+           })
+      .def("run", &Sim::run)
+      .def("state", &Sim::state);
+  // bare Pinocchio reference for the benchmark: computeAllTerms-free crba... aba
+  m.def("bench_bare", [](py::handle model_obj, const VectorXd & q, const VectorXd & v,
+                         const VectorXd & tau, int n) {
+    const pin::Model & mo = model_from(model_obj);
+    pin::Data d(mo);
+    double acc = 0.0;
+    for (int i = 0; i < n; ++i) {
+      pin::computeAllTerms(mo, d, CRef(q), CRef(v));
+      acc += pin::aba(mo, d, CRef(q), CRef(v), CRef(tau))[0];
+    }
+    return acc;
+  });
+}
