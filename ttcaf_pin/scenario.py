@@ -49,6 +49,7 @@ from .exceptions import (
     URDFError,
 )
 from .identification import IDENTIFIERS, make_identifier
+from .native import BACKENDS
 from .plant_model import FRICTION_V_EPS, Payload, PlantError
 from .reference import (
     CosinePath,
@@ -517,6 +518,14 @@ SCHEMA["simulation"].update(
     }
 )
 
+# The compiled hot path (issue 16): who runs the closed loop.
+SCHEMA["simulation"]["backend"] = (_STR, False, None)  # "auto" | "native" | "python"
+KEY_DOCS["simulation.backend"] = (
+    'Who runs the closed loop: `"auto"` (default: the compiled loop when it covers the run, '
+    'else Python), `"native"` (the compiled loop, or an error naming what it does not cover) '
+    'or `"python"` (the reference loop). `metrics.json` records `backend` and `backend_reason`.'
+)
+
 # --- plant error and calibration (the simulated arm is not the URDF) -------
 SCHEMA[""]["plant"] = ("table", False, None)
 SCHEMA[""]["calibration"] = ("table", False, None)
@@ -728,6 +737,10 @@ class Scenario:
             raise self._err(f"unknown integrator {integ!r}; valid: {', '.join(INTEGRATORS)}",
                             "simulation.integrator")  # fmt: skip
         self._check_engine()
+        backend = self.simulation.get("backend", "auto")
+        if backend not in BACKENDS:
+            raise self._err(f"unknown backend {backend!r}; valid: {', '.join(BACKENDS)}",
+                            "simulation.backend")  # fmt: skip
         n = np.asarray(self.surface["normal"])
         if np.linalg.norm(n) < 1e-12:
             raise self._err("the surface normal must not be zero", "surface.normal")
@@ -1008,6 +1021,7 @@ class Scenario:
                 max_speed=s.get("max_speed"),
                 max_position_error=s.get("max_position_error", 0.5),
                 log_every=s.get("log_every", 1),
+                backend=s.get("backend", "auto"),
                 **self._engine_kwargs(),
             )
         except ConfigurationError as exc:
