@@ -61,7 +61,8 @@ def _extensions() -> list[Extension]:
             ],
             extra_compile_args=["-std=c++17", "-O2", "-fvisibility=hidden", "-g0"],
             # installed: site-packages/ttcaf_pin/_native*.so next to site-packages/cmeel.prefix
-            extra_link_args=[f"-Wl,-rpath,$ORIGIN/../cmeel.prefix/lib:{lib}"],
+            # (an in-place build finds them too: ttcaf_pin.native imports pinocchio first)
+            extra_link_args=["-Wl,-rpath,$ORIGIN/../cmeel.prefix/lib"],
             language="c++",
             optional=True,
         )

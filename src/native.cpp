@@ -5,7 +5,6 @@
 // Every Pinocchio call takes Eigen::Ref<const VectorXd> arguments, so it binds to the
 // instantiations precompiled in libpinocchio_default (fast to build).
 
-#include <pinocchio/multibody.hpp>
 #include <pinocchio/algorithm/aba.hpp>
 #include <pinocchio/algorithm/compute-all-terms.hpp>
 #include <pinocchio/algorithm/crba.hpp>
@@ -106,6 +105,8 @@ struct Plant {
   Vector3d p = Vector3d::Zero(), pdot = Vector3d::Zero(), f = Vector3d::Zero();
   double delta = 0, ddot = 0;
   VectorXd tau2, a1, a2, a3, a4, v2, v3, v4, q2, q3, q4, qn, dq;
+  // the last contact_force was at the state the next step starts from (its first stage)
+  bool fresh = false;
 
   void init(const pin::Model & m, int frame) {
     model = m;
@@ -128,7 +129,11 @@ struct Plant {
     delta = contact.force(p, pdot, f, ddot);
   }
   void acc(const VectorXd & q, const VectorXd & v, const VectorXd & tau, VectorXd & out) {
-    contact_force(q, v);
+    if (fresh) {
+      fresh = false;  // same (q, v): the same numbers, not recomputed
+    } else {
+      contact_force(q, v);
+    }
     if (delta > 0.0) {
       tau2.noalias() = tau - J.transpose() * f;
       out = pin::aba(model, data, CRef(q), CRef(v), CRef(tau2));
@@ -655,6 +660,7 @@ struct Sim {
     for (long k = 0; k <= n_steps; ++k) {
       const double t = k * dt;
       plant.contact_force(q, v);
+      plant.fresh = false;
       const Vector3d fk = plant.f, pk = plant.p;
       const double dk = plant.delta;
       if (k % 10 == 0) {
@@ -699,6 +705,7 @@ struct Sim {
         ++j;
       }
       if (k == n_steps) break;
+      plant.fresh = true;  // the sample's contact terms are the first stage's
       for (int s = 0; s < sub; ++s) plant.step(q, v, tau_c, hstep, rk4);
       if (!(v.allFinite() && q.allFinite())) return py::make_tuple(2, t + dt, 0.0, j);
       const double vmax = v.cwiseAbs().maxCoeff();
@@ -757,6 +764,26 @@ PYBIND11_MODULE(_native, m) {
              return py::make_tuple(q, v);
            })
       .def("run", &Sim::run)
+      // benchmark helpers: n controller steps (or controller + n_sub plant steps) at one state
+      .def("repeat_step",
+           [](Sim & s, const VectorXd & q, const VectorXd & v, const Vector3d & f, long n) {
+             double acc = 0.0;
+             for (long i = 0; i < n; ++i) acc += s.step(0.1, 100, q, v, f)[0];
+             return acc;
+           })
+      .def("repeat_closed_loop",
+           [](Sim & s, const VectorXd & q0, const VectorXd & v0, double h, int sub, long n) {
+             VectorXd q = q0, v = v0, tau;
+             double acc = 0.0;
+             for (long i = 0; i < n; ++i) {
+               s.plant.contact_force(q, v);
+               tau = s.step(0.1, 100, q, v, s.plant.f);
+               VectorXd qq = q, vv = v;  // every round from the same state
+               for (int j = 0; j < sub; ++j) s.plant.step(qq, vv, tau, h, true);
+               acc += vv[0];
+             }
+             return acc;
+           })
       .def("state", &Sim::state);
   // bare Pinocchio reference for the benchmark: computeAllTerms-free crba... aba
   m.def("bench_bare", [](py::handle model_obj, const VectorXd & q, const VectorXd & v,
