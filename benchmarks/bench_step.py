@@ -1,17 +1,23 @@
-"""Per-step cost of the hot path, as ratios over bare Pinocchio dynamics.
+"""Per-step cost of the hot path on both paths, as ratios over bare Pinocchio dynamics.
 
-Prints one JSON object. For each arm: median microseconds of
+Prints one JSON object (``--markdown``: also the README's table). For each arm,
+median microseconds of
 
-* ``bare``: ``computeAllTerms`` + ``aba`` at one state (what any controller
-  and plant must at least pay);
-* ``controller``: one TTCAF ``Controller.step`` (fuzzy estimator);
+* ``bare``: ``computeAllTerms`` + ``aba`` at one state, called from Python (what
+  any controller and plant must at least pay; the issue's baseline);
+* ``controller``: one TTCAF ``Controller.step`` (fuzzy estimator), Python path;
 * ``closed_loop``: one 1 kHz closed-loop step (controller + one RK4 plant step);
+* ``native_bare``: the same ``computeAllTerms`` + ``aba`` in C++ (no Python call);
+* ``native_controller`` / ``native_closed_loop``: the compiled step
+  (``ttcaf_pin.native``), amortised over a batch run in C++;
 
-and ``controller_ratio`` / ``closed_loop_ratio`` over ``bare``, measured in the
-same process (ratios, not absolute times, are what compare across machines).
-Also the paper preset's real-time factor.
+and the ratios over ``bare``, measured interleaved in the same process (ratios,
+not absolute times, are what compare across machines and loads). Cost growth
+with substeps (the Panda's closed loop with 1, 2, 4, 8 RK4 steps per period) and
+the paper preset's real-time factor on both paths (``simulate`` only, and the
+whole ``ttcaf-pin paper`` run with its pre-run check).
 
-    python benchmarks/bench_step.py [--repeat 2000]
+    python benchmarks/bench_step.py [--repeat 2000] [--markdown]
 """
 
 from __future__ import annotations
@@ -23,6 +29,7 @@ import time
 import numpy as np
 import pinocchio as pin
 
+from ttcaf_pin import native
 from ttcaf_pin.contact import Plane, Spring
 from ttcaf_pin.controllers import Gains, make_controller
 from ttcaf_pin.reference import CosinePath, ForceProfile, TaskReference, plan_joint_reference
@@ -33,20 +40,23 @@ from ttcaf_pin.simulation import Plant
 def _interleaved_us(fns: dict, repeat: int, batch: int = 20) -> dict:
     """Median microseconds per call of each function, measured in interleaved
     batches so that a load change on a shared machine hits all of them alike;
-    also the median of the per-round ratios to the first function."""
+    also the median of the per-round ratios to the first function. A function
+    given as ``(fn, n)`` does ``n`` calls itself (a batch run in C++)."""
     names = list(fns)
-    for fn in fns.values():  # warm up
-        for _ in range(min(200, repeat)):
+    fns = {n: (f if isinstance(f, tuple) else (f, 1)) for n, f in fns.items()}
+    for fn, per in fns.values():  # warm up
+        for _ in range(max(1, min(200, repeat) // per)):
             fn()
     rounds = max(1, repeat // batch)
     times = {n: np.empty(rounds) for n in names}
     for i in range(rounds):
         for n in names:
-            fn = fns[n]
+            fn, per = fns[n]
+            calls = max(1, batch // per)
             t0 = time.perf_counter()
-            for _ in range(batch):
+            for _ in range(calls):
                 fn()
-            times[n][i] = (time.perf_counter() - t0) / batch
+            times[n][i] = (time.perf_counter() - t0) / (calls * per)
     out = {f"{n}_us": float(np.median(times[n]) * 1e6) for n in names}
     base = times[names[0]]
     for n in names[1:]:
@@ -76,7 +86,7 @@ def _setup(name: str):
     return robot, ctrl, plant, q, v
 
 
-def bench_arm(name: str, repeat: int) -> dict:
+def bench_arm(name: str, repeat: int, substeps: bool = False) -> dict:
     robot, ctrl, plant, q, v = _setup(name)
     m, d = robot.model, robot.model.createData()
     tau = np.zeros(robot.nv)
@@ -92,27 +102,84 @@ def bench_arm(name: str, repeat: int) -> dict:
         tau_c = ctrl.step(0.1, q, v)
         plant.step(q, v, tau_c, 1e-3, "rk4")
 
-    res = {"nv": robot.nv}
-    res.update(
-        _interleaved_us(
-            {"bare": bare, "controller": controller, "closed_loop": closed_loop}, repeat
+    fns = {"bare": bare, "controller": controller, "closed_loop": closed_loop}
+    if native.available():
+        from ttcaf_pin import _native
+
+        loop = native.NativeLoop(ctrl, plant, 200)
+        sim = loop._sim  # the extension's object: batches without a Python call per step
+        f = np.zeros(3)
+        fns.update(
+            native_bare=(lambda: _native.bench_bare(m, q, v, tau, 20), 20),
+            native_controller=(lambda: sim.repeat_step(q, v, f, 20), 20),
+            native_closed_loop=(lambda: sim.repeat_closed_loop(q, v, 1e-3, 1, 20), 20),
         )
-    )
+        for sub in (2, 4, 8) if substeps else ():
+            fns[f"native_closed_loop_sub{sub}"] = (
+                lambda sub=sub: sim.repeat_closed_loop(q, v, 1e-3 / sub, sub, 20),
+                20,
+            )
+    if substeps:
+        for sub in (2, 4, 8):
+
+            def python_sub(sub=sub):
+                tau_c = ctrl.step(0.1, q, v)
+                plant.advance(q, v, tau_c, 1e-3 / sub, sub, "rk4")
+
+            fns[f"closed_loop_sub{sub}"] = python_sub
+    res = {"nv": robot.nv}
+    res.update(_interleaved_us(fns, repeat))
     return res
 
 
 def paper_real_time_factor() -> dict:
+    """The paper preset (20 s) on each available path: ``simulate``'s real-time
+    factor, and the wall time of the whole run (build, pre-run check, simulate)."""
     from ttcaf_pin.scenario import paper_scenario
 
-    t0 = time.perf_counter()
     sc = paper_scenario()
-    result = sc.run()
-    total = time.perf_counter() - t0
-    return {
-        "paper_real_time_factor": result.metrics["real_time_factor"],
-        "paper_sim_wall_s": result.metrics["wall_time_s"],
-        "paper_total_wall_s": total,
-    }
+    built = sc.build()
+    t0 = time.perf_counter()
+    sc.check_built(built)
+    out = {"paper_check_wall_s": time.perf_counter() - t0}  # the pre-run check alone
+    for backend in ("python", "native") if native.available() else ("python",):
+        t0 = time.perf_counter()
+        sc = paper_scenario(**{"simulation.backend": backend})
+        result = sc.run()
+        total = time.perf_counter() - t0
+        key = "paper" if backend == "python" else "native_paper"
+        out.update(
+            {
+                f"{key}_real_time_factor": result.metrics["real_time_factor"],
+                f"{key}_sim_wall_s": result.metrics["wall_time_s"],
+                f"{key}_total_wall_s": total,
+            }
+        )
+    return out
+
+
+def markdown(out: dict) -> str:
+    """The README's speed table from one run's JSON."""
+    rows = [
+        "| arm (nv) | bare us | controller / bare, Python | native | "
+        "closed loop / bare, Python | native |",
+        "|---|---:|---:|---:|---:|---:|",
+    ]
+    for name, r in out["arms"].items():
+        rows.append(
+            f"| {name} ({r['nv']}) | {r['bare_us']:.1f} | {r['controller_ratio']:.1f} | "
+            f"{r.get('native_controller_ratio', float('nan')):.2f} | "
+            f"{r['closed_loop_ratio']:.1f} | "
+            f"{r.get('native_closed_loop_ratio', float('nan')):.2f} |"
+        )
+    if "paper_real_time_factor" in out:
+        rows.append("")
+        rows.append(
+            f"Paper preset (20 s simulated): {out['paper_real_time_factor']:.0f}x real time on "
+            f"the Python path, {out.get('native_paper_real_time_factor', float('nan')):.0f}x "
+            "compiled."
+        )
+    return "\n".join(rows)
 
 
 def main() -> None:
@@ -120,13 +187,21 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=2000)
     ap.add_argument("--arms", nargs="*", default=["planar-2link", "ur5", "panda"])
     ap.add_argument("--no-paper", action="store_true")
+    ap.add_argument("--markdown", action="store_true", help="also print the README table")
     args = ap.parse_args()
-    out = {"pinocchio": pin.__version__, "arms": {}}
+    out = {
+        "pinocchio": pin.__version__,
+        "native": native.available(),
+        "native_reason": native.unavailable_reason(),
+        "arms": {},
+    }
     for name in args.arms:
-        out["arms"][name] = bench_arm(name, args.repeat)
+        out["arms"][name] = bench_arm(name, args.repeat, substeps=name == args.arms[-1])
     if not args.no_paper:
         out.update(paper_real_time_factor())
     print(json.dumps(out, indent=2))
+    if args.markdown:
+        print(markdown(out))
 
 
 if __name__ == "__main__":
