@@ -19,6 +19,7 @@ import contextlib
 import math
 import os
 import tempfile
+import threading
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -600,17 +601,28 @@ def _resolve(spec: str | os.PathLike):
     raise RobotNotFound(s, known + [n for n in names if n not in known])
 
 
+_FD2_LOCK = threading.Lock()
+
+
 @contextlib.contextmanager
 def _stderr_fd_captured():
     """Collect what C++ code writes to file descriptor 2 (urdfdom prints its
-    parse errors there), so that a malformed URDF gives one error line."""
+    parse errors there), so that a malformed URDF gives one error line.
+
+    Redirecting fd 2 affects the whole process: it is done only from the main
+    thread and one load at a time (Dask worker threads and notebooks' other
+    threads load without the capture: urdfdom's lines then reach stderr as is).
+    """
     out = {"text": ""}
+    if threading.current_thread() is not threading.main_thread():
+        yield out
+        return
     try:
         saved = os.dup(2)
     except OSError:  # no fd 2: nothing to capture
         yield out
         return
-    with tempfile.TemporaryFile() as tmp:
+    with _FD2_LOCK, tempfile.TemporaryFile() as tmp:
         os.dup2(tmp.fileno(), 2)
         try:
             yield out
