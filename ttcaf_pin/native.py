@@ -56,6 +56,7 @@ __all__ = [
     "supports",
     "choose_backend",
     "NativeLoop",
+    "measurement_noise",
 ]
 
 #: Values of ``SimulationConfig.backend``.
@@ -116,7 +117,7 @@ def _warn_once() -> None:
         )
 
 
-def supports(controller, plant, contact, config) -> str | None:
+def supports(controller: Any, plant: Any, contact: Any, config: Any) -> str | None:
     """``None`` when the compiled loop covers this run, else what it does not cover."""
     from .simulation import Plant
 
@@ -159,7 +160,9 @@ def supports(controller, plant, contact, config) -> str | None:
     return None
 
 
-def choose_backend(requested: str, controller, plant, contact, config) -> tuple[str, str | None]:
+def choose_backend(
+    requested: str, controller: Any, plant: Any, contact: Any, config: Any
+) -> tuple[str, str | None]:
     """``(backend, reason)``: the backend a run uses and, when Python under ``auto``, why.
 
     Raises:
@@ -206,7 +209,7 @@ class NativeLoop:
         n_samples: Number of control samples of the run (for per-sample tables).
     """
 
-    def __init__(self, controller: Controller, plant, n_samples: int):
+    def __init__(self, controller: Controller, plant: Any, n_samples: int):
         mod = _load()
         if mod is None:
             raise ConfigurationError(f"compiled hot path unavailable: {unavailable_reason()}")
