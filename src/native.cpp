@@ -107,6 +107,10 @@ struct Plant {
   VectorXd tau2, a1, a2, a3, a4, v2, v3, v4, q2, q3, q4, qn, dq;
   // the last contact_force was at the state the next step starts from (its first stage)
   bool fresh = false;
+  // joint friction of the simulated arm (plant_model.JointFriction): viscous v + coulomb tanh(v/eps)
+  bool jf = false, jf_coulomb = false;
+  VectorXd jf_visc, jf_coul, jf_t;
+  double jf_inv_eps = 0.0;
 
   void init(const pin::Model & m, int frame) {
     model = m;
@@ -134,12 +138,21 @@ struct Plant {
     } else {
       contact_force(q, v);
     }
+    const VectorXd * t = &tau;
     if (delta > 0.0) {
       tau2.noalias() = tau - J.transpose() * f;
-      out = pin::aba(model, data, CRef(q), CRef(v), CRef(tau2));
-    } else {
-      out = pin::aba(model, data, CRef(q), CRef(v), CRef(tau));
+      t = &tau2;
     }
+    if (jf) {
+      jf_t = jf_visc.cwiseProduct(v);
+      if (jf_coulomb) {
+        for (Eigen::Index i = 0; i < v.size(); ++i)
+          jf_t[i] += std::tanh(v[i] * jf_inv_eps) * jf_coul[i];
+      }
+      tau2 = *t - jf_t;
+      t = &tau2;
+    }
+    out = pin::aba(model, data, CRef(q), CRef(v), CRef(*t));
   }
   void integ(const VectorXd & q, const VectorXd & dv, VectorXd & out) {
     if (plain) {
@@ -393,6 +406,13 @@ struct Sim {
     ct.inv_eps = get<double>(c, "inv_eps");
     ct.pd = get<double>(c, "plane_d");
     ct.n = get<Vector3d>(c, "normal");
+    plant.jf = get<bool>(c, "joint_friction");
+    if (plant.jf) {
+      plant.jf_visc = get<VectorXd>(c, "jf_viscous");
+      plant.jf_coul = get<VectorXd>(c, "jf_coulomb");
+      plant.jf_inv_eps = get<double>(c, "jf_inv_eps");
+      plant.jf_coulomb = (plant.jf_coul.array() > 0.0).any();
+    }
     has_plant = true;
   }
 

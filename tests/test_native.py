@@ -274,3 +274,26 @@ def test_env_var_forces_the_python_path_with_one_warning_line(tmp_path):
     assert lines == [
         "warning: compiled hot path unavailable (TTCAF_PIN_NATIVE=0); running the Python path"
     ]
+
+
+def test_plant_with_joint_friction_and_a_perturbed_model_matches_python():
+    from ttcaf_pin.plant_model import JointFriction, Payload, PlantError
+
+    rng = np.random.default_rng(5)
+    robot = _robot("panda")
+    contact = Spring(2000.0)
+    plane, task, traj = _task(robot, contact)
+    perr = PlantError(payload=Payload(0.5, np.array([0.0, 0.0, 0.05])))
+    friction = JointFriction(0.5, 0.05, robot.nv)
+    plant = Plant(robot, plane, contact, model=perr.model(robot), friction=friction)
+    c = make_controller("no-force", robot, task, traj)
+    c.reset(0.0, traj.q[0], traj.v[0])
+    nat = native.NativeLoop(c, plant, len(traj))
+    for _ in range(10):
+        q = robot.integrate(traj.q[0], rng.normal(0.0, 2e-3, robot.nv))
+        v = rng.normal(0.0, 0.3, robot.nv)
+        tau = rng.normal(0.0, 1.0, robot.nv)
+        qp, vp = plant.advance(q, v, tau, 5e-4, 2, "rk4")
+        qn, vn = nat.advance(q, v, tau, 5e-4, 2, "rk4")
+        _close(qp, qn, "q with joint friction")
+        _close(vp, vn, "v with joint friction")

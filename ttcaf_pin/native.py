@@ -14,9 +14,9 @@ compiled loop when :func:`supports` says the run is covered, else the Python
 loop (``metrics.json`` records ``backend`` and ``backend_reason``);
 ``"native"`` requires it; ``"python"`` never uses it. What the compiled loop does
 not cover runs on the Python path: user plug-in controllers, estimators or
-contact models (any subclass), online identification, an approach phase, joint
-friction (controller or plant), the ``momentum-corrected`` estimator, the MuJoCo
-engine, a custom force profile.
+contact models (any subclass), online identification, an approach phase, the
+controller's joint friction model (the plant's is covered), the
+``momentum-corrected`` estimator, the MuJoCo engine, a custom force profile.
 
 The extension is optional: an install without a C++ compiler, or the environment
 variable ``TTCAF_PIN_NATIVE=0``, gives the Python path, and the first run that
@@ -46,6 +46,7 @@ from .controllers import (
 )
 from .estimators import FuzzyEstimator, MomentumObserver, NoEstimator, SensorEstimator
 from .exceptions import ConfigurationError, SimulationDiverged
+from .plant_model import JointFriction
 from .reference import ForceProfile, TaskReference
 
 __all__ = [
@@ -149,8 +150,8 @@ def supports(controller: Any, plant: Any, contact: Any, config: Any) -> str | No
         return f"force loop {type(loop).__name__}"
     if config.engine != "pinocchio" or type(plant) is not Plant:
         return f"engine {config.engine!r}"
-    if plant.friction is not None:
-        return "plant joint friction"
+    if plant.friction is not None and type(plant.friction) is not JointFriction:
+        return f"plant joint friction {type(plant.friction).__name__}"
     if type(contact) not in _CONTACTS:
         return f"contact model {getattr(contact, 'name', type(contact).__name__)!r}"
     if contact.friction is not None and type(contact.friction) is not Friction:
@@ -318,8 +319,20 @@ class NativeLoop:
                 "inv_eps": 0.0 if fr is None else 1.0 / fr.v_eps,
                 "plane_d": float(pl.point @ pl.normal),
                 "normal": np.asarray(pl.normal, dtype=float),
+                **self._joint_friction(plant.friction),
             },
         )
+
+    @staticmethod
+    def _joint_friction(fr) -> dict:
+        if fr is None:
+            return {"joint_friction": False}
+        return {
+            "joint_friction": True,
+            "jf_viscous": np.asarray(fr.viscous, dtype=float),
+            "jf_coulomb": np.asarray(fr.coulomb, dtype=float),
+            "jf_inv_eps": 1.0 / fr.v_eps,
+        }
 
     # ------------------------------------------------------------ pieces
     def step(self, k: int, q, v, f_measured) -> np.ndarray:
