@@ -85,7 +85,7 @@ def _load():
     try:
         from . import _native  # type: ignore[attr-defined]
     except ImportError as exc:
-        _state["reason"] = f"the compiled extension ttcaf_pin._native is not installed ({exc})"
+        _state["reason"] = f"ttcaf_pin._native is not installed or does not load: {exc}"
         return None
     built = str(getattr(_native, "PINOCCHIO_VERSION", ""))
     if built != pinocchio.__version__:
