@@ -29,6 +29,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike
 
+from . import native
 from .contact import ContactModel, Plane
 from .exceptions import ConfigurationError, SimulationDiverged, UnstableStep
 from .protocol import BaseController
@@ -89,6 +90,10 @@ class SimulationConfig:
         mujoco_solref, mujoco_solimp, mujoco_friction, mujoco_condim: MuJoCo's
             ``solref`` (2), ``solimp`` (5), ``friction`` (1 to 5 numbers) and
             ``condim`` (1, 3, 4, 6) of ``"native"``; ``None``: MuJoCo's default.
+        backend: Who runs the closed loop, one of :data:`~ttcaf_pin.native.BACKENDS`:
+            ``"auto"`` (default) the compiled loop when it covers the run, else
+            Python; ``"native"`` the compiled loop or a :class:`ConfigurationError`
+            naming what it does not cover; ``"python"`` the reference loop.
     """
 
     duration: float
@@ -108,6 +113,7 @@ class SimulationConfig:
     mujoco_solimp: tuple | None = None
     mujoco_friction: tuple | None = None
     mujoco_condim: int | None = None
+    backend: str = "auto"
 
     def __post_init__(self):
         if not (math.isfinite(self.duration) and self.duration > 0):
@@ -137,6 +143,10 @@ class SimulationConfig:
             if not (math.isfinite(v) and v >= 0):
                 raise ConfigurationError(f"{k} must be >= 0, got {v!r}")
         self._check_engine()
+        if self.backend not in native.BACKENDS:
+            raise ConfigurationError(
+                f"unknown backend {self.backend!r}; valid: {', '.join(native.BACKENDS)}"
+            )
 
     def _check_engine(self) -> None:
         if self.engine not in ENGINES:
@@ -674,10 +684,13 @@ def simulate(
     loop, the metrics and warnings of the finished log.
     """
     run = _set_up(robot, plane, contact, controller, config, q0, v0, plant_model, friction)
-    bar = _progress(run.n_steps, progress)
+    bar = None if run.native_loop is not None else _progress(run.n_steps, progress)
     t_wall = time.perf_counter()
     try:
-        _run_loop(run, controller, config, bar)
+        if run.native_loop is not None:
+            _run_native(run, config)
+        else:
+            _run_loop(run, controller, config, bar)
     finally:
         if bar is not None:
             bar.close()
@@ -701,6 +714,9 @@ class _Run:
     phased: bool
     id_log: dict | None = None
     id_rec: Any = None
+    backend: str = "python"
+    backend_reason: str | None = None
+    native_loop: Any = None  # a native.NativeLoop when the compiled loop runs it
 
 
 def _set_up(robot, plane, contact, controller, config, q0, v0, plant_model, friction) -> _Run:
@@ -749,6 +765,12 @@ def _set_up(robot, plane, contact, controller, config, q0, v0, plant_model, fric
     if ident is not None and ident.active:
         run.id_log, run.id_rec = ident.recorder(N)
         run.id_log["delta_c"] = np.zeros(N)
+    # The compiled loop (ttcaf_pin.native) when it covers the run.
+    run.backend, run.backend_reason = native.choose_backend(
+        config.backend, controller, plant, contact, config
+    )
+    if run.backend == "native":
+        run.native_loop = native.NativeLoop(controller, plant, n_steps + 1)
     return run
 
 
@@ -838,6 +860,21 @@ def _run_loop(run: _Run, controller: BaseController, config: SimulationConfig, b
     run.q, run.v = q, v
 
 
+def _run_native(run: _Run, config: SimulationConfig) -> None:
+    """The same loop as :func:`_run_loop`, compiled (:class:`~ttcaf_pin.native.NativeLoop`):
+    it writes the rows of ``run.log`` and raises the same :class:`SimulationDiverged`."""
+    n, nv = run.n_steps, run.robot.nv
+    noise = native.measurement_noise(config, n + 1, nv)
+    old_err = np.seterr(over="ignore", invalid="ignore")
+    try:
+        run.native_loop.run(
+            run.q, run.v, n, run.every, run.step.h, run.step.substeps, config.integrator,
+            run.max_speed, config.max_position_error, noise, run.log,
+        )  # fmt: skip
+    finally:
+        np.seterr(**old_err)
+
+
 def _finish(run, controller, plane, contact, config, name, window, wall) -> Result:
     """Derived log columns, the metrics window, the metrics and the warnings."""
     robot, log, plant, T = run.robot, run.log, run.plant, config.duration
@@ -865,12 +902,15 @@ def _finish(run, controller, plane, contact, config, name, window, wall) -> Resu
         "log_every": run.every,
         "engine": plant.engine,
         "engine_params": plant.info(),
+        "backend": run.backend,
         "contact_model": contact.name,
         "contact_params": contact.params(),
         "controller_params": controller.params(),
         "estimator_params": {} if estimator is None else estimator.params(),
         "tuning": controller.tuning(),
     }
+    if run.backend_reason is not None:
+        extra["backend_reason"] = run.backend_reason
     if run.id_rec is not None:
         log.update(run.id_log)
         extra["identification"] = identification_metrics(controller, run.id_log)
