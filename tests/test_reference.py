@@ -394,3 +394,45 @@ def test_path_leaving_joint_limits_names_the_joint(tmp_path: Path):
     assert f"t = {k_first * dt:.3f} s" in msg, msg
     # The same path is fine with the bundled limits.
     plan_joint_reference(load_robot("planar-2link"), task, 10.0, 1.0 / dt, qs[0])
+
+
+@pytest.mark.parametrize("belief", ["spring", "hunt-crossley", "custom"])
+def test_points_and_forces_in_one_pass_equal_sample_by_sample(belief):
+    """The logged reference (``points``/``desired_forces``, one array pass) equals
+    ``point(t)[0]``/``desired_force(t)`` at every sample, for laws that invert in one
+    pass and for one that inverts by bisection (a user law)."""
+    from ttcaf_pin.contact import ContactModel, HuntCrossley, Plane, Spring
+    from ttcaf_pin.reference import CosinePath, ForceProfile, TaskReference
+
+    class Cubic(ContactModel):  # no closed-form inverse: bisection per force
+        name = "cubic-test"
+
+        def normal_force(self, delta, delta_dot):
+            return 2e6 * delta**3 if delta > 0 else 0.0
+
+        def stiffness(self, delta):
+            return 6e6 * delta * delta
+
+        def damping(self, delta):
+            return 0.0
+
+        def _law_params(self):
+            return {}
+
+    law = {
+        "spring": Spring(stiffness=2e3),
+        "hunt-crossley": HuntCrossley(stiffness=5e4, damping=0.2, exponent=1.5),
+    }.get(belief) or Cubic()
+    plane = Plane(point=[0.4, 0.0, 0.0], normal=[-0.6, 0.0, 0.8])
+    task = TaskReference(
+        plane=plane,
+        path=CosinePath(start=[0.4, 0.1, 0.0], end=[0.4, -0.1, 0.0], period=4.0),
+        force=ForceProfile(offset=3.0, amplitude=2.0, frequency=0.7),
+        belief=law,
+    )
+    ts = np.linspace(0.0, 5.0, 501)
+    want_p = np.array([task.point(t)[0] for t in ts])
+    want_f = np.array([task.desired_force(t) for t in ts])
+    np.testing.assert_allclose(task.points(ts), want_p, rtol=0, atol=1e-14)
+    np.testing.assert_allclose(task.desired_forces(ts), want_f, rtol=0, atol=1e-13)
+    assert np.ptp(want_p @ plane.normal) > 1e-5  # the penetration does vary along the run

@@ -337,6 +337,18 @@ class ContactModel(ABC):
         return (self.normal_force(d, h) - self.normal_force(d, 0.0)) / h
 
     # --------------------------------------------------------------- inverse
+    def penetrations_for(self, f_n: np.ndarray) -> np.ndarray:
+        """:meth:`penetration_for` of every force of ``f_n`` (N), as an array (m).
+
+        The built-in laws invert in one array pass; others call
+        :meth:`penetration_for` once per force.
+        """
+        f = np.asarray(f_n, dtype=float)
+        inv = getattr(self, "_inverse", None)
+        if inv is not None and np.all(np.isfinite(f)) and np.all(f >= 0.0):
+            return inv(f)
+        return np.array([self.penetration_for(x) for x in f.reshape(-1)]).reshape(f.shape)
+
     def penetration_for(self, f_n: float) -> float:
         """Static inverse: the ``delta`` (m) with ``normal_force(delta, 0) = f_n``.
 
@@ -565,6 +577,9 @@ class Spring(ContactModel):
     def penetration_for(self, f_n: float) -> float:
         return self._check_force(f_n) / self.k
 
+    def _inverse(self, f: np.ndarray) -> np.ndarray:
+        return f / self.k
+
     def _law_params(self) -> dict:
         return {"stiffness": self.k}
 
@@ -605,6 +620,9 @@ class KelvinVoigt(ContactModel):
 
     def penetration_for(self, f_n: float) -> float:
         return self._check_force(f_n) / self.k
+
+    def _inverse(self, f: np.ndarray) -> np.ndarray:
+        return f / self.k
 
     def _law_params(self) -> dict:
         return {"stiffness": self.k, "damping": self.b}
@@ -664,6 +682,9 @@ class HuntCrossley(ContactModel):
 
     def penetration_for(self, f_n: float) -> float:
         return (self._check_force(f_n) / self.k) ** (1.0 / self.n)
+
+    def _inverse(self, f: np.ndarray) -> np.ndarray:
+        return (f / self.k) ** (1.0 / self.n)
 
     def _law_params(self) -> dict:
         return {"stiffness": self.k, "damping": self.c, "exponent": self.n}

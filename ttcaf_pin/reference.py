@@ -86,6 +86,12 @@ class CosinePath:
         w = 2.0 * math.pi / self.period
         return (self.end - self.start) * (w * w * math.cos(w * t) / 2.0)
 
+    def positions(self, ts: ArrayLike) -> np.ndarray:
+        """:meth:`position` at every time of ``ts`` (s), as an ``(len(ts), 3)`` array (m)."""
+        w = 2.0 * math.pi / self.period
+        c = (1.0 - np.cos(w * np.asarray(ts, dtype=float)))[:, None]
+        return self.start + (self.end - self.start) * c / 2.0
+
 
 @dataclass(frozen=True)
 class ForceProfile:
@@ -125,6 +131,11 @@ class ForceProfile:
     def accel(self, t: float) -> float:
         w = 2.0 * math.pi * self.frequency
         return -self.amplitude * w * w * math.sin(w * t)
+
+    def values(self, ts: ArrayLike) -> np.ndarray:
+        """:meth:`value` at every time of ``ts`` (s) (N)."""
+        ts = np.asarray(ts, dtype=float)
+        return self.offset + self.amplitude * np.sin(2.0 * math.pi * self.frequency * ts)
 
 
 @dataclass
@@ -179,6 +190,17 @@ class TaskReference:
     def desired_force(self, t: float) -> np.ndarray:
         """Desired force vector (N, world): the robot pushes along ``-n``."""
         return -self.plane.normal * self.force.value(t)
+
+    def points(self, ts: ArrayLike) -> np.ndarray:
+        """The reference contact points of :meth:`point` at every time of ``ts`` (s),
+        ``(len(ts), 3)`` (m): one array pass for a logged run."""
+        f = self.force.values(ts)
+        d = self.belief.penetrations_for(np.where(f > 0.0, f, 0.0))
+        return self.path.positions(ts) - d[:, None] * self.plane.normal
+
+    def desired_forces(self, ts: ArrayLike) -> np.ndarray:
+        """:meth:`desired_force` at every time of ``ts`` (s), ``(len(ts), 3)`` (N)."""
+        return -self.force.values(ts)[:, None] * self.plane.normal
 
     def hints(self, duration: float, samples: int = 2001) -> TaskHints:
         """Magnitudes an estimator may size itself with (largest f_d, delta_d, |delta_d_dot|)."""

@@ -379,6 +379,13 @@ class Robot:
             a[iv] = q[iq] if kind == 0 else np.arctan2(q[iq + 1], q[iq])
         return a
 
+    def angles_from_qs(self, qs: ArrayLike) -> np.ndarray:
+        """:meth:`angles_from_q` of every row of ``qs`` (N x nq) as an N x nv array."""
+        qs = np.asarray(qs, dtype=float)
+        if self._all_plain:
+            return qs.copy()
+        return np.array([self.angles_from_q(x) for x in qs]).reshape(len(qs), self.nv)
+
     def wrap_angles(self, angles, reference=None) -> np.ndarray:
         """Revolute angles moved by whole turns into their limits (nv values).
 

@@ -880,10 +880,14 @@ def _finish(run, controller, plane, contact, config, name, window, wall) -> Resu
     robot, log, plant, T = run.robot, run.log, run.plant, config.duration
     n = plane.normal
     task = controller.task
-    log["q_angles"] = np.array([robot.angles_from_q(x) for x in log["q"]])
-    log["q_d_angles"] = np.array([robot.angles_from_q(x) for x in log["q_d"]])
-    log["f_d"] = np.array([task.desired_force(t) for t in log["t"]])
-    log["p_ref"] = np.array([task.point(t)[0] for t in log["t"]])
+    log["q_angles"] = robot.angles_from_qs(log["q"])
+    log["q_d_angles"] = robot.angles_from_qs(log["q_d"])
+    ts = log["t"]
+    if hasattr(task, "points"):  # one array pass (a TaskReference)
+        log["f_d"], log["p_ref"] = task.desired_forces(ts), task.points(ts)
+    else:  # a task with phases (approach): sample by sample
+        log["f_d"] = np.array([task.desired_force(t) for t in ts])
+        log["p_ref"] = np.array([task.point(t)[0] for t in ts])
     log["f_n"] = -(log["f"] @ n)
     log["f_hat_n"] = -(log["f_hat"] @ n)
     log["f_d_n"] = -(log["f_d"] @ n)
