@@ -43,20 +43,29 @@ def _unit(x):
     return x / np.linalg.norm(x)
 
 
+#: Share of each joint's range the reference posture keeps from its limits.
+LIMIT_MARGIN = 0.1
+#: Shifts of the plane towards the base (share of the horizontal reach) tried in turn
+#: when the arm cannot follow the path through ``p0`` with the tool along the normal.
+SHIFTS = (0.0, 0.1, 0.2, 0.3, 0.4)
+
+
 def posture_in_limits(robot):
-    """The reference posture as angles, revolute angles wrapped by 2 pi into the joint
-    limits where the model's own posture lies outside them (the Kinova's does);
-    ``(angles, changed)``."""
+    """The reference posture as angles, kept :data:`LIMIT_MARGIN` of each joint's range
+    inside its limits (revolute angles first wrapped by 2 pi into them); ``(angles,
+    changed)``. The SO-100's reference posture sits on two of its limits."""
     a = robot.angles_from_q(robot.posture)
     out = a.copy()
     for j in range(robot.nv):
         lo, hi = robot.lower[j], robot.upper[j]
-        if lo - 1e-9 <= out[j] <= hi + 1e-9:
-            continue
-        for k in range(-3, 4):
-            if lo <= a[j] + 2 * math.pi * k <= hi:
-                out[j] = a[j] + 2 * math.pi * k
-                break
+        if not (lo - 1e-9 <= out[j] <= hi + 1e-9):
+            for k in range(-3, 4):
+                if lo <= a[j] + 2 * math.pi * k <= hi:
+                    out[j] = a[j] + 2 * math.pi * k
+                    break
+        if math.isfinite(lo) and math.isfinite(hi):
+            m = LIMIT_MARGIN * (hi - lo)
+            out[j] = min(max(out[j], lo + m), hi - m)
     return out, bool(np.any(out != a))
 
 
@@ -92,38 +101,63 @@ def plane_of(kind: str, u) -> tuple[np.ndarray, list[np.ndarray]]:
     raise ValueError(kind)
 
 
-def _path_margin(robot, q_ref, start, end) -> float:
-    """Smallest singular value of the task Jacobian at the start, middle and end of a
-    straight path (inverse kinematics from ``q_ref``; 0 when a point is not reached)."""
+def _path_margin(robot, seed, normal, start, end) -> tuple[float, np.ndarray | None]:
+    """How far a straight path stays from singularities, with the tool as a run holds it.
+
+    The start configuration is found as a run finds it (several IK seeds from
+    ``seed``, the default ``orientation = "normal"``), then the path is followed
+    by IK continuation at nine points: the smallest singular value of the task
+    Jacobian (6-D for arms of 6 or more joints) over them, 0 when a point is not
+    reached or a joint comes within 2 % of its range of a limit; and the
+    configuration at the path's middle (``None`` when not reached)."""
     import pinocchio as pin
 
     from ttcaf_pin.exceptions import UnreachablePath
-    from ttcaf_pin.reference import inverse_kinematics
+    from ttcaf_pin.reference import inverse_kinematics, start_configuration
 
-    R = robot.frame_pose(q_ref).rotation if robot.nv >= 6 else None
-    out = math.inf
-    for p in (start, 0.5 * (start + end), end):
+    try:
+        q, R = start_configuration(robot, start, "normal", normal, seed)
+    except UnreachablePath:
+        return 0.0, None
+    span = np.where(np.isfinite(robot.upper - robot.lower), robot.upper - robot.lower, np.inf)
+    out, q_mid = math.inf, None
+    for i, s in enumerate(np.linspace(0.0, 1.0, 9)):
         try:
-            q = inverse_kinematics(robot, p, R, q_ref)
+            q = inverse_kinematics(robot, start + s * (end - start), R, q)
         except UnreachablePath:
-            return 0.0
+            return 0.0, None
+        if not robot.within_limits(robot.angles_from_q(q)):
+            return 0.0, None
+        a = robot.angles_from_q(q)
+        if np.any(np.minimum(a - robot.lower, robot.upper - a) < 0.02 * span):
+            return 0.0, None
         J = pin.computeFrameJacobian(
             robot.model, robot.data, q, robot.frame_id, pin.LOCAL_WORLD_ALIGNED
         )
         J = J if robot.nv >= 6 else J[:3]
         out = min(out, float(np.linalg.svd(J, compute_uv=False)[-1]))
-    return out
+        if i == 4:
+            q_mid = q.copy()
+    return out, q_mid
 
 
-def case(arm: str, plane: str, contact: str, estimator: str, robot=None) -> dict:
-    """The scenario dict (TOML layout) of one grid cell."""
-    from ttcaf_pin.robot import load_robot
+_GEOMETRY: dict = {}
 
-    robot = robot or load_robot(arm)
+
+def plane_in_reach(robot, arm: str, plane: str) -> dict:
+    """The plane point, normal, path and the configuration at the path's middle.
+
+    Through ``p0`` when the arm can follow the path there with its tool along the
+    normal; else the plane is moved towards the base by the first of :data:`SHIFTS`
+    (a share of the horizontal reach) where it can (the Kinova cannot point down
+    at ``p0``, 0.74 m out). Raises ``ValueError`` when no shift is in reach.
+    """
+    key = (arm, plane)
+    if key in _GEOMETRY:
+        return _GEOMETRY[key]
     g = arm_geometry(robot)
-    p0 = g["p0"]
     n, dirs = plane_of(plane, g["u"])
-    angles, wrapped = posture_in_limits(robot)
+    angles, _ = posture_in_limits(robot)
     q_ref = robot.q_from_angles(angles)
     J = robot.frame_jacobian(q_ref)
     Jp = np.linalg.pinv(J, rcond=1e-8)
@@ -132,27 +166,56 @@ def case(arm: str, plane: str, contact: str, estimator: str, robot=None) -> dict
         return float(np.linalg.norm(J @ (Jp @ t)))
 
     length = min(0.2, 0.2 * g["reach"])
-
-    def path(d):  # centred on p0; from p0 when the run starts at the (wrapped) posture
-        start = p0 if wrapped else p0 - 0.5 * length * d
-        return start, start + length * d
-
     cands = [d for d in dirs if movable(d) > 0.99] or dirs[:1]
     cands = [s * d for d in cands for s in (1.0, -1.0)]
-    # Away from singularities (wrist ones included, the reference keeps the tool's
-    # orientation): the first candidate unless another keeps twice its margin.
-    margins = [_path_margin(robot, q_ref, *path(d)) for d in cands]
-    best = int(np.argmax(margins))
-    t = cands[0] if margins[0] >= 0.5 * margins[best] else cands[best]
-    start, end = path(t)
-    # the force the weakest joint allows along the normal, at p0
+    horiz = g["reach"] if plane != "table" else float(np.linalg.norm((g["p0"] - g["base"])[:2]))
+    for shift in SHIFTS:
+        p0 = g["p0"] - shift * horiz * g["u"]
+        # Away from singularities (wrist ones included): the first direction
+        # unless another keeps twice its margin.
+        res = [
+            _path_margin(robot, q_ref, n, p0 - 0.5 * length * d, p0 + 0.5 * length * d)
+            for d in cands
+        ]
+        margins = [m for m, _ in res]
+        best = int(np.argmax(margins))
+        if margins[best] <= 0.0:
+            continue
+        i = 0 if margins[0] >= 0.5 * margins[best] else best
+        t = cands[i]
+        out = {
+            "point": p0,
+            "normal": n,
+            "start": p0 - 0.5 * length * t,
+            "end": p0 + 0.5 * length * t,
+            "q_mid": res[i][1],
+            "seed": angles if posture_in_limits(robot)[1] else None,
+            "shift": shift,
+        }
+        _GEOMETRY[key] = out
+        return out
+    raise ValueError(
+        f"{arm}: no {plane} plane in reach with the tool along the normal "
+        f"(shifts {SHIFTS} of the reach towards the base tried)"
+    )
+
+
+def case(arm: str, plane: str, contact: str, estimator: str, robot=None) -> dict:
+    """The scenario dict (TOML layout) of one grid cell."""
+    from ttcaf_pin.robot import load_robot
+
+    robot = robot or load_robot(arm)
+    geo = plane_in_reach(robot, arm, plane)
+    n, q_c = geo["normal"], geo["q_mid"]
+    J = robot.frame_jacobian(q_c)
+    # the force the weakest joint allows along the normal, in the middle of the path
     lever = np.abs(J.T @ n)
     eff = robot.effort_limit
     ok = (lever > 1e-6) & np.isfinite(eff)
     f_cap = float(np.min(eff[ok] / lever[ok])) if ok.any() else 100.0
     f_max = min(10.0, 0.1 * f_cap)
     f_max = float(f"{f_max:.2g}")
-    Minv = np.linalg.inv(robot.compute(q_ref, np.zeros(robot.nv)).M)
+    Minv = np.linalg.inv(robot.compute(q_c, np.zeros(robot.nv)).M)
     m_eff = 1.0 / float(n @ J @ Minv @ J.T @ n)
     env: dict = {"model": contact}
     k_lin = f_max / DEPTH
@@ -165,18 +228,18 @@ def case(arm: str, plane: str, contact: str, estimator: str, robot=None) -> dict
         env["stiffness"] = float(f"{f_max / DEPTH**1.5:.3g}")
         env["damping"] = 0.3
         env["exponent"] = 1.5
-    rob = {"model": arm}
-    if wrapped:  # start there (the IK seed would otherwise leave the limits)
-        rob["q0"] = [float(x) for x in angles]
+    rob: dict = {"model": arm}
+    if geo["seed"] is not None:  # the IK seed the posture moved inside the limits
+        rob["seed"] = [float(x) for x in geo["seed"]]
     return {
         "name": f"{arm}-{plane}-{contact}-{estimator}",
         "duration": DURATION,
         "robot": rob,
-        "surface": {"point": [float(x) for x in p0], "normal": [float(x) for x in n]},
+        "surface": {"point": [float(x) for x in geo["point"]], "normal": [float(x) for x in n]},
         "environment": env,
         "task": {
-            "start": [float(x) for x in start],
-            "end": [float(x) for x in end],
+            "start": [float(x) for x in geo["start"]],
+            "end": [float(x) for x in geo["end"]],
             "period": DURATION,
             "force": {"offset": 0.7 * f_max, "amplitude": 0.3 * f_max, "frequency": 0.5},
         },

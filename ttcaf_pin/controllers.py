@@ -43,6 +43,7 @@ from .robot import Robot
 __all__ = [
     "KAPPA_T",
     "LAM_RATIO",
+    "LAM_T_MAX",
     "Gains",
     "ForceLoop",
     "NormalForceGains",
@@ -86,6 +87,8 @@ def _is_diag(a: np.ndarray) -> bool:
 KAPPA_T = 0.1
 #: Default ``lam / kappa`` of :meth:`Gains.default_for` (dimensionless).
 LAM_RATIO = 1.0
+#: Largest ``lam T`` :meth:`Gains.default_for` raises ``lam`` to on a stiff contact.
+LAM_T_MAX = 0.5
 
 
 @dataclass
@@ -135,6 +138,8 @@ class Gains:
         kappa: float | None = None,
         lam: float | None = None,
         dt: float = 1e-3,
+        stiffness: float | None = None,
+        normal=None,
         **overrides,
     ):
         """Default gains for any arm, scaled by its inertia at ``q`` and by the control period.
@@ -151,7 +156,11 @@ class Gains:
         law is a spring ``kappa lam Lambda_c`` (N/m) in parallel with the contact:
         every error of the force estimate moves the contact force by
         ``k / (kappa lam Lambda_c)`` times itself, so a stiff inner loop is what
-        makes a sensorless estimate usable on a light arm.
+        makes a sensorless estimate usable on a light arm. Hence, given the
+        believed contact ``stiffness`` (N/m) and the surface ``normal``, ``lam``
+        (when not given) is raised to ``k / (kappa Lambda_c)`` where that is larger
+        (the inner law at least as stiff as the contact along the normal), at most
+        ``LAM_T_MAX / dt`` (``lam T = 0.5``).
         ``rho_max`` is 1 % of the smallest effort limit (1 N m if unlimited) and
         ``rho_gain_max = lambda_min(K) / 2``: the ``rho r`` term removes at most
         half of the damping ``K`` in any direction (without that bound it spun
@@ -160,8 +169,14 @@ class Gains:
         if not (math.isfinite(dt) and dt > 0):
             raise ConfigurationError(f"control period dt must be > 0 s, got {dt!r}")
         kappa = KAPPA_T / dt if kappa is None else kappa
-        lam = LAM_RATIO * kappa if lam is None else lam
         M = robot.compute(q, np.zeros(robot.nv)).M
+        if lam is None:
+            lam = LAM_RATIO * kappa
+            if stiffness is not None and normal is not None and stiffness > 0 and kappa > 0:
+                Jn = robot.frame_jacobian(q).T @ np.asarray(normal, dtype=float)
+                w = float(Jn @ np.linalg.solve(0.5 * (M + M.T), Jn))  # 1 / Lambda_c
+                if w > 1e-12:
+                    lam = min(max(lam, stiffness * w / kappa), max(lam, LAM_T_MAX / dt))
         eff = robot.effort_limit[np.isfinite(robot.effort_limit)]
         K = kappa * 0.5 * (M + M.T)
         base = dict(
@@ -289,7 +304,9 @@ class Controller:
             estimator = make_estimator(estimator or self.default_estimator)
         self.estimator = estimator
         if gains is None:
-            gains = Gains.default_for(robot, trajectory.q[0], dt=trajectory.dt)
+            k_b = task.belief.stiffness(task.belief.penetration_for(task.force.max))
+            gains = Gains.default_for(robot, trajectory.q[0], dt=trajectory.dt, stiffness=k_b,
+                                      normal=task.plane.normal)  # fmt: skip
         self.gains = gains
         loop = loop or self.default_loop
         k_f = self.default_k_f if k_f is None else k_f

@@ -466,11 +466,33 @@ def start_configuration(
             return q, R
         errors.append(f"seed {k}: solution outside the joint limits")
     what = "" if robot.nv < 6 else f" with orientation {orientation!r}"
+    if robot.nv >= 6 and orientation != "keep" and _position_reachable(robot, p_target, seed):
+        # the point is in reach: the rotation asked for is not (no silent fallback)
+        axis = np.round(robot.tool_axis, 3).tolist()
+        what += (
+            f" (the point is in reach, but not with that tool rotation"
+            f"{f' (tool axis {axis} along the normal)' if orientation == 'normal' else ''}: "
+            'set task.orientation = "keep" or another rotation, or move the surface '
+            "nearer the arm)"
+        )
     raise UnreachablePath(
         f"inverse kinematics of frame {robot.frame!r} finds no configuration inside the "
         f"joint limits that reaches {np.round(p_target, 4).tolist()}{what} "
         f"({len(errors)} seeds tried; first: {errors[0] if errors else '-'})"
     )
+
+
+def _position_reachable(robot: Robot, p_target, seed=None) -> bool:
+    """Whether some seed of :func:`ik_seeds` reaches ``p_target`` (position only)
+    inside the joint limits."""
+    for q_seed in ik_seeds(robot, p_target, seed):
+        try:
+            q = inverse_kinematics(robot, p_target, None, q_seed)
+        except UnreachablePath:
+            continue
+        if robot.within_limits(robot.angles_from_q(q)):
+            return True
+    return False
 
 
 def plan_joint_reference(

@@ -1076,7 +1076,7 @@ class Scenario:
         uncalibrated run differ by the model only.
         """
         c = self.controller
-        gains = self._gains(robot, q0)
+        gains = self._gains(robot, q0, task)
         est_params = {k: v for k, v in self.estimator.items() if k != "type"}
         ctype = c.get("type", "ttcaf")
         etype = self.estimator.get("type") or CONTROLLERS[ctype].default_estimator
@@ -1133,6 +1133,8 @@ class Scenario:
                 robot, task.path.position(0.0), orientation, task.plane.normal, seed
             )
         except UnreachablePath as exc:
+            if "not with that tool rotation" in str(exc):  # the orientation is the cause
+                key = "task.orientation"
             raise self._err(f"initial configuration: {exc}", key, exc) from None
         except ConfigurationError as exc:  # a bad rotation, or seed / q0 of the wrong length
             bad_rotation = str(exc).startswith("orientation") or "unknown orientation" in str(exc)
@@ -1163,7 +1165,7 @@ class Scenario:
             raise self._err(str(exc), "task.approach", exc) from None
         return ref, (ref.q_start if "q0" not in self.robot else q0)
 
-    def _gains(self, robot, q0) -> Gains:
+    def _gains(self, robot, q0, task=None) -> Gains:
         c = self.controller
         over = {}
         for k in ("K", "Lambda", "K_delta"):
@@ -1173,6 +1175,11 @@ class Scenario:
             if k in c:
                 over[k] = c[k]
         scale = {k: c[k] for k in ("kappa", "lam") if k in c}
+        if task is not None and "lam" not in c and "Lambda" not in c:
+            # lam follows the believed contact stiffness (Gains.default_for)
+            b = task.belief
+            scale.update(stiffness=b.stiffness(b.penetration_for(task.force.max)),
+                         normal=task.plane.normal)  # fmt: skip
         try:
             dt = 1.0 / self.simulation.get("control_rate", 1000.0)
             return Gains.default_for(robot, q0, dt=dt, **scale, **over)
