@@ -64,6 +64,26 @@ def test_default_inner_gains_follow_the_control_period():
         assert g.rho_gain_max == pytest.approx(0.5 * np.linalg.eigvalsh(g.K).min())
 
 
+def test_default_lam_keeps_the_inner_law_as_stiff_as_the_contact():
+    """``lam = max(kappa, k / (kappa Lambda_c))``, at most ``0.5 / T`` (closed-form M, J)."""
+    robot = load_robot("planar-2link")
+    q = np.array([0.3, 1.2])
+    n = np.array([-1.0, 0.0, 0.0])
+    lam_c = 1.0 / float(n @ J_cf(q) @ np.linalg.inv(M_cf(q)) @ J_cf(q).T @ n)
+    dt = 1e-3
+    kappa = 0.1 / dt
+    for k, expected in (
+        (50.0, kappa),  # soft contact: A = k / (kappa lam Lambda_c) < 1 already
+        (3.0 * kappa * kappa * lam_c, 3.0 * kappa),  # A = 1 with lam = 3 kappa
+        (1e9, 0.5 / dt),  # capped
+    ):
+        g = Gains.default_for(robot, q, dt=dt, stiffness=k, normal=n)
+        np.testing.assert_allclose(g.Lambda, expected * np.eye(2), rtol=1e-9)
+    # lam given: kept
+    g = Gains.default_for(robot, q, dt=dt, lam=7.0, stiffness=1e9, normal=n)
+    np.testing.assert_allclose(g.Lambda, 7.0 * np.eye(2))
+
+
 def test_fuzzy_gain_rule_matches_an_independent_computation():
     """gain = adaptation kappa_c Lambda_c / (z_max T), with every factor recomputed here."""
     robot = load_robot("planar-2link")
@@ -224,3 +244,59 @@ def test_tracking_warnings_name_each_failure():
     assert len(w) == 2
     assert "estimate is far" in w[0] and "40 %" in w[0]
     assert "saturated: 3 of" in w[1]
+
+
+# ------------------------------------------------- what the check blames
+def _ur5_ttca(duration=1.0):
+    from pathlib import Path
+
+    toml = Path(__file__).resolve().parents[1] / "examples" / "ur5_table.toml"
+    return Scenario.from_toml(toml).replace(
+        **{"controller.type": "ttca", "estimator": {"type": "momentum"}, "duration": duration}
+    )
+
+
+@pytest.mark.slow
+def test_check_blames_the_compliance_adaptation_of_ttca():
+    """TTCA on the UR5 table: at t = 0 (the desired force at its steepest) the loop
+    has a growing pair at the frequency of the compliance adaptation against the
+    force loop's integrator, ``sqrt(gamma k) |fd_dot|`` (k the tangent stiffness of
+    the believed law, ``1 / c0``); the check names ``controller.gamma``."""
+    from ttcaf_pin.check import _with
+    from ttcaf_pin.simulation import plan_plant_step
+
+    sc = _ur5_ttca()
+    b = sc.build()
+    ctrl = b["controller"]
+    plant = Plant(b["robot"], b["plane"], b["contact"])
+    step = plan_plant_step(b["robot"], b["plane"], b["contact"], ctrl.task, b["config"], b["q0"],
+                           plant=plant)  # fmt: skip
+    ctrl.reset(0.0, b["q0"], np.zeros(b["robot"].nv))
+    eig, _ = loop_spectrum(_with(ctrl, rho=False), plant, 0.0, step.substeps, step.h, "rk4")
+    top = eig[np.argmax(np.abs(eig))]
+    assert abs(top) > 1.0
+    fl = ctrl.force_loop
+    omega = math.sqrt(fl.gamma / fl.c0) * abs(ctrl.task.force.rate(0.0))
+    assert abs(np.angle(top)) / ctrl.dt == pytest.approx(omega, rel=0.15)
+    with pytest.raises(GainRefused) as info:
+        sc.check_built(b, auto_lower=False)
+    assert info.value.gain == "controller.gamma"
+    # set by the file: refused, not lowered
+    assert "controller.gamma" in sc.replace(**{"controller.gamma": 0.1}).user_gains()
+
+
+@pytest.mark.slow
+def test_check_blames_a_contact_too_stiff_for_the_control_rate():
+    """1e7 N/m on the paper arm (3 rad per period): the inner law alone is unstable
+    whatever K; the check names the stiffness and the rate, with the figures
+    ``omega_c = sqrt(k / Lambda_c)``."""
+    sc = paper_scenario(duration=0.5).replace(**{"environment.stiffness": 1e7})
+    with pytest.raises(GainRefused) as info:
+        sc.check_built(sc.build())
+    assert info.value.gain == "environment.stiffness"
+    msg = str(info.value)
+    assert msg.startswith("setting environment.stiffness refused")
+    assert "simulation.control_rate" in msg and "controller.K" not in msg
+    lam_c = float(msg.split("on the arm's ")[1].split(" kg")[0])
+    w = float(msg.split("oscillates at ")[1].split(" rad/s")[0])
+    assert w == pytest.approx(math.sqrt(1e7 / lam_c), rel=1e-2)

@@ -302,16 +302,15 @@ def test_paper_preset_in_both_engines(row):
 @pytest.mark.slow
 @pytest.mark.parametrize("row", list(_PAPER_ROWS))
 def test_ur5_table_in_both_engines(row):
-    """The UR5 table (Hunt-Crossley pad, calibrated by its tangent): within 1 point."""
-    # The pre-run stability check refuses TTCA + momentum here (modulus 1.014 at the
-    # default gains) although the loop runs stably at about 29 % in both engines: a
-    # known false positive of the check with an outer force loop; off for this
-    # engine comparison.
-    sc = Scenario.from_toml(ROOT / "examples" / "ur5_table.toml").replace(
-        **_PAPER_ROWS[row], **{"simulation.check": False}
-    )
+    """The UR5 table (Hunt-Crossley pad, calibrated by its tangent): within 1 point.
+
+    With TTCA the pre-run check lowers the default compliance adaptation gain
+    (``controller.gamma`` 0.1 -> 0.0125: at 0.1 the adaptation and the force loop
+    oscillate at about 14 Hz where the desired force changes fastest, a limit cycle
+    that only the projection of ``c_hat`` bounds)."""
+    sc = Scenario.from_toml(ROOT / "examples" / "ur5_table.toml").replace(**_PAPER_ROWS[row])
     a, b = _both_engines(sc, f"ur5 {row}")
-    assert abs(a - b) <= 1.0  # measured: 0.80/0.85, 0.62/0.58, 29.6/29.0 %
+    assert abs(a - b) <= 1.0  # measured: 0.80/0.85, 0.62/0.58, 0.30/MEASURE %
 
 
 def test_own_plant_refuses_an_unknown_integrator(arm):

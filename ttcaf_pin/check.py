@@ -30,11 +30,21 @@ input does not fire: they neither move nor act) and are reported apart.
 
 When the loop is unstable the check names the gain to lower: with the
 estimate frozen at the true force the loop is the inner tracking law alone;
-if that is stable the estimator's gain is the culprit (``estimator.gain``),
-else the inner gain (``controller.kappa``, or ``controller.K`` when the file
-sets ``K``). A gain that was a default is halved until the loop is stable
-(at most 8 times) and the run goes on with a warning; a gain the file set is
-refused with :class:`~ttcaf_pin.exceptions.GainRefused`.
+if that is unstable too, either the contact is too stiff for the control rate
+(its oscillation on the arm, ``sqrt(k / Lambda_c)``, takes a radian or more per
+control period: no inner gain damps it, the check names
+``environment.stiffness`` and ``simulation.control_rate``) or the inner gain is
+(``controller.kappa``, or ``controller.K`` when the file sets ``K``). If the
+inner law alone is stable and the controller adapts TTCA's compliance
+(``c_hat' = -gamma fd_dot e_f``), the loop is measured again with that
+adaptation off: stable then, ``controller.gamma`` is at fault (the adaptation
+and the force loop's integrator exchange through the regressor ``fd_dot``: an
+oscillation at ``sqrt(gamma k) |fd_dot|`` rad/s where the desired force changes
+fastest, undamped by the estimator's and the inner law's lag; in a run it is a
+limit cycle that the projection ``c_hat >= c_min`` bounds). Otherwise the
+estimator's gain is the culprit (``estimator.gain``). A gain that was a
+default is halved until the loop is stable (at most 8 times) and the run goes
+on with a warning; a gain the file set is refused with :class:`~ttcaf_pin.exceptions.GainRefused`.
 """
 
 from __future__ import annotations
@@ -65,6 +75,7 @@ __all__ = [
     "check_built",
     "NEUTRAL_TOL",
     "AMPLIFICATION_WARN",
+    "CONTACT_OMEGA_T_MAX",
 ]
 
 #: Eigenvalues closer than this to exactly 1 are neutral modes (not counted).
@@ -327,7 +338,7 @@ def spectral_radius(eig) -> tuple[float, int]:
 
 # ------------------------------------------------------------------ rebuild
 def _with(ctrl: Controller, *, estimator: ForceEstimator | None = None, gains: Gains | None = None,
-          rho: bool | None = None) -> Controller:  # fmt: skip
+          rho: bool | None = None, gamma: float | None = None) -> Controller:  # fmt: skip
     """A new controller of the same kind on the same reference, with parts replaced."""
     g = gains if gains is not None else ctrl.gains
     if rho is not None:
@@ -338,7 +349,8 @@ def _with(ctrl: Controller, *, estimator: ForceEstimator | None = None, gains: G
     loop = None
     if ctrl.force_loop is not None:
         fl = ctrl.force_loop
-        loop = ForceLoop(fl.kind, fl.c0, fl.k_f, fl.gamma, fl.c_hat0)
+        loop = ForceLoop(fl.kind, fl.c0, fl.k_f, fl.gamma or 1.0, fl.c_hat0)
+        loop.gamma = fl.gamma if gamma is None else float(gamma)  # 0: adaptation off
     return make_controller(
         ctrl.name, ctrl.robot, ctrl.task, ctrl.traj, estimator=estimator, gains=g, force_loop=loop
     )
@@ -352,6 +364,12 @@ def _path_times(ctrl: Controller, duration: float) -> list[float]:
     times = {0.0, T / 4.0, T / 2.0, 3.0 * T / 4.0, float(ts[int(np.argmax(fd))])}
     dt = ctrl.dt
     return sorted({round(t / dt) * dt for t in times if t <= T})
+
+
+def _adapts_compliance(ctrl: Controller) -> bool:
+    """Whether the controller has TTCA's adaptive compliance (``c_hat' = -gamma fd_dot e_f``)."""
+    fl = getattr(ctrl, "force_loop", None)
+    return fl is not None and fl.kind == "ttca" and fl.gamma > 0.0
 
 
 def _points(ctrl, plant, duration, sub, h, integ, inner: bool) -> list[LoopPoint]:
@@ -416,6 +434,7 @@ def check_built(
     *,
     user_set: set | frozenset = frozenset(),
     auto_lower: bool = True,
+    inner: bool = True,
 ) -> CheckReport:
     """Check a built scenario (the dict of ``Scenario.build()``); see the module doc.
 
@@ -425,6 +444,9 @@ def check_built(
         user_set: Dotted keys the scenario file set (``"estimator.gain"``,
             ``"controller.kappa"``, ``"controller.K"``): those are refused, not lowered.
         auto_lower: Lower an unstable default gain (else refuse it too).
+        inner: Also report the inner law alone at every point (``False``: only
+            when the loop is unstable, where it decides the gain to blame; half
+            the cost of a stable check).
 
     Returns:
         The report; ``built["controller"]`` is replaced when a default was lowered.
@@ -467,21 +489,34 @@ def check_built(
             f"(kappa lam Lambda_c): any error of the force estimate reaches the contact force "
             f"multiplied by that; raise controller.kappa / controller.lam or use a sensor"
         )
-    report.points = _points(ctrl, plant, duration, sub, h, integ, inner=True)
+    report.points = _points(ctrl, plant, duration, sub, h, integ, inner=inner)
     if report.stable:
         return report
+    if not inner:
+        report.points = _points(ctrl, plant, duration, sub, h, integ, inner=True)
     inner_bad = any(p.inner_radius is not None and p.inner_radius >= 1.0 for p in report.points)
+    worst = max(report.points, key=lambda p: p.radius)
+    why = (
+        f"the sampled closed loop is unstable (largest eigenvalue modulus "
+        f"{report.radius:.4f} >= 1 at t = {worst.t:.2f} s)"
+    )
+    if inner_bad:
+        stiff = _contact_too_stiff(ctrl, plant, worst.t)
+        if stiff is not None:  # no inner gain helps: the contact outruns the sampling
+            raise GainRefused("environment.stiffness", f"{why}; {stiff}", what="setting")
     if getattr(ctrl, "force_loop", None) is not None and "controller.k_f" in user_set:
         key = "controller.k_f"  # an outer force loop the file tunes: its gain first
     elif inner_bad:
         key = "controller.K" if "controller.K" in user_set else "controller.kappa"
+    elif _adapts_compliance(ctrl) and all(
+        p.stable for p in _points(_with(ctrl, gamma=0.0), plant, duration, sub, h, integ, False)
+    ):
+        # TTCA's compliance adaptation: c_hat and delta_c exchange through the
+        # regressor fd_dot, an oscillation at sqrt(gamma k) |fd_dot| rad/s that the
+        # estimator's and the inner law's lag undamp where the force changes fastest
+        key = "controller.gamma"
     else:
         key = "estimator.gain"
-    why = (
-        f"the sampled closed loop is unstable (largest eigenvalue modulus "
-        f"{report.radius:.4f} >= 1 at t = "
-        f"{max(report.points, key=lambda p: p.radius).t:.2f} s)"
-    )
     if key in user_set or not auto_lower or key == "controller.K":
         raise GainRefused(key, f"{why}; lower {key}")
 
@@ -490,6 +525,8 @@ def check_built(
             e = c.estimator
             params = {**e.params(), "gain": 0.5 * _current_gain(e)}
             c = _with(c, estimator=make_estimator(e.name, **params))
+        elif key == "controller.gamma":
+            c = _with(c, gamma=0.5 * c.force_loop.gamma)
         else:
             g = c.gains  # rho's bound follows K (it is a share of its damping)
             c = _with(c, gains=Gains(**{**g.__dict__, "K": 0.5 * g.K,
@@ -509,6 +546,8 @@ def check_built(
     pts = _points(ctrl_new, plant, duration, sub, h, integ, inner=False)
     if key == "estimator.gain":
         first, now = _current_gain(ctrl.estimator), _current_gain(ctrl_new.estimator)
+    elif key == "controller.gamma":
+        first, now = ctrl.force_loop.gamma, ctrl_new.force_loop.gamma
     else:  # the scale of K (kappa when K = kappa M)
         first = float(ctrl.last_hints.loop_rate)
         now = first * float(ctrl_new.gains.K[0, 0] / ctrl.gains.K[0, 0])
@@ -521,6 +560,46 @@ def check_built(
     )
     built["controller"] = ctrl_new
     return report
+
+
+#: ``omega_c T`` (rad per control period) above which an unstable inner law is
+#: blamed on the contact: its oscillation on the arm is too fast for the sampling.
+CONTACT_OMEGA_T_MAX = 1.0
+
+
+def _contact_too_stiff(ctrl: Controller, plant: Plant, t: float) -> str | None:
+    """Why the contact, not an inner gain, makes the sampled loop unstable, or ``None``.
+
+    The contact's tangent stiffness ``k`` at the operating penetration, on the
+    arm's inertia ``Lambda_c`` along the normal, oscillates at
+    ``omega_c = sqrt(k / Lambda_c)``; the zero-order-hold law cannot damp it
+    when ``omega_c T`` approaches 1 (whatever ``K``).
+    """
+    k_s = int(round(t / ctrl.dt))
+    q, v = ctrl.traj.q[k_s], ctrl.traj.v[k_s]
+    _, delta, delta_dot, _ = plant.contact_force(q, v)
+    if not delta > 0:
+        return None
+    try:
+        k = float(plant.contact.stiffness(delta))
+    except Exception:  # a plug-in law without a stiffness
+        return None
+    lam_c = contact_inertia(ctrl.robot, q, ctrl.task.plane.normal)
+    if not (k > 0 and math.isfinite(lam_c) and lam_c > 0):
+        return None
+    T = ctrl.dt
+    w = math.sqrt(k / lam_c)
+    if w * T < CONTACT_OMEGA_T_MAX:
+        return None
+    k_ok = lam_c * (0.5 * CONTACT_OMEGA_T_MAX / T) ** 2
+    rate_ok = 2.0 * w / CONTACT_OMEGA_T_MAX
+    return (
+        f"the contact is too stiff for the control rate: its stiffness {k:.3g} N/m on the "
+        f"arm's {lam_c:.3g} kg along the normal oscillates at {w:.3g} rad/s, "
+        f"{w * T:.3g} rad per control period (no inner gain damps that): lower "
+        f"environment.stiffness (below about {k_ok:.3g} N/m here) or raise "
+        f"simulation.control_rate (above about {rate_ok:.3g} Hz)"
+    )
 
 
 def _amplification(ctrl: Controller) -> float:

@@ -133,12 +133,14 @@ class GainRefused(ConfigurationError):
     """The sampled closed loop is unstable with a gain the scenario sets.
 
     Attributes:
-        gain: The dotted key of the gain to lower (``"estimator.gain"``, ...).
+        gain: The dotted key of the gain to lower (``"estimator.gain"``, ...), or
+            of the setting at fault (``"environment.stiffness"``: a contact too stiff
+            for the control rate, ``what = "setting"``).
     """
 
-    def __init__(self, gain: str, message: str):
+    def __init__(self, gain: str, message: str, what: str = "gain"):
         self.gain = gain
-        super().__init__(f"gain {gain} refused: {message}")
+        super().__init__(f"{what} {gain} refused: {message}")
 
 
 class SimulationDiverged(TTCAFError):

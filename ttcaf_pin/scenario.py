@@ -1189,14 +1189,15 @@ class Scenario:
     def user_gains(self) -> set[str]:
         """Dotted keys of the gains this scenario sets (the check refuses, never lowers, them)."""
         out = {"estimator.gain"} if {"gain", "gain_ratio"} & set(self.estimator) else set()
-        out |= {f"controller.{k}" for k in ("K", "kappa", "k_f") if k in self.controller}
+        out |= {f"controller.{k}" for k in ("K", "kappa", "k_f", "gamma") if k in self.controller}
         return out
 
-    def check_built(self, built: dict, *, auto_lower: bool = True):
+    def check_built(self, built: dict, *, auto_lower: bool = True, inner: bool = True):
         """The pre-run check of :mod:`ttcaf_pin.check` on objects of :meth:`build`."""
         from .check import check_built
 
-        return check_built(built, self.duration, user_set=self.user_gains(), auto_lower=auto_lower)
+        return check_built(built, self.duration, user_set=self.user_gains(), auto_lower=auto_lower,
+                           inner=inner)  # fmt: skip
 
     def preflight(self, b: dict, on_note=None) -> list[str]:
         """Checks of built objects (:meth:`build`) before the first sample: the
@@ -1244,7 +1245,7 @@ class Scenario:
             for w in warns:
                 on_warning(w)
         check = check and self.simulation.get("check", True)
-        report = self.check_built(b) if check else None
+        report = self.check_built(b, inner=False) if check else None
         if report is not None:
             if on_warning is not None:
                 for w in report.warnings:
