@@ -1,25 +1,35 @@
 """Contact cases generated from each arm's own kinematics (the generality grid of issue 12).
 
-For an arm, its reference posture puts the contact frame at ``p0``; three planes
-through ``p0`` are generated from the horizontal direction ``u`` from the base
-(first joint) to ``p0``:
+For an arm, its reference posture, kept a tenth of each joint's range inside
+its limits (the SO-100's sits on two of them; revolute angles first wrapped by
+2 pi into the limits), puts the contact frame at ``p0``; three planes through
+``p0`` are generated from the horizontal direction ``u`` from the base (first
+joint) to ``p0``:
 
 * ``wall``: outward normal ``-u`` (facing the robot), path vertical;
 * ``table``: normal ``+z``, path horizontal, across ``u``;
 * ``tilted``: normal ``(-u + z) / sqrt(2)`` (45 degrees), path up the slope.
 
-A path direction the arm cannot move along (the planar arm across its plane)
-is replaced by the plane's other tangent, and the opposite sense (or the other
-tangent) is taken when it keeps at least twice the distance to a singularity
-(the Kinova's wrist aligns going up its wall). The path length is a fifth of the
-horizontal reach ``|p0 - base|`` (capped at 0.2 m); the desired force is
-``f_max (0.7 + 0.3 sin(pi t))`` with ``f_max`` a tenth of what the weakest joint
-can push along the normal at ``p0`` (capped at 10 N); each contact law is sized
-from ``f_max`` (5 mm of penetration at ``f_max``) and from the arm's effective
-mass along the normal (the Kelvin-Voigt damping is 0.3 of critical). The cases
-are deterministic: nothing is random. Where the model's reference posture is
-outside its own joint limits (the Kinova's), its revolute angles are wrapped by
-2 pi into the limits and the run starts there (``robot.q0``).
+Every run holds the default tool orientation (``orientation = "normal"``: the
+arm's tool axis along the normal), so the plane must be in reach *with that
+orientation*: the path is checked as a run finds it (the start configuration
+from the same IK seeds, then IK along the path, inside the joint limits with a
+2 % margin). Where the arm cannot follow it through ``p0`` the plane is moved
+towards the base by 10, 20, 30 or 40 % of the horizontal reach, the first that
+is in reach (the Kinova cannot point its tool down at its ``p0``, 0.74 m out:
+its table is moved 30 %); ``ValueError`` when none is. A path direction the
+arm cannot move along (the planar arm across its plane) is replaced by the
+plane's other tangent, and the opposite sense (or the other tangent) is taken
+when it keeps at least twice the distance to a singularity (the Kinova's wrist
+aligns going up its wall). The path length is a fifth of the horizontal reach
+``|p0 - base|`` (capped at 0.2 m), centred on the plane point; the desired
+force is ``f_max (0.7 + 0.3 sin(pi t))`` with ``f_max`` a tenth of what the
+weakest joint can push along the normal in the middle of the path (capped at
+10 N); each contact law is sized from ``f_max`` (5 mm of penetration at
+``f_max``) and from the arm's effective mass along the normal (the
+Kelvin-Voigt damping is 0.3 of critical). The cases are deterministic:
+nothing is random. Where the posture was moved, it seeds the inverse
+kinematics (``robot.seed``).
 
 Shared by ``tests/test_generality.py`` and ``benchmarks/generality_table.py``.
 """
