@@ -7,7 +7,13 @@ README shows) to ``--out``, and with ``--readme`` replaces the table between the
 ``<!-- generality:begin -->`` / ``<!-- generality:end -->`` markers of README.md.
 
     python benchmarks/generality_table.py [--arms ur5,panda] [--representative]
-                                          [--workers 1] [--readme]
+                                          [--workers 1] [--readme] [--merge FILE ...]
+
+``--merge`` takes the rows of earlier runs (a ``generality.json``, or the lines
+this script prints) as done: those cells are not run again and the table shows
+them, so one arm can be re-run (``--arms``) or a long grid resumed. ``ur3``
+loads the UR5's model (example-robot-data 5.0 reads ``ur5_robot.urdf`` for it):
+its cells are not run twice, the ``ur5`` rows show them (``--no-alias`` runs both).
 
 The whole grid is 162 runs (about 15 s each on one idle core).
 """
@@ -27,6 +33,16 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tests"))
 
 import generality as G  # noqa: E402
+
+#: Arms whose model is another listed arm's: their cells are that arm's.
+ALIASES = {"ur3": "ur5"}
+
+
+def _read_rows(path) -> list:
+    text = Path(path).read_text()
+    if text.lstrip().startswith("["):
+        return json.loads(text)
+    return [json.loads(line) for line in text.splitlines() if line.startswith("{")]
 
 
 def _one(cell):
@@ -76,11 +92,12 @@ def table(rows) -> str:
                     cells.append(f"{r['peak']:.2f} %")
             out.append(f"| {arm} | {plane} | " + " | ".join(cells) + " |")
     out.append("")
+    own = [r for r in rows if "alias_of" not in r]  # an alias's cells are counted once
     for e in G.ESTIMATORS:
         vals = [
-            r["peak"] for r in rows if r["cell"][3] == e and "peak" in r and r["diverged"] is None
+            r["peak"] for r in own if r["cell"][3] == e and "peak" in r and r["diverged"] is None
         ]
-        bad = [r for r in rows if r["cell"][3] == e and r.get("diverged") is not None]
+        bad = [r for r in own if r["cell"][3] == e and r.get("diverged") is not None]
         if vals:
             out.append(
                 f"- {e}: {len(vals)} runs, median peak force error "
@@ -90,6 +107,13 @@ def table(rows) -> str:
     skipped = sorted({r["cell"][0] + ": " + r["skipped"] for r in rows if "skipped" in r})
     for s in skipped:
         out.append(f"- skipped {s}")
+    errors = [r for r in own if "error" in r]
+    for r in errors:
+        out.append(f"- error {'/'.join(r['cell'])}: {r['error']}")
+    for a in sorted({r["cell"][0] for r in rows if "alias_of" in r}):
+        b = next(r["alias_of"] for r in rows if r["cell"][0] == a and "alias_of" in r)
+        out.append(f"- {a}: the same model as {b} (example-robot-data loads it for {a}): "
+                   f"its rows are {b}'s runs, counted once")  # fmt: skip
     return "\n".join(out) + "\n"
 
 
@@ -104,15 +128,31 @@ def main(argv=None) -> int:
         action="store_true",
         help="only the default suite's cells (two per arm) instead of the whole grid",
     )
+    p.add_argument("--merge", nargs="*", default=[], help="rows of earlier runs to reuse")
+    p.add_argument("--no-alias", action="store_true", help="run ur3 too (the UR5's model)")
+    p.add_argument("--no-run", action="store_true", help="only tabulate the merged rows")
     args = p.parse_args(argv)
     arms = args.arms.split(",")
     cells = list(G.representative(arms) if args.representative else G.grid(arms))
-    rows = []
+    done = {}
+    for f in args.merge:
+        for r in _read_rows(f):
+            done[tuple(r["cell"])] = {**r, "cell": list(r["cell"])}
+    alias = {} if args.no_alias else {a: b for a, b in ALIASES.items() if b in arms}
+    todo = [] if args.no_run else [c for c in cells if c not in done and c[0] not in alias]
+    rows = [done[c] for c in cells if c in done and c[0] not in alias]
     with ProcessPoolExecutor(max_workers=args.workers) as ex:
-        for r in ex.map(_one, cells):
+        for r in ex.map(_one, todo):
             rows.append(r)
             peak = r.get("peak", math.nan)
             print(json.dumps({**r, "peak": peak}), flush=True)
+    by = {tuple(r["cell"]): r for r in rows}
+    rows = [by[c] for c in cells if c in by]
+    for a, b in alias.items():  # shown, not counted twice
+        for c in cells:
+            if c[0] == a and (b, *c[1:]) in by:
+                rows.append({**by[(b, *c[1:])], "cell": [a, *c[1:]], "alias_of": b})
+    rows.sort(key=lambda r: cells.index(tuple(r["cell"])))
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     (out / "generality.json").write_text(json.dumps(rows, indent=1) + "\n")
