@@ -110,3 +110,31 @@ def test_generated_cases_median():
         if len(vals) < 3:
             pytest.skip("the generated cases did not run in this session")
         assert statistics.median(vals) <= PEAK_MEDIAN, (est, sorted(vals))
+
+
+@pytest.mark.slow
+def test_a_tool_rotation_out_of_reach_is_named():
+    """The Kinova cannot point its tool straight down at its reference point, 0.74 m
+    out (no IK seed reaches that pose, not even ignoring the joint limits): a run
+    there is refused naming ``task.orientation``, no silent fallback to another
+    rotation (the generator moves that table towards the base, ``G.SHIFTS``)."""
+    from ttcaf_pin.exceptions import ScenarioError
+    from ttcaf_pin.robot import load_robot
+
+    p0 = [float(x) for x in G.arm_geometry(load_robot("kinova"))["p0"]]
+    d = {
+        "duration": 0.01,
+        "robot": {"model": "kinova"},
+        "surface": {"point": p0, "normal": [0.0, 0.0, 1.0]},
+        "environment": {"model": "spring", "stiffness": 2000.0},
+        "task": {
+            "start": p0,
+            "end": [p0[0], p0[1] + 0.1, p0[2]],
+            "period": 10.0,
+            "force": {"offset": 5.0},
+        },
+    }
+    with pytest.raises(ScenarioError) as info:
+        Scenario.from_dict(d).build()
+    assert info.value.key == "task.orientation"
+    assert "in reach, but not with that tool rotation" in str(info.value)
