@@ -67,14 +67,15 @@ def _one(cell):
     }
 
 
-def table(rows) -> str:
-    """Markdown: one row per (arm, plane), one column per (contact, estimator)."""
+def table(rows, expected=()) -> str:
+    """Markdown: one row per (arm, plane), one column per (contact, estimator);
+    the cells of ``expected`` without a row are listed as not run."""
     cols = [(c, e) for c in G.CONTACTS for e in G.ESTIMATORS]
     short = {"spring": "spring", "kelvin-voigt": "KV", "hunt-crossley": "HC"}
     by = {tuple(r["cell"]): r for r in rows}
     head = "| arm | plane | " + " | ".join(f"{short[c]} {e}" for c, e in cols) + " |"
     out = [head, "|" + "---|" * (2 + len(cols))]
-    arms = list(dict.fromkeys(r["cell"][0] for r in rows))
+    arms = list(dict.fromkeys([c[0] for c in expected] + [r["cell"][0] for r in rows]))
     for arm in arms:
         for plane in G.PLANES:
             cells = []
@@ -92,6 +93,11 @@ def table(rows) -> str:
                     cells.append(f"{r['peak']:.2f} %")
             out.append(f"| {arm} | {plane} | " + " | ".join(cells) + " |")
     out.append("")
+    have = {tuple(r["cell"]) for r in rows}
+    missing: dict = {}
+    for c in expected:
+        if tuple(c) not in have:
+            missing[c[0]] = missing.get(c[0], 0) + 1
     own = [r for r in rows if "alias_of" not in r]  # an alias's cells are counted once
     for e in G.ESTIMATORS:
         vals = [
@@ -107,6 +113,8 @@ def table(rows) -> str:
     skipped = sorted({r["cell"][0] + ": " + r["skipped"] for r in rows if "skipped" in r})
     for s in skipped:
         out.append(f"- skipped {s}")
+    for arm, k in missing.items():
+        out.append(f"- not run: {arm}, {k} cells (blank)")
     errors = [r for r in own if "error" in r]
     for r in errors:
         out.append(f"- error {'/'.join(r['cell'])}: {r['error']}")
@@ -156,7 +164,7 @@ def main(argv=None) -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     (out / "generality.json").write_text(json.dumps(rows, indent=1) + "\n")
-    md = table(rows)
+    md = table(rows, expected=cells)
     (out / "generality.md").write_text(md)
     print(md)
     if args.readme:
