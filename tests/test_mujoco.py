@@ -310,7 +310,7 @@ def test_ur5_table_in_both_engines(row):
     that only the projection of ``c_hat`` bounds)."""
     sc = Scenario.from_toml(ROOT / "examples" / "ur5_table.toml").replace(**_PAPER_ROWS[row])
     a, b = _both_engines(sc, f"ur5 {row}")
-    assert abs(a - b) <= 1.0  # measured: 0.80/0.85, 0.62/0.58, 0.30/MEASURE %
+    assert abs(a - b) <= 1.0  # measured: 0.33/0.33, 0.10/0.10, 0.30/0.30 %
 
 
 def test_own_plant_refuses_an_unknown_integrator(arm):
