@@ -303,7 +303,9 @@ class Controller:
         if estimator is None or isinstance(estimator, str):
             estimator = make_estimator(estimator or self.default_estimator)
         self.estimator = estimator
-        if gains is None:
+        if gains is None and identifier is not None:  # its stiff-contact law sizes its gains
+            gains = Gains.default_for(robot, trajectory.q[0], dt=trajectory.dt)
+        elif gains is None:
             k_b = task.belief.stiffness(task.belief.penetration_for(task.force.max))
             gains = Gains.default_for(robot, trajectory.q[0], dt=trajectory.dt, stiffness=k_b,
                                       normal=task.plane.normal)  # fmt: skip

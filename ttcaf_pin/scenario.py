@@ -1175,8 +1175,10 @@ class Scenario:
             if k in c:
                 over[k] = c[k]
         scale = {k: c[k] for k in ("kappa", "lam") if k in c}
-        if task is not None and "lam" not in c and "Lambda" not in c:
-            # lam follows the believed contact stiffness (Gains.default_for)
+        identified = self.identification_settings().get("model", "none") != "none"
+        if task is not None and "lam" not in c and "Lambda" not in c and not identified:
+            # lam follows the believed contact stiffness (Gains.default_for); an
+            # identified stiff-contact law sizes its own gains on the inner law
             b = task.belief
             scale.update(stiffness=b.stiffness(b.penetration_for(task.force.max)),
                          normal=task.plane.normal)  # fmt: skip
