@@ -101,7 +101,9 @@ def table(rows, expected=()) -> str:
     own = [r for r in rows if "alias_of" not in r]  # an alias's cells are counted once
     for e in G.ESTIMATORS:
         vals = [
-            r["peak"] for r in own if r["cell"][3] == e and "peak" in r and r["diverged"] is None
+            r["peak"]
+            for r in own
+            if r["cell"][3] == e and "error" not in r and r.get("diverged") is None
         ]
         bad = [r for r in own if r["cell"][3] == e and r.get("diverged") is not None]
         if vals:

@@ -15,9 +15,11 @@ arm's tool axis along the normal), so the plane must be in reach *with that
 orientation*: the path is checked as a run finds it (the start configuration
 from the same IK seeds, then IK along the path, inside the joint limits with a
 2 % margin). Where the arm cannot follow it through ``p0`` the plane is moved
-towards the base by 10, 20, 30 or 40 % of the horizontal reach, the first that
-is in reach (the Kinova cannot point its tool down at its ``p0``, 0.74 m out:
-its table is moved 30 %); ``ValueError`` when none is. A path direction the
+towards the base by 10, 20, 30 or 40 % of the horizontal reach, then away from
+it by 10, 20 or 30 %, the first that is in reach (the Kinova cannot point its
+tool down at its ``p0``, 0.74 m out: its table is moved 30 % in; the Panda
+cannot point its hand out horizontally at its ``p0``, 0.31 m out, nor nearer:
+its wall is moved out); ``ValueError`` when none is. A path direction the
 arm cannot move along (the planar arm across its plane) is replaced by the
 plane's other tangent, and the opposite sense (or the other tangent) is taken
 when it keeps at least twice the distance to a singularity (the Kinova's wrist
@@ -55,9 +57,10 @@ def _unit(x):
 
 #: Share of each joint's range the reference posture keeps from its limits.
 LIMIT_MARGIN = 0.1
-#: Shifts of the plane towards the base (share of the horizontal reach) tried in turn
-#: when the arm cannot follow the path through ``p0`` with the tool along the normal.
-SHIFTS = (0.0, 0.1, 0.2, 0.3, 0.4)
+#: Shifts of the plane towards the base (share of the horizontal reach; negative: away
+#: from it) tried in turn when the arm cannot follow the path through ``p0`` with the
+#: tool along the normal.
+SHIFTS = (0.0, 0.1, 0.2, 0.3, 0.4, -0.1, -0.2, -0.3)
 
 
 def posture_in_limits(robot):
@@ -158,7 +161,7 @@ def plane_in_reach(robot, arm: str, plane: str) -> dict:
     """The plane point, normal, path and the configuration at the path's middle.
 
     Through ``p0`` when the arm can follow the path there with its tool along the
-    normal; else the plane is moved towards the base by the first of :data:`SHIFTS`
+    normal; else the plane is moved along ``u`` by the first of :data:`SHIFTS`
     (a share of the horizontal reach) where it can (the Kinova cannot point down
     at ``p0``, 0.74 m out). Raises ``ValueError`` when no shift is in reach.
     """
