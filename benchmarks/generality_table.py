@@ -103,7 +103,7 @@ def table(rows, expected=()) -> str:
         vals = [
             r["peak"]
             for r in own
-            if r["cell"][3] == e and "error" not in r and r.get("diverged") is None
+            if r["cell"][3] == e and "peak" in r and "error" not in r and not r.get("diverged")
         ]
         bad = [r for r in own if r["cell"][3] == e and r.get("diverged") is not None]
         if vals:
