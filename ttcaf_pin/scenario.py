@@ -1130,7 +1130,7 @@ class Scenario:
         uncalibrated run differ by the model only.
         """
         c = self.controller
-        gains = self._gains(robot, q0)
+        gains = self._gains(robot, q0, task)
         est_params = {k: v for k, v in self.estimator.items() if k != "type"}
         ctype = c.get("type", "ttcaf")
         cls = CONTROLLERS[ctype]
@@ -1191,6 +1191,8 @@ class Scenario:
                 robot, task.path.position(0.0), orientation, task.plane.normal, seed
             )
         except UnreachablePath as exc:
+            if "not with that tool rotation" in str(exc):  # the orientation is the cause
+                key = "task.orientation"
             raise self._err(f"initial configuration: {exc}", key, exc) from None
         except ConfigurationError as exc:  # a bad rotation, or seed / q0 of the wrong length
             bad_rotation = str(exc).startswith("orientation") or "unknown orientation" in str(exc)
@@ -1221,7 +1223,7 @@ class Scenario:
             raise self._err(str(exc), "task.approach", exc) from None
         return ref, (ref.q_start if "q0" not in self.robot else q0)
 
-    def _gains(self, robot, q0) -> Gains:
+    def _gains(self, robot, q0, task=None) -> Gains:
         c = self.controller
         over = {}
         for k in ("K", "Lambda", "K_delta"):
@@ -1231,6 +1233,13 @@ class Scenario:
             if k in c:
                 over[k] = c[k]
         scale = {k: c[k] for k in ("kappa", "lam") if k in c}
+        identified = self.identification_settings().get("model", "none") != "none"
+        if task is not None and "lam" not in c and "Lambda" not in c and not identified:
+            # lam follows the believed contact stiffness (Gains.default_for); an
+            # identified stiff-contact law sizes its own gains on the inner law
+            b = task.belief
+            scale.update(stiffness=b.stiffness(b.penetration_for(task.force.max)),
+                         normal=task.plane.normal)  # fmt: skip
         try:
             dt = 1.0 / self.simulation.get("control_rate", 1000.0)
             return Gains.default_for(robot, q0, dt=dt, **scale, **over)
@@ -1240,14 +1249,15 @@ class Scenario:
     def user_gains(self) -> set[str]:
         """Dotted keys of the gains this scenario sets (the check refuses, never lowers, them)."""
         out = {"estimator.gain"} if {"gain", "gain_ratio"} & set(self.estimator) else set()
-        out |= {f"controller.{k}" for k in ("K", "kappa", "k_f") if k in self.controller}
+        out |= {f"controller.{k}" for k in ("K", "kappa", "k_f", "gamma") if k in self.controller}
         return out
 
-    def check_built(self, built: dict, *, auto_lower: bool = True):
+    def check_built(self, built: dict, *, auto_lower: bool = True, inner: bool = True):
         """The pre-run check of :mod:`ttcaf_pin.check` on objects of :meth:`build`."""
         from .check import check_built
 
-        return check_built(built, self.duration, user_set=self.user_gains(), auto_lower=auto_lower)
+        return check_built(built, self.duration, user_set=self.user_gains(), auto_lower=auto_lower,
+                           inner=inner)  # fmt: skip
 
     def preflight(self, b: dict, on_note=None) -> list[str]:
         """Checks of built objects (:meth:`build`) before the first sample: the
@@ -1300,7 +1310,7 @@ class Scenario:
             check = False
             warns = [*warns, f"check: skipped for controller {b['controller'].name!r} (the "
                      "stability check covers the built-in laws only)"]  # fmt: skip
-        report = self.check_built(b) if check else None
+        report = self.check_built(b, inner=False) if check else None
         if report is not None:
             if on_warning is not None:
                 for w in report.warnings:
