@@ -402,8 +402,10 @@ def test_geometry_warnings_before_the_run_and_in_metrics(tmp_path, case, capsys)
     line = first_line(err)
     assert line.startswith(start), line
     if case == "too-stiff" and code == 2:
-        # the sampled-loop check then refuses the run; the warning came first
-        assert err.strip().splitlines()[-1].startswith("error: gain "), err
+        # the sampled-loop check then refuses the run, naming the stiffness (no gain
+        # can hold it at this rate); the warning came first
+        last = err.strip().splitlines()[-1]
+        assert last.startswith("error: setting environment.stiffness refused"), err
         return
     assert code == 0, err
     warnings = json.loads((out / "metrics.json").read_text())["warnings"]

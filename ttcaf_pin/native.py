@@ -16,7 +16,9 @@ loop (``metrics.json`` records ``backend`` and ``backend_reason``);
 not cover runs on the Python path: user plug-in controllers, estimators or
 contact models (any subclass), online identification, an approach phase, the
 controller's joint friction model (the plant's is covered), the
-``momentum-corrected`` estimator, the MuJoCo engine, a custom force profile.
+``momentum-corrected`` estimator, the MuJoCo engine, a custom force profile, a
+streaming joint reference, a controller wrapped in a
+:class:`~ttcaf_pin.watchdog.Watchdog`.
 
 The extension is optional: an install without a C++ compiler, or the environment
 variable ``TTCAF_PIN_NATIVE=0``, gives the Python path, and the first run that
