@@ -124,3 +124,17 @@ def test_paper_toml_is_the_spec_preset():
     spec["controller"].update(K=[100.0, 80.0], Lambda=[1.0, 1.0], rho_max=1.0)
     spec["estimator"]["gain_ratio"] = 1000.0 / 86.9  # 1000 N/m on the 86.9 N/m beam
     assert tomllib.loads(PAPER_TOML) == spec
+
+
+def test_compare_row_keeps_the_scenarios_estimator_settings():
+    """``compare``'s ``ttcaf-fb`` row uses the paper's fuzzy gain (its default estimator is
+    the scenario's), the same run as ``paper --controller ttcaf-fb``; a sensor row gets
+    its own estimator's defaults."""
+    from ttcaf_pin.compare import run_rows
+
+    sc = paper_scenario().replace(duration=0.3, window=[0.1, 0.3])
+    rows = run_rows(sc, rows=("ttcaf-fb", "ttc"))
+    fb = sc.replace(**{"controller.type": "ttcaf-fb"}).run()
+    assert rows["ttcaf-fb"].metrics["estimator_params"] == fb.metrics["estimator_params"]
+    assert rows["ttcaf-fb"].metrics["force_error_peak_pct"] == fb.metrics["force_error_peak_pct"]
+    assert rows["ttc"].metrics["estimator"] == "sensor"

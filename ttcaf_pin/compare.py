@@ -16,6 +16,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+from .controllers import default_estimator_of
 from .exceptions import SimulationDiverged, TTCAFError
 from .scenario import Scenario, load_scenario
 
@@ -116,19 +117,22 @@ def run_rows(
 ) -> dict:
     """Run ``scenario`` once per controller in ``rows``; returns ``{name: Result}``.
 
-    Rows other than the scenario's own controller use their default estimator.
+    Rows other than the scenario's own controller use their default estimator,
+    with the scenario's settings when it is the scenario's estimator (the paper's
+    fuzzy gain for ``ttcaf-fb``), as a sweep does.
     With ``keep_going``, a row that diverges or fails maps to its
     :class:`~ttcaf_pin.exceptions.TTCAFError` and the other rows still run.
     ``on_warning(row, message)`` receives each row's pre-run warnings.
     """
     own = scenario.controller.get("type", "ttcaf")
+    own_est = scenario.estimator.get("type") or default_estimator_of(own)
     results = {}
     for name in rows:
         over = identified_row(scenario, name)
         if over is None:
             over = {"controller.type": name}
-            if name != own:
-                over["estimator"] = {}
+            if name != own and default_estimator_of(name) != own_est:
+                over["estimator"] = {}  # another estimator: its own defaults, as in a sweep
             if scenario.identification is not None or scenario.belief:
                 over["identification"] = {"model": "none"}  # the paper's rows stay the paper's
         warn = None if on_warning is None else (lambda msg, _n=name: on_warning(_n, msg))

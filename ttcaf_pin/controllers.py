@@ -68,6 +68,7 @@ __all__ = [
     "register_controller",
     "make_controller",
     "available_controllers",
+    "default_estimator_of",
 ]
 
 
@@ -1218,6 +1219,13 @@ class TTCAFFeedback(Controller):
     # error), so the loop on it must be slower than the estimator: on the
     # paper preset k_f = 20 gives 15 % peak error, k_f = 2 gives 0.8 %.
     default_k_f = 2.0
+
+
+def default_estimator_of(controller: str) -> str | None:
+    """The registry name of a registered controller's default estimator (``None``:
+    no controller of that name)."""
+    cls = CONTROLLERS.get(controller)
+    return None if cls is None else cls.default_estimator
 
 
 def available_controllers() -> list[str]:

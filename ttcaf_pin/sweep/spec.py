@@ -11,6 +11,7 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from ..controllers import default_estimator_of
 from ..exceptions import ScenarioError
 
 __all__ = [
@@ -111,14 +112,6 @@ def _axis_values(key: str, spec, file) -> list:
     if not vals:
         fail(f"{kind} {args!r} gives no values")
     return vals
-
-
-def _default_estimator(controller: str) -> str | None:
-    """The registry name of ``controller``'s default estimator (None: unknown controller)."""
-    from ..controllers import CONTROLLERS
-
-    cls = CONTROLLERS.get(controller)
-    return None if cls is None else cls.default_estimator
 
 
 @dataclass
@@ -248,7 +241,7 @@ class SweepSpec:
         base_ctrl = base.get("controller", {}).get("type", "ttcaf")
         swept = set(self.axes) | set(self.set)
         est_given = any(k == "estimator" or k.startswith("estimator.") for k in swept)
-        base_est = base.get("estimator", {}).get("type") or _default_estimator(base_ctrl)
+        base_est = base.get("estimator", {}).get("type") or default_estimator_of(base_ctrl)
         seed_given = base_seed or "simulation.seed" in swept
         out = []
         for point in self.points():
@@ -260,7 +253,7 @@ class SweepSpec:
                 raise self._fail(exc, "not a scenario key") from None
             ctrl = d.get("controller")
             ctrl = ctrl.get("type", "ttcaf") if isinstance(ctrl, dict) else base_ctrl
-            if ctrl != base_ctrl and not est_given and _default_estimator(ctrl) != base_est:
+            if ctrl != base_ctrl and not est_given and default_estimator_of(ctrl) != base_est:
                 d["estimator"] = {}  # another estimator: its own defaults, not the base's
             try:
                 sc = Scenario.from_dict(d, file=None)
