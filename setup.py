@@ -1,4 +1,4 @@
-"""Build of the optional compiled hot path ``ttcaf_pin._native`` (issue 16).
+"""Build of the optional compiled hot path ``_ttcaf_pin_native`` (issue 16).
 
 Everything else about the package is declared in ``pyproject.toml``. The extension
 is compiled against the Pinocchio of the ``pin`` wheel (its cmeel prefix: headers and
@@ -27,7 +27,7 @@ def _cmeel_prefix() -> Path | None:
 
 def _extensions() -> list[Extension]:
     if os.environ.get("TTCAF_PIN_BUILD_NATIVE", "1") == "0":
-        print("warning: TTCAF_PIN_BUILD_NATIVE=0: ttcaf_pin._native not built", file=sys.stderr)
+        print("warning: TTCAF_PIN_BUILD_NATIVE=0: _ttcaf_pin_native not built", file=sys.stderr)
         return []
     prefix = _cmeel_prefix()
     try:
@@ -36,7 +36,7 @@ def _extensions() -> list[Extension]:
         pybind11 = None
     if prefix is None or pybind11 is None:
         print(
-            "warning: ttcaf_pin._native not built (no pin cmeel prefix or pybind11 at build "
+            "warning: _ttcaf_pin_native not built (no pin cmeel prefix or pybind11 at build "
             "time); the package runs on its Python path",
             file=sys.stderr,
         )
@@ -46,7 +46,10 @@ def _extensions() -> list[Extension]:
     py = f"{sys.version_info.major}{sys.version_info.minor}"
     return [
         Extension(
-            "ttcaf_pin._native",
+            # a top-level module, not inside ttcaf_pin/: run from a source checkout
+            # (python -m pytest puts it first on sys.path), the installed extension
+            # is still found
+            "_ttcaf_pin_native",
             ["src/native.cpp"],
             include_dirs=[pybind11.get_include(), str(inc), str(inc / "eigen3")],
             library_dirs=[str(lib)],
@@ -60,9 +63,9 @@ def _extensions() -> list[Extension]:
                 ("EIGEN_MPL2_ONLY", None),
             ],
             extra_compile_args=["-std=c++17", "-O2", "-fvisibility=hidden", "-g0"],
-            # installed: site-packages/ttcaf_pin/_native*.so next to site-packages/cmeel.prefix
+            # installed: site-packages/_ttcaf_pin_native*.so next to site-packages/cmeel.prefix
             # (an in-place build finds them too: ttcaf_pin.native imports pinocchio first)
-            extra_link_args=["-Wl,-rpath,$ORIGIN/../cmeel.prefix/lib"],
+            extra_link_args=["-Wl,-rpath,$ORIGIN/cmeel.prefix/lib"],
             language="c++",
             optional=True,
         )

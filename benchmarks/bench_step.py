@@ -104,7 +104,7 @@ def bench_arm(name: str, repeat: int, substeps: bool = False) -> dict:
 
     fns = {"bare": bare, "controller": controller, "closed_loop": closed_loop}
     if native.available():
-        from ttcaf_pin import _native
+        import _ttcaf_pin_native as _native
 
         loop = native.NativeLoop(ctrl, plant, 200)
         sim = loop._sim  # the extension's object: batches without a Python call per step

@@ -762,7 +762,7 @@ struct Sim {
 
 }  // namespace
 
-PYBIND11_MODULE(_native, m) {
+PYBIND11_MODULE(_ttcaf_pin_native, m) {
   m.doc() = "ttcaf-pin compiled hot path (see ttcaf_pin.native)";
   m.attr("PINOCCHIO_VERSION") = PINOCCHIO_VERSION;
   py::class_<Sim>(m, "Sim")

@@ -1,4 +1,4 @@
-"""The compiled hot path (``ttcaf_pin._native``): the closed loop of ``simulate`` in C++.
+"""The compiled hot path (extension ``_ttcaf_pin_native``): ``simulate``'s closed loop in C++.
 
 The extension executes, per control sample, exactly what the Python reference does
 (:class:`~ttcaf_pin.controllers.Controller.step` for the built-in laws and
@@ -85,14 +85,14 @@ def _load():
     import pinocchio  # loads libpinocchio_default and boost.python before the extension
 
     try:
-        from . import _native  # type: ignore[attr-defined]
+        import _ttcaf_pin_native as _native  # type: ignore[import-not-found]
     except ImportError as exc:
-        _state["reason"] = f"ttcaf_pin._native is not installed or does not load: {exc}"
+        _state["reason"] = f"_ttcaf_pin_native is not installed or does not load: {exc}"
         return None
     built = str(getattr(_native, "PINOCCHIO_VERSION", ""))
     if built != pinocchio.__version__:
         _state["reason"] = (
-            f"ttcaf_pin._native was built against Pinocchio {built}, "
+            f"_ttcaf_pin_native was built against Pinocchio {built}, "
             f"this process has {pinocchio.__version__}"
         )
         return None
