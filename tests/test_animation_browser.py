@@ -85,13 +85,28 @@ def _run(chromium: str, tmp: Path, url: str, *action: str, budget_ms: int = 4000
         "--host-resolver-rules=MAP * ~NOTFOUND",
         "--hide-scrollbars",
         "--force-device-scale-factor=1",
-        f"--user-data-dir={tmp / 'profile'}",
+        "--user-data-dir=PROFILE",
         f"--window-size={WINDOW[0]},{WINDOW[1]}",
         f"--virtual-time-budget={budget_ms}",
         *action,
         url,
     ]
-    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=90)
+    # A headless Chromium started while the other xdist worker loads both cores can
+    # stall before it renders (seen once in a full-suite run): one retry, with a
+    # fresh profile (a killed browser leaves its profile locked) and more time.
+    for attempt in (1, 2):
+        profile = f"--user-data-dir={tmp / f'profile{attempt}'}"
+        try:
+            proc = subprocess.run(
+                [profile if a == "--user-data-dir=PROFILE" else a for a in cmd],
+                capture_output=True,
+                text=True,
+                timeout=90 * attempt,
+            )
+            break
+        except subprocess.TimeoutExpired:
+            if attempt == 2:
+                raise
     assert proc.returncode == 0, proc.stderr[-2000:]
     return proc.stdout
 
