@@ -93,6 +93,19 @@ struct Contact {
   }
 };
 
+// The contact frame's position, linear Jacobian (3 x nv) and velocity from the joint
+// Jacobians and placements already on `data` (the plant's and the controller's pass).
+inline void frame_point(const pin::Model & model, pin::Data & data, pin::FrameIndex fid,
+                        const VectorXd & v, pin::Data::Matrix6x & J6, MatrixXd & J,
+                        Vector3d & p, Vector3d & pdot) {
+  pin::updateFramePlacement(model, data, fid);
+  J6.setZero();
+  pin::getFrameJacobian(model, data, fid, pin::LOCAL_WORLD_ALIGNED, J6);
+  J = J6.topRows<3>();
+  p = data.oMf[fid].translation();
+  pdot.noalias() = J * v;
+}
+
 // -------------------------------------------------------------------- plant
 struct Plant {
   pin::Model model;
@@ -124,12 +137,7 @@ struct Plant {
   }
   void contact_force(const VectorXd & q, const VectorXd & v) {
     pin::computeJointJacobians(model, data, CRef(q));
-    pin::updateFramePlacement(model, data, fid);
-    J6.setZero();
-    pin::getFrameJacobian(model, data, fid, pin::LOCAL_WORLD_ALIGNED, J6);
-    J = J6.topRows<3>();
-    p = data.oMf[fid].translation();
-    pdot.noalias() = J * v;
+    frame_point(model, data, fid, v, J6, J, p, pdot);
     delta = contact.force(p, pdot, f, ddot);
   }
   void acc(const VectorXd & q, const VectorXd & v, const VectorXd & tau, VectorXd & out) {
@@ -426,12 +434,7 @@ struct Sim {
     h.noalias() = data.C * v;
     h += data.g;
     Mdot = data.C + data.C.transpose();
-    pin::updateFramePlacement(model, data, fid);
-    J6.setZero();
-    pin::getFrameJacobian(model, data, fid, pin::LOCAL_WORLD_ALIGNED, J6);
-    J = J6.topRows<3>();
-    p = data.oMf[fid].translation();
-    pdot.noalias() = J * v;
+    frame_point(model, data, fid, v, J6, J, p, pdot);
   }
 
   double fd_value(double t) const {
