@@ -20,6 +20,7 @@
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
 
+#include <Eigen/Cholesky>
 #include <Eigen/SVD>
 #include <cmath>
 #include <limits>
@@ -93,27 +94,46 @@ struct Contact {
   }
 };
 
-// The contact frame's position, linear Jacobian (3 x nv) and velocity from the joint
-// Jacobians and placements already on `data` (the plant's and the controller's pass).
-inline void frame_point(const pin::Model & model, pin::Data & data, pin::FrameIndex fid,
-                        const VectorXd & v, pin::Data::Matrix6x & J6, MatrixXd & J,
-                        Vector3d & p, Vector3d & pdot) {
-  pin::updateFramePlacement(model, data, fid);
-  J6.setZero();
-  pin::getFrameJacobian(model, data, fid, pin::LOCAL_WORLD_ALIGNED, J6);
-  J = J6.topRows<3>();
-  p = data.oMf[fid].translation();
-  pdot.noalias() = J * v;
-}
+// The contact frame's position, linear Jacobian (3 x nv) and velocity, read from the
+// world joint Jacobian columns (at the world origin) and placements already on `data`
+// (the plant's computeJointJacobians, the controller's computeCoriolisMatrix): each
+// supporting column (v_o, w) gives the point's column v_o + w x p, as
+// getFrameJacobian(LOCAL_WORLD_ALIGNED) does; the other columns stay zero.
+struct FramePoint {
+  pin::FrameIndex fid = 0;
+  std::vector<Eigen::Index> cols;  // tangent columns of the joints supporting the frame
+
+  void init(const pin::Model & model, pin::FrameIndex frame) {
+    fid = frame;
+    cols.clear();
+    for (pin::JointIndex j : model.supports[model.frames[fid].parentJoint]) {
+      if (j == 0) continue;
+      const int iv = model.joints[j].idx_v(), nvj = model.joints[j].nv();
+      for (int c = 0; c < nvj; ++c) cols.push_back(iv + c);
+    }
+  }
+  // J must be 3 x nv and zero outside `cols` (as init leaves it)
+  void eval(const pin::Model & model, pin::Data & data, const VectorXd & v, MatrixXd & J,
+            Vector3d & p, Vector3d & pdot) const {
+    pin::updateFramePlacement(model, data, fid);
+    p = data.oMf[fid].translation();
+    pdot.setZero();
+    for (const Eigen::Index c : cols) {
+      const auto col = data.J.col(c);
+      const Vector3d jc = col.head<3>() + col.tail<3>().cross(p);
+      J.col(c) = jc;
+      pdot += jc * v[c];
+    }
+  }
+};
 
 // -------------------------------------------------------------------- plant
 struct Plant {
   pin::Model model;
   pin::Data data;
-  pin::FrameIndex fid = 0;
+  FramePoint point;
   bool plain = true;
   Contact contact;
-  pin::Data::Matrix6x J6;
   MatrixXd J;  // 3 x nv
   Vector3d p = Vector3d::Zero(), pdot = Vector3d::Zero(), f = Vector3d::Zero();
   double delta = 0, ddot = 0;
@@ -124,20 +144,26 @@ struct Plant {
   bool jf = false, jf_coulomb = false;
   VectorXd jf_visc, jf_coul, jf_t;
   double jf_inv_eps = 0.0;
+  // When set, the next acc() is at the state where the controller just evaluated its
+  // model (the same pin.Model, exact measurement): a = M^-1 (tau_eff - h) with the
+  // controller's M and h instead of a fresh aba pass (one RK4 stage in four).
+  const MatrixXd * M_shared = nullptr;
+  const VectorXd * h_shared = nullptr;
+  Eigen::LLT<MatrixXd> llt;
 
   void init(const pin::Model & m, int frame) {
     model = m;
     data = pin::Data(model);
-    fid = frame;
+    point.init(model, frame);
     int nv = model.nv, nq = model.nq;
-    J6 = pin::Data::Matrix6x::Zero(6, nv);
     J = MatrixXd::Zero(3, nv);
     for (VectorXd * x : {&tau2, &a1, &a2, &a3, &a4, &v2, &v3, &v4, &dq}) *x = VectorXd::Zero(nv);
     for (VectorXd * x : {&q2, &q3, &q4, &qn}) *x = VectorXd::Zero(nq);
+    llt = Eigen::LLT<MatrixXd>(nv);
   }
   void contact_force(const VectorXd & q, const VectorXd & v) {
     pin::computeJointJacobians(model, data, CRef(q));
-    frame_point(model, data, fid, v, J6, J, p, pdot);
+    point.eval(model, data, v, J, p, pdot);
     delta = contact.force(p, pdot, f, ddot);
   }
   void acc(const VectorXd & q, const VectorXd & v, const VectorXd & tau, VectorXd & out) {
@@ -160,7 +186,14 @@ struct Plant {
       tau2 = *t - jf_t;
       t = &tau2;
     }
-    out = pin::aba(model, data, CRef(q), CRef(v), CRef(*t));
+    if (M_shared != nullptr) {
+      out = *t - *h_shared;
+      llt.compute(*M_shared);
+      llt.solveInPlace(out);
+      M_shared = nullptr;
+      return;
+    }
+    out = pin::aba(model, data, CRef(q), CRef(v), CRef(*t), pin::Convention::WORLD);
   }
   void integ(const VectorXd & q, const VectorXd & dv, VectorXd & out) {
     if (plain) {
@@ -239,14 +272,16 @@ struct Sim {
   // controller's model and terms
   pin::Model model;
   pin::Data data;
-  pin::FrameIndex fid = 0;
+  FramePoint point;
   bool plain = true;
   int nq = 0, nv = 0;
   MatrixXd M, Mdot, B, K, Lam;
   VectorXd h, lam_d;
   bool lam_diag = false;
-  pin::Data::Matrix6x J6;
   MatrixXd J;
+  // per joint of the controller's model: tangent index, size, subtree size (for M and g)
+  std::vector<int> j_iv, j_nv, j_sub;
+  pin::Motion a_gravity = pin::Motion::Zero();  // -gravity: the bias acceleration of g(q)
   Vector3d p = Vector3d::Zero(), pdot = Vector3d::Zero();
   // reference
   RowMat Q, V, A, P;
@@ -298,11 +333,13 @@ struct Sim {
   // plant
   Plant plant;
   bool has_plant = false;
+  bool share_terms = false;  // the plant simulates the controller's own model and frame
+  bool computed = false;     // compute() already ran at the state of the next step()
 
   void init(py::handle ctrl_model, py::dict c) {
     model = model_from(ctrl_model);
     data = pin::Data(model);
-    fid = get<int>(c, "frame_id");
+    point.init(model, get<int>(c, "frame_id"));
     plain = get<bool>(c, "plain");
     nq = model.nq;
     nv = model.nv;
@@ -310,8 +347,16 @@ struct Sim {
     Mdot = M;
     B = M;
     h = VectorXd::Zero(nv);
-    J6 = pin::Data::Matrix6x::Zero(6, nv);
     J = MatrixXd::Zero(3, nv);
+    j_iv.clear();
+    j_nv.clear();
+    j_sub.clear();
+    for (pin::JointIndex i = 1; i < (pin::JointIndex)model.njoints; ++i) {
+      j_iv.push_back(model.joints[i].idx_v());
+      j_nv.push_back(model.joints[i].nv());
+      j_sub.push_back(data.nvSubtree[i]);
+    }
+    a_gravity = -model.gravity;
     K = get<MatrixXd>(c, "K");
     Lam = get<MatrixXd>(c, "Lambda");
     lam_diag = get<bool>(c, "lambda_diag");
@@ -421,20 +466,30 @@ struct Sim {
       plant.jf_inv_eps = get<double>(c, "jf_inv_eps");
       plant.jf_coulomb = (plant.jf_coul.array() > 0.0).any();
     }
+    share_terms = get<bool>(c, "share_terms");
     has_plant = true;
   }
 
-  // Robot.compute: crba + computeCoriolisMatrix + computeGeneralizedGravity, h = C v + g
+  // Robot.compute's M, h = C v + g, Mdot = C + C^T and contact-point terms, from one
+  // computeCoriolisMatrix pass. That pass leaves what crba and computeGeneralizedGravity
+  // would recompute: the world joint Jacobian columns S_i (data.J), the composite
+  // inertias Ic_i (data.oYcrb) and Ic_i S_i (data.Ag), all in the world frame. So
+  //   M(i, subtree(i)) = S_i^T (Ic_j S_j)_{j in subtree(i)}   (crba, world convention)
+  //   g_i = S_i^T Ic_i (-gravity)                             (rnea at v = a = 0)
+  // The Python reference calls crba and computeGeneralizedGravity; test_native compares.
   void compute(const VectorXd & q, const VectorXd & v) {
-    pin::crba(model, data, CRef(q), pin::Convention::WORLD);
-    M = data.M;
-    M.triangularView<Eigen::StrictlyLower>() = M.transpose().triangularView<Eigen::StrictlyLower>();
     pin::computeCoriolisMatrix(model, data, CRef(q), CRef(v));
-    pin::computeGeneralizedGravity(model, data, CRef(q));
     h.noalias() = data.C * v;
-    h += data.g;
+    for (size_t k = 0; k < j_iv.size(); ++k) {
+      const int iv = j_iv[k], nvj = j_nv[k];
+      const auto S = data.J.middleCols(iv, nvj);
+      M.block(iv, iv, nvj, j_sub[k]).noalias() = S.transpose() * data.Ag.middleCols(iv, j_sub[k]);
+      const pin::Force fg = data.oYcrb[k + 1] * a_gravity;
+      h.segment(iv, nvj).noalias() += S.transpose() * fg.toVector();
+    }
+    M.triangularView<Eigen::StrictlyLower>() = M.transpose().triangularView<Eigen::StrictlyLower>();
     Mdot = data.C + data.C.transpose();
-    frame_point(model, data, fid, v, J6, J, p, pdot);
+    point.eval(model, data, v, J, p, pdot);
   }
 
   double fd_value(double t) const {
@@ -598,7 +653,11 @@ struct Sim {
   // Controller.step for the built-in laws; k: sample index of t (for per-sample tables)
   const VectorXd & step(double t, long ks, const VectorXd & q, const VectorXd & v,
                         const Vector3d & fm) {
-    compute(q, v);
+    if (computed) {
+      computed = false;  // run() evaluated the terms at this (q, v) already
+    } else {
+      compute(q, v);
+    }
     long k = static_cast<long>(t * rate + 0.5);
     k = k < 0 ? 0 : (k > last ? last : k);
     q_d = Q.row(k).transpose();
@@ -682,7 +741,18 @@ struct Sim {
     long j = 0;
     for (long k = 0; k <= n_steps; ++k) {
       const double t = k * dt;
-      plant.contact_force(q, v);
+      if (share_terms && !noisy) {
+        // the law sees the true state through the plant's own model: its one
+        // kinematics pass gives the plant's contact point terms too
+        compute(q, v);
+        computed = true;
+        plant.J = J;
+        plant.p = p;
+        plant.pdot = pdot;
+        plant.delta = plant.contact.force(p, pdot, plant.f, plant.ddot);
+      } else {
+        plant.contact_force(q, v);
+      }
       plant.fresh = false;
       const Vector3d fk = plant.f, pk = plant.p;
       const double dk = plant.delta;
@@ -729,6 +799,10 @@ struct Sim {
       }
       if (k == n_steps) break;
       plant.fresh = true;  // the sample's contact terms are the first stage's
+      if (share_terms && !noisy) {  // and so are the controller's M and h
+        plant.M_shared = &M;
+        plant.h_shared = &h;
+      }
       for (int s = 0; s < sub; ++s) plant.step(q, v, tau_c, hstep, rk4);
       if (!(v.allFinite() && q.allFinite())) return py::make_tuple(2, t + dt, 0.0, j);
       const double vmax = v.cwiseAbs().maxCoeff();
@@ -786,6 +860,12 @@ PYBIND11_MODULE(_ttcaf_pin_native, m) {
              for (int i = 0; i < n; ++i) s.plant.step(q, v, tau, h, rk4);
              return py::make_tuple(q, v);
            })
+      .def("terms",
+           [](Sim & s, const VectorXd & q, const VectorXd & v) {
+             s.compute(q, v);
+             return py::make_tuple(MatrixXd(s.M), VectorXd(s.h), MatrixXd(s.Mdot), MatrixXd(s.J),
+                                   Vector3d(s.p), Vector3d(s.pdot));
+           })
       .def("run", &Sim::run)
       // benchmark helpers: n controller steps (or controller + n_sub plant steps) at one state
       .def("repeat_step",
@@ -802,6 +882,11 @@ PYBIND11_MODULE(_ttcaf_pin_native, m) {
                s.plant.contact_force(q, v);
                tau = s.step(0.1, 100, q, v, s.plant.f);
                VectorXd qq = q, vv = v;  // every round from the same state
+               s.plant.fresh = true;  // as run() does
+               if (s.share_terms) {
+                 s.plant.M_shared = &s.M;
+                 s.plant.h_shared = &s.h;
+               }
                for (int j = 0; j < sub; ++j) s.plant.step(qq, vv, tau, h, true);
                acc += vv[0];
              }

@@ -25,7 +25,7 @@ from ttcaf_pin.exceptions import ConfigurationError
 from ttcaf_pin.reference import CosinePath, ForceProfile, TaskReference, plan_joint_reference
 from ttcaf_pin.robot import load_robot
 from ttcaf_pin.scenario import paper_scenario
-from ttcaf_pin.simulation import Plant, simulate
+from ttcaf_pin.simulation import Plant, SimulationConfig, simulate
 
 if not native.available():
     if os.environ.get("CI") == "true":
@@ -206,18 +206,63 @@ def _paper_pair(controller, duration, **cfg):
     return out["python"], out["native"]
 
 
-@pytest.mark.parametrize("controller", ["ttcaf", "ttca"])
-def test_closed_loop_matches_python_sample_by_sample(controller):
-    py, nat = _paper_pair(controller, 0.3, q_noise=1e-4, v_noise=1e-3, log_every=2)
+def _same_logs(py, nat, keys=("q", "v", "tau", "f", "f_hat", "e", "edot", "v_d", "p", "delta")):
     assert py.metrics["backend"] == "python" and nat.metrics["backend"] == "native"
     assert nat.metrics.get("backend_reason") is None
-    for key in ("q", "v", "tau", "f", "f_hat", "e", "edot", "v_d", "p", "delta"):
+    for key in keys:
         a, b = getattr(py, key), getattr(nat, key)
         assert a.shape == b.shape
         for k in range(len(a)):  # round-off grows along a run: 1e-9 over 150 samples
             err = float(np.linalg.norm(np.atleast_1d(a[k] - b[k])))
             assert err <= 1e-9 * max(float(np.abs(a).max()), 1e-9), (key, k, err)
     assert np.array_equal(py.saturated, nat.saturated)
+
+
+@pytest.mark.parametrize(
+    ("controller", "noise"), [("ttcaf", True), ("ttca", True), ("ttcaf", False)]
+)
+def test_closed_loop_matches_python_sample_by_sample(controller, noise):
+    # exact measurement: the compiled plant's first RK4 stage uses the law's M and h
+    cfg = {"q_noise": 1e-4, "v_noise": 1e-3} if noise else {}
+    py, nat = _paper_pair(controller, 0.3, log_every=2, **cfg)
+    _same_logs(py, nat)
+
+
+@pytest.mark.parametrize(
+    "name", [ARMS[0], *(pytest.param(a, marks=pytest.mark.slow) for a in ARMS[1:])]
+)
+def test_exact_measurement_closed_loop_on_each_arm(name):
+    """M^-1 (tau - h) with the law's terms as the first RK4 stage == aba, along a run."""
+    results = []
+    for backend in ("python", "native"):
+        robot, ctrl, _, plant, traj = _pair(name, "ttcaf", "momentum")
+        config = SimulationConfig(duration=0.15, backend=backend, substeps=2)
+        results.append(simulate(robot, plant.plane, plant.contact, ctrl, config, traj.q[0]))
+    _same_logs(*results)
+
+
+def test_compiled_terms_match_pinocchio_on_every_listed_arm():
+    """One computeCoriolisMatrix pass gives M (crba), h = C v + g and the point terms."""
+    from ttcaf_pin.robot import available_robots
+
+    rng = np.random.default_rng(3)
+    for name in available_robots():
+        robot = _robot(name)
+        plane = Plane(robot.frame_position(robot.posture), np.array([0.0, 0.0, 1.0]))
+        path = CosinePath(plane.point, plane.point, 1.0)
+        task = TaskReference(plane, path, ForceProfile(1.0, 0.0, 0.0), Spring(1e3))
+        traj = plan_joint_reference(robot, task, 0.002, 1000.0, robot.posture, check_limits=False)
+        ctrl = make_controller("ttcaf", robot, task, traj, estimator="momentum")
+        ctrl.reset(0.0, traj.q[0], traj.v[0])
+        nat = native.NativeLoop(ctrl, Plant(robot, plane, Spring(1000.0)), len(traj))
+        for _ in range(5):
+            q = robot.integrate(robot.posture, rng.normal(0.0, 0.5, robot.nv))
+            v = rng.normal(0.0, 1.0, robot.nv)
+            t = robot.compute(q, v)
+            M, h, Mdot, J, p, pdot = nat.terms(q, v)
+            for a, b, what in ((t.M, M, "M"), (t.h, h, "h"), (t.Mdot, Mdot, "Mdot"),
+                               (t.J, J, "J"), (t.p, p, "p"), (t.pdot, pdot, "pdot")):  # fmt: skip
+                _close(np.asarray(a), b, f"{what}, {name}")
 
 
 def test_divergence_is_reported_with_the_same_time_and_message():

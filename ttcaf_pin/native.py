@@ -1,6 +1,6 @@
 """The compiled hot path (extension ``_ttcaf_pin_native``): ``simulate``'s closed loop in C++.
 
-The extension executes, per control sample, exactly what the Python reference does
+The extension computes, per control sample, what the Python reference computes
 (:class:`~ttcaf_pin.controllers.Controller.step` for the built-in laws and
 estimators, :class:`~ttcaf_pin.simulation.Plant` with its integrators and the
 built-in contact models, the effort clipping, the divergence checks and the log
@@ -8,6 +8,15 @@ rows); everything it needs is read here from the Python objects after
 ``controller.reset`` (gains, derived estimator parameters, the sampled
 reference), so no tuning rule is duplicated in C++. Planning, metrics and the
 :class:`~ttcaf_pin.simulation.Result` stay in Python.
+
+It takes fewer Pinocchio passes for the same values (``docs/performance.md``):
+``M`` and ``g`` read from the one ``computeCoriolisMatrix`` pass (its composite
+inertias and world Jacobian columns) instead of ``crba`` and
+``computeGeneralizedGravity``; the contact point's Jacobian from the same columns;
+the world-convention ``aba``; and, when the plant is the controller's own model
+and the measurement exact, the plant's first RK4 stage from the law's ``M`` and
+``h`` (a Cholesky solve). The tests compare all of it with the Python reference,
+per step, to 1e-12 relative.
 
 Backends (``[simulation] backend``, :data:`BACKENDS`): ``"auto"`` runs the
 compiled loop when :func:`supports` says the run is covered, else the Python
@@ -324,6 +333,9 @@ class NativeLoop:
                 "plane_d": float(pl.point @ pl.normal),
                 "normal": np.asarray(pl.normal, dtype=float),
                 **self._joint_friction(plant.friction),
+                # the plant simulates the controller's own model: the first RK4 stage
+                # of a sample (same state, exact measurement) reuses the law's M and h
+                "share_terms": plant.model is robot.model and int(plant.fid) == robot.frame_id,
             },
         )
 
@@ -347,6 +359,10 @@ class NativeLoop:
     def outputs(self) -> dict:
         """The controller's per-sample outputs and carried state after the last step."""
         return self._sim.state()
+
+    def terms(self, q, v) -> tuple[np.ndarray, ...]:
+        """The controller's ``(M, h, Mdot, J, p, pdot)`` at ``(q, v)`` (fresh arrays)."""
+        return self._sim.terms(np.asarray(q, float), np.asarray(v, float))
 
     def contact_force(self, q, v) -> tuple[np.ndarray, float, np.ndarray]:
         """The plant's ``(f, delta, p)`` at ``(q, v)``."""
