@@ -474,7 +474,8 @@ struct Sim {
   // computeCoriolisMatrix pass. That pass leaves what crba and computeGeneralizedGravity
   // would recompute: the world joint Jacobian columns S_i (data.J), the composite
   // inertias Ic_i (data.oYcrb) and Ic_i S_i (data.Ag), all in the world frame. So
-  //   M(i, subtree(i)) = S_i^T (Ic_j S_j)_{j in subtree(i)}   (crba, world convention)
+  //   M(i, subtree(i)) = S_i^T (Ic_j S_j)_{j in subtree(i)}   (crba, world convention),
+  //   plus the armature on the diagonal
   //   g_i = S_i^T Ic_i (-gravity)                             (rnea at v = a = 0)
   // The Python reference calls crba and computeGeneralizedGravity; test_native compares.
   void compute(const VectorXd & q, const VectorXd & v) {
@@ -488,6 +489,7 @@ struct Sim {
       h.segment(iv, nvj).noalias() += S.transpose() * fg.toVector();
     }
     M.triangularView<Eigen::StrictlyLower>() = M.transpose().triangularView<Eigen::StrictlyLower>();
+    M.diagonal() += model.armature;  // as crba (rotor inertia; aba adds it too)
     Mdot = data.C + data.C.transpose();
     point.eval(model, data, v, J, p, pdot);
   }

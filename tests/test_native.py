@@ -234,11 +234,24 @@ def test_closed_loop_matches_python_sample_by_sample(controller, noise):
 def test_exact_measurement_closed_loop_on_each_arm(name):
     """M^-1 (tau - h) with the law's terms as the first RK4 stage == aba, along a run."""
     results = []
-    for backend in ("python", "native"):
-        robot, ctrl, _, plant, traj = _pair(name, "ttcaf", "momentum")
-        config = SimulationConfig(duration=0.15, backend=backend, substeps=2)
-        results.append(simulate(robot, plant.plane, plant.contact, ctrl, config, traj.q[0]))
+    model = _robot(name).model
+    if name == "planar-2link":  # with rotor inertia, which both M and aba include
+        model.armature = np.full(model.nv, 0.2)
+    try:
+        for backend in ("python", "native"):
+            robot, ctrl, _, plant, traj = _pair(name, "ttcaf", "momentum")
+            config = SimulationConfig(duration=0.15, backend=backend, substeps=2)
+            results.append(simulate(robot, plant.plane, plant.contact, ctrl, config, traj.q[0]))
+    finally:
+        model.armature = np.zeros(model.nv)
     _same_logs(*results)
+
+
+def _with_armature(name, seed):
+    """A fresh copy of the arm with rotor inertia on every joint (crba and aba add it)."""
+    robot = load_robot(name)
+    robot.model.armature = np.random.default_rng(seed).uniform(0.05, 0.5, robot.nv)
+    return robot
 
 
 def test_compiled_terms_match_pinocchio_on_every_listed_arm():
@@ -246,8 +259,9 @@ def test_compiled_terms_match_pinocchio_on_every_listed_arm():
     from ttcaf_pin.robot import available_robots
 
     rng = np.random.default_rng(3)
-    for name in available_robots():
-        robot = _robot(name)
+    arms = [_robot(name) for name in available_robots()]
+    for robot in [*arms, _with_armature("panda", 1), _with_armature("planar-2link", 2)]:
+        name = robot.name
         plane = Plane(robot.frame_position(robot.posture), np.array([0.0, 0.0, 1.0]))
         path = CosinePath(plane.point, plane.point, 1.0)
         task = TaskReference(plane, path, ForceProfile(1.0, 0.0, 0.0), Spring(1e3))
