@@ -168,16 +168,24 @@ def identified_row(scenario: Scenario, name: str) -> dict | None:
     return {"controller.type": base, "estimator": {"type": "momentum"}, "identification": idt}
 
 
+def _gain_text(v) -> str:
+    """One gain, short: a number, a vector ``[a, b]``, a matrix ``6x6 (diag [a, b])``."""
+    if isinstance(v, bool) or not isinstance(v, int | float | list | tuple):
+        return str(v)
+    if isinstance(v, int | float):
+        return f"{v:.4g}"
+    if v and all(isinstance(x, list | tuple) for x in v):  # a full matrix (K = kappa M(q0))
+        rows, cols = len(v), len(v[0])
+        diag = ", ".join(f"{float(v[i][i]):.4g}" for i in range(min(rows, cols)))
+        return f"{rows}x{cols} (diag [{diag}])"
+    return "[" + ", ".join(_gain_text(x) for x in v) + "]"
+
+
 def _gains_text(params: dict) -> str:
     keep = []
     for k in ("K", "Lambda", "rho", "rho_max", "loop", "k_f", "c0", "gamma", "c_hat0"):
         if k in params:
-            v = params[k]
-            if isinstance(v, float):
-                v = f"{v:.4g}"
-            elif isinstance(v, list):
-                v = "[" + ", ".join(f"{x:.4g}" for x in v) + "]"
-            keep.append(f"{k}={v}")
+            keep.append(f"{k}={_gain_text(params[k])}")
     return ", ".join(keep)
 
 
@@ -244,34 +252,39 @@ def run_comparison(
     failed = {name: str(r) for name, r in results.items() if isinstance(r, Exception)}
     if not ok:
         raise results[rows[0]]
-    table = comparison_table(results, paper=scenario.name == "paper")
-    first = next(iter(ok.values()))
-    md = (
-        f"# Comparison on scenario `{scenario.name}`\n\n"
-        f"Window {first.window}; peak % = 100 max|f_d - f_n| / max f_d, "
-        f"RMS % = 100 rms(f_d - f_n) / rms(f_d).\n\n{table}\n"
-    )
-    if failed:
-        md += (
-            f"\n{len(failed)} of {len(results)} rows failed: "
-            + "; ".join(f"{n}: {m}" for n, m in failed.items())
-            + "\n"
-        )
+    data = {
+        name: row_failure(r) if isinstance(r, Exception) else r.to_dict()
+        for name, r in results.items()
+    }
     anim_bytes = None
     with staging(out) as stage:
-        if figures:
-            fig = compare_figure(ok)
-            save_figures({"compare": fig}, stage, formats=("png", "pdf") if pdf else ("png",))
-        (stage / "compare.md").write_text(md, encoding="utf-8")
-        if animation and "ttcaf" in ok:
-            html = record_animation(ok["ttcaf"])
-            (stage / "animation.html").write_text(html, encoding="utf-8")
-            anim_bytes = len(html.encode("utf-8"))
-        data = {
-            name: row_failure(r) if isinstance(r, Exception) else r.to_dict()
-            for name, r in results.items()
-        }
+        # the rows first: a failure while formatting the report never loses them
         (stage / "compare.json").write_text(json.dumps(data, indent=2) + "\n", encoding="utf-8")
+        try:
+            table = comparison_table(results, paper=scenario.name == "paper")
+            first = next(iter(ok.values()))
+            md = (
+                f"# Comparison on scenario `{scenario.name}`\n\n"
+                f"Window {first.window}; peak % = 100 max|f_d - f_n| / max f_d, "
+                f"RMS % = 100 rms(f_d - f_n) / rms(f_d).\n\n{table}\n"
+            )
+            if failed:
+                md += (
+                    f"\n{len(failed)} of {len(results)} rows failed: "
+                    + "; ".join(f"{n}: {m}" for n, m in failed.items())
+                    + "\n"
+                )
+            (stage / "compare.md").write_text(md, encoding="utf-8")
+            if figures:
+                fig = compare_figure(ok)
+                save_figures({"compare": fig}, stage, formats=("png", "pdf") if pdf else ("png",))
+            if animation and "ttcaf" in ok:
+                html = record_animation(ok["ttcaf"])
+                (stage / "animation.html").write_text(html, encoding="utf-8")
+                anim_bytes = len(html.encode("utf-8"))
+        except BaseException:
+            publish(stage, Path(out), "compare.json")  # what was written, the rows at least
+            raise
         publish(stage, Path(out), "compare.json")
     return {
         "results": results,
