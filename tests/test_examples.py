@@ -91,10 +91,12 @@ def _example_module(name: str):
         ("panda_wall", lambda m: m.wall_scenario()),
         ("ur5_table", lambda m: m.Scenario.from_toml(m.SCENARIO)),
         ("custom_urdf", lambda m: m.urdf_scenario()),
+        ("tilted_plane", lambda m: m.Scenario.from_toml(m.SCENARIO)),
     ],
 )
 def test_examples_meet_the_target(module, build):
-    """Full length (10 s, window 5-10 s), as shipped: peak force error <= 5 %."""
+    """Full length (10 s, window 5-10 s; tilted plane 4-10 s, with its approach and the
+    pre-run check at defaults), as shipped: peak force error <= 5 %."""
     sc = build(_example_module(module))
     m = sc.run().metrics
     assert m["force_error_peak_pct"] <= 5.0, m["force_error_peak_pct"]

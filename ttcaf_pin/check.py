@@ -55,6 +55,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
+from .check_phases import frozen_phases, is_phased
 from .controllers import Controller, ForceLoop, Gains, make_controller
 from .estimators import (
     ForceEstimator,
@@ -116,6 +117,8 @@ class LoopPoint:
     inner_radius: float | None
     neutral: int
     states: int
+    phase: str = ""
+    case: object = field(default=None, repr=False, compare=False)
 
     @property
     def stable(self) -> bool:
@@ -155,8 +158,14 @@ class CheckReport:
         return {
             "loop_radius": self.radius,
             "loop_points": [
-                {"t": p.t, "radius": p.radius, "inner_radius": p.inner_radius, "neutral": p.neutral}
-                for p in self.points
+                {
+                    "t": p.t,
+                    "radius": p.radius,
+                    "inner_radius": p.inner_radius,
+                    "neutral": p.neutral,
+                    **({"phase": p.phase} if p.phase else {}),
+                }
+                for p in self.points  # fmt: skip
             ],
             "start_position": self.start_position,
             "reach_margin": self.reach_margin,
@@ -191,8 +200,9 @@ class CheckReport:
             lines.append(f"  {k} = {_short(v)}")
         for pt in self.points:
             inner = "" if pt.inner_radius is None else f", inner law alone {pt.inner_radius:.6f}"
+            ph = f" ({pt.phase})" if pt.phase else ""
             lines.append(
-                f"loop at t = {pt.t:.2f} s: largest eigenvalue modulus {pt.radius:.6f}"
+                f"loop at t = {pt.t:.2f} s{ph}: largest eigenvalue modulus {pt.radius:.6f}"
                 f"{inner} ({pt.states} states, {pt.neutral} neutral)"
             )
         for k, (old, new) in self.lowered.items():
@@ -231,8 +241,20 @@ class _Held(ForceEstimator):
         return self.f_hat
 
 
-def _set_operating_state(ctrl: Controller, plant: Plant, t: float, q, v, f) -> None:
-    """Controller and estimator state of the converged loop at ``(t, q, v)``."""
+def _reference_at(ctrl: Controller, t: float):
+    """``(q_d, v_d, a_d)`` the controller follows at ``t``: its planned trajectory, or the
+    reference of a phased task (:mod:`ttcaf_pin.check_phases`) in its current phase."""
+    if is_phased(ctrl.task):
+        q, v, a = ctrl.task.joint_reference(t, 0.0)
+        ctrl.task.reset()  # (a frozen view: back to its phase)
+        return np.array(q, dtype=float), np.array(v, dtype=float), np.array(a, dtype=float)
+    k = int(round(t / ctrl.dt))
+    return ctrl.traj.q[k].copy(), ctrl.traj.v[k].copy(), ctrl.traj.a[k].copy()
+
+
+def _set_operating_state(ctrl: Controller, plant: Plant, t: float, q, v, f, a) -> None:
+    """Controller and estimator state of the converged loop at ``(t, q, v)``, ``a`` the
+    reference acceleration."""
     robot, est = ctrl.robot, ctrl.estimator
     ctrl.reset(0.0, q, v)
     terms = robot.compute(q, v)
@@ -254,8 +276,7 @@ def _set_operating_state(ctrl: Controller, plant: Plant, t: float, q, v, f) -> N
         est.set_state(f)
     # the torque the law applies on the reference with the force compensated
     terms = robot.compute(q, v)
-    k = int(round(t / ctrl.dt))
-    tau = terms.M @ ctrl.traj.a[k] + terms.h + f @ terms.J
+    tau = terms.M @ a + terms.h + f @ terms.J
     x = ctrl.get_state()
     x[: robot.nv] = tau
     ctrl.set_state(x)
@@ -281,11 +302,9 @@ def loop_spectrum(ctrl: Controller, plant: Plant, t: float, sub: int, h: float, 
     and estimator set to their converged state. Returns ``(eigenvalues, n_states)``.
     """
     robot = ctrl.robot
-    k = int(round(t / ctrl.dt))
-    q0 = ctrl.traj.q[k].copy()
-    v0 = ctrl.traj.v[k].copy()
+    q0, v0, a0 = _reference_at(ctrl, t)
     f0, _, _, _ = plant.contact_force(q0, v0)
-    _set_operating_state(ctrl, plant, t, q0, v0, f0)
+    _set_operating_state(ctrl, plant, t, q0, v0, f0, a0)
     s0 = ctrl.get_state()
     nv = robot.nv
     n = 2 * nv + s0.size
@@ -337,8 +356,15 @@ def spectral_radius(eig) -> tuple[float, int]:
 
 
 # ------------------------------------------------------------------ rebuild
-def _with(ctrl: Controller, *, estimator: ForceEstimator | None = None, gains: Gains | None = None,
-          rho: bool | None = None, gamma: float | None = None) -> Controller:  # fmt: skip
+def _with(
+    ctrl: Controller,
+    *,
+    estimator: ForceEstimator | None = None,
+    gains: Gains | None = None,
+    rho: bool | None = None,
+    gamma: float | None = None,
+    task=None,
+) -> Controller:
     """A new controller of the same kind on the same reference, with parts replaced."""
     g = gains if gains is not None else ctrl.gains
     if rho is not None:
@@ -352,7 +378,13 @@ def _with(ctrl: Controller, *, estimator: ForceEstimator | None = None, gains: G
         loop = ForceLoop(fl.kind, fl.c0, fl.k_f, fl.gamma or 1.0, fl.c_hat0)
         loop.gamma = fl.gamma if gamma is None else float(gamma)  # 0: adaptation off
     return make_controller(
-        ctrl.name, ctrl.robot, ctrl.task, ctrl.traj, estimator=estimator, gains=g, force_loop=loop
+        ctrl.name,
+        ctrl.robot,
+        ctrl.task if task is None else task,
+        ctrl.traj,
+        estimator=estimator,
+        gains=g,
+        force_loop=loop,
     )
 
 
@@ -372,19 +404,33 @@ def _adapts_compliance(ctrl: Controller) -> bool:
     return fl is not None and fl.kind == "ttca" and fl.gamma > 0.0
 
 
+def _cases(ctrl: Controller, duration: float) -> list[tuple]:
+    """``(controller, t on its clock, t on the run's clock, phase)`` of each point: the
+    path's points, or with an approach the points of each phase (:mod:`~ttcaf_pin.check_phases`)."""
+    if not is_phased(ctrl.task):
+        return [(ctrl, t, t, "") for t in _path_times(ctrl, duration)]
+    views, t_track = frozen_phases(ctrl.task)
+    out = [(_with(ctrl, task=v.task), v.t, v.t, v.phase) for v in views]
+    track = _with(ctrl, task=ctrl.task.track)
+    if duration > t_track:
+        out += [(track, t, t_track + t, "track") for t in _path_times(track, duration - t_track)]
+    return out
+
+
 def _points(ctrl, plant, duration, sub, h, integ, inner: bool) -> list[LoopPoint]:
-    lin = _with(ctrl, rho=False)
     out = []
-    for t in _path_times(ctrl, duration):
+    for c, t, t_run, phase in _cases(ctrl, duration):
+        lin = _with(c, rho=False)
         eig, n = loop_spectrum(lin, plant, t, sub, h, integ)
         r, neutral = spectral_radius(eig)
         ri = None
         if inner:
-            k = int(round(t / ctrl.dt))
-            f0, _, _, _ = plant.contact_force(ctrl.traj.q[k], ctrl.traj.v[k])
+            q, v, _ = _reference_at(lin, t)
+            f0, _, _, _ = plant.contact_force(q, v)
             held = _with(lin, estimator=_Held(f0))
             ri = spectral_radius(loop_spectrum(held, plant, t, sub, h, integ)[0])[0]
-        out.append(LoopPoint(t=t, radius=r, inner_radius=ri, neutral=neutral, states=n))
+        out.append(LoopPoint(t=t_run, radius=r, inner_radius=ri, neutral=neutral, states=n,
+                             phase=phase, case=(c, t)))  # fmt: skip
     return out
 
 
@@ -481,6 +527,11 @@ def check_built(
         gains=_gain_table(ctrl),
         **_margins(robot, ctrl.traj),
     )
+    # a contact ringing above the controller's Nyquist frequency: refused from its
+    # frequency alone, before any linearisation (whose plant steps it would make tiny)
+    beyond = _contact_beyond_nyquist(built["contact"], step, report.contact_inertia, ctrl.dt)
+    if beyond is not None:
+        raise GainRefused("environment.stiffness", beyond, what="setting")
     report.amplification = _amplification(ctrl)
     if report.amplification > AMPLIFICATION_WARN:
         report.warnings.append(
@@ -498,10 +549,11 @@ def check_built(
     worst = max(report.points, key=lambda p: p.radius)
     why = (
         f"the sampled closed loop is unstable (largest eigenvalue modulus "
-        f"{report.radius:.4f} >= 1 at t = {worst.t:.2f} s)"
+        f"{report.radius:.4f} >= 1 at t = {worst.t:.2f} s"
+        + (f", {worst.phase} phase)" if worst.phase else ")")
     )
     if inner_bad:
-        stiff = _contact_too_stiff(ctrl, plant, worst.t)
+        stiff = _contact_too_stiff(*worst.case, plant)
         if stiff is not None:  # no inner gain helps: the contact outruns the sampling
             raise GainRefused("environment.stiffness", f"{why}; {stiff}", what="setting")
     if getattr(ctrl, "force_loop", None) is not None and "controller.k_f" in user_set:
@@ -541,7 +593,15 @@ def check_built(
         if all(p.stable for p in pts):
             break
     else:
-        raise GainRefused(key, f"{why}; halving the default {key} 8 times does not help: lower it")
+        # not "lower it": it was lowered; the gain alone is not the cause
+        radius = max(p.radius for p in pts)
+        raise GainRefused(
+            key,
+            f"{why}; the default {key} halved {_MAX_HALVINGS} times leaves it unstable "
+            f"(modulus {radius:.4f}), so that gain alone is not the cause: look at the "
+            "contact (environment.stiffness, environment.damping) and simulation.control_rate, "
+            "or set simulation.check = false to simulate the loop as it is",
+        )
     ctrl_new = halved(ctrl_new)  # a factor 2 of margin
     pts = _points(ctrl_new, plant, duration, sub, h, integ, inner=False)
     if key == "estimator.gain":
@@ -567,7 +627,7 @@ def check_built(
 CONTACT_OMEGA_T_MAX = 1.0
 
 
-def _contact_too_stiff(ctrl: Controller, plant: Plant, t: float) -> str | None:
+def _contact_too_stiff(ctrl: Controller, t: float, plant: Plant) -> str | None:
     """Why the contact, not an inner gain, makes the sampled loop unstable, or ``None``.
 
     The contact's tangent stiffness ``k`` at the operating penetration, on the
@@ -575,8 +635,7 @@ def _contact_too_stiff(ctrl: Controller, plant: Plant, t: float) -> str | None:
     ``omega_c = sqrt(k / Lambda_c)``; the zero-order-hold law cannot damp it
     when ``omega_c T`` approaches 1 (whatever ``K``).
     """
-    k_s = int(round(t / ctrl.dt))
-    q, v = ctrl.traj.q[k_s], ctrl.traj.v[k_s]
+    q, v, _ = _reference_at(ctrl, t)
     _, delta, delta_dot, _ = plant.contact_force(q, v)
     if not delta > 0:
         return None
@@ -598,6 +657,46 @@ def _contact_too_stiff(ctrl: Controller, plant: Plant, t: float) -> str | None:
         f"arm's {lam_c:.3g} kg along the normal oscillates at {w:.3g} rad/s, "
         f"{w * T:.3g} rad per control period (no inner gain damps that): lower "
         f"environment.stiffness (below about {k_ok:.3g} N/m here) or raise "
+        f"simulation.control_rate (above about {rate_ok:.3g} Hz)"
+    )
+
+
+#: ``omega_c T`` (rad per control period) above which the contact is refused before
+#: any linearisation: its oscillation is above the sampling's Nyquist frequency.
+CONTACT_OMEGA_T_NYQUIST = math.pi
+
+
+def _contact_beyond_nyquist(contact, step, lam_c: float, T: float) -> str | None:
+    """Why the contact is refused from its frequency alone, or ``None``.
+
+    ``omega_c = sqrt(k / Lambda_c)`` with ``k`` the contact's stiffness at the
+    deepest penetration the task reaches (twice the reference's, the plant step's
+    probe) and ``Lambda_c`` the arm's inertia along the normal: above
+    ``omega_c T = pi`` the zero-order-hold law samples the contact's oscillation
+    less than twice a period (it cannot even see it, let alone damp it). An
+    overdamped contact (damping ratio ``c / (2 sqrt(k Lambda_c)) >= 1``) does not
+    oscillate and is left to the linearisation.
+    """
+    k = float(step.k_probe)
+    if not (k > 0 and math.isfinite(k) and math.isfinite(lam_c) and lam_c > 0):
+        return None
+    w = math.sqrt(k / lam_c)
+    if w * T <= CONTACT_OMEGA_T_NYQUIST:
+        return None
+    try:
+        c = float(contact.damping(step.d_probe))
+    except Exception:  # a plug-in law without a damping
+        c = 0.0
+    if math.isfinite(c) and c >= 2.0 * math.sqrt(k * lam_c):
+        return None
+    k_ok = lam_c * (0.5 * CONTACT_OMEGA_T_MAX / T) ** 2
+    rate_ok = 2.0 * w / CONTACT_OMEGA_T_MAX
+    return (
+        f"the contact is too stiff for the control rate: its stiffness {k:.3g} N/m on the "
+        f"arm's {lam_c:.3g} kg along the normal oscillates at {w:.3g} rad/s, "
+        f"{w * T:.3g} rad per control period, above the sampling's Nyquist frequency (pi "
+        f"rad per period: the controller cannot see that oscillation, no gain damps it); "
+        f"lower environment.stiffness (below about {k_ok:.3g} N/m here) or raise "
         f"simulation.control_rate (above about {rate_ok:.3g} Hz)"
     )
 
