@@ -269,7 +269,8 @@ def test_cli_engine_flag(tmp_path, capsys, monkeypatch):
     m = json.loads((out / "metrics.json").read_text())
     assert m["engine"] == "mujoco" and m["engine_params"]["mujoco_contact"] == "calibrated"
     assert main(["run", str(path), "--engine", "bullet", "--out", str(out), "--quiet"]) == 2
-    assert "simulation.engine" in capsys.readouterr().err
+    err = capsys.readouterr().err  # the option's error, not the file's key (issue 26)
+    assert "--engine 'bullet'" in err and "simulation.engine" not in err
 
 
 # --------------------------------------------------------------- the targets

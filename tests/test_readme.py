@@ -42,6 +42,20 @@ def test_readme_scenario_snippets_are_valid_scenarios():
         Scenario.from_dict(tomllib.loads(block), file="README.md").check()
 
 
+@pytest.mark.slow
+def test_readme_scenario_runs_as_written():
+    """The headline scenario file: planned and checked at its full length (the former
+    Panda wall left joint 5's limit at t = 1.75 s with the default orientation), then
+    run for 2 s of it."""
+    block = next(b for b in _blocks("toml") if "[robot]" in b and "[task]" in b)
+    sc = Scenario.from_dict(tomllib.loads(block), file="README.md")
+    rep = sc.check_built(sc.build(), inner=False)
+    assert rep.stable and rep.lowered == {}
+    m = sc.replace(duration=2.0).run().metrics
+    assert m["force_error_peak_pct"] < 5.0, m["force_error_peak_pct"]
+    assert m["saturated_samples"] == 0
+
+
 PYTHON = _blocks("python")
 
 

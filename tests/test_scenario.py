@@ -392,7 +392,7 @@ def test_unreachable_path(tmp_path):
 def test_unreachable_start(tmp_path):
     text = variant(SHORT, ("start = [1.2, 0.0, 1.0]", "start = [3.2, 0.0, 1.0]"))
     exc = load_error(tmp_path, text, build=True)
-    assert exc.key == "robot.q0"
+    assert exc.key == "task.start"  # the file sets no robot.q0 (issue 26)
     assert "does not reach" in str(exc)
 
 

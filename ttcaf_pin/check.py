@@ -145,6 +145,7 @@ class CheckReport:
     lowered: dict = field(default_factory=dict)
     warnings: list = field(default_factory=list)
     amplification: float = math.nan
+    tool_axis: list = field(default_factory=lambda: [0.0, 0.0, 1.0])
 
     @property
     def radius(self) -> float:
@@ -182,9 +183,12 @@ class CheckReport:
         """The human-readable report ``ttcaf-pin check`` prints."""
         p = np.round(self.start_position, 4).tolist()
         R = np.asarray(self.start_rotation)
+        a = np.asarray(self.tool_axis, dtype=float)
+        hot = np.flatnonzero(np.abs(a) > 1e-12)
+        name = (("-" if a[hot[0]] < 0 else "") + "xyz"[hot[0]]) if hot.size == 1 else a.tolist()
         lines = [
-            f"start pose of the contact frame: position {p} m, approach axis (z) "
-            f"{np.round(R[:, 2], 3).tolist()}",
+            f"start pose of the contact frame: position {p} m, approach axis (the frame's "
+            f"{name}) {np.round(R @ a, 3).tolist()}",
             f"reach margin: smallest singular value of the task Jacobian along the path "
             f"{self.reach_margin:.3g} m/rad (at t = {self.reach_margin_t:.2f} s)",
             f"joint-limit margin: {self.limit_margin:.3g} (joint {self.limit_margin_joint!r} "
@@ -524,6 +528,7 @@ def check_built(
         plant_step_max=step.h_max,
         substeps=sub,
         contact_inertia=contact_inertia(robot, ctrl.traj.q[k_mid], built["plane"].normal),
+        tool_axis=np.asarray(getattr(robot, "tool_axis", (0.0, 0.0, 1.0)), dtype=float).tolist(),
         gains=_gain_table(ctrl),
         **_margins(robot, ctrl.traj),
     )

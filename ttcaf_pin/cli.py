@@ -394,6 +394,12 @@ def _dispatch(argv) -> int:
     args = build_parser().parse_args(argv)
     if getattr(args, "control_rate", None) is not None and not args.control_rate > 0:
         raise _UsageError(f"--control-rate must be > 0 Hz, got {args.control_rate}")
+    engine = getattr(args, "engine", None)
+    if engine is not None:  # the option's error, not the scenario file's key
+        from .simulation import ENGINES
+
+        if engine not in ENGINES:
+            raise _UsageError(f"--engine {engine!r} is not an engine; valid: {', '.join(ENGINES)}")
     return args.func(args)
 
 

@@ -211,7 +211,8 @@ def errors_figure(result) -> Figure:
 def paper_figures(result) -> dict[str, Figure]:
     """The paper's figures for one run: ``{"tracking", "force", "errors"}``,
     ``"identification"`` when the run identified its contact online, and
-    ``"calibration"`` with a calibration phase (``result.extra_logs["calibration"]``).
+    ``"calibration"`` with a calibration phase (``result.extra_logs["calibration"]``)
+    and ``"approach"`` with an approach phase (:mod:`ttcaf_pin.plot_approach`).
     """
     figs = {
         "tracking": tracking_figure(result),
@@ -223,6 +224,10 @@ def paper_figures(result) -> dict[str, Figure]:
         figs["calibration"] = calibration_figure(cal, _joint_labels(result, cal["tau"].shape[1]))
     if getattr(result, "id_stiffness", None) is not None:
         figs["identification"] = identification_figure(result)
+    from .plot_approach import approach_figure, has_approach
+
+    if has_approach(result):  # a run with task.approach: approach.png
+        figs["approach"] = approach_figure(result)
     return figs
 
 

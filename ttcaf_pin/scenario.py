@@ -34,7 +34,7 @@ from typing import Any
 
 import numpy as np
 
-from . import preflight
+from . import preflight, reach_hints
 from .approach import ApproachReference
 from .calibration import CalibrationConfig, calibrate
 from .contact import CONTACT_MODELS, Friction, Plane, make_contact_model
@@ -1085,7 +1085,18 @@ class Scenario:
                 progress=None if bar is None else bar.update_to,
             )
         except TTCAFError as exc:
-            raise self._err(str(exc), "task", exc) from None
+            r = self.robot  # the seed _start used (seed, else q0, else the posture)
+            seed = (
+                robot.q_from_angles(r["seed"] if "seed" in r else r["q0"])
+                if {"seed", "q0"} & set(r)
+                else None
+            )
+            advice = reach_hints.orientation_advice(
+                robot, task, self.task.get("orientation", "normal"), seed, self.duration
+            )
+            if advice is None:
+                raise self._err(str(exc), "task", exc) from None
+            raise self._err(f"{exc}; {advice}", "task.orientation", exc) from None
         finally:
             if bar is not None:
                 bar.close()
@@ -1180,7 +1191,9 @@ class Scenario:
         """
         r, t = self.robot, self.task
         orientation = t.get("orientation", "normal")
-        key = "robot.seed" if "seed" in r else "robot.q0"
+        # the key at fault: the seed or q0 the file set, else the path start (not a
+        # robot.q0 the file never set)
+        key = "robot.seed" if "seed" in r else ("robot.q0" if "q0" in r else "task.start")
         try:
             q0 = robot.q_from_angles(r["q0"]) if "q0" in r else None
             seed = robot.q_from_angles(r["seed"]) if "seed" in r else q0
@@ -1191,9 +1204,19 @@ class Scenario:
                 robot, task.path.position(0.0), orientation, task.plane.normal, seed
             )
         except UnreachablePath as exc:
-            if "not with that tool rotation" in str(exc):  # the orientation is the cause
+            msg = f"initial configuration: {exc}"
+            away = reach_hints.normal_points_away(robot, task.plane, robot.posture)
+            if away is not None:  # the normal, not the rotation, is the cause
+                key = "surface.normal"
+                msg = (
+                    f"surface.normal {np.round(task.plane.normal, 3).tolist()} points away from "
+                    f"the arm (its joints lie {-100 * away:.3g} cm behind the surface, median): "
+                    "it must point out of the surface, towards the robot (the inverse "
+                    "kinematics finds no start configuration with the tool along it)"
+                )
+            elif "not with that tool rotation" in str(exc):  # the orientation is the cause
                 key = "task.orientation"
-            raise self._err(f"initial configuration: {exc}", key, exc) from None
+            raise self._err(msg, key, exc) from None
         except ConfigurationError as exc:  # a bad rotation, or seed / q0 of the wrong length
             bad_rotation = str(exc).startswith("orientation") or "unknown orientation" in str(exc)
             raise self._err(str(exc), "task.orientation" if bad_rotation else key) from None
