@@ -18,6 +18,13 @@ simulating it:
   estimator state)``; the largest eigenvalue modulus of that map must be
   below 1.
 
+With an approach (``task.approach``) each phase is linearised where it runs,
+with that phase's reference: the approach in free space, the force ramp and
+tracking on its own clock (:mod:`ttcaf_pin.check_phases`). Before any
+linearisation a contact ringing above the sampling's Nyquist frequency
+(``omega_c T > pi``, ``omega_c = sqrt(k / Lambda_c)``) is refused from that
+frequency alone, naming ``environment.stiffness``.
+
 Operating point at sample ``k``: the arm on its reference ``(q_d, v_d)`` (so
 the penetration is the reference penetration), the estimator converged (the
 fuzzy consequents hold the believed force law at the rule centres, the
@@ -414,7 +421,7 @@ def _cases(ctrl: Controller, duration: float) -> list[tuple]:
     if not is_phased(ctrl.task):
         return [(ctrl, t, t, "") for t in _path_times(ctrl, duration)]
     views, t_track = frozen_phases(ctrl.task)
-    out = [(_with(ctrl, task=v.task), v.t, v.t, v.phase) for v in views]
+    out = [(_with(ctrl, task=v.task), v.t, v.t, v.phase) for v in views if v.t <= duration]
     track = _with(ctrl, task=ctrl.task.track)
     if duration > t_track:
         out += [(track, t, t_track + t, "track") for t in _path_times(track, duration - t_track)]
