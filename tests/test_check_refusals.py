@@ -6,6 +6,7 @@ import pytest
 
 from ttcaf_pin import check
 from ttcaf_pin.check import LoopPoint
+from ttcaf_pin.check_contact import CONTACT_OMEGA_T_NYQUIST, contact_beyond_nyquist
 from ttcaf_pin.exceptions import GainRefused
 from ttcaf_pin.scenario import Scenario, paper_scenario
 
@@ -32,7 +33,7 @@ def test_an_absurd_stiffness_is_refused_before_any_linearisation(monkeypatch, k)
     lam_c = float(msg.split("on the arm's ")[1].split(" kg")[0])
     w = float(msg.split("oscillates at ")[1].split(" rad/s")[0])
     assert w == pytest.approx((k / lam_c) ** 0.5, rel=1e-2)
-    assert w * 1e-3 > check.CONTACT_OMEGA_T_NYQUIST
+    assert w * 1e-3 > CONTACT_OMEGA_T_NYQUIST
 
 
 def test_an_absurd_stiffness_is_refused_by_run_too(monkeypatch):
@@ -55,13 +56,13 @@ def test_an_overdamped_stiff_contact_is_left_to_the_linearisation():
         def damping(self, delta):
             return 2.0 * (1e10 * 1.0) ** 0.5
 
-    assert check._contact_beyond_nyquist(Damped(), Step, 1.0, 1e-3) is None
+    assert contact_beyond_nyquist(Damped(), Step, 1.0, 1e-3) is None
 
     class Undamped:
         def damping(self, delta):
             return 0.0
 
-    assert "Nyquist" in check._contact_beyond_nyquist(Undamped(), Step, 1.0, 1e-3)
+    assert "Nyquist" in contact_beyond_nyquist(Undamped(), Step, 1.0, 1e-3)
 
 
 def test_unhelpful_halving_does_not_say_lower_it(monkeypatch):

@@ -62,6 +62,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
+from .check_contact import CONTACT_OMEGA_T_MAX, CONTACT_OMEGA_T_NYQUIST, contact_beyond_nyquist
 from .check_phases import frozen_phases, is_phased
 from .controllers import Controller, ForceLoop, Gains, make_controller
 from .estimators import (
@@ -84,6 +85,7 @@ __all__ = [
     "NEUTRAL_TOL",
     "AMPLIFICATION_WARN",
     "CONTACT_OMEGA_T_MAX",
+    "CONTACT_OMEGA_T_NYQUIST",
 ]
 
 #: Eigenvalues closer than this to exactly 1 are neutral modes (not counted).
@@ -541,7 +543,7 @@ def check_built(
     )
     # a contact ringing above the controller's Nyquist frequency: refused from its
     # frequency alone, before any linearisation (whose plant steps it would make tiny)
-    beyond = _contact_beyond_nyquist(built["contact"], step, report.contact_inertia, ctrl.dt)
+    beyond = contact_beyond_nyquist(built["contact"], step, report.contact_inertia, ctrl.dt)
     if beyond is not None:
         raise GainRefused("environment.stiffness", beyond, what="setting")
     report.amplification = _amplification(ctrl)
@@ -634,11 +636,6 @@ def check_built(
     return report
 
 
-#: ``omega_c T`` (rad per control period) above which an unstable inner law is
-#: blamed on the contact: its oscillation on the arm is too fast for the sampling.
-CONTACT_OMEGA_T_MAX = 1.0
-
-
 def _contact_too_stiff(ctrl: Controller, t: float, plant: Plant) -> str | None:
     """Why the contact, not an inner gain, makes the sampled loop unstable, or ``None``.
 
@@ -669,46 +666,6 @@ def _contact_too_stiff(ctrl: Controller, t: float, plant: Plant) -> str | None:
         f"arm's {lam_c:.3g} kg along the normal oscillates at {w:.3g} rad/s, "
         f"{w * T:.3g} rad per control period (no inner gain damps that): lower "
         f"environment.stiffness (below about {k_ok:.3g} N/m here) or raise "
-        f"simulation.control_rate (above about {rate_ok:.3g} Hz)"
-    )
-
-
-#: ``omega_c T`` (rad per control period) above which the contact is refused before
-#: any linearisation: its oscillation is above the sampling's Nyquist frequency.
-CONTACT_OMEGA_T_NYQUIST = math.pi
-
-
-def _contact_beyond_nyquist(contact, step, lam_c: float, T: float) -> str | None:
-    """Why the contact is refused from its frequency alone, or ``None``.
-
-    ``omega_c = sqrt(k / Lambda_c)`` with ``k`` the contact's stiffness at the
-    deepest penetration the task reaches (twice the reference's, the plant step's
-    probe) and ``Lambda_c`` the arm's inertia along the normal: above
-    ``omega_c T = pi`` the zero-order-hold law samples the contact's oscillation
-    less than twice a period (it cannot even see it, let alone damp it). An
-    overdamped contact (damping ratio ``c / (2 sqrt(k Lambda_c)) >= 1``) does not
-    oscillate and is left to the linearisation.
-    """
-    k = float(step.k_probe)
-    if not (k > 0 and math.isfinite(k) and math.isfinite(lam_c) and lam_c > 0):
-        return None
-    w = math.sqrt(k / lam_c)
-    if w * T <= CONTACT_OMEGA_T_NYQUIST:
-        return None
-    try:
-        c = float(contact.damping(step.d_probe))
-    except Exception:  # a plug-in law without a damping
-        c = 0.0
-    if math.isfinite(c) and c >= 2.0 * math.sqrt(k * lam_c):
-        return None
-    k_ok = lam_c * (0.5 * CONTACT_OMEGA_T_MAX / T) ** 2
-    rate_ok = 2.0 * w / CONTACT_OMEGA_T_MAX
-    return (
-        f"the contact is too stiff for the control rate: its stiffness {k:.3g} N/m on the "
-        f"arm's {lam_c:.3g} kg along the normal oscillates at {w:.3g} rad/s, "
-        f"{w * T:.3g} rad per control period, above the sampling's Nyquist frequency (pi "
-        f"rad per period: the controller cannot see that oscillation, no gain damps it); "
-        f"lower environment.stiffness (below about {k_ok:.3g} N/m here) or raise "
         f"simulation.control_rate (above about {rate_ok:.3g} Hz)"
     )
 
