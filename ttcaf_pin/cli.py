@@ -217,12 +217,27 @@ def cmd_run(args) -> int:
     sc = Scenario.from_toml(args.scenario)
     if args.engine:
         sc = sc.replace(**_engine_override(args))
+    if sc.hardware:  # on a robot (ttcaf_pin.hardware)
+        return _run_hardware(sc, out, args)
     warn = _Warnings()
     result = sc.run(progress=_progress(args), on_warning=warn, on_note=_note)
     warn.rest(result.metrics)
     info = _save_result(result, out, args)
     _print_summary(args, result)
     _report_files(args, out, info)
+    return 0
+
+
+def _run_hardware(sc, out: Path, args) -> int:
+    from .hardware import run_on_hardware
+
+    result = run_on_hardware(sc, out, figures=not getattr(args, "no_figures", False),
+                             animation=not args.no_animation, say=lambda m: _say(args, m))  # fmt: skip
+    _print_summary(args, result)
+    loop = result.metrics["loop"]
+    _say(args, f"  loop {loop['rate_hz']:.0f} Hz, {loop['missed']} missed samples, step p50 "
+         f"{loop['step_us_p50']:.0f} us, p99 {loop['step_us_p99']:.0f} us")  # fmt: skip
+    _report_files(args, out, {})
     return 0
 
 
@@ -374,7 +389,7 @@ def guarded(fn, *args) -> int:
         if debug:
             raise
         print(f"error: {exc}", file=sys.stderr)
-        return 2
+        return int(getattr(exc, "exit_code", 2))  # 4: a robot stopped early
     except KeyboardInterrupt:
         print("error: interrupted", file=sys.stderr)
         return 130

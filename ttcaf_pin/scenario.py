@@ -596,6 +596,41 @@ SCHEMA["identification"] = {
     "law": (_STR, False, None),
     "auto_ratio": (_NUM, False, _POS),
 }
+# on a robot (issue 24): [hardware] and the tool offset (ttcaf_pin.hardware)
+SCHEMA[""]["hardware"] = ("table", False, None)
+SCHEMA["robot"]["tool_offset"] = (_VEC3, False, None)
+SCHEMA["robot"]["armature"] = (_NUMS, False, None)
+SCHEMA["hardware"] = {
+    "backend": (_STR, False, None),
+    "address": (_STR, False, None),
+    "torque_rate_limit": (_NUM, False, _POS),
+    "force_limit": (_NUM, False, _POS),
+    "speed_limit": (_NUM, False, _POS),
+    "move_speed": (_NUM, False, _POS),
+    "timeout": (_NUM, False, _POS),
+    "command_delay": (_INT, False, _NONNEG),
+}
+KEY_DOCS.update({
+    "hardware": "Run on a robot instead of the simulator (see the On a robot page); [surface] "
+    "and [environment] are then beliefs.",
+    "hardware.backend": 'Robot backend: `"franka"` (pylibfranka, extra `ttcaf-pin[franka]`).',
+    "hardware.address": "The robot's address (default 127.0.0.1).",
+    "hardware.torque_rate_limit": "Clamp of the commanded torque's rate [N m/s] (default 1000; "
+    "the robot's own limit if smaller).",
+    "hardware.force_limit": "Stop when the estimated contact force exceeds this [N] "
+    "(default 30).",
+    "hardware.speed_limit": "Stop when a joint is faster than this [rad/s] (default half of "
+    "each joint's URDF velocity limit).",
+    "hardware.move_speed": "Peak joint speed of the move to the task's start [rad/s] (default "
+    "a tenth of the smallest URDF velocity limit).",
+    "hardware.timeout": "Stop after this long without a usable sample [s] (default 0.05).",
+    "hardware.command_delay": "Samples between a state and the period its torque acts over, "
+    "for the momentum observer (default the backend's: 1 for a Franka).",
+    "robot.armature": "Rotor inertia reflected at each joint [kg m^2 or kg]: one value or one "
+    "per degree of freedom (a URDF has none; default the model's).",
+    "robot.tool_offset": "The contact point in `robot.frame` [m] (a tool without a URDF "
+    "frame; default [0, 0, 0]).",
+})  # fmt: skip
 #: Controllers that use an identifier (the others ignore [identification]).
 IDENTIFIED_CONTROLLERS = ("ttcaf", "ttcaf-fb", "ttc", "ttca", "spr")
 
@@ -676,6 +711,7 @@ class Scenario:
     file: str | None = None  # where it came from (for error messages and relative paths)
     belief: dict = field(default_factory=dict)  # [belief]: what the controller is told
     identification: dict | None = None  # [identification]; None: default (see build)
+    hardware: dict = field(default_factory=dict)  # [hardware]: run on a robot (issue 24)
 
     # ------------------------------------------------------------ loading
     @classmethod
@@ -703,6 +739,7 @@ class Scenario:
             file=file,
             belief=d.get("belief", {}),
             identification=d.get("identification"),
+            hardware=d.get("hardware", {}),
         )
         sc.check()
         return sc
@@ -722,6 +759,8 @@ class Scenario:
             out["belief"] = copy.deepcopy(self.belief)
         if self.identification is not None:
             out["identification"] = copy.deepcopy(self.identification)
+        if self.hardware:
+            out["hardware"] = copy.deepcopy(self.hardware)
         return out
 
     def to_toml(self) -> str:
@@ -748,7 +787,7 @@ class Scenario:
     def check(self) -> None:
         """Cheap checks of names and combinations (no robot loading)."""
         r = self.robot
-        if ("model" in r) == ("urdf" in r):
+        if "model" in r and "urdf" in r or not (self.hardware or "model" in r or "urdf" in r):
             raise self._err("give exactly one of robot.model or robot.urdf", "robot.model")
         ctype = self.controller.get("type", "ttcaf")
         ccls = self._resolve(CONTROLLERS, ctype, "controller.type")
@@ -1019,6 +1058,16 @@ class Scenario:
             if isinstance(exc, UnknownName) and exc.kind == "joint":
                 key = "robot.locked_joints"
             raise self._err(str(exc), key, exc) from None
+        if "tool_offset" in r:
+            from .hardware.tool import with_tool_offset
+
+            robot = with_tool_offset(robot, r["tool_offset"])
+        if "armature" in r:
+            arm = np.asarray(r["armature"], dtype=float)
+            if arm.size not in (1, robot.nv) or np.any(arm < 0):
+                raise self._err(f"armature: one value or {robot.nv} (one per degree of freedom),"
+                                f" all >= 0, got {r['armature']}", "robot.armature")  # fmt: skip
+            robot.model.armature[:] = arm
         try:
             n = np.asarray(self.surface["normal"], dtype=float)
             plane = Plane(self.surface["point"], n / np.linalg.norm(n))  # see module doc
