@@ -58,12 +58,16 @@ class RobotSample:
         q: Joint positions (nq, rad).
         v: Joint velocities (nv, rad/s).
         tau: Measured joint torques (nv, N m) or ``None``.
+        tau_d: The torque command the robot last received (nv, N m; gravity not
+            included when the robot compensates it) or ``None``: the torque-rate
+            clamp starts from it.
     """
 
     t: float
     q: np.ndarray
     v: np.ndarray
     tau: np.ndarray | None = None
+    tau_d: np.ndarray | None = None
 
 
 class RobotBackend(ABC):

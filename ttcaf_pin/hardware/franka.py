@@ -61,6 +61,7 @@ class FrankaBackend(RobotBackend):
             q=np.array(st.q, dtype=float),
             v=np.array(st.dq, dtype=float),
             tau=np.array(st.tau_J, dtype=float),
+            tau_d=np.array(st.tau_J_d, dtype=float),
         )
 
     def read_state(self) -> RobotSample:

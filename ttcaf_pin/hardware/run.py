@@ -408,8 +408,11 @@ def run_on_hardware(sc, out, *, figures=True, animation=True, formats=("png",), 
         with _Interrupt() as intr:
             loop.interrupt = intr
             backend.start()
-            loop.limiter = TorqueRateLimiter(loop.rate_limit, loop.period, np.zeros(robot.nv))
-            s = loop.move_to(robot, q_start, backend.read())
+            s = loop.read(None)
+            # the clamp starts from the command the robot holds (an idle servo's, say)
+            tau0 = np.zeros(robot.nv) if s.tau_d is None else s.tau_d
+            loop.limiter = TorqueRateLimiter(loop.rate_limit, loop.period, tau0)
+            s = loop.move_to(robot, q_start, s)
             say("hardware: at the start; running the task")
             gc.collect()
             gc.disable()  # no collector pause inside the loop (the buffers are preallocated)
