@@ -231,8 +231,10 @@ def cmd_run(args) -> int:
 def _run_hardware(sc, out: Path, args) -> int:
     from .hardware import run_on_hardware
 
-    result = run_on_hardware(sc, out, figures=not getattr(args, "no_figures", False),
-                             animation=not args.no_animation, say=lambda m: _say(args, m))  # fmt: skip
+    figures = not getattr(args, "no_figures", False)
+    result = run_on_hardware(
+        sc, out, figures=figures, animation=not args.no_animation, say=lambda m: _say(args, m)
+    )
     _print_summary(args, result)
     loop = result.metrics["loop"]
     _say(args, f"  loop {loop['rate_hz']:.0f} Hz, {loop['missed']} missed samples, step p50 "

@@ -105,6 +105,10 @@ class RobotBackend(ABC):
     def stop(self) -> None:
         """Leave torque control and release the robot (idempotent)."""
 
+    def recover(self) -> bool:
+        """Clear a robot error after a stop (``False``: the backend cannot)."""
+        return False
+
     def urdf(self) -> str | None:
         """The robot's own URDF text, when the robot serves one (``None``: it does not)."""
         return None

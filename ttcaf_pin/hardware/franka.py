@@ -77,6 +77,13 @@ class FrankaBackend(RobotBackend):
     def write(self, tau: np.ndarray) -> None:
         self._ctl.writeOnce(self._pf.Torques([float(x) for x in tau]))
 
+    def recover(self) -> bool:
+        try:
+            self._robot.automatic_error_recovery()
+        except Exception:
+            return False
+        return True
+
     def stop(self) -> None:
         ctl, self._ctl = self._ctl, None
         if ctl is not None:

@@ -69,6 +69,8 @@ MOVE_OMEGA, MOVE_ZETA = 10.0, 1.0
 SETTLE_TIME = 0.5
 #: Share of the robot's own torque-rate limit the clamp may use.
 RATE_MARGIN = 0.95
+#: A reflex within this many samples of the start is cleared and the start retried once.
+RETRY_SAMPLES = 200
 #: Largest number of periods one late sample may advance the controller by.
 MAX_CATCH_UP = 20
 
@@ -155,6 +157,7 @@ class _Loop:
         self.step_us: list[float] = []
         self.missed = 0
         self.samples = 0
+        self.retries: list[str] = []
         self.move_log: dict[str, list] = {"t_monotonic": [], "t_robot": [], "q": [], "v": [],
                                           "tau_sent": []}  # fmt: skip
 
@@ -244,13 +247,13 @@ class _Loop:
                 self.missed += k - 1
                 late = late + (k - 1) * self.period if k > 1 else 0.0
                 if late > self.timeout:
-                    raise RobotStopped(
-                        f"missed deadline: {late * 1e3:.3g} ms of robot samples missed in a "
-                        f"row (hardware.timeout = {self.timeout:g} s)", k_run * self.period)  # fmt: skip
+                    msg = (f"missed deadline: {late * 1e3:.3g} ms of robot samples missed in a "
+                           f"row (hardware.timeout = {self.timeout:g} s)")  # fmt: skip
+                    raise RobotStopped(msg, k_run * self.period)
                 k = min(k, MAX_CATCH_UP)
             q = robot.q_from_angles(s.q)
             v = np.asarray(s.v, dtype=float)
-            for i in range(k if self.n > 0 else 1):
+            for _ in range(k if self.n > 0 else 1):
                 if self.n > 0:
                     k_run += 1
                 t = k_run * self.period
@@ -353,6 +356,7 @@ def _result(sc, b, loop: _Loop, stopped: RobotStopped | None, hw: dict) -> Hardw
             "conventions": dataclasses.asdict(loop.backend.conventions),
             "torque_rate_limit_used": loop.rate_limit,
             "command_delay_used": loop.command_delay,
+            "start_retries": list(loop.retries),
             "stopped": stopped is not None,
             "reason": "end of the run" if stopped is None else stopped.reason,
             "force": "estimate (sensorless; there is no true force on a robot)",
@@ -387,11 +391,12 @@ def run_on_hardware(sc, out, *, figures=True, animation=True, formats=("png",), 
     backend = cls(address=hw["address"])
     try:
         backend.connect()
-        s0 = backend.read_state()
+        backend.read_state()  # the robot answers
     except TTCAFError:
         raise
     except Exception as exc:
-        raise RobotStopped(f"cannot connect to {hw['address']}: {type(exc).__name__}: {exc}")
+        msg = f"cannot connect to {hw['address']}: {type(exc).__name__}: {exc}"
+        raise RobotStopped(msg) from None
     stopped = None
     loop = None
     try:
@@ -407,12 +412,26 @@ def run_on_hardware(sc, out, *, figures=True, animation=True, formats=("png",), 
             f"(at most {loop.move_speed:.3g} rad/s)")  # fmt: skip
         with _Interrupt() as intr:
             loop.interrupt = intr
-            backend.start()
-            s = loop.read(None)
-            # the clamp starts from the command the robot holds (an idle servo's, say)
-            tau0 = np.zeros(robot.nv) if s.tau_d is None else s.tau_d
-            loop.limiter = TorqueRateLimiter(loop.rate_limit, loop.period, tau0)
-            s = loop.move_to(robot, q_start, s)
+            for attempt in (1, 2):
+                backend.start()
+                s = loop.read(None)
+                # the clamp starts from the command the robot holds (an idle servo's, say)
+                tau0 = np.zeros(robot.nv) if s.tau_d is None else s.tau_d
+                loop.limiter = TorqueRateLimiter(loop.rate_limit, loop.period, tau0)
+                try:
+                    s = loop.move_to(robot, q_start, s)
+                    break
+                except RobotStopped as exc:
+                    # a reflex on the first commands (the robot's history of the command
+                    # differed from what it reported): clear it and start again, once
+                    first = len(loop.move_log["t_robot"]) < RETRY_SAMPLES
+                    if attempt == 2 or "reflex" not in exc.reason or not first:
+                        raise
+                    backend.stop()
+                    if not backend.recover():
+                        raise
+                    loop.retries.append(exc.reason)
+                    loop.move_log = {k: [] for k in loop.move_log}
             say("hardware: at the start; running the task")
             gc.collect()
             gc.disable()  # no collector pause inside the loop (the buffers are preallocated)
