@@ -68,17 +68,31 @@ def fr3_urdf():
 
 
 FRAME, TOOL = "link8", [0.0, 0.0, 0.1]
-#: The scene's contact: MuJoCo's soft contact, time constant 30 ms (a pad on the
-#: table, about 4 kN/m with the arm's mass); the controller believes 5 kN/m spring.
-SOLREF = (0.03, 1.0)
+#: The surfaces' own contact laws (Kelvin-Voigt: N/m, N s/m; MuJoCo calibrated to them,
+#: tools/franka_sim_scene.py): a rubber pad on the table, stiffer than the controller's
+#: belief (a 5 kN/m spring), and a softer padded wall. The controller is told neither.
+CONTACTS = {"table": (10000.0, 100.0), "wall": (3000.0, 50.0)}
+
+
+#: SCHED_FIFO priority of the simulated robot (above the control loop's, as a robot's
+#: controller runs on a machine of its own; a host that refuses runs it as it is).
+SIM_PRIORITY = 50
+
+
+def _robot_priority():
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(SIM_PRIORITY))
+    except (AttributeError, OSError):
+        pass
 
 
 class Server:
     """franka-sim with a scene, in its own process group (stopped by group, SIGTERM)."""
 
-    def __init__(self, tmp: Path, urdf: str, point, normal):
+    def __init__(self, tmp: Path, urdf: str, point, normal, contact):
+        k, b = CONTACTS[contact]
         scene = _load_tool("franka_sim_scene").scene_xml(
-            urdf, FRAME, point, normal, tool_offset=TOOL, solref=SOLREF
+            urdf, FRAME, point, normal, tool_offset=TOOL, stiffness=k, contact_damping=b
         )
         self.scene = tmp / "scene.xml"
         self.scene.write_text(scene)
@@ -89,6 +103,7 @@ class Server:
              str(self.scene), "--force-log", str(self.force_log), "--",
              "--enforce-motion-limits", "--no-gripper"],
             stdout=open(self.log, "w"), stderr=subprocess.STDOUT, start_new_session=True,
+            preexec_fn=_robot_priority,
         )  # fmt: skip
         deadline = time.monotonic() + 60
         while "Server ready for new client" not in self.log.read_text():
@@ -114,20 +129,29 @@ class Server:
 
 @pytest.fixture
 def table(tmp_path, fr3_urdf):
-    srv = Server(tmp_path, fr3_urdf, [0.45, 0.0, 0.25], [0.0, 0.0, 1.0])
+    srv = Server(tmp_path, fr3_urdf, [0.45, 0.0, 0.25], [0.0, 0.0, 1.0], "table")
     yield srv
     srv.kill()
 
 
 @pytest.fixture
 def wall(tmp_path, fr3_urdf):
-    srv = Server(tmp_path, fr3_urdf, [0.55, 0.0, 0.45], [-1.0, 0.0, 0.0])
+    srv = Server(tmp_path, fr3_urdf, [0.55, 0.0, 0.45], [-1.0, 0.0, 0.0], "wall")
     yield srv
     srv.kill()
 
 
-def scenario(tmp: Path, urdf: str, *, point, normal, start, end, duration=8.0, **hw) -> Path:
+#: The robot's controller: TTCAF with the TTC outer loop on its own estimate (the
+#: surface's stiffness is not known, so force feedback closes the gap the belief leaves),
+#: gains for a loop with 2-3 ms of delay and a torque-rate clamp (docs/robot.md).
+CONTROLLER = {"type": "ttcaf-fb", "kappa": 60.0, "lam": 20.0}
+
+
+def scenario(tmp: Path, urdf: str, *, point, normal, start, end, duration=8.0,
+             approach_speed=0.005, controller=None, **hw) -> Path:  # fmt: skip
     hw_lines = "\n".join(f"{k} = {v!r}" for k, v in hw.items())
+    ctl = {**CONTROLLER, **(controller or {})}
+    ctl_lines = "\n".join(f"{k} = {v!r}".replace("'", '"') for k, v in ctl.items())
     text = f"""\
 name = "fr3"
 duration = {duration}
@@ -147,13 +171,13 @@ start = {start}
 end = {end}
 period = {duration}
 approach = 0.01
-approach_speed = 0.01
+approach_speed = {approach_speed}
 [task.force]
 offset = 8.0
 amplitude = 2.0
 frequency = 0.25
 [controller]
-type = "ttcaf"
+{ctl_lines}
 [estimator]
 type = "momentum"
 gain = 100.0
@@ -240,7 +264,7 @@ def true_force_error(server: Server, out: Path):
     return 100.0 * float(err.max()) / float(np.abs(f_d).max()), log
 
 
-@pytest.mark.xfail(reason="measured on franka-sim: the loop does not yet track within 5 %",
+@pytest.mark.xfail(reason="measured on franka-sim under load: wall 2.9 %, table 7.8-9.3 % (peak, true force)",
                    strict=False)  # fmt: skip
 @pytest.mark.parametrize("case", ["table", "wall"])
 def test_presses_at_f_d_within_5_percent(case, request, tmp_path, fr3_urdf):

@@ -6,12 +6,23 @@ that MJCF from the URDF the server serves (``GetRobotModel``), through the
 library's own compiler (:func:`ttcaf_pin.mujoco_plant.mjcf_from_model`): one
 body per joint with the URDF's inertias, a small tool sphere at the contact
 point (the frame plus ``tool_offset``) and a box whose top face is the surface.
-Only the tool and the box can collide (one MuJoCo contact pair, MuJoCo's own
-soft contact: its stiffness is nobody's belief). Bodies and joints carry the
-URDF's names, so franka-sim finds ``joint1..7`` and ``link7``.
+Only the tool and the box can collide (one MuJoCo contact pair). Bodies and
+joints carry the URDF's names, so franka-sim finds ``joint1..7`` and ``link7``.
+
+The contact is the surface's own, never the controller's belief. With
+``--stiffness K`` (N/m) and ``--contact-damping B`` (N s/m) MuJoCo's soft
+contact is calibrated to that linear law (the library's
+:func:`~ttcaf_pin.mujoco_plant.calibrate_contact`: constant impedance, direct
+``solref``, the tool body's inverse mass ``A`` of the compiled scene), so the
+table has a stiffness one can state: a rubber pad on a table is a few kN/m to
+a few tens of kN/m. Without ``--stiffness`` the pair takes ``--solref`` as
+MuJoCo's native soft contact, whose static stiffness is about
+``d / (1 - d) / (A dmax^2 tc^2)`` (with MuJoCo's default ``solimp`` some tens
+of kN/m at the FR3's flange, and nonlinear within the first millimetre).
 
     python tools/franka_sim_scene.py FR3.urdf --frame fr3_link8 \\
-        --tool-offset 0 0 0.1 --point 0.5 0 0.2 --normal 0 0 1 --out scene.xml
+        --tool-offset 0 0 0.1 --point 0.5 0 0.2 --normal 0 0 1 \\
+        --stiffness 10000 --contact-damping 100 --out scene.xml
 """
 
 from __future__ import annotations
@@ -39,6 +50,8 @@ def scene_xml(
     friction: float = 0.1,
     damping: float = 0.0,
     armature: float = 0.1,
+    stiffness: float | None = None,
+    contact_damping: float = 0.0,
 ) -> str:
     """MJCF text of the arm of ``urdf`` and a box whose top face is the plane (point, normal).
 
@@ -48,7 +61,10 @@ def scene_xml(
     (kg m^2, on every joint) that the URDF does not have. franka-sim's idle
     position servo (kd 200 N m s/rad, explicit at 1 ms) needs the joints'
     inertia above about 0.1 kg m^2, as the real arm's rotors give: without an
-    armature its wrist oscillates.
+    armature its wrist oscillates. ``stiffness`` (N/m) and ``contact_damping``
+    (N s/m), when given, replace ``solref`` by MuJoCo's contact calibrated to
+    that Kelvin-Voigt law (the module doc); friction is then MuJoCo's elliptic
+    cone with the library's calibrated tangential slope.
     """
     from ttcaf_pin.contact import Plane
     from ttcaf_pin.hardware.tool import with_tool_offset
@@ -65,7 +81,11 @@ def scene_xml(
         "friction": f"{max(mu, 1e-6)!r} {max(mu, 1e-6)!r} 0.005 0.0001 0.0001",
         "solref": f"{solref[0]!r} {solref[1]!r}",
     }
-    xml = mjcf_from_model(model, robot.frame_id, plane, pair=pair, name=robot.name)
+    opts = {}
+    if stiffness is not None:
+        pair, opts = _calibrated_pair(model, robot.frame_id, plane, stiffness,
+                                      contact_damping, mu, armature)  # fmt: skip
+    xml = mjcf_from_model(model, robot.frame_id, plane, pair=pair, name=robot.name, **opts)
     # the URDF's names (franka-sim looks for joint1..7 and link7)
     for j in range(1, model.njoints):
         body = next(
@@ -89,6 +109,41 @@ def scene_xml(
     return xml
 
 
+#: Operating force (N) of the contact calibration (a linear law: any force gives the same).
+F_OP = 8.0
+
+
+def _calibrated_pair(model, frame_id, plane, stiffness, damping, mu, armature):
+    """The ``<pair>`` attributes and MJCF options of a calibrated Kelvin-Voigt contact."""
+    import mujoco
+
+    from ttcaf_pin.contact import Friction, KelvinVoigt
+    from ttcaf_pin.mujoco_plant import (
+        CALIBRATED_IMPEDANCE,
+        IMPRATIO,
+        calibrate_contact,
+        mjcf_from_model,
+    )
+
+    fr = Friction(mu) if mu > 0 else None
+    law = KelvinVoigt(float(stiffness), float(damping), friction=fr)
+    xml = mjcf_from_model(model, frame_id, plane, pair=None)
+    xml = re.sub(r'armature="[^"]*"', f'armature="{float(armature)!r}"', xml)
+    m = mujoco.MjModel.from_xml_string(xml)
+    A = float(m.body_invweight0[int(m.site_bodyid[m.site("contact").id]), 0])
+    cal = calibrate_contact(law, F_OP, A, CALIBRATED_IMPEDANCE)
+    fmt = lambda v: " ".join(repr(float(x)) for x in v)  # noqa: E731
+    pair = {"condim": "1", "solref": fmt(cal["solref"]), "solimp": fmt(cal["solimp"])}
+    opts = {}
+    if fr is not None:
+        c_t = fr.damping(F_OP)
+        scale = (1.0 - CALIBRATED_IMPEDANCE) * A / IMPRATIO
+        pair |= {"condim": "3", "friction": fmt([mu, mu, 0.0, 0.0, 0.0]),
+                 "solreffriction": fmt([-c_t * scale, -c_t * scale])}  # fmt: skip
+        opts = {"cone": "elliptic", "impratio": IMPRATIO}
+    return pair, opts
+
+
 def pin_body():
     import pinocchio as pin
 
@@ -106,11 +161,14 @@ def main(argv=None) -> int:
     ap.add_argument("--friction", type=float, default=0.1)
     ap.add_argument("--damping", type=float, default=0.0)
     ap.add_argument("--armature", type=float, default=0.1)
+    ap.add_argument("--stiffness", type=float, default=None, help="contact stiffness, N/m")
+    ap.add_argument("--contact-damping", type=float, default=0.0, help="N s/m")
     ap.add_argument("--out", required=True)
     a = ap.parse_args(argv)
     xml = scene_xml(
         a.urdf, a.frame, a.point, a.normal, tool_offset=a.tool_offset, solref=a.solref,
         friction=a.friction, damping=a.damping, armature=a.armature,
+        stiffness=a.stiffness, contact_damping=a.contact_damping,
     )  # fmt: skip
     with open(a.out, "w") as fh:
         fh.write(xml)

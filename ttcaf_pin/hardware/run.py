@@ -110,6 +110,46 @@ class _Interrupt:
             signal.signal(signal.SIGINT, self._old)
 
 
+#: SCHED_FIFO priority of the control loop when the host allows it (libfranka's
+#: ``RealtimeConfig.kEnforce`` uses the highest; one lower leaves room for the robot's own).
+RT_PRIORITY = 40
+
+
+class _Realtime:
+    """Run the loop under ``SCHED_FIFO`` while inside, when the host permits it.
+
+    The robot's loop is a real-time loop (libfranka enforces real-time
+    scheduling by default): without it a loaded host deschedules the process
+    for tens of milliseconds and the robot holds a stale torque meanwhile. On
+    a host that refuses (no privilege, another OS) the loop runs as it is and
+    ``active`` stays ``False`` (reported in ``metrics.json``).
+    """
+
+    def __init__(self):
+        self.active = False
+        self._old = None
+
+    def __enter__(self):
+        import os
+
+        try:
+            self._old = (os.sched_getscheduler(0), os.sched_getparam(0))
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(RT_PRIORITY))
+            self.active = True
+        except (AttributeError, OSError):
+            self.active = False
+        return self
+
+    def __exit__(self, *exc):
+        import os
+
+        if self.active and self._old is not None:
+            try:
+                os.sched_setscheduler(0, *self._old)
+            except OSError:
+                pass
+
+
 class _Loop:
     """The state of one hardware run (buffers, counters, the backend)."""
 
@@ -135,6 +175,7 @@ class _Loop:
         self.data = robot.model.createData()
         self.interrupt = None
         self.limiter = None
+        self.realtime = False
         nq, nv = robot.nq, robot.nv
         self.n = 0
         self.log = {
@@ -343,6 +384,7 @@ def _result(sc, b, loop: _Loop, stopped: RobotStopped | None, hw: dict) -> Hardw
         "substeps": 1,
         "engine": f"hardware:{loop.backend.name}",
         "wall_time_s": wall,
+        "real_time_factor": end / wall if wall > 0 else 0.0,
         "loop": {
             "rate_hz": (n - 1) / wall if wall > 0 else 0.0,
             "missed": int(loop.missed),
@@ -350,6 +392,7 @@ def _result(sc, b, loop: _Loop, stopped: RobotStopped | None, hw: dict) -> Hardw
             "step_us_p50": float(np.percentile(us, 50)),
             "step_us_p99": float(np.percentile(us, 99)),
             "clamped": int(loop.limiter.clamped) if loop.limiter else 0,
+            "realtime": bool(loop.realtime),
         },
         "hardware": {
             **{k: hw[k] for k in HARDWARE_DEFAULTS if hw.get(k) is not None},
@@ -410,8 +453,9 @@ def run_on_hardware(sc, out, *, figures=True, animation=True, formats=("png",), 
         q_start = robot.angles_from_q(b["q0"])
         say(f"hardware: {backend.name} at {hw['address']}; moving to the start "
             f"(at most {loop.move_speed:.3g} rad/s)")  # fmt: skip
-        with _Interrupt() as intr:
+        with _Interrupt() as intr, _Realtime() as rt:
             loop.interrupt = intr
+            loop.realtime = rt.active
             for attempt in (1, 2):
                 backend.start()
                 s = loop.read(None)
