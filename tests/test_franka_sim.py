@@ -144,7 +144,7 @@ def wall(tmp_path, fr3_urdf):
 #: The robot's controller: TTCAF with the TTC outer loop on its own estimate (the
 #: surface's stiffness is not known, so force feedback closes the gap the belief leaves),
 #: gains for a loop with 2-3 ms of delay and a torque-rate clamp (docs/robot.md).
-CONTROLLER = {"type": "ttcaf-fb", "kappa": 60.0, "lam": 20.0}
+CONTROLLER = {"type": "ttcaf-fb", "kappa": 60.0, "lam": 20.0, "k_f": 30.0}
 
 
 def scenario(tmp: Path, urdf: str, *, point, normal, start, end, duration=8.0,
@@ -264,8 +264,6 @@ def true_force_error(server: Server, out: Path):
     return 100.0 * float(err.max()) / float(np.abs(f_d).max()), log
 
 
-@pytest.mark.xfail(reason="measured on franka-sim under load: wall 2.9 %, table 7.8-9.3 % (peak, true force)",
-                   strict=False)  # fmt: skip
 @pytest.mark.parametrize("case", ["table", "wall"])
 def test_presses_at_f_d_within_5_percent(case, request, tmp_path, fr3_urdf):
     if case == "table":

@@ -176,6 +176,7 @@ class _Loop:
         self.interrupt = None
         self.limiter = None
         self.realtime = False
+        self.stale = 0
         nq, nv = robot.nq, robot.nv
         self.n = 0
         self.log = {
@@ -260,6 +261,13 @@ class _Loop:
             ml["tau_sent"].append(cmd)
             s = self.read(None)
 
+    def send_held(self) -> None:
+        """Send the command the robot holds again (a stale sample gets no new answer)."""
+        try:
+            self.backend.write(self.limiter.prev.copy())
+        except Exception as exc:
+            raise RobotStopped(f"robot error: {type(exc).__name__}: {exc}") from None
+
     def _applied_now(self, q) -> np.ndarray:
         """The torque acting now per the model: the last command plus gravity."""
         g = self.g(q) if self.gravity_compensated else 0.0
@@ -278,11 +286,13 @@ class _Loop:
         pending = [self._applied_now(q)] * delay  # the answers not yet acting
         t_prev = s.t
         late = 0.0
+        prev = s
         while True:
             tic = time.perf_counter()
             k = 1 if self.n == 0 else int(round((s.t - t_prev) / self.period))
             t_prev = s.t
-            if self.n > 0:
+            stale = self.n > 0 and _stale(s, prev)
+            if self.n > 0 and not stale:
                 if k < 1:  # the same sample again: nothing to advance
                     k = 1
                 self.missed += k - 1
@@ -292,6 +302,21 @@ class _Loop:
                            f"row (hardware.timeout = {self.timeout:g} s)")  # fmt: skip
                     raise RobotStopped(msg, k_run * self.period)
                 k = min(k, MAX_CATCH_UP)
+            if stale:
+                # the same state again while the arm moves (a simulator whose physics
+                # stalled while its stream went on): no new information and no time
+                # elapsed for the arm; hold the command and do not advance the controller
+                self.stale += 1
+                late += self.period
+                if late > self.timeout:
+                    msg = (f"missed deadline: {late * 1e3:.3g} ms without a new robot state "
+                           f"(hardware.timeout = {self.timeout:g} s)")  # fmt: skip
+                    raise RobotStopped(msg, k_run * self.period)
+                self.send_held()
+                s = self.read(k_run * self.period)
+                self.samples += 1
+                continue
+            prev = s
             q = robot.q_from_angles(s.q)
             v = np.asarray(s.v, dtype=float)
             for _ in range(k if self.n > 0 else 1):
@@ -333,6 +358,14 @@ class _Loop:
             self.step_us.append((time.perf_counter() - tic) * 1e6)
             s = self.read(t)
             self.samples += 1
+
+
+def _stale(s, prev) -> bool:
+    """``True`` when sample ``s`` repeats ``prev`` exactly while the arm moves (no new state)."""
+    v = np.asarray(s.v)
+    return bool(
+        np.any(v != 0.0) and np.array_equal(s.q, prev.q) and np.array_equal(v, np.asarray(prev.v))
+    )
 
 
 def _robot_urdf(sc, backend, out: Path):
@@ -393,6 +426,7 @@ def _result(sc, b, loop: _Loop, stopped: RobotStopped | None, hw: dict) -> Hardw
             "step_us_p99": float(np.percentile(us, 99)),
             "clamped": int(loop.limiter.clamped) if loop.limiter else 0,
             "realtime": bool(loop.realtime),
+            "stale": int(loop.stale),
         },
         "hardware": {
             **{k: hw[k] for k in HARDWARE_DEFAULTS if hw.get(k) is not None},
