@@ -224,6 +224,51 @@ def check_stopped(rc, stderr, out: Path, reason: str):
     return m, log
 
 
+#: Pushes the scene's tool into its surface with a constant 8 N (gravity off, joint
+#: damping to settle) in the simulator's own MuJoCo; prints the normal force and the
+#: penetration at rest.
+_PRESS = """
+import sys, numpy as np, mujoco
+m = mujoco.MjModel.from_xml_path(sys.argv[1]); d = mujoco.MjData(m)
+q, p0, n = (np.array([float(x) for x in a.split(",")]) for a in sys.argv[2:5])
+m.opt.gravity[:] = 0; m.dof_damping[:] = 5.0; d.qpos[:] = q
+sid = m.site("contact").id; jp = np.zeros((3, m.nv)); f6 = np.zeros(6)
+for _ in range(3000):
+    mujoco.mj_forward(m, d); mujoco.mj_jacSite(m, d, jp, None, sid)
+    d.qfrc_applied[:] = jp.T @ (-8.0 * n); mujoco.mj_step(m, d)
+mujoco.mj_forward(m, d)
+fn = 0.0
+for i in range(d.ncon):
+    mujoco.mj_contactForce(m, d, i, f6); fn += f6[0]
+print(fn, float((p0 - d.site_xpos[sid]) @ n))
+"""
+
+
+@pytest.mark.parametrize("case", ["table", "wall"])
+def test_scene_contact_has_the_stated_stiffness_in_the_simulators_mujoco(case, tmp_path,
+                                                                         fr3_urdf):  # fmt: skip
+    """Oracle of the calibration: 8 N at rest press the tool 8 / k into the surface."""
+    from ttcaf_pin.hardware.tool import with_tool_offset
+    from ttcaf_pin.robot import load_robot
+
+    robot = with_tool_offset(load_robot(fr3_urdf, FRAME, locked_joints=[]), TOOL)
+    q = robot.posture
+    p0 = robot.frame_pose(q).translation
+    n = np.array([0.0, 0.0, 1.0]) if case == "table" else np.array([-1.0, 0.0, 0.0])
+    k, b = CONTACTS[case]
+    xml = _load_tool("franka_sim_scene").scene_xml(fr3_urdf, FRAME, p0, n, tool_offset=TOOL,
+                                                   stiffness=k, contact_damping=b)  # fmt: skip
+    scene = tmp_path / "scene.xml"
+    scene.write_text(xml)
+    csv = lambda a: ",".join(repr(float(x)) for x in a)  # noqa: E731
+    out = subprocess.run([SIM_PYTHON, "-c", _PRESS, str(scene), csv(robot.angles_from_q(q)),
+                          csv(p0), csv(n)], capture_output=True, text=True, timeout=120,
+                         check=True)  # fmt: skip
+    f_n, delta = map(float, out.stdout.split())
+    assert f_n == pytest.approx(8.0, rel=1e-3)
+    assert f_n / delta == pytest.approx(k, rel=1e-3)
+
+
 def test_force_limit_breach_stops_with_exit_4(table, tmp_path, fr3_urdf):
     toml = scenario(tmp_path, fr3_urdf, point=[0.45, 0.0, 0.25], normal=[0.0, 0.0, 1.0],
                     start=[0.45, -0.05, 0.25], end=[0.45, 0.05, 0.25], duration=4.0,

@@ -78,3 +78,87 @@ def test_robot_stopped_is_exit_4_naming_the_reason(capsys):
 
 def test_franka_backend_is_registered():
     assert "franka" in BACKENDS
+
+
+class _Scripted:
+    """A backend that plays a list of samples and records the commands it gets."""
+
+    name = "scripted"
+
+    def __init__(self, samples):
+        from ttcaf_pin.hardware.backend import Conventions
+
+        self.conventions = Conventions(gravity_compensated=False, torque_rate_limit=1000.0,
+                                       measured_torque=False, period=1e-3)  # fmt: skip
+        self.samples = list(samples)
+        self.writes = []
+
+    def read(self):
+        if not self.samples:
+            raise RuntimeError("end of the script")
+        return self.samples.pop(0)
+
+    def write(self, tau):
+        self.writes.append(np.array(tau))
+
+
+class _Recorder:
+    """A controller stub: records its steps, answers a fixed torque."""
+
+    def __init__(self, nv):
+        from types import SimpleNamespace
+
+        self.steps = []
+        z = np.zeros(nv)
+        self.last = SimpleNamespace(f_hat=np.zeros(3), q_d=None, v_d=z, e=z, edot=z,
+                                    delta_c=0.0, saturated=False)  # fmt: skip
+        self.nv = nv
+
+    def reset(self, t, q, v):
+        self.last.q_d = q
+
+    def step(self, t, q, v, dt, tau_measured=None):
+        self.steps.append((t, dt))
+        return np.full(self.nv, 0.1)
+
+
+def test_a_repeated_moving_state_is_stale_and_does_not_advance_the_controller():
+    """franka-sim's stream repeats the last state while its physics stalls: no new
+    information and no time elapsed for the arm, so the controller must not step."""
+    from ttcaf_pin.hardware.backend import RobotSample
+    from ttcaf_pin.hardware.run import HARDWARE_DEFAULTS, _Loop
+    from ttcaf_pin.hardware.safety import TorqueRateLimiter
+
+    robot = load_robot("panda")
+    q0 = robot.angles_from_q(robot.posture)
+    v = np.full(robot.nv, 0.01)
+
+    def sample(k, j):  # the robot's clock at k ms, the physics' state j
+        return RobotSample(k * 1e-3, q0 + 1e-5 * j, v)
+
+    # states 0..3 fresh, state 3 repeated for 4 samples (a stall), then 4, 5
+    script = [sample(0, 0), sample(1, 1), sample(2, 2), sample(3, 3)]
+    script += [sample(k, 3) for k in (4, 5, 6, 7)] + [sample(8, 4), sample(9, 5)]
+    be = _Scripted(script)
+    hw = {**HARDWARE_DEFAULTS, "timeout": 0.5, "command_delay": 0}
+    loop = _Loop(be, robot, hw, 64)
+    loop.limiter = TorqueRateLimiter(loop.rate_limit, loop.period, np.zeros(robot.nv))
+    ctrl = _Recorder(robot.nv)
+    s = be.read()
+    with pytest.raises(RobotStopped, match="end of the script"):
+        loop.task(ctrl, s, duration=1.0)
+    # six fresh states: six steps, each one period (the stall is not time for the arm)
+    assert [round(t * 1e3) for t, _ in ctrl.steps] == [0, 1, 2, 3, 4, 5]
+    assert loop.stale == 4 and loop.missed == 0
+    assert len(be.writes) == 10  # every sample is answered, the stale ones with the held torque
+    np.testing.assert_allclose(be.writes[4], be.writes[3])
+
+
+def test_a_repeated_state_at_rest_is_not_stale():
+    from ttcaf_pin.hardware.backend import RobotSample
+    from ttcaf_pin.hardware.run import _stale
+
+    q, z = np.zeros(7), np.zeros(7)
+    assert not _stale(RobotSample(1e-3, q, z), RobotSample(0.0, q, z))
+    assert _stale(RobotSample(1e-3, q, z + 0.1), RobotSample(0.0, q, z + 0.1))
+    assert not _stale(RobotSample(1e-3, q + 1e-9, z + 0.1), RobotSample(0.0, q, z + 0.1))
