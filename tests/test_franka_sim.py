@@ -193,9 +193,9 @@ command_delay = 2
     return path
 
 
-def run_cli(toml: Path, out: Path, *, popen=False):
+def run_cli(toml: Path, out: Path, *, popen=False, animation=False):
     cmd = [sys.executable, "-m", "ttcaf_pin.cli", "run", str(toml), "--out", str(out),
-           "--no-animation", "--quiet"]  # fmt: skip
+           "--quiet"] + ([] if animation else ["--no-animation"])  # fmt: skip
     env = {**os.environ, "MPLBACKEND": "Agg"}
     if popen:
         cmd.remove("--quiet")
@@ -320,7 +320,8 @@ def test_presses_at_f_d_within_5_percent(case, request, tmp_path, fr3_urdf):
         kw = dict(point=[0.55, 0.0, 0.45], normal=[-1.0, 0.0, 0.0], start=[0.55, -0.05, 0.45],
                   end=[0.55, 0.05, 0.45])  # fmt: skip
     toml = scenario(tmp_path, fr3_urdf, **kw)
-    r = run_cli(toml, tmp_path / "out")
+    # the table's run also writes the animation of the measured motion
+    r = run_cli(toml, tmp_path / "out", animation=case == "table")
     m = json.loads((tmp_path / "out" / "metrics.json").read_text())
     print(case, "loop", m["loop"], "reason", m["hardware"]["reason"])
     assert r.returncode == 0, r.stderr
@@ -329,3 +330,6 @@ def test_presses_at_f_d_within_5_percent(case, request, tmp_path, fr3_urdf):
     print(case, f"true force peak error {peak:.3g} % of max f_d")
     assert m["loop"]["rate_hz"] > 0 and m["loop"]["missed"] >= 0
     assert peak <= 5.0
+    if case == "table":
+        html = (tmp_path / "out" / "animation.html").read_text()
+        assert "measured motion; f is the estimate" in html and m["animation_bytes"] > 0

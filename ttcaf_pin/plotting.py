@@ -160,7 +160,8 @@ def force_figure(result) -> Figure:
     top, bottom = fig.subplots(2, 1)
     _shade_window(top, result)
     top.plot(t, f_d, color=FORCE_COLORS["f_d"], lw=1.6, label=r"$f_d$ desired")
-    top.plot(t, f_n, color=FORCE_COLORS["f"], lw=1.0, label="$f$ true")
+    if getattr(result, "has_true_force", True):  # a robot's log has the estimate only
+        top.plot(t, f_n, color=FORCE_COLORS["f"], lw=1.0, label="$f$ true")
     top.plot(t, f_hat, color=FORCE_COLORS["f_hat"], lw=1.0, ls="--", label=r"$\hat f$ estimate")
     top.set_ylabel("normal force (N)")
     top.set_xlabel("t (s)")
@@ -176,8 +177,9 @@ def force_figure(result) -> Figure:
     bottom.set_xlim(t0, t1)
     bottom.set_ylabel(r"$(f_d - f) / \max f_d$ (%)")
     bottom.set_xlabel("t (s)")
+    what = "" if getattr(result, "has_true_force", True) else " of the estimate"
     bottom.set_title(
-        f"force tracking error, window [{t0:g}, {t1:g}] s: peak {peak:.3g} %",
+        f"force tracking error{what}, window [{t0:g}, {t1:g}] s: peak {peak:.3g} %",
         loc="left",
         fontsize=10,
     )

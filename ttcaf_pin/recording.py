@@ -522,6 +522,8 @@ class _Scene:
             f"{getattr(result, 'controller', '?')} / {getattr(result, 'estimator', '?')} "
             f"on {robot.name}"
         )
+        if not getattr(result, "has_true_force", True):  # a robot: the motion it measured
+            self.subtitle += " (measured motion; f is the estimate)"
 
     # .................................................................. build
     def build(self, vis) -> None:

@@ -79,6 +79,8 @@ class HardwareResult(Result):
     """A :class:`~ttcaf_pin.simulation.Result` whose log also holds the robot's clocks."""
 
     LOG_KEYS = Result.LOG_KEYS + ("t_monotonic", "t_robot", "tau_sent")
+    #: The log's ``f`` is the estimate (figures draw no "true" force).
+    has_true_force = False
 
 
 def _limit_vector(values, n: int, fallback: float) -> np.ndarray:
