@@ -42,6 +42,8 @@ from numpy.typing import ArrayLike
 from .exceptions import ConfigurationError, UnknownName
 from .integrators import INTEGRATORS, oscillator_max_step
 from .registry import Registry, init_params
+from .surfaces import SURFACES
+from .surfaces.base import Surface
 from .validate import finite, nonnegative, positive, vector3
 
 __all__ = [
@@ -62,7 +64,7 @@ _NORMAL_TOL = 1e-6
 
 
 # ----------------------------------------------------------------------- plane
-class Plane:
+class Plane(Surface):
     """A contact plane: a point ``p0`` (m) and a unit outward normal ``n``.
 
     The normal points to the free side (towards the robot); a contact point
@@ -84,7 +86,7 @@ class Plane:
         ConfigurationError: Wrong size, non-finite values or a non-unit normal.
     """
 
-    __slots__ = ("_point", "_normal", "_tangents", "_n", "_d")
+    name = "plane"
 
     def __init__(self, point: ArrayLike, normal: ArrayLike):
         p0 = vector3("Plane", "point", point)
@@ -144,6 +146,33 @@ class Plane:
         p = np.asarray(p, dtype=float)
         return p + self.penetration(p) * self._normal
 
+    # the Surface interface (ttcaf_pin.surfaces): a plane is its own tangent plane
+    def local(self, x, y, z):
+        nx, ny, nz = self._n
+        return self._d - (x * nx + y * ny + z * nz), nx, ny, nz
+
+    def signed_distances(self, P) -> np.ndarray:
+        return np.asarray(P, dtype=float).reshape(-1, 3) @ self._normal - self._d
+
+    def closest_points(self, P) -> np.ndarray:
+        P = np.asarray(P, dtype=float).reshape(-1, 3)
+        return P - self.signed_distances(P)[:, None] * self._normal
+
+    def normals(self, P) -> np.ndarray:
+        return np.tile(self._normal, (np.asarray(P).reshape(-1, 3).shape[0], 1))
+
+    def normal_at(self, p) -> np.ndarray:
+        return self._normal.copy()
+
+    def closest_point(self, p) -> np.ndarray:
+        return self.project(p)
+
+    def params(self) -> dict:
+        return {"point": self._point.tolist(), "normal": self._normal.tolist()}
+
+    def with_nominal(self, p) -> Plane:
+        return self
+
     def __eq__(self, other) -> bool:
         if not isinstance(other, Plane):
             return NotImplemented
@@ -154,6 +183,9 @@ class Plane:
 
     def __repr__(self) -> str:
         return f"Plane(point={self._point.tolist()}, normal={self._normal.tolist()})"
+
+
+SURFACES.register(Plane)
 
 
 # -------------------------------------------------------------------- friction
@@ -283,7 +315,9 @@ class ContactModel(ABC):
         """World force the robot applies to the environment at contact point ``p``.
 
         Args:
-            plane: The contact surface.
+            plane: The contact surface (a :class:`Plane` or any
+                :class:`~ttcaf_pin.surfaces.Surface`: the penetration and the
+                normal are then the local ones at ``p``).
             p: Contact point position, world (3,), m.
             pdot: Contact point velocity, world (3,), m/s.
 
@@ -292,10 +326,13 @@ class ContactModel(ABC):
             array; penetration ``delta`` (m) and its rate ``delta_dot`` (m/s).
             ``f`` is zero when ``f_n = 0`` (no contact, or a clamped damper).
         """
-        nx, ny, nz = plane._n
         p0, p1, p2 = float(p[0]), float(p[1]), float(p[2])
         v0, v1, v2 = float(pdot[0]), float(pdot[1]), float(pdot[2])
-        delta = plane._d - (p0 * nx + p1 * ny + p2 * nz)
+        if type(plane) is Plane:
+            nx, ny, nz = plane._n
+            delta = plane._d - (p0 * nx + p1 * ny + p2 * nz)
+        else:  # any Surface: the local penetration and outward normal at p
+            delta, nx, ny, nz = plane.local(p0, p1, p2)
         vn = v0 * nx + v1 * ny + v2 * nz
         delta_dot = -vn
         if delta <= 0.0:

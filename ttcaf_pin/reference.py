@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 import pinocchio as pin
@@ -28,7 +29,11 @@ from numpy.typing import ArrayLike
 from .contact import ContactModel, Plane
 from .estimators import TaskHints
 from .exceptions import ConfigurationError, ReferenceEnded, UnreachablePath
+from .paths import PATHS
+from .paths import projected as _proj
+from .paths.base import Path
 from .robot import Robot
+from .surfaces.base import Surface
 
 __all__ = [
     "CosinePath",
@@ -57,13 +62,14 @@ def _vec3(x, what: str) -> np.ndarray:
 
 
 @dataclass(frozen=True)
-class CosinePath:
+class CosinePath(Path):
     """Back-and-forth path ``p(t) = start + (end - start)(1 - cos(2 pi t / period)) / 2`` (m).
 
     With the paper's ``start = (1.2, 0, 1)``, ``end = (1.2, 0, 0)``, ``period = 20 s``
-    this is ``z = 0.5 cos(pi t / 10) + 0.5``.
+    this is ``z = 0.5 cos(pi t / 10) + 0.5``. Registered as path ``"line"``.
     """
 
+    name: ClassVar[str] = "line"
     start: np.ndarray
     end: np.ndarray
     period: float
@@ -91,6 +97,12 @@ class CosinePath:
         w = 2.0 * math.pi / self.period
         c = (1.0 - np.cos(w * np.asarray(ts, dtype=float)))[:, None]
         return self.start + (self.end - self.start) * c / 2.0
+
+    def params(self) -> dict:
+        return {"start": self.start.tolist(), "end": self.end.tolist(), "period": self.period}
+
+
+PATHS.register(CosinePath)
 
 
 @dataclass(frozen=True)
@@ -148,12 +160,40 @@ class TaskReference:
         force: Desired normal force.
         belief: The contact law the controller believes (``k_nominal``): the
             reference penetration is ``delta_d = belief.penetration_for(f_d)``.
+        surface: A curved believed surface (:class:`~ttcaf_pin.surfaces.Surface`),
+            or ``None`` for the plane. With one, the path is projected onto it
+            and the force acts along its local normal (:mod:`ttcaf_pin.paths.projected`);
+            ``plane`` is then its nominal tangent plane (what tuning reads).
+        follow_normal: The tool axis (3,) when the contact frame's rotation follows
+            the local normal along the path (``orientation = "normal"`` on a curved
+            surface), else ``None``.
     """
 
     plane: Plane
-    path: CosinePath
+    path: Path
     force: ForceProfile
     belief: ContactModel
+    surface: Surface | None = None
+    follow_normal: np.ndarray | None = None
+
+    def __post_init__(self):
+        if self.surface is not None and isinstance(self.surface, Plane):
+            self.plane, self.surface = self.surface, None  # a plane is the plane case
+
+    @property
+    def curved(self) -> bool:
+        """The surface is not a plane (the reference projects onto it)."""
+        return self.surface is not None
+
+    def normal(self, t: float) -> np.ndarray:
+        """The (believed) outward normal the force acts along at ``t`` (3,)."""
+        return self.plane.normal if self.surface is None else _proj.normal(self, t)
+
+    def normals(self, ts: ArrayLike) -> np.ndarray:
+        """:meth:`normal` at every time of ``ts`` (s), ``(len(ts), 3)``."""
+        if self.surface is None:
+            return np.tile(self.plane.normal, (len(np.asarray(ts).reshape(-1)), 1))
+        return _proj.normals(self, ts)
 
     def penetration(self, t: float) -> tuple[float, float, float]:
         """``(delta_d, delta_d_dot, delta_d_ddot)`` at ``t`` (m, m/s, m/s^2).
@@ -179,6 +219,8 @@ class TaskReference:
 
     def point(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Reference contact point ``path(t) - n delta_d(t)`` and its two derivatives."""
+        if self.surface is not None:
+            return _proj.point(self, t)
         n = self.plane.normal
         d, dd, ddd = self.penetration(t)
         return (
@@ -189,17 +231,21 @@ class TaskReference:
 
     def desired_force(self, t: float) -> np.ndarray:
         """Desired force vector (N, world): the robot pushes along ``-n``."""
-        return -self.plane.normal * self.force.value(t)
+        return -self.normal(t) * self.force.value(t)
 
     def points(self, ts: ArrayLike) -> np.ndarray:
         """The reference contact points of :meth:`point` at every time of ``ts`` (s),
         ``(len(ts), 3)`` (m): one array pass for a logged run."""
+        if self.surface is not None:
+            return _proj.points(self, ts)
         f = self.force.values(ts)
         d = self.belief.penetrations_for(np.where(f > 0.0, f, 0.0))
         return self.path.positions(ts) - d[:, None] * self.plane.normal
 
     def desired_forces(self, ts: ArrayLike) -> np.ndarray:
         """:meth:`desired_force` at every time of ``ts`` (s), ``(len(ts), 3)`` (N)."""
+        if self.surface is not None:
+            return -self.force.values(ts)[:, None] * _proj.normals(self, ts)
         return -self.force.values(ts)[:, None] * self.plane.normal
 
     def hints(self, duration: float, samples: int = 2001) -> TaskHints:
@@ -548,6 +594,8 @@ class _ReferenceSolver:
         self.redundant = robot.nv > rank
         self.posture_gain = posture_gain
         self.check_limits = check_limits
+        axis = getattr(task, "follow_normal", None)
+        self._follow = None if (dim != 6 or axis is None) else (self.R.copy(), axis)
         self._xdot = np.zeros(dim)
         self._xddot = np.zeros(dim)
         self._zero = np.zeros(robot.nv)
@@ -571,16 +619,19 @@ class _ReferenceSolver:
         p, pd, pdd = self.task.point(t)
         q, v = self.q, self.v
         seed = q if k == 0 else robot.integrate(q, v * dt + 0.5 * self.a_seed * dt * dt)
+        R, w, alpha = self.R, None, None
+        if self._follow is not None:  # the rotation follows the local normal
+            R, w, alpha = _proj.rotation(self.task, t, *self._follow)
         try:
-            q = inverse_kinematics(
-                robot, p, self.R, seed, tol=1e-11, max_iter=30, wrap=False, data=d
-            )
+            q = inverse_kinematics(robot, p, R, seed, tol=1e-11, max_iter=30, wrap=False, data=d)
         except UnreachablePath as exc:
             raise UnreachablePath(f"path unreachable at t = {t:.3f} s: {exc}") from None
         J = _task_jacobian(robot, q, dim, d)
         Jp = np.linalg.pinv(J, rcond=1e-10)
         xdot, xddot = self._xdot, self._xddot
         xdot[:3] = pd
+        if w is not None:
+            xdot[3:] = w
         v = Jp @ xdot
         if self.redundant:
             v += (self._eye - Jp @ J) @ (self.posture_gain * robot.difference(q, self.q0))
@@ -588,7 +639,7 @@ class _ReferenceSolver:
         acc = pin.getFrameClassicalAcceleration(m, d, fid, pin.LOCAL_WORLD_ALIGNED)
         xddot[:3] = pdd - acc.linear
         if dim == 6:
-            xddot[3:] = -acc.angular
+            xddot[3:] = -acc.angular if alpha is None else alpha - acc.angular
         a = Jp @ xddot
         # A redundant arm's null-space motion is fixed by the seed alone (Newton
         # corrects in the row space of J): extrapolate with the full acceleration

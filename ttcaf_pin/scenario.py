@@ -51,13 +51,12 @@ from .exceptions import (
 )
 from .identification import IDENTIFIERS, make_identifier
 from .native import BACKENDS
+from .paths.keys import FORCE_KEYS, PATH_KEY_DOCS, TASK_KEYS, force_from_table, path_from_table
+from .paths.task import surface_task
 from .plant_model import FRICTION_V_EPS, Payload, PlantError
 from .reference import (
     AUTO_PLANNED_SAMPLES,
     REFERENCE_MODES,
-    CosinePath,
-    ForceProfile,
-    TaskReference,
     joint_reference,
     start_configuration,
     target_rotation,
@@ -65,6 +64,7 @@ from .reference import (
 from .registry import Registry, init_params, install_plugins, plugin_payload
 from .robot import load_robot
 from .simulation import ENGINES, INTEGRATORS, Result, SimulationConfig, plan_plant_step, simulate
+from .surfaces.keys import SURFACE_KEY_DOCS, SURFACE_KEYS, KeyedError, surface_from_table
 
 try:  # Python >= 3.11
     import tomllib
@@ -218,17 +218,28 @@ SCHEMA: dict[str, dict[str, tuple]] = {
 }
 
 
+# Surfaces and paths as families (issue 23): [surface] shape, [task] path, [task.force] times.
+SCHEMA["surface"].update(SURFACE_KEYS)
+SCHEMA["surface"]["point"] = SCHEMA["surface"]["normal"] = (_VEC3, False, None)
+SCHEMA["task"].update(start=(_VEC3, False, None), end=(_VEC3, False, None),
+                      period=(_NUM, False, _POS))  # fmt: skip
+SCHEMA["task"].update(TASK_KEYS)
+SCHEMA["task.force"]["offset"] = (_NUM, False, _NONNEG)
+SCHEMA["task.force"].update(FORCE_KEYS)
+
 # ------------------------------------------------------------- key reference
 #: One line per scenario key, ``"section.key"`` (``"key"`` at the top level),
 #: for the generated key reference of the documentation. Every key of
 #: :data:`SCHEMA` needs an entry (a test checks it); add yours next to your
 #: schema keys. Units in brackets.
 KEY_DOCS: dict[str, str] = {
+    **SURFACE_KEY_DOCS,
+    **PATH_KEY_DOCS,
     "name": "Run name (default: the file's stem); names the output.",
     "duration": "Simulated time [s].",
     "window": "Metric window [t0, t1] [s]; default the second half, [duration/2, duration].",
     "robot": "Which arm and contact frame.",
-    "surface": "The contact plane (the truth the plant sees).",
+    "surface": "The contact surface (the truth the plant sees): a plane by default.",
     "environment": "The contact law of the surface; extra keys are parameters of the model class.",
     "task": "Path along the surface and desired force.",
     "controller": "Controller and its gains; extra keys are constructor parameters of the "
@@ -321,7 +332,7 @@ KEY_DOCS: dict[str, str] = {
     "`q0`, the initial state.",
     "robot.locked_joints": "Joints held at their neutral value; default: the joints that do not "
     "move the contact frame (gripper fingers).",
-    "surface.point": "A point of the plane [m], world axes.",
+    "surface.point": "A point of the plane, or of the cylinder's axis [m], world axes.",
     "surface.normal": "Outward normal (towards the robot); any non-zero vector, normalised.",
     "environment.model": "Contact law: a registered name (`spring`, `kelvin-voigt`, "
     "`hunt-crossley`, ...) or an import path `package.module:Class`.",
@@ -431,6 +442,10 @@ def _check_value(val, kind: str, constraint, key: str, file):
                 f"[roll, pitch, yaw] (rad), got {val!r}"
             )
         return val
+    if kind == "points":  # a list of [x, y, z] (waypoints)
+        if not isinstance(val, list) or not all(isinstance(r, list) and len(r) == 3 for r in val):
+            fail(f"expected a list of points [[x, y, z], ...], got {val!r}")
+        return [[num(x) for x in r] for r in val]
     if kind == "log_every":
         if isinstance(val, bool) or not isinstance(val, int) or val < 1:
             fail(f"expected an integer >= 1, got {val!r}")
@@ -765,13 +780,25 @@ class Scenario:
         if backend not in BACKENDS:
             raise self._err(f"unknown backend {backend!r}; valid: {', '.join(BACKENDS)}",
                             "simulation.backend")  # fmt: skip
-        n = np.asarray(self.surface["normal"])
-        if np.linalg.norm(n) < 1e-12:
-            raise self._err("the surface normal must not be zero", "surface.normal")
+        if self.surface.get("shape", "plane") == "plane":
+            for k in ("point", "normal"):
+                if k not in self.surface:
+                    raise self._err("missing required key", f"surface.{k}")
+            n = np.asarray(self.surface["normal"])
+            if np.linalg.norm(n) < 1e-12:
+                raise self._err("the surface normal must not be zero", "surface.normal")
         if "tool_axis" in self.task and np.linalg.norm(self.task["tool_axis"]) < 1e-12:
             raise self._err("the tool axis must not be zero", "task.tool_axis")
         fo = self.task["force"]
-        if fo["offset"] - abs(fo.get("amplitude", 0.0)) < 0:
+        try:
+            force_from_table(fo)
+        except KeyedError as exc:
+            raise self._err(str(exc), exc.key) from None
+        if self.task.get("path", "line") == "line":
+            for k in ("start", "end", "period"):
+                if k not in self.task:
+                    raise self._err("missing required key", f"task.{k}")
+        if "offset" in fo and fo["offset"] - abs(fo.get("amplitude", 0.0)) < 0:
             raise self._err(
                 "offset - |amplitude| < 0: the desired force would pull", "task.force.amplitude"
             )
@@ -986,6 +1013,8 @@ class Scenario:
         b = self.belief
         if "point" not in b and "normal" not in b:
             return plane
+        if self.surface.get("shape", "plane") != "plane":
+            raise self._err("a believed point/normal needs a plane surface", "belief.point")
         try:
             n = np.asarray(b.get("normal", self.surface["normal"]), dtype=float)
             return Plane(b.get("point", self.surface["point"]), n / np.linalg.norm(n))
@@ -1019,22 +1048,18 @@ class Scenario:
             if isinstance(exc, UnknownName) and exc.kind == "joint":
                 key = "robot.locked_joints"
             raise self._err(str(exc), key, exc) from None
+        t = self.task
         try:
-            n = np.asarray(self.surface["normal"], dtype=float)
-            plane = Plane(self.surface["point"], n / np.linalg.norm(n))  # see module doc
-        except ConfigurationError as exc:
-            raise self._err(str(exc), "surface.normal") from None
+            path = path_from_table(t)
+            surface = surface_from_table(self.surface, self.resolve_path)
+            surface = surface.with_nominal(path.position(0.0))
+            force = force_from_table(t["force"])
+        except KeyedError as exc:
+            raise self._err(str(exc), exc.key) from None
+        plane = surface  # the truth the plant sees (a Plane, or any Surface)
         contact = self._contact_model()
         belief = self._belief_model(contact)
-        believed_plane = self._belief_plane(plane)
-        t = self.task
-        fo = t["force"]
-        task = TaskReference(
-            plane=believed_plane,
-            path=CosinePath(t["start"], t["end"], t["period"]),
-            force=ForceProfile(fo["offset"], fo.get("amplitude", 0.0), fo.get("frequency", 0.0)),
-            belief=belief,
-        )
+        task = surface_task(self, surface, path, force, belief, robot)
         s = self.simulation
         try:
             config = SimulationConfig(
@@ -1187,9 +1212,10 @@ class Scenario:
             if q0 is not None and "seed" not in r:
                 R = target_rotation(robot, orientation, task.plane.normal, q0)
                 return q0, q0, (None if orientation == "keep" else R)
-            q_ik, R = start_configuration(
-                robot, task.path.position(0.0), orientation, task.plane.normal, seed
-            )
+            p_start = task.path.position(0.0)
+            if getattr(task, "curved", False):  # the path's start projected onto the surface
+                p_start = task.surface.closest_point(p_start)
+            q_ik, R = start_configuration(robot, p_start, orientation, task.plane.normal, seed)
         except UnreachablePath as exc:
             if "not with that tool rotation" in str(exc):  # the orientation is the cause
                 key = "task.orientation"

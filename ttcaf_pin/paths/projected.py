@@ -1,0 +1,103 @@
+"""The task reference on a curved surface: path points projected, force along the local normal.
+
+For a :class:`~ttcaf_pin.reference.TaskReference` whose ``surface`` is not a
+plane (the functions here are what its methods call):
+
+    c(t) = closest_point(path(t)),   n(t) = normal_at(path(t))       (outward)
+    p_ref(t) = c(t) - n(t) delta_d(t),   f_d(t) = -n(t) f_d(t)
+
+with ``delta_d = belief.penetration_for(f_d)`` as on a plane. The derivatives
+of ``p_ref`` are fourth-order central differences in time (step ``H``: error
+~1e-12 m/s, ~1e-9 m/s^2 from rounding; no derivative of the surface is
+needed, so any :class:`~ttcaf_pin.surfaces.Surface` works).
+
+With ``orientation = "normal"`` the contact frame follows the local normal:
+``R(t) = normal_rotation(R0, tool_axis, n(t))`` (the smallest rotation of the
+start rotation ``R0`` taking the tool axis onto ``-n(t)``), angular velocity
+and acceleration by central differences of ``log3``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["H", "point", "points", "normal", "normals", "rotation", "check_path"]
+
+#: Time step (s) of the central differences.
+H = 1e-3
+
+
+def _p(task, t: float) -> np.ndarray:
+    x = task.path.position(t)
+    d, nx, ny, nz = task.surface.local(float(x[0]), float(x[1]), float(x[2]))
+    f = task.force.value(t)
+    dd = task.belief.penetration_for(f) if f > 0.0 else 0.0
+    # closest point x + d n, then dd deeper along -n
+    return np.array((x[0] + (d - dd) * nx, x[1] + (d - dd) * ny, x[2] + (d - dd) * nz))
+
+
+def point(task, t: float):
+    """``(p_ref, p_ref', p_ref'')`` at ``t`` (m, m/s, m/s^2)."""
+    h = H
+    p2, p1, p0, m1, m2 = (_p(task, t + 2 * h), _p(task, t + h), _p(task, t),
+                          _p(task, t - h), _p(task, t - 2 * h))  # fmt: skip
+    v = (-p2 + 8.0 * p1 - 8.0 * m1 + m2) / (12.0 * h)
+    a = (-p2 + 16.0 * p1 - 30.0 * p0 + 16.0 * m1 - m2) / (12.0 * h * h)
+    return p0, v, a
+
+
+def normal(task, t: float) -> np.ndarray:
+    """Outward normal (3,) at the path point of ``t``."""
+    return task.surface.normal_at(task.path.position(t))
+
+
+def normals(task, ts) -> np.ndarray:
+    return task.surface.normals(task.path.positions(ts))
+
+
+def points(task, ts) -> np.ndarray:
+    P = task.path.positions(ts)
+    C, N = task.surface.closest_points(P), task.surface.normals(P)
+    f = task.force.values(ts)
+    d = task.belief.penetrations_for(np.where(f > 0.0, f, 0.0))
+    return C - d[:, None] * N
+
+
+def rotation(task, t: float, R0: np.ndarray, tool_axis: np.ndarray):
+    """``(R, omega, alpha)``: the rotation following the normal at ``t``, its world
+    angular velocity (rad/s) and acceleration (rad/s^2)."""
+    import pinocchio as pin
+
+    from ..reference import normal_rotation
+
+    def R(s):
+        return normal_rotation(R0, tool_axis, normal(task, s))
+
+    def w(s):
+        return pin.log3(R(s + H) @ R(s - H).T) / (2.0 * H)
+
+    return R(t), w(t), (w(t + H) - w(t - H)) / (2.0 * H)
+
+
+def check_path(task, duration: float, samples: int = 2001) -> str | None:
+    """Why the projected path is not usable (it leaves the surface), or ``None``.
+
+    The projection must move continuously with the path: between neighbouring
+    samples the projected point may not move more than ``3 |dp| + 1 mm`` and the
+    normal may not turn more than 30 degrees (a jump means the path crossed the
+    surface's medial axis: left it, or crossed a sharp edge of a mesh).
+    """
+    ts = np.linspace(0.0, float(duration), samples)
+    P = task.path.positions(ts)
+    C, N = task.surface.closest_points(P), task.surface.normals(P)
+    dP = np.linalg.norm(np.diff(P, axis=0), axis=1)
+    dC = np.linalg.norm(np.diff(C, axis=0), axis=1)
+    cos = np.einsum("ij,ij->i", N[1:], N[:-1])
+    bad = (dC > 3.0 * dP + 1e-3) | (cos < np.cos(np.radians(30.0)))
+    if bad.any():
+        k = int(np.argmax(bad))
+        return (
+            f"the path leaves the surface near t = {ts[k]:.3f} s: its closest surface point "
+            f"jumps from {np.round(C[k], 4).tolist()} to {np.round(C[k + 1], 4).tolist()}"
+        )
+    return None

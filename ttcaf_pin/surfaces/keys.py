@@ -1,0 +1,110 @@
+"""Scenario keys of ``[surface]``: which shape, and building it.
+
+``[surface] shape`` selects the family member (default ``"plane"``: ``point``,
+``normal``, today's files unchanged); the other keys are the shape's own.
+:func:`surface_from_table` builds the surface and, on bad input, raises
+:class:`KeyedError` naming the key at fault.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+
+from ..exceptions import ConfigurationError, UnknownName
+
+__all__ = ["SURFACE_KEYS", "SURFACE_KEY_DOCS", "SHAPE_KEYS", "KeyedError", "surface_from_table"]
+
+#: Keys of ``[surface]`` (kind, required, constraint), merged into the scenario schema.
+SURFACE_KEYS = {
+    "shape": ("string", False, None),
+    "point": ("vec3", False, None),
+    "normal": ("vec3", False, None),
+    "center": ("vec3", False, None),
+    "radius": ("number", False, None),
+    "axis": ("vec3", False, None),
+    "file": ("string", False, None),
+    "position": ("vec3", False, None),
+    "rpy": ("vec3", False, None),
+    "scale": ("number", False, None),
+}
+
+#: One line per key for the generated key reference.
+SURFACE_KEY_DOCS = {
+    "surface.shape": '`"plane"` (default: `point`, `normal`), `"sphere"` (`center`, `radius`), '
+    '`"cylinder"` (`point`, `axis`, `radius`; infinite), `"mesh"` (`file`, `position`, `rpy`, '
+    "`scale`; a closed triangle mesh), or an import path `package.module:Class`. The contact is "
+    "from outside.",
+    "surface.center": "Sphere center [m], world axes.",
+    "surface.radius": "Sphere or cylinder radius [m] (> 0).",
+    "surface.axis": "Cylinder axis direction (any non-zero vector).",
+    "surface.file": "Mesh file (STL, OBJ, PLY), relative to the scenario file; must be closed.",
+    "surface.position": "Mesh translation [m], world axes (default 0).",
+    "surface.rpy": "Mesh rotation [roll, pitch, yaw] [rad], R = Rz Ry Rx (default 0).",
+    "surface.scale": "Mesh scale factor applied to the file's coordinates (default 1; 0.001 "
+    "for a file in mm).",
+}
+
+#: The keys each built-in shape takes (required ones first).
+SHAPE_KEYS = {
+    "plane": (("point", "normal"), ()),
+    "sphere": (("center", "radius"), ()),
+    "cylinder": (("point", "axis", "radius"), ()),
+    "mesh": (("file",), ("position", "rpy", "scale")),
+}
+
+
+class KeyedError(ConfigurationError):
+    """A bad ``[surface]`` / ``[task]`` value; ``key`` names it (``"surface.radius"``)."""
+
+    def __init__(self, msg: str, key: str):
+        super().__init__(msg)
+        self.key = key
+
+
+def _key_of(msg: str, section: str, keys) -> str:
+    for k in keys:
+        if k in msg:
+            return f"{section}.{k}"
+    return f"{section}.shape"
+
+
+def surface_from_table(table: dict, resolve: Callable[[str], str]):
+    """The surface of a validated ``[surface]`` table (``resolve``: a file path
+    relative to the scenario file -> a path).
+
+    Raises:
+        KeyedError: Unknown shape, a key of another shape, a missing key, a bad value.
+    """
+    from . import SURFACES, make_surface
+
+    shape = table.get("shape", "plane")
+    given = [k for k in table if k != "shape"]
+    if shape in SHAPE_KEYS:
+        req, opt = SHAPE_KEYS[shape]
+        for k in req:
+            if k not in table:
+                raise KeyedError(f'missing required key for shape = "{shape}"', f"surface.{k}")
+        extra = [k for k in given if k not in req + opt]
+        if extra:
+            raise KeyedError(
+                f'key not used by shape = "{shape}" (its keys: {", ".join(req + opt)})',
+                f"surface.{extra[0]}",
+            )
+    kw = {k: table[k] for k in given}
+    if shape == "plane":
+        n = np.asarray(kw["normal"], dtype=float)
+        if np.linalg.norm(n) < 1e-12:
+            raise KeyedError("the surface normal must not be zero", "surface.normal")
+        kw["normal"] = n / np.linalg.norm(n)
+    if shape == "mesh":
+        kw["file"] = resolve(kw["file"])
+    try:
+        if shape in SHAPE_KEYS or shape in SURFACES:
+            return make_surface(shape, **kw)
+        return SURFACES[shape](**kw)
+    except UnknownName as exc:
+        raise KeyedError(str(exc), "surface.shape") from None
+    except (ConfigurationError, TypeError) as exc:
+        raise KeyedError(str(exc), _key_of(str(exc), "surface", given)) from None

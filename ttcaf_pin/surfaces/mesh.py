@@ -1,0 +1,268 @@
+"""A closed triangle mesh (STL/OBJ/PLY, read by ``trimesh``) touched from outside.
+
+Distance queries are exact on the triangles: the closest point of each
+candidate triangle (Ericson, *Real-Time Collision Detection*, 5.1.5, by
+Voronoi regions), the nearest of them, and the sign from the **angle-weighted
+pseudo-normal** of the feature the closest point lies on (face, edge or
+vertex; Baerentzen and Aanaes 2005), which is exact for a closed, consistently
+wound mesh. The outward normal is the gradient of the signed distance,
+``sign (p - c) / |p - c|`` (the feature's pseudo-normal on the boundary itself).
+
+Per step, :meth:`Mesh.local` searches only a cached candidate set: when a
+query point ``p`` lies within ``cache_radius`` of the cache's center ``o``,
+the triangles farther than ``d(o) + 2 cache_radius`` from ``o`` cannot hold
+the closest point of ``p`` (triangle inequality), so the cache is exact; it is
+rebuilt (one pass over every triangle) when ``p`` leaves that ball.
+
+A mesh that is not closed (watertight) or not consistently wound is refused:
+its inside is not defined. Inward-wound meshes (negative volume) are flipped.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from typing import ClassVar
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from ..exceptions import ConfigurationError
+from ..validate import positive, vector3
+from .base import Surface
+
+__all__ = ["Mesh", "closest_on_triangles"]
+
+
+def closest_on_triangles(P: np.ndarray, A: np.ndarray, B: np.ndarray, C: np.ndarray):
+    """Closest points of triangles ``(A, B, C)`` (each M x 3) to points ``P`` (M x 3 or 3,).
+
+    Returns ``(X, bary)``: closest points (M x 3) and their barycentric
+    coordinates (M x 3, each >= 0, summing to 1).
+    """
+    P = np.broadcast_to(np.asarray(P, dtype=float), A.shape)
+    ab, ac, ap = B - A, C - A, P - A
+    d1 = np.einsum("ij,ij->i", ab, ap)
+    d2 = np.einsum("ij,ij->i", ac, ap)
+    bp = P - B
+    d3 = np.einsum("ij,ij->i", ab, bp)
+    d4 = np.einsum("ij,ij->i", ac, bp)
+    cp = P - C
+    d5 = np.einsum("ij,ij->i", ab, cp)
+    d6 = np.einsum("ij,ij->i", ac, cp)
+    va = d3 * d6 - d5 * d4
+    vb = d5 * d2 - d1 * d6
+    vc = d1 * d4 - d3 * d2
+    m = A.shape[0]
+    bary = np.empty((m, 3))
+    done = np.zeros(m, dtype=bool)
+
+    def put(mask, u, v, w):
+        nonlocal done
+        mask = mask & ~done
+        bary[mask, 0], bary[mask, 1], bary[mask, 2] = u[mask], v[mask], w[mask]
+        done |= mask
+
+    one, zero = np.ones(m), np.zeros(m)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        put((d1 <= 0) & (d2 <= 0), one, zero, zero)  # vertex A
+        put((d3 >= 0) & (d4 <= d3), zero, one, zero)  # vertex B
+        t = d1 / (d1 - d3)
+        put((vc <= 0) & (d1 >= 0) & (d3 <= 0), 1 - t, t, zero)  # edge AB
+        put((d6 >= 0) & (d5 <= d6), zero, zero, one)  # vertex C
+        t = d2 / (d2 - d6)
+        put((vb <= 0) & (d2 >= 0) & (d6 <= 0), 1 - t, zero, t)  # edge AC
+        t = (d4 - d3) / ((d4 - d3) + (d5 - d6))
+        put((va <= 0) & ((d4 - d3) >= 0) & ((d5 - d6) >= 0), zero, 1 - t, t)  # edge BC
+        den = 1.0 / (va + vb + vc)
+        v, w = vb * den, vc * den
+        put(np.ones(m, dtype=bool), 1 - v - w, v, w)  # face interior
+    X = bary[:, :1] * A + bary[:, 1:2] * B + bary[:, 2:] * C
+    return X, bary
+
+
+def _rpy_matrix(rpy) -> np.ndarray:
+    r, p, y = (float(a) for a in rpy)
+    cr, sr, cp, sp = math.cos(r), math.sin(r), math.cos(p), math.sin(p)
+    cy, sy = math.cos(y), math.sin(y)
+    Rx = np.array([[1, 0, 0], [0, cr, -sr], [0, sr, cr]])
+    Ry = np.array([[cp, 0, sp], [0, 1, 0], [-sp, 0, cp]])
+    Rz = np.array([[cy, -sy, 0], [sy, cy, 0], [0, 0, 1]])
+    return Rz @ Ry @ Rx
+
+
+class Mesh(Surface):
+    """A closed triangle mesh touched from outside.
+
+    Args:
+        file: Mesh file (STL, OBJ, PLY, anything ``trimesh.load`` reads), or
+            ``None`` with ``vertices``/``faces`` given.
+        position: Translation of the mesh (3,), m, world.
+        rpy: Rotation ``[roll, pitch, yaw]`` (rad), ``R = Rz(yaw) Ry(pitch) Rx(roll)``.
+        scale: Uniform scale (> 0) applied to the file's coordinates (e.g. 1e-3 for mm).
+        vertices, faces: The mesh itself (V x 3 in m, F x 3 vertex indices), instead of a file.
+        cache_radius: Radius (m) of the per-step candidate cache (exact; a tuning knob only).
+        nominal: Point whose closest surface point is the nominal tangent plane's
+            (default: above the top of the bounding box's center).
+
+    Raises:
+        ConfigurationError: Missing/unreadable file, a mesh that is not closed or
+            not consistently wound, bad numbers.
+    """
+
+    name: ClassVar[str] = "mesh"
+
+    def __init__(
+        self,
+        file: str | os.PathLike | None = None,
+        position: ArrayLike = (0.0, 0.0, 0.0),
+        rpy: ArrayLike = (0.0, 0.0, 0.0),
+        scale: float = 1.0,
+        *,
+        vertices: ArrayLike | None = None,
+        faces: ArrayLike | None = None,
+        cache_radius: float = 0.005,
+        nominal: ArrayLike | None = None,
+    ):
+        try:
+            import trimesh
+        except ImportError as exc:  # pragma: no cover - trimesh comes with yourdfpy
+            raise ConfigurationError(f"mesh surfaces need trimesh ({exc})") from None
+        self.file = None if file is None else os.fspath(file)
+        self.position = vector3("mesh", "position", position)
+        self.rpy = vector3("mesh", "rpy", rpy)
+        self.scale = positive("mesh", "scale", scale)
+        self.cache_radius = positive("mesh", "cache_radius", cache_radius)
+        if self.file is not None:
+            if not os.path.isfile(self.file):
+                raise ConfigurationError(f"mesh: file {self.file!r} does not exist")
+            try:
+                tm = trimesh.load(self.file, force="mesh", process=True)
+            except Exception as exc:  # trimesh raises many kinds
+                raise ConfigurationError(f"mesh: cannot read {self.file!r}: {exc}") from None
+            if not isinstance(tm, trimesh.Trimesh) or len(tm.faces) == 0:
+                raise ConfigurationError(f"mesh: {self.file!r} holds no triangles")
+        else:
+            if vertices is None or faces is None:
+                raise ConfigurationError("mesh: give a file or vertices and faces")
+            tm = trimesh.Trimesh(np.asarray(vertices, float), np.asarray(faces, int), process=True)
+        where = self.file or "the mesh"
+        if not tm.is_watertight:
+            raise ConfigurationError(
+                f"mesh: {where} is not closed (watertight): its inside is not defined"
+            )
+        if not tm.is_winding_consistent:
+            raise ConfigurationError(f"mesh: {where} is not consistently wound")
+        V = np.asarray(tm.vertices, dtype=float) * self.scale
+        F = np.asarray(tm.faces, dtype=np.int64)
+        if tm.volume < 0:
+            F = F[:, ::-1].copy()
+        R = _rpy_matrix(self.rpy)
+        V = V @ R.T + self.position
+        self.vertices, self.faces = V, F
+        self._setup(trimesh.Trimesh(V, F, process=False))
+        lo, hi = V.min(axis=0), V.max(axis=0)
+        top = np.array([(lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2, hi[2] + 1.0])
+        self._set_nominal(nominal, top)
+
+    def _setup(self, tm) -> None:
+        V, F = self.vertices, self.faces
+        self._A, self._B, self._C = V[F[:, 0]], V[F[:, 1]], V[F[:, 2]]
+        fn = np.cross(self._B - self._A, self._C - self._A)
+        fn /= np.linalg.norm(fn, axis=1)[:, None]
+        self._fn = fn
+        # angle-weighted vertex pseudo-normals
+        ang = np.asarray(tm.face_angles)
+        vn = np.zeros_like(V)
+        for k in range(3):
+            np.add.at(vn, F[:, k], ang[:, k, None] * fn)
+        vn /= np.linalg.norm(vn, axis=1)[:, None]
+        # edge pseudo-normals: the sum of the two faces' normals; per face edge (AB, BC, CA)
+        fe = np.asarray(tm.faces_unique_edges)  # (F, 3): edges (v0v1, v1v2, v2v0)
+        en = np.zeros((len(tm.edges_unique), 3))
+        for k in range(3):
+            np.add.at(en, fe[:, k], fn)
+        en /= np.linalg.norm(en, axis=1)[:, None]
+        self._vn, self._en_face = vn, en[fe]  # (F, 3, 3): AB, BC, CA
+        self._cache_o = None
+        self._cache_idx = None
+        self._tm = tm
+
+    # ------------------------------------------------------------ queries
+    def _query(self, p: np.ndarray, idx: np.ndarray | None):
+        A, B, C = (self._A, self._B, self._C) if idx is None else (
+            self._A[idx], self._B[idx], self._C[idx])  # fmt: skip
+        X, bary = closest_on_triangles(p, A, B, C)
+        d2 = np.einsum("ij,ij->i", X - p, X - p)
+        i = int(np.argmin(d2))
+        f = i if idx is None else int(idx[i])
+        return X[i], bary[i], f, math.sqrt(float(d2[i])), d2
+
+    def _pseudo_normal(self, f: int, b: np.ndarray) -> np.ndarray:
+        eps = 1e-12
+        zero = b <= eps
+        nz = int(zero.sum())
+        if nz == 0:
+            return self._fn[f]
+        if nz >= 2:  # a vertex: the one with barycentric 1
+            return self._vn[self.faces[f, int(np.argmax(b))]]
+        k = int(np.argmax(zero))  # the vertex opposite the edge
+        return self._en_face[f, (k + 1) % 3]  # b0 = 0: BC (1), b1 = 0: CA (2), b2 = 0: AB (0)
+
+    def _candidates(self, p: np.ndarray) -> np.ndarray:
+        o = self._cache_o
+        r = self.cache_radius
+        if o is None or float((p - o) @ (p - o)) > r * r:
+            _, _, _, _, d2 = self._query(p, None)
+            d0 = math.sqrt(float(d2.min()))
+            self._cache_idx = np.flatnonzero(d2 <= (d0 + 2.0 * r) ** 2)
+            self._cache_o = p.copy()
+        return self._cache_idx
+
+    def _signed(self, p: np.ndarray, idx):
+        X, b, f, dist, _ = self._query(p, idx)
+        pn = self._pseudo_normal(f, b)
+        w = p - X
+        sign = 1.0 if float(w @ pn) >= 0.0 else -1.0
+        n = sign * w / dist if dist > 1e-12 else pn
+        return sign * dist, n, X
+
+    def local(self, x, y, z):
+        p = np.array((x, y, z))
+        sd, n, _ = self._signed(p, self._candidates(p))
+        return -sd, float(n[0]), float(n[1]), float(n[2])
+
+    def _each(self, P):
+        P = np.asarray(P, dtype=float).reshape(-1, 3)
+        out = [self._signed(p, self._candidates(p)) for p in P]
+        return out
+
+    def signed_distances(self, P):
+        return np.array([s for s, _, _ in self._each(P)])
+
+    def normals(self, P):
+        return np.array([n for _, n, _ in self._each(P)]).reshape(-1, 3)
+
+    def closest_points(self, P):
+        return np.array([x for _, _, x in self._each(P)]).reshape(-1, 3)
+
+    @property
+    def trimesh(self):
+        """The transformed mesh as a ``trimesh.Trimesh`` (for drawing and checks)."""
+        return self._tm
+
+    def params(self) -> dict:
+        out: dict = {
+            "position": self.position.tolist(),
+            "rpy": self.rpy.tolist(),
+            "scale": self.scale,
+        }
+        if self.file is not None:
+            out = {"file": self.file, **out}
+        else:  # already transformed: rebuild with identity placement
+            out = {"vertices": self.vertices.tolist(), "faces": self.faces.tolist()}
+        if self.cache_radius != 0.005:
+            out["cache_radius"] = self.cache_radius
+        if self._nominal_arg is not None:
+            out["nominal"] = self._nominal_arg.tolist()
+        return out
