@@ -355,6 +355,8 @@ class Controller(BaseController):
         # reference itself and switches phase on the estimated normal force.
         self._phase = getattr(task, "joint_reference", None)
         self._f_n_hat = 0.0
+        # On a curved surface the force acts along the local normal at t (issue 23).
+        self._normal_of = task.normal if getattr(task, "curved", False) else None
         # Online contact identification (None: the controller of the paper, untouched).
         if isinstance(identifier, str):
             identifier = make_identifier(identifier)
@@ -631,6 +633,9 @@ class Controller(BaseController):
         rec.e, rec.edot, self.r = e, edot, r
         f_hat = self.estimator.update(t, terms, v, r, tau_in, f_measured)
         rec.f_hat = f_hat
+        if self._normal_of is not None:
+            self.n = n_t = self._normal_of(t)
+            self._n_f = (float(n_t[0]), float(n_t[1]), float(n_t[2]))
         if self._phase is not None:
             self._f_n_hat = -float(f_hat @ self.n)
         # tau = M (qdd_d + Lambda e_dot) + h + (0.5 Mdot + K) r  [+ J^T f_hat + rho r]

@@ -147,6 +147,9 @@ def supports(controller: Any, plant: Any, contact: Any, config: Any) -> str | No
         return f"task {type(task).__name__} (an approach phase)"
     if type(task.force) is not ForceProfile or type(task.plane) is not Plane:
         return "a custom force profile or surface"
+    if getattr(task, "surface", None) is not None or type(plant.plane) is not Plane:
+        shape = getattr(getattr(task, "surface", None) or plant.plane, "name", "custom")
+        return f"surface {shape!r} (the compiled loop knows planes only)"
     est = controller.estimator
     if type(est) not in _ESTIMATORS:
         return f"estimator {getattr(est, 'name', type(est).__name__)!r}"

@@ -297,9 +297,12 @@ def scenario_warnings(
             f"what it can without them): {shown}; give robot.package_dirs"
         )
     n = plane.normal
-    T = min(float(duration), float(task.path.period))
+    T = min(float(duration), float(getattr(task.path, "period", duration)))
     ts = np.linspace(0.0, T, 201)
-    height = np.array([float((task.path.position(t) - plane.point) @ n) for t in ts])
+    if getattr(task, "curved", False):  # the path is projected onto the surface: on it
+        height = np.zeros_like(ts)
+    else:
+        height = np.array([float((task.path.position(t) - plane.point) @ n) for t in ts])
     pen = np.array([task.penetration(t)[0] for t in ts])
     f = np.array([task.force.value(t) for t in ts])
     want = f > 0

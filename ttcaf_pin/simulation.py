@@ -888,9 +888,15 @@ def _finish(run, controller, plane, contact, config, name, window, wall) -> Resu
     else:  # a task with phases (approach): sample by sample
         log["f_d"] = np.array([task.desired_force(t) for t in ts])
         log["p_ref"] = np.array([task.point(t)[0] for t in ts])
-    log["f_n"] = -(log["f"] @ n)
-    log["f_hat_n"] = -(log["f_hat"] @ n)
-    log["f_d_n"] = -(log["f_d"] @ n)
+    if isinstance(plane, Plane):
+        log["f_n"] = -(log["f"] @ n)
+        log["f_hat_n"] = -(log["f_hat"] @ n)
+        log["f_d_n"] = -(log["f_d"] @ n)
+    else:  # a curved surface: normal components along the true local normal at the contact
+        N = plane.normals(log["p"])
+        log["f_n"] = -np.einsum("ij,ij->i", log["f"], N)
+        log["f_hat_n"] = -np.einsum("ij,ij->i", log["f_hat"], N)
+        log["f_d_n"] = -np.einsum("ij,ij->i", log["f_d"], task.normals(ts))
     del log["q_d"]
     window = (T / 2.0, T) if window is None else window
     phase_warnings = []
@@ -907,6 +913,7 @@ def _finish(run, controller, plane, contact, config, name, window, wall) -> Resu
         "engine": plant.engine,
         "engine_params": plant.info(),
         "backend": run.backend,
+        "surface": plane.info() if hasattr(plane, "info") else {"shape": "plane"},
         "contact_model": contact.name,
         "contact_params": contact.params(),
         "controller_params": controller.params(),

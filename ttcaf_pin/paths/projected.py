@@ -3,10 +3,13 @@
 For a :class:`~ttcaf_pin.reference.TaskReference` whose ``surface`` is not a
 plane (the functions here are what its methods call):
 
-    c(t) = closest_point(path(t)),   n(t) = normal_at(path(t))       (outward)
+    c(t) = closest_point(path(t)),   n(t) = smooth_normal_at(path(t))   (outward)
     p_ref(t) = c(t) - n(t) delta_d(t),   f_d(t) = -n(t) f_d(t)
 
-with ``delta_d = belief.penetration_for(f_d)`` as on a plane. The derivatives
+with ``delta_d = belief.penetration_for(f_d)`` as on a plane. ``smooth_normal_at``
+is the surface normal, except on a mesh: there the vertex normals interpolated
+at the closest point (Phong), so that the reference and the tool's rotation do
+not jump where the path crosses an edge between two facets. The derivatives
 of ``p_ref`` are fourth-order central differences in time (step ``H``: error
 ~1e-12 m/s, ~1e-9 m/s^2 from rounding; no derivative of the surface is
 needed, so any :class:`~ttcaf_pin.surfaces.Surface` works).
@@ -29,11 +32,12 @@ H = 1e-3
 
 def _p(task, t: float) -> np.ndarray:
     x = task.path.position(t)
-    d, nx, ny, nz = task.surface.local(float(x[0]), float(x[1]), float(x[2]))
+    s = task.surface
+    d, nx, ny, nz = s.local(float(x[0]), float(x[1]), float(x[2]))
     f = task.force.value(t)
     dd = task.belief.penetration_for(f) if f > 0.0 else 0.0
-    # closest point x + d n, then dd deeper along -n
-    return np.array((x[0] + (d - dd) * nx, x[1] + (d - dd) * ny, x[2] + (d - dd) * nz))
+    c = np.array((x[0] + d * nx, x[1] + d * ny, x[2] + d * nz))  # the closest point
+    return c - dd * s.smooth_normal_at(x)
 
 
 def point(task, t: float):
@@ -48,16 +52,16 @@ def point(task, t: float):
 
 def normal(task, t: float) -> np.ndarray:
     """Outward normal (3,) at the path point of ``t``."""
-    return task.surface.normal_at(task.path.position(t))
+    return task.surface.smooth_normal_at(task.path.position(t))
 
 
 def normals(task, ts) -> np.ndarray:
-    return task.surface.normals(task.path.positions(ts))
+    return task.surface.smooth_normals(task.path.positions(ts))
 
 
 def points(task, ts) -> np.ndarray:
     P = task.path.positions(ts)
-    C, N = task.surface.closest_points(P), task.surface.normals(P)
+    C, N = task.surface.closest_points(P), task.surface.smooth_normals(P)
     f = task.force.values(ts)
     d = task.belief.penetrations_for(np.where(f > 0.0, f, 0.0))
     return C - d[:, None] * N

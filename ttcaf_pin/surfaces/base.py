@@ -99,6 +99,15 @@ class Surface(ABC):
         n = self._nominal_normal
         return pdot - float(pdot @ n) * n
 
+    def smooth_normal_at(self, p: ArrayLike) -> np.ndarray:
+        """The normal the task reference uses at ``p`` (3,): :meth:`normal_at`, except
+        on a faceted surface (a mesh), where it is interpolated to be continuous."""
+        return self.normal_at(p)
+
+    def smooth_normals(self, P: ArrayLike) -> np.ndarray:
+        """:meth:`smooth_normal_at` of every row of ``P``, (N, 3)."""
+        return self.normals(P)
+
     # ------------------------------------------------------------ vectorised
     @abstractmethod
     def signed_distances(self, P: ArrayLike) -> np.ndarray:

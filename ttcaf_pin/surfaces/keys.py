@@ -28,6 +28,7 @@ SURFACE_KEYS = {
     "position": ("vec3", False, None),
     "rpy": ("vec3", False, None),
     "scale": ("number", False, None),
+    "smooth": ("boolean", False, None),
 }
 
 #: One line per key for the generated key reference.
@@ -42,6 +43,9 @@ SURFACE_KEY_DOCS = {
     "surface.file": "Mesh file (STL, OBJ, PLY), relative to the scenario file; must be closed.",
     "surface.position": "Mesh translation [m], world axes (default 0).",
     "surface.rpy": "Mesh rotation [roll, pitch, yaw] [rad], R = Rz Ry Rx (default 0).",
+    "surface.smooth": "Mesh contact as the smooth part it tessellates (default false: the "
+    "facets as they are): penetration and force direction along the vertex normals "
+    "interpolated at the closest point.",
     "surface.scale": "Mesh scale factor applied to the file's coordinates (default 1; 0.001 "
     "for a file in mm).",
 }
@@ -51,7 +55,7 @@ SHAPE_KEYS = {
     "plane": (("point", "normal"), ()),
     "sphere": (("center", "radius"), ()),
     "cylinder": (("point", "axis", "radius"), ()),
-    "mesh": (("file",), ("position", "rpy", "scale")),
+    "mesh": (("file",), ("position", "rpy", "scale", "smooth")),
 }
 
 

@@ -122,8 +122,10 @@ class Mesh(Surface):
         vertices: ArrayLike | None = None,
         faces: ArrayLike | None = None,
         cache_radius: float = 0.005,
+        smooth: bool = False,
         nominal: ArrayLike | None = None,
     ):
+        self.smooth = bool(smooth)
         try:
             import trimesh
         except ImportError as exc:  # pragma: no cover - trimesh comes with yourdfpy
@@ -139,14 +141,14 @@ class Mesh(Surface):
             try:
                 tm = trimesh.load(self.file, force="mesh", process=True)
             except Exception as exc:  # trimesh raises many kinds
-                raise ConfigurationError(f"mesh: cannot read {self.file!r}: {exc}") from None
+                raise ConfigurationError(f"mesh: cannot read file {self.file!r}: {exc}") from None
             if not isinstance(tm, trimesh.Trimesh) or len(tm.faces) == 0:
-                raise ConfigurationError(f"mesh: {self.file!r} holds no triangles")
+                raise ConfigurationError(f"mesh: file {self.file!r} holds no triangles")
         else:
             if vertices is None or faces is None:
                 raise ConfigurationError("mesh: give a file or vertices and faces")
             tm = trimesh.Trimesh(np.asarray(vertices, float), np.asarray(faces, int), process=True)
-        where = self.file or "the mesh"
+        where = "the mesh" if self.file is None else f"file {self.file!r}"
         if not tm.is_watertight:
             raise ConfigurationError(
                 f"mesh: {where} is not closed (watertight): its inside is not defined"
@@ -184,8 +186,24 @@ class Mesh(Surface):
             np.add.at(en, fe[:, k], fn)
         en /= np.linalg.norm(en, axis=1)[:, None]
         self._vn, self._en_face = vn, en[fe]  # (F, 3, 3): AB, BC, CA
-        self._cache_o = None
+        # per-step form: plane of each face with a barycentric map, and its three edges
+        A, B, C = self._A, self._B, self._C
+        e1, e2 = B - A, C - A
+        g11, g12, g22 = (np.einsum("ij,ij->i", e1, e1), np.einsum("ij,ij->i", e1, e2),
+                         np.einsum("ij,ij->i", e2, e2))  # fmt: skip
+        det = g11 * g22 - g12 * g12
+        # (v, w) = M (x - A) with M rows (g22 e1 - g12 e2, g11 e2 - g12 e1) / det
+        self._Mv = (g22[:, None] * e1 - g12[:, None] * e2) / det[:, None]
+        self._Mw = (g11[:, None] * e2 - g12[:, None] * e1) / det[:, None]
+        self._E0 = np.stack([A, B, C], axis=1)  # (F, 3 edges, 3): AB, BC, CA start
+        self._ED = np.stack([B - A, C - B, A - C], axis=1)
+        self._EI = 1.0 / np.einsum("ijk,ijk->ij", self._ED, self._ED)
+        self._centroid = (A + B + C) / 3.0
+        self._rad = np.max(np.stack([np.linalg.norm(X - self._centroid, axis=1)
+                                     for X in (A, B, C)]), axis=0)  # fmt: skip
+        self._balls: list = []
         self._cache_idx = None
+        self._cache = None
         self._tm = tm
 
     # ------------------------------------------------------------ queries
@@ -210,25 +228,109 @@ class Mesh(Surface):
         return self._en_face[f, (k + 1) % 3]  # b0 = 0: BC (1), b1 = 0: CA (2), b2 = 0: AB (0)
 
     def _candidates(self, p: np.ndarray) -> np.ndarray:
-        o = self._cache_o
+        """Select (or build) the cached candidate set whose ball holds ``p``.
+
+        A few balls are kept (least recently used replaced), so that queries
+        that alternate between places (the plant's contact point, the path's
+        point above the surface) do not rebuild each time.
+        """
+        r2 = self.cache_radius * self.cache_radius
+        balls = self._balls
+        for k, (o, idx, arrays) in enumerate(balls):
+            w = p - o
+            if float(w @ w) <= r2:
+                if k:
+                    balls.insert(0, balls.pop(k))
+                self._cache_idx, self._cache = idx, arrays
+                return idx
+        idx = self._ball(p)
+        arrays = (self._A[idx], self._fn[idx], self._Mv[idx], self._Mw[idx],
+                  self._E0[idx].reshape(-1, 3), self._ED[idx].reshape(-1, 3),
+                  self._EI[idx].reshape(-1))  # fmt: skip
+        balls.insert(0, (p.copy(), idx, arrays))
+        del balls[4:]
+        self._cache_idx, self._cache = idx, arrays
+        return idx
+
+    def _ball(self, p: np.ndarray) -> np.ndarray:
+        """Triangles that can hold the closest point of any point within
+        ``cache_radius`` of ``p``: bounding spheres prune, exact distances decide."""
         r = self.cache_radius
-        if o is None or float((p - o) @ (p - o)) > r * r:
-            _, _, _, _, d2 = self._query(p, None)
-            d0 = math.sqrt(float(d2.min()))
-            self._cache_idx = np.flatnonzero(d2 <= (d0 + 2.0 * r) ** 2)
-            self._cache_o = p.copy()
-        return self._cache_idx
+        dc = np.linalg.norm(self._centroid - p, axis=1)
+        ub = float(np.min(dc + self._rad))  # every point of that triangle is this close
+        pre = np.flatnonzero(dc - self._rad <= ub + 2.0 * r)
+        _, _, _, _, d2 = self._query(p, pre)
+        d0 = math.sqrt(float(d2.min()))
+        return pre[d2 <= (d0 + 2.0 * r) ** 2]
+
+    def _fast(self, p: np.ndarray):
+        """Closest point among the cached candidates: ``(X, bary, face, distance)``.
+
+        The same answer as :func:`closest_on_triangles` over them (a test checks
+        it), in fewer array passes: the projection onto each face's plane where
+        it falls inside the face, else the nearest point of the three edges.
+        """
+        idx = self._cache_idx
+        A, fn, Mv, Mw, E0, ED, EI = self._cache
+        w = p - A
+        h = np.einsum("ij,ij->i", w, fn)
+        bv = np.einsum("ij,ij->i", Mv, w)
+        bw = np.einsum("ij,ij->i", Mw, w)
+        inside = (bv >= 0.0) & (bw >= 0.0) & (bv + bw <= 1.0)
+        best, X, bary, face = math.inf, None, None, -1
+        if inside.any():
+            hh = np.where(inside, np.abs(h), np.inf)
+            i = int(np.argmin(hh))
+            best = float(hh[i])
+            X = p - h[i] * fn[i]
+            bary = np.array((1.0 - bv[i] - bw[i], bv[i], bw[i]))
+            face = int(idx[i])
+        t = np.einsum("ij,ij->i", p - E0, ED) * EI
+        np.clip(t, 0.0, 1.0, out=t)
+        Q = E0 + t[:, None] * ED
+        D = Q - p
+        d2 = np.einsum("ij,ij->i", D, D)
+        j = int(np.argmin(d2))
+        dj = math.sqrt(float(d2[j]))
+        if dj < best:
+            best, X = dj, Q[j]
+            f, e = divmod(j, 3)
+            face = int(idx[f])
+            tj = float(t[j])
+            bary = np.zeros(3)
+            bary[e], bary[(e + 1) % 3] = 1.0 - tj, tj  # edge e runs from vertex e to e + 1
+        return X, bary, face, best
 
     def _signed(self, p: np.ndarray, idx):
-        X, b, f, dist, _ = self._query(p, idx)
+        X, b, f, dist = self._fast(p)
         pn = self._pseudo_normal(f, b)
         w = p - X
         sign = 1.0 if float(w @ pn) >= 0.0 else -1.0
         n = sign * w / dist if dist > 1e-12 else pn
         return sign * dist, n, X
 
+    def smooth_normal_at(self, p):
+        """Phong normal at the closest point: the angle-weighted vertex normals
+        interpolated with its barycentric coordinates, normalised (continuous
+        across edges, unlike the facets' normals)."""
+        p = np.asarray(p, dtype=float)
+        self._candidates(p)
+        _, b, f, _ = self._fast(p)
+        n = b @ self._vn[self.faces[f]]
+        return n / np.linalg.norm(n)
+
+    def smooth_normals(self, P):
+        return np.array([self.smooth_normal_at(p) for p in np.asarray(P, float).reshape(-1, 3)])
+
     def local(self, x, y, z):
         p = np.array((x, y, z))
+        if self.smooth:
+            self._candidates(p)
+            X, b, f, _ = self._fast(p)
+            n = b @ self._vn[self.faces[f]]
+            n /= math.sqrt(float(n @ n))
+            d = float((X - p) @ n)
+            return d, float(n[0]), float(n[1]), float(n[2])
         sd, n, _ = self._signed(p, self._candidates(p))
         return -sd, float(n[0]), float(n[1]), float(n[2])
 
@@ -263,6 +365,8 @@ class Mesh(Surface):
             out = {"vertices": self.vertices.tolist(), "faces": self.faces.tolist()}
         if self.cache_radius != 0.005:
             out["cache_radius"] = self.cache_radius
+        if self.smooth:
+            out["smooth"] = True
         if self._nominal_arg is not None:
             out["nominal"] = self._nominal_arg.tolist()
         return out

@@ -1,0 +1,44 @@
+"""Issue 23's generality check: curved surfaces from each arm's own reach, sensorless, at defaults.
+
+Sphere, cylinder and (slow) mesh surfaces with circle and waypoint paths on the
+UR5, the Panda and the xarm7 (:mod:`surface_cases`), momentum observer, every
+gain at its default: no divergence, peak force error <= 1 % in the second half.
+"""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+from generality import run_case
+from surface_cases import ARMS, PATHS, case
+
+DURATION = 3.0
+
+
+def _check(m):
+    assert m["diverged"] is None, f"{m['name']} diverged at t = {m['diverged']}"
+    assert math.isfinite(m["force_error_peak_pct"])
+    assert m["force_error_peak_pct"] <= 1.0, (m["name"], m["force_error_peak_pct"])
+    assert m["surface"]["shape"] in ("sphere", "cylinder", "mesh")
+
+
+def test_ur5_sphere_circle_tracks_at_defaults():
+    m = run_case(case("ur5", "sphere", "circle", DURATION))
+    _check(m)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("arm", ARMS)
+@pytest.mark.parametrize("shape", ("sphere", "cylinder"))
+@pytest.mark.parametrize("path", PATHS)
+def test_curved_surface_tracks_at_defaults(arm, shape, path):
+    if (arm, shape, path) == ("ur5", "sphere", "circle"):
+        pytest.skip("the fast test above")
+    _check(run_case(case(arm, shape, path, DURATION)))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("arm", ARMS)
+def test_mesh_surface_tracks_at_defaults(arm):
+    _check(run_case(case(arm, "mesh", "circle", DURATION)))
