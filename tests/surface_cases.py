@@ -32,6 +32,7 @@ ARMS = ("ur5", "panda", "xarm7")
 def case(arm: str, shape: str, path: str, duration: float, robot=None) -> dict:
     """The scenario dict of one cell."""
     from generality import arm_geometry
+
     from ttcaf_pin.robot import load_robot
 
     robot = robot or load_robot(arm)

@@ -111,14 +111,23 @@ def test_cli_error_line_and_exit_2(tmp_path):
     f = tmp_path / "bad.toml"
     f.write_text(
         'duration = 1.0\n[robot]\nmodel = "ur5"\n[surface]\nshape = "sphere"\n'
-        "center = [0.45, 0.1, 0.05]\nradius = -0.1\n[environment]\nmodel = \"spring\"\n"
+        'center = [0.45, 0.1, 0.05]\nradius = -0.1\n[environment]\nmodel = "spring"\n'
         'stiffness = 2000.0\n[task]\npath = "circle"\ncenter = [0.45, 0.1, 0.2]\n'
         "radius = 0.03\nperiod = 2.0\n[task.force]\noffset = 5.0\n"
     )
     env = dict(os.environ, PYTHONPATH=str(ROOT))
-    r = subprocess.run([sys.executable, "-m", "ttcaf_pin.cli", "run", str(f), "--out",
-                        str(tmp_path / "out")], capture_output=True, text=True, env=env)  # fmt: skip
+    cmd = [sys.executable, "-m", "ttcaf_pin.cli", "run", str(f), "--out", str(tmp_path / "out")]
+    r = subprocess.run(cmd, capture_output=True, text=True, env=env)
     assert r.returncode == 2, r.stderr
     lines = [x for x in r.stderr.strip().splitlines() if x]
     assert len(lines) == 1 and lines[0].startswith("error:") and "surface.radius" in lines[0]
     assert "Traceback" not in r.stderr
+
+
+@pytest.mark.parametrize("name", ["sphere_polish.toml", "mesh_waypoints.toml"])
+def test_surface_examples_run(name):
+    sc = Scenario.from_toml(ROOT / "examples" / name).replace(duration=1.0)
+    res = sc.run()
+    m = res.metrics
+    assert m["surface"]["shape"] in ("sphere", "mesh")
+    assert np.isfinite(m["force_error_peak_pct"]) and m["force_error_peak_pct"] < 5.0
