@@ -131,3 +131,21 @@ def test_surface_examples_run(name):
     m = res.metrics
     assert m["surface"]["shape"] in ("sphere", "mesh")
     assert np.isfinite(m["force_error_peak_pct"]) and m["force_error_peak_pct"] < 5.0
+
+
+def test_animation_draws_the_curved_surface():
+    from viz_helpers import html_commands
+
+    from ttcaf_pin.recording import record_animation
+
+    sc = Scenario.from_toml(ROOT / "examples" / "sphere_polish.toml").replace(duration=0.3)
+    res = sc.run()
+    cmds = html_commands(record_animation(res))
+    objects = {c["path"]: c["object"] for c in cmds if c["type"] == "set_object"}
+    geom = objects["/meshcat/ttcaf/surface"]["geometries"][0]
+    assert geom["type"] == "SphereGeometry" and geom["radius"] == pytest.approx(0.15)
+    tf = next(
+        c for c in cmds if c["type"] == "set_transform" and c["path"] == "/meshcat/ttcaf/surface"
+    )
+    T = np.array(tf["matrix"]).reshape(4, 4).T
+    np.testing.assert_allclose(T[:3, 3], [0.45, 0.1, 0.05], atol=1e-12)

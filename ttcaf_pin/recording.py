@@ -476,6 +476,7 @@ class _Scene:
 
         # Surface.
         self.p0, self.n, self.t1, self.t2 = _plane_basis(result.plane)
+        self.surface = result.plane
 
         # Arrows: sizes relative to the scene, scale N -> m.
         self.shaft_r = 0.01 * R
@@ -553,8 +554,12 @@ class _Scene:
             "position", [float(off[0]), float(off[2]), float(-off[1])]
         )
 
-        # Surface: thin translucent box, outer face on the plane, covering the traces.
+        # Surface: a curved one as itself; a plane as a thin translucent box, outer
+        # face on the plane, covering the traces.
         R = self.radius
+        from .surfaces.drawing import meshcat_object
+
+        drawn = meshcat_object(self.surface, np.vstack([self.p, self.p_ref]), 0.2 * R)
         rel = np.vstack([self.p, self.p_ref]) - self.p0
         rel = rel[np.all(np.isfinite(rel), axis=1)]
         c1, c2 = rel @ self.t1, rel @ self.t2
@@ -567,15 +572,18 @@ class _Scene:
         centre = (
             self.p0 + self.t1 * (lo1 + hi1) / 2 + self.t2 * (lo2 + hi2) / 2 - self.n * thick / 2
         )
+        geom, T = (
+            (mg.Box([hi1 - lo1, hi2 - lo2, thick]),
+             _homogeneous(np.column_stack([self.t1, self.t2, self.n]), centre))
+            if drawn is None else drawn
+        )  # fmt: skip
         root["surface"].set_object(
-            mg.Box([hi1 - lo1, hi2 - lo2, thick]),
+            geom,
             mg.MeshPhongMaterial(
                 color=_SURFACE_COLOR, opacity=_SURFACE_OPACITY, transparent=True, depthWrite=False
             ),
         )
-        root["surface"].set_transform(
-            _homogeneous(np.column_stack([self.t1, self.t2, self.n]), centre)
-        )
+        root["surface"].set_transform(T)
 
         # Traces of the contact point.
         for key, pts in (("p_ref", self.p_ref), ("p", self.p)):
