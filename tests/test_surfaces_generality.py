@@ -40,10 +40,23 @@ def test_curved_surface_tracks_at_defaults(arm, shape, path):
 
 @pytest.mark.slow
 @pytest.mark.xfail(
-    reason="measured 1.10 % on the UR5 (a 5120-facet sphere, smooth contact): the closest "
-    "point on the facets turns at every edge, a kink the reference carries (issue 23, open)",
+    reason="measured 1.10 % (UR5), 0.47 % (Panda), 1.22 % (xarm7) on a 5120-facet sphere, "
+    "smooth contact: the closest point on the facets turns at every edge, a kink the "
+    "reference carries (issue 23, open)",
     strict=False,
 )
 @pytest.mark.parametrize("arm", ARMS)
 def test_mesh_surface_tracks_at_defaults(arm):
     _check(run_case(case(arm, "mesh", "circle", DURATION)))
+
+
+@pytest.mark.slow
+def test_surface_friction_is_held_sensorless():
+    """Coulomb friction 0.3 on the sphere: the momentum observer's estimate is the
+    force vector (normal + friction); the feed-forward compensates the friction."""
+    d = case("ur5", "sphere", "circle", DURATION)
+    d["environment"]["friction"] = 0.3
+    m = run_case(d)
+    _check(m)
+    # measured 0.0126 N RMS of the tangential estimate error for friction forces of 1-3 N
+    assert m["force_tangential_estimate_rms_N"] < 0.05

@@ -875,6 +875,13 @@ def _run_native(run: _Run, config: SimulationConfig) -> None:
         np.seterr(**old_err)
 
 
+def _window_rms(ts, x, window) -> float:
+    """RMS of the vector rows of ``x`` over ``window`` (None: the second half)."""
+    t0, t1 = (ts[-1] / 2.0, ts[-1]) if window is None else window
+    w = (ts >= t0) & (ts <= t1)
+    return float(np.sqrt(np.mean(np.sum(x[w] ** 2, axis=1)))) if w.any() else float("nan")
+
+
 def _finish(run, controller, plane, contact, config, name, window, wall) -> Result:
     """Derived log columns, the metrics window, the metrics and the warnings."""
     robot, log, plant, T = run.robot, run.log, run.plant, config.duration
@@ -897,6 +904,10 @@ def _finish(run, controller, plane, contact, config, name, window, wall) -> Resu
         log["f_n"] = -np.einsum("ij,ij->i", log["f"], N)
         log["f_hat_n"] = -np.einsum("ij,ij->i", log["f_hat"], N)
         log["f_d_n"] = -np.einsum("ij,ij->i", log["f_d"], task.normals(ts))
+    # the tangential part (friction) of the force and of its estimate (issue 23)
+    N_true = plane.normals(log["p"])
+    f_t = log["f"] + log["f_n"][:, None] * N_true
+    fh_t = log["f_hat"] + log["f_hat_n"][:, None] * N_true
     del log["q_d"]
     window = (T / 2.0, T) if window is None else window
     phase_warnings = []
@@ -914,6 +925,7 @@ def _finish(run, controller, plane, contact, config, name, window, wall) -> Resu
         "engine_params": plant.info(),
         "backend": run.backend,
         "surface": plane.info() if hasattr(plane, "info") else {"shape": "plane"},
+        "force_tangential_estimate_rms_N": _window_rms(ts, fh_t - f_t, window),
         "contact_model": contact.name,
         "contact_params": contact.params(),
         "controller_params": controller.params(),
