@@ -149,3 +149,20 @@ def test_animation_draws_the_curved_surface():
     )
     T = np.array(tf["matrix"]).reshape(4, 4).T
     np.testing.assert_allclose(T[:3, 3], [0.45, 0.1, 0.05], atol=1e-12)
+
+
+def test_cli_run_on_a_sphere_writes_the_path_force_figure(tmp_path):
+    f = tmp_path / "s.toml"
+    text = (ROOT / "examples" / "sphere_polish.toml").read_text()
+    f.write_text(text.replace("duration = 8.0", "duration = 0.4"))
+    env = dict(os.environ, PYTHONPATH=str(ROOT), MPLBACKEND="Agg")
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-m", "ttcaf_pin.cli", "run", str(f), "--out", str(out),
+           "--no-animation", "--quiet"]  # fmt: skip
+    r = subprocess.run(cmd, capture_output=True, text=True, env=env)
+    assert r.returncode == 0, r.stderr
+    assert (out / "path_force.png").is_file()
+    import json
+
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["surface"]["shape"] == "sphere" and m["surface"]["radius"] == 0.15

@@ -223,6 +223,11 @@ def paper_figures(result) -> dict[str, Figure]:
         figs["calibration"] = calibration_figure(cal, _joint_labels(result, cal["tau"].shape[1]))
     if getattr(result, "id_stiffness", None) is not None:
         figs["identification"] = identification_figure(result)
+    plane = getattr(result, "plane", None)
+    if plane is not None and getattr(plane, "name", "plane") != "plane":  # a curved surface
+        from .surfaces.figures import path_force_figure
+
+        figs["path_force"] = path_force_figure(result)
     return figs
 
 
