@@ -230,6 +230,11 @@ def paper_figures(result) -> dict[str, Figure]:
 
     if has_approach(result):  # a run with task.approach: approach.png
         figs["approach"] = approach_figure(result)
+    plane = getattr(result, "plane", None)
+    if plane is not None and getattr(plane, "name", "plane") != "plane":  # a curved surface
+        from .surfaces.figures import path_force_figure
+
+        figs["path_force"] = path_force_figure(result)
     return figs
 
 
