@@ -50,7 +50,7 @@ def _extensions() -> list[Extension]:
             # (python -m pytest puts it first on sys.path), the installed extension
             # is still found
             "_ttcaf_pin_native",
-            ["src/native.cpp"],
+            ["src/native.cpp", "src/reference.cpp"],
             include_dirs=[pybind11.get_include(), str(inc), str(inc / "eigen3")],
             library_dirs=[str(lib)],
             libraries=["pinocchio_default", f"boost_python{py}"],

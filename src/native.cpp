@@ -841,8 +841,11 @@ struct Sim {
 
 }  // namespace
 
+void register_reference(py::module_ & m);  // src/reference.cpp: the joint-reference planner
+
 PYBIND11_MODULE(_ttcaf_pin_native, m) {
   m.doc() = "ttcaf-pin compiled hot path (see ttcaf_pin.native)";
+  register_reference(m);
   m.attr("PINOCCHIO_VERSION") = PINOCCHIO_VERSION;
   py::class_<Sim>(m, "Sim")
       .def(py::init<>())

@@ -187,6 +187,59 @@ class TaskReference:
             self.path.acceleration(t) - n * ddd,
         )
 
+    def penetration_samples(self, ts: ArrayLike) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`penetration` at every time of ``ts`` (s): three arrays (m, m/s, m/s^2).
+
+        One array pass for the built-in sine force profile and a constant-stiffness
+        belief (spring, Kelvin-Voigt), equal to :meth:`penetration` to rounding
+        (tested); any other profile or belief calls :meth:`penetration` per time.
+        """
+        ts = np.asarray(ts, dtype=float).reshape(-1)
+        from .contact import KelvinVoigt, Spring
+
+        if (
+            type(self).penetration is not TaskReference.penetration
+            or type(self.force) is not ForceProfile
+            or type(self.belief) not in (Spring, KelvinVoigt)
+        ):
+            rows = np.array([self.penetration(float(t)) for t in ts]).reshape(-1, 3)
+            return rows[:, 0].copy(), rows[:, 1].copy(), rows[:, 2].copy()
+        force, k = self.force, self.belief.k
+        wf = 2.0 * math.pi * force.frequency
+        s = np.sin(wf * ts)
+        on = force.offset + force.amplitude * s > 0.0  # no force, no penetration
+        d = np.where(on, force.offset + force.amplitude * s, 0.0) / k
+        dd = np.where(on, force.amplitude * wf * np.cos(wf * ts), 0.0) / k
+        ddd = np.where(on, -force.amplitude * wf * wf * s, 0.0) / k  # constant k: F'' = 0
+        return d, dd, ddd
+
+    def point_samples(self, ts: ArrayLike) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`point` at every time of ``ts`` (s): three ``(len(ts), 3)`` arrays
+        (m, m/s, m/s^2), what the compiled planner takes.
+
+        One array pass for the built-in plane and cosine path (with
+        :meth:`penetration_samples`), equal to :meth:`point` to rounding (tested);
+        a subclass, another surface or path calls :meth:`point` once per time.
+        """
+        ts = np.asarray(ts, dtype=float).reshape(-1)
+        if not (
+            type(self) is TaskReference
+            and type(self.path) is CosinePath
+            and type(self.plane) is Plane
+        ):
+            rows = [self.point(float(t)) for t in ts]
+            P, Pd, Pdd = (np.array([r[i] for r in rows]).reshape(-1, 3) for i in range(3))
+            return P, Pd, Pdd
+        n, path = self.plane.normal, self.path
+        d, dd, ddd = self.penetration_samples(ts)
+        w = 2.0 * math.pi / path.period
+        dp = path.end - path.start
+        wt = w * ts
+        P = path.start + dp * ((1.0 - np.cos(wt)) / 2.0)[:, None] - n * d[:, None]
+        Pd = dp * (w * np.sin(wt) / 2.0)[:, None] - n * dd[:, None]
+        Pdd = dp * (w * w * np.cos(wt) / 2.0)[:, None] - n * ddd[:, None]
+        return P, Pd, Pdd
+
     def desired_force(self, t: float) -> np.ndarray:
         """Desired force vector (N, world): the robot pushes along ``-n``."""
         return -self.plane.normal * self.force.value(t)
@@ -205,11 +258,14 @@ class TaskReference:
     def hints(self, duration: float, samples: int = 2001) -> TaskHints:
         """Magnitudes an estimator may size itself with (largest f_d, delta_d, |delta_d_dot|)."""
         ts = np.linspace(0.0, duration, samples)
-        pen = np.array([self.penetration(t)[:2] for t in ts])
+        d, dd, _ = self.penetration_samples(ts)
+        f = (
+            self.force.values(ts)
+            if type(self.force) is ForceProfile
+            else np.array([self.force.value(t) for t in ts])
+        )
         return TaskHints(
-            f_max=float(max(self.force.value(t) for t in ts)),
-            delta_max=float(pen[:, 0].max()),
-            delta_dot_max=float(np.abs(pen[:, 1]).max()),
+            f_max=float(f.max()), delta_max=float(d.max()), delta_dot_max=float(np.abs(dd).max())
         )
 
 
@@ -266,6 +322,13 @@ def _task_jacobian(robot: Robot, q, dim: int, data=None) -> np.ndarray:
         pin.LOCAL_WORLD_ALIGNED,
     )  # fmt: skip
     return J[:dim]
+
+
+def _ik_unreachable_message(robot: Robot, p_target, residual: float) -> str:
+    return (
+        f"inverse kinematics of frame {robot.frame!r} does not reach "
+        f"{np.round(p_target, 4).tolist()} (residual {residual:.3g})"
+    )
 
 
 def inverse_kinematics(
@@ -329,10 +392,7 @@ def inverse_kinematics(
             break
         norm = n2
     if norm > max(tol * 1e3, 1e-8):
-        raise UnreachablePath(
-            f"inverse kinematics of frame {robot.frame!r} does not reach "
-            f"{np.round(p_target, 4).tolist()} (residual {norm:.3g})"
-        )
+        raise UnreachablePath(_ik_unreachable_message(robot, p_target, norm))
     if wrap:
         seed_angles = robot.angles_from_q(robot.posture if q_seed is None else q_seed)
         a = robot.angles_from_q(q)
@@ -554,6 +614,10 @@ class _ReferenceSolver:
         self._eye = np.eye(robot.nv)
         self.restart()
 
+    #: The compiled planner (``_ttcaf_pin_native.ReferencePlanner``) :meth:`next` runs
+    #: when set (:func:`_compiled_planner`), else ``None``: the Python steps below.
+    compiled = None
+
     def restart(self) -> None:
         """Back to before sample 0."""
         self.k = -1
@@ -561,10 +625,14 @@ class _ReferenceSolver:
         self.v = np.zeros(self.robot.nv)
         self.a_seed = self.v
         self.v_prev = None
+        if self.compiled is not None:
+            self.compiled.restart()
 
     def next(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Solve the next sample: ``(q, v, a, p)`` (new arrays; ``a`` before any
         central difference)."""
+        if self.compiled is not None:
+            return self._next_compiled()
         robot, m, d, fid, dim, dt = self.robot, self.model, self.data, self.fid, self.dim, self.dt
         k = self.k + 1
         t = k * dt
@@ -600,6 +668,27 @@ class _ReferenceSolver:
         if self.check_limits:
             self._check(k, q, p)
         return q, v, a, p
+
+    def _next_compiled(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`next` by the compiled planner (the same steps, the same order)."""
+        k = self.k + 1
+        k0, block = getattr(self, "_block", (-1, None))
+        if block is None or not k0 <= k < k0 + len(block[0]):  # task samples, 256 at a time
+            k0 = k
+            block = self.task.point_samples(np.arange(k, min(k + 256, self.n)) * self.dt)
+            self._block = (k0, block)
+        i = k - k0
+        P, Pd, Pdd = (x[i : i + 1] for x in block)
+        Q, V, A, done, residual = self.compiled.solve(P, Pd, Pdd)
+        if done == 0:
+            raise UnreachablePath(
+                f"path unreachable at t = {k * self.dt:.3f} s: "
+                f"{_ik_unreachable_message(self.robot, P[0], residual)}"
+            )
+        self.k, self.q, self.v = k, Q[0], V[0]
+        if self.check_limits:
+            self._check(k, Q[0], P[0])
+        return Q[0], V[0], A[0], P[0]
 
     def _check(self, k: int, q: np.ndarray, p: np.ndarray) -> None:
         robot = self.robot
@@ -640,6 +729,58 @@ def _position_reachable(robot: Robot, p_target, seed=None) -> bool:
     return False
 
 
+def _compiled_planner(sol: _ReferenceSolver):
+    """The compiled planner for ``sol``'s problem, or ``None`` (no extension)."""
+    from . import native
+
+    mod = native._load()
+    if mod is None or not hasattr(mod, "ReferencePlanner"):
+        return None
+    R = np.zeros((0, 0)) if sol.R is None else np.asarray(sol.R, dtype=float)
+    return mod.ReferencePlanner(
+        sol.model, int(sol.fid), sol.q0, R, bool(sol.redundant), float(sol.posture_gain),
+        float(sol.dt),
+    )  # fmt: skip
+
+
+def _use_compiled(sol: _ReferenceSolver, backend: str) -> None:
+    """Give ``sol`` the compiled planner under ``backend`` (``"auto"``: when available)."""
+    if backend not in ("auto", "native", "python"):
+        raise ConfigurationError(
+            f"unknown planner backend {backend!r}; valid: auto, native, python"
+        )
+    sol.compiled = _compiled_planner(sol) if backend != "python" else None
+    if sol.compiled is None and backend == "native":
+        from . import native
+
+        raise ConfigurationError(
+            f'planner backend "native" but {native.unavailable_reason() or "no ReferencePlanner"}'
+        )
+
+
+def _plan_compiled(planner, sol: _ReferenceSolver, progress, chunk: int = 1000):
+    """``(Q, V, A, P)`` of all ``sol.n`` samples from the compiled planner (``A`` before
+    any central difference), ``progress`` after every ``chunk`` samples."""
+    n, dt = sol.n, sol.dt
+    P, Pd, Pdd = sol.task.point_samples(np.arange(n) * dt)
+    parts = []
+    step = n if progress is None else chunk
+    for k0 in range(0, n, step):
+        k1 = min(k0 + step, n)
+        Q, V, A, done, residual = planner.solve(P[k0:k1], Pd[k0:k1], Pdd[k0:k1])
+        parts.append((Q, V, A))
+        if done < k1 - k0:
+            k = k0 + done
+            raise UnreachablePath(
+                f"path unreachable at t = {k * dt:.3f} s: "
+                f"{_ik_unreachable_message(sol.robot, P[k], residual)}"
+            )
+        if progress is not None and k1 < n:
+            progress(k1, n)
+    Q, V, A = (np.concatenate([p[i] for p in parts]) for i in range(3))
+    return Q, V, A, P
+
+
 def plan_joint_reference(
     robot: Robot,
     task: TaskReference,
@@ -651,6 +792,7 @@ def plan_joint_reference(
     check_limits: bool = True,
     R_target=None,
     progress=None,
+    backend: str = "auto",
 ) -> JointTrajectory:
     """Solve the inverse kinematics along the task reference at the control rate.
 
@@ -667,20 +809,32 @@ def plan_joint_reference(
 
     ``progress(k, n)``, when given, is called every 1000 samples and at the end.
 
+    ``backend``: ``"auto"`` (default) runs the sample loop compiled
+    (``_ttcaf_pin_native.ReferencePlanner``, the same operations in the same
+    order, on :meth:`TaskReference.point_samples`) when the extension is
+    available, else in Python; ``"native"`` requires the extension;
+    ``"python"`` always runs in Python. The two agree to rounding (tests:
+    ``q_d`` to 1e-12 rad, ``qdot_d`` to 1e-11 rad/s, ``qddot_d`` to 1e-9 rad/s^2
+    on the paper's arm, a 6- and a 7-joint arm).
+
     Raises:
         UnreachablePath: A sample cannot be reached, or leaves the joint limits
             (the message gives the time, the point and the joint).
     """
     dt, n = _samples(duration, rate)
     sol = _ReferenceSolver(robot, task, dt, n, q_start, posture_gain, R_target, False)
-    Q = np.zeros((n, robot.nq))
-    V = np.zeros((n, robot.nv))
-    A = np.zeros((n, robot.nv))
-    P = np.zeros((n, 3))
-    for k in range(n):
-        Q[k], V[k], A[k], P[k] = sol.next()
-        if progress is not None and k % 1000 == 999:
-            progress(k + 1, n)
+    _use_compiled(sol, backend)
+    if sol.compiled is not None:
+        Q, V, A, P = _plan_compiled(sol.compiled, sol, progress)
+    else:
+        Q = np.zeros((n, robot.nq))
+        V = np.zeros((n, robot.nv))
+        A = np.zeros((n, robot.nv))
+        P = np.zeros((n, 3))
+        for k in range(n):
+            Q[k], V[k], A[k], P[k] = sol.next()
+            if progress is not None and k % 1000 == 999:
+                progress(k + 1, n)
     if progress is not None:
         progress(n, n)
     if sol.redundant and n > 2:
@@ -735,7 +889,10 @@ class StreamingTrajectory:
     mid-run, not before the first step as with the planned mode).
 
     Args: as :func:`plan_joint_reference` (``duration`` in s may be very long:
-    memory does not depend on it).
+    memory does not depend on it). With ``backend="auto"`` each sample is solved
+    by the compiled planner when the extension is available (the planned
+    mode's numbers, one sample per call, about 10x faster per sample than the
+    Python steps).
 
     Attributes:
         dt: Sample period (s).
@@ -758,12 +915,14 @@ class StreamingTrajectory:
         posture_gain: float = 1.0,
         check_limits: bool = True,
         R_target=None,
+        backend: str = "auto",
     ):
         self.dt, self._n = _samples(duration, rate)
         self.duration = float(duration)
         self._sol = _ReferenceSolver(
             robot, task, self.dt, self._n, q_start, posture_gain, R_target, check_limits
         )
+        _use_compiled(self._sol, backend)
         W = self._WINDOW
         self._Q = np.zeros((W, robot.nq))
         self._V = np.zeros((W, robot.nv))

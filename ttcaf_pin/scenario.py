@@ -1083,6 +1083,8 @@ class Scenario:
                 mode=ref_mode,
                 R_target=R_target,
                 progress=None if bar is None else bar.update_to,
+                # the compiled planner unless the run asks for the Python path
+                backend="python" if config.backend == "python" else "auto",
             )
         except TTCAFError as exc:
             raise self._err(str(exc), "task", exc) from None
