@@ -529,9 +529,10 @@ class _Scene:
         _meshcat()
         import meshcat.geometry as mg
         import meshcat.transformations as tf
-        from pinocchio.visualize import MeshcatVisualizer
 
-        viz = MeshcatVisualizer(self.robot.model, None, self.geom_model)
+        from .lean_imports import meshcat_visualizer_class
+
+        viz = meshcat_visualizer_class()(self.robot.model, None, self.geom_model)
         with _quiet():
             viz.initViewer(viewer=vis)
             viz.loadViewerModel(rootNodeName=_ROBOT_NODE, visual_color=self.geom_color)
@@ -724,8 +725,10 @@ def record_animation(
     vis = meshcat.Visualizer(window=OfflineWindow()) if viewer is None else viewer
     scene.build(vis)
     anim = Animation(default_framerate=scene.fps)
-    for k in range(len(scene.frame_times)):
-        scene.apply(anim.at_frame(vis, k), k)
+    # scene.apply(anim.at_frame(vis, k), k) for every k, in array passes
+    from .animation_tracks import record_frames
+
+    record_frames(anim, vis, scene, _EXTRA_NODE, tuple(FORCE_COLORS))
     _prune_constant_tracks(anim)
     vis.set_animation(anim, play=play, repetitions=1)
     html = vis.static_html()
