@@ -6,8 +6,10 @@ estimators, :class:`~ttcaf_pin.simulation.Plant` with its integrators and the
 built-in contact models, the effort clipping, the divergence checks and the log
 rows); everything it needs is read here from the Python objects after
 ``controller.reset`` (gains, derived estimator parameters, the sampled
-reference), so no tuning rule is duplicated in C++. Planning, metrics and the
-:class:`~ttcaf_pin.simulation.Result` stay in Python.
+reference), so no tuning rule is duplicated in C++. Metrics and the
+:class:`~ttcaf_pin.simulation.Result` stay in Python; the joint reference's
+sample loop has its own compiled planner in the same extension
+(:func:`~ttcaf_pin.reference.plan_joint_reference`, ``src/reference.cpp``).
 
 It takes fewer Pinocchio passes for the same values (``docs/performance.md``):
 ``M`` and ``g`` read from the one ``computeCoriolisMatrix`` pass (its composite
