@@ -158,6 +158,43 @@ def paper_real_time_factor() -> dict:
     return out
 
 
+#: The modes the compiled loop does not cover yet (issue 25), on the paper preset.
+MODES = {
+    "identification": {
+        "controller.type": "ttca",
+        "estimator": {"type": "momentum"},
+        "identification": {"model": "auto"},
+    },
+    "approach": {"task.approach": 0.01},
+}
+
+
+def modes_real_time_factor(duration: float = 4.0) -> dict:
+    """Real-time factor of ``simulate`` for each of :data:`MODES` on the paper preset
+    (``duration`` s), next to the plain preset in the same run, and the path it took
+    (``backend``, ``backend_reason``); and the joint reference's planning time on
+    each planner (20 s at 1 kHz)."""
+    from ttcaf_pin.reference import plan_joint_reference
+    from ttcaf_pin.scenario import paper_scenario
+
+    out = {}
+    for name, over in {"paper": {}, **MODES}.items():
+        r = paper_scenario(**over).replace(duration=duration).run(check=False)
+        m = r.metrics
+        out[f"mode_{name}"] = {
+            "real_time_factor": m["real_time_factor"],
+            "backend": m["backend"],
+            "backend_reason": m.get("backend_reason"),
+        }
+    b = paper_scenario().build()
+    robot, task, q0 = b["robot"], b["controller"].task, b["trajectory"].q[0]
+    for backend in ("python", "auto"):
+        t0 = time.process_time()
+        plan_joint_reference(robot, task, 20.0, 1000.0, q0, backend=backend)
+        out[f"plan_cpu_s_{backend}"] = time.process_time() - t0
+    return out
+
+
 def markdown(out: dict) -> str:
     """The README's speed table from one run's JSON."""
     rows = [
@@ -179,6 +216,17 @@ def markdown(out: dict) -> str:
             f"the Python path, {out.get('native_paper_real_time_factor', float('nan')):.0f}x "
             "compiled."
         )
+    if "mode_paper" in out:
+        rows += ["", "| paper preset, mode | real time x | path |", "|---|---:|---|"]
+        for k, v in out.items():
+            if k.startswith("mode_"):
+                why = f" ({v['backend_reason']})" if v["backend_reason"] else ""
+                rows.append(f"| {k[5:]} | {v['real_time_factor']:.1f} | {v['backend']}{why} |")
+        rows.append("")
+        rows.append(
+            f"Joint reference (20 001 samples): {out['plan_cpu_s_python']:.2f} s CPU in "
+            f"Python, {out['plan_cpu_s_auto']:.3f} s compiled."
+        )
     return "\n".join(rows)
 
 
@@ -187,6 +235,7 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=2000)
     ap.add_argument("--arms", nargs="*", default=["planar-2link", "ur5", "panda"])
     ap.add_argument("--no-paper", action="store_true")
+    ap.add_argument("--no-modes", action="store_true", help="skip identification / approach")
     ap.add_argument("--markdown", action="store_true", help="also print the README table")
     args = ap.parse_args()
     out = {
@@ -199,6 +248,8 @@ def main() -> None:
         out["arms"][name] = bench_arm(name, args.repeat, substeps=name == args.arms[-1])
     if not args.no_paper:
         out.update(paper_real_time_factor())
+    if not args.no_modes:
+        out.update(modes_real_time_factor())
     print(json.dumps(out, indent=2))
     if args.markdown:
         print(markdown(out))
