@@ -243,17 +243,17 @@ def estimate_seconds(robot, samples: int, substeps: int = 1) -> tuple[float, flo
     """Rough CPU seconds ``(planning, simulation)`` of a run of ``samples`` control samples.
 
     In units of one ``Robot.compute`` timed here: about 22 per reference
-    sample in Python (inverse kinematics; 0.6 on the compiled planner, used
-    whenever the extension is available: 0.4-0.75 measured on the paper's arm
-    and the UR5) and ``16 + 12 substeps`` per control step (the controller and
-    its estimator, then RK4 with four dynamics calls per substep), measured on
-    the UR5 and the paper's arm (22-27 and 24-32 units); good to a factor of
-    about two.
+    sample in Python (inverse kinematics; 0.8 on the compiled planner, used
+    whenever the extension is available: 0.4-1.3 measured on the paper's arm
+    and the UR5, short runs the most per sample) and ``16 + 12 substeps`` per
+    control step (the controller and its estimator, then RK4 with four dynamics
+    calls per substep), measured on the UR5 and the paper's arm (22-27 and
+    24-32 units); good to a factor of about two.
     """
     from . import native
 
     u = _unit_seconds(robot)
-    plan = 0.6 if native.available() else 22.0
+    plan = 0.8 if native.available() else 22.0
     return plan * u * samples, (16.0 + 12.0 * max(int(substeps), 1)) * u * samples
 
 
