@@ -787,6 +787,8 @@ def _compiled_planner(sol: _ReferenceSolver):
     mod = native._load()
     if mod is None or not hasattr(mod, "ReferencePlanner"):
         return None
+    if sol._follow is not None:  # a rotation that follows a curved surface: Python steps
+        return None
     R = np.zeros((0, 0)) if sol.R is None else np.asarray(sol.R, dtype=float)
     return mod.ReferencePlanner(
         sol.model, int(sol.fid), sol.q0, R, bool(sol.redundant), float(sol.posture_gain),
