@@ -1,4 +1,4 @@
-"""Command line: ttcaf-pin robots | frames | paper | run | check | compare | sweep.
+"""Command line: ttcaf-pin robots | frames | paper | run | check | compare | sweep | calibrate | estimate.
 
 Exit codes (docs/cli.md): 0 success; 2 bad input, with one ``error: ...``
 line on stderr and no traceback; 3 a simulation diverged (with its time).
@@ -351,6 +351,10 @@ def build_parser() -> argparse.ArgumentParser:
         help="refuse a sweep with more variants (default 10000)",
     )
     s.set_defaults(func=cmd_sweep)
+
+    from .realdata.commands import add_commands
+
+    add_commands(sub)  # calibrate, estimate (recorded robot logs)
     return p
 
 
