@@ -1,4 +1,5 @@
-"""Command line: ttcaf-pin robots | frames | paper | run | check | compare | sweep | calibrate | estimate.
+"""Command line: ttcaf-pin robots | frames | paper | run | check | compare | sweep | calibrate |
+estimate.
 
 Exit codes (docs/cli.md): 0 success; 2 bad input, with one ``error: ...``
 line on stderr and no traceback; 3 a simulation diverged (with its time).

@@ -3,7 +3,7 @@
 * :mod:`~ttcaf_pin.realdata.log`: load and check a log, rebuild the robot's sample grid.
 * :mod:`~ttcaf_pin.realdata.signals`: noise, lag, filter bands, velocity sources, observer gain.
 * :mod:`~ttcaf_pin.realdata.friction`: the joint friction model fitted from a log.
-* :mod:`~ttcaf_pin.realdata.fit`: identify inertial parameters and friction (``ttcaf-pin calibrate``).
+* :mod:`~ttcaf_pin.realdata.fit`: identify inertia and friction (``ttcaf-pin calibrate``).
 * :mod:`~ttcaf_pin.realdata.store`: ``calibration.npz``.
 * :mod:`~ttcaf_pin.realdata.replay`: run an estimator over a log (``ttcaf-pin estimate``).
 * :mod:`~ttcaf_pin.realdata.measurement`: a realistic measurement model for simulation.

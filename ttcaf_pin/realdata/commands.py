@@ -1,4 +1,4 @@
-"""``ttcaf-pin calibrate`` and ``ttcaf-pin estimate``: the command-line side of :mod:`ttcaf_pin.realdata`.
+"""``ttcaf-pin calibrate`` and ``ttcaf-pin estimate``: the CLI side of :mod:`ttcaf_pin.realdata`.
 
 Both write into a staging folder and publish the set at the end
 (:mod:`ttcaf_pin.outputs`), ``metrics.json`` last: a failure leaves no
@@ -68,8 +68,11 @@ def estimate_figures(arrays: dict, metrics: dict) -> dict:
     ax.axvline(metrics["warmup_s"], color="0.5", ls=":", lw=1)
     ax.set_xlabel("t (s, robot time from the log's first sample)")
     ax.set_ylabel("N")
-    ax.set_title(f"estimated force at {metrics['frame']!r}: {metrics['force_rms_N']:.3g} N RMS, "
-                 f"{metrics['force_peak_N']:.3g} N peak after {metrics['warmup_s']:g} s", fontsize=10)  # fmt: skip
+    title = (
+        f"estimated force at {metrics['frame']!r}: {metrics['force_rms_N']:.3g} N RMS, "
+        f"{metrics['force_peak_N']:.3g} N peak after {metrics['warmup_s']:g} s"
+    )
+    ax.set_title(title, fontsize=10)
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8)
     return {"force": fig}
@@ -103,9 +106,12 @@ def cmd_calibrate(args) -> int:
     figs = {} if args.no_figures else calibration_figures(cal.fit, _labels(robot))
     _publish(out, {"calibration.npz": lambda p: save_calibration(p, cal, robot)}, figs, m)
     e = cal.estimator
-    _say(args, f"calibrated {robot.name} on {m['duration_s']:.3g} s ({grid.stats['repeated_rows']} repeated "
-               f"rows, {grid.stats['skipped_samples']} skipped samples): torque residual "
-               f"{m['torque_rms_total_Nm']:.3g} N m RMS (URDF {m['torque_rms_total_urdf_Nm']:.3g}), "
+    st = grid.stats
+    _say(args, f"calibrated {robot.name} on {m['duration_s']:.3g} s ({st['repeated_rows']} "
+               f"repeated "
+               f"rows, {st['skipped_samples']} skipped samples): torque residual "
+               f"{m['torque_rms_total_Nm']:.3g} N m RMS "
+               f"(URDF {m['torque_rms_total_urdf_Nm']:.3g}), "
                f"rank {m['rank']} of {m['parameters']}, payload change at {robot.frame!r} "
                f"{m['payload_change_kg']:+.3g} kg; estimator: {e['velocity']} velocity, "
                f"gain {e['gain']:.3g} 1/s")  # fmt: skip
@@ -136,9 +142,11 @@ def cmd_estimate(args) -> int:
     m = {"log": str(args.log), "robot": args.robot, "calibration": args.calibration, **m}
     figs = {} if args.no_figures else estimate_figures(arrays, m)
     _publish(out, {"estimate.npz": lambda p: np.savez(p, **arrays)}, figs, m)
-    _say(args, f"{args.estimator} on {len(arrays['t'])} samples ({m['velocity']['velocity']} velocity, "
-               f"gain {m['tuning'].get('gain', float('nan')):.3g} 1/s): force at {robot.frame!r} "
-               f"{m['force_rms_N']:.3g} N RMS, {m['force_peak_N']:.3g} N peak after {args.warmup:g} s")  # fmt: skip
+    gain = m["tuning"].get("gain", float("nan"))
+    _say(args, f"{args.estimator} on {len(arrays['t'])} samples ({m['velocity']['velocity']} "
+               f"velocity, gain {gain:.3g} 1/s): force at {robot.frame!r} "
+               f"{m['force_rms_N']:.3g} N RMS, {m['force_peak_N']:.3g} N peak "
+               f"after {args.warmup:g} s")  # fmt: skip
     _say(
         args, f"wrote {out}/estimate.npz, metrics.json" + ("" if args.no_figures else ", force.png")
     )

@@ -31,7 +31,9 @@ that best explains the change of the gravity torques from the URDF.
 excitation (a joint whose motion stays under ``MIN_RANGE`` rad or
 ``MIN_SPEED`` rad/s RMS), contact in the log (the fitted residual, mapped to a
 force at the frame, holds a sustained force: the mean over any
-``CONTACT_WINDOW`` s window above ``max(CONTACT_FORCE, 6 x`` its median``)``).
+``CONTACT_WINDOW`` s window above ``max(CONTACT_FORCE, 6 x`` its median``)``;
+the fit is refitted (up to 4 times) without windows above 2 x the median first, so that a
+contact does not hide in the parameters).
 """
 
 from __future__ import annotations
@@ -185,17 +187,23 @@ def _force_of(robot: Robot, qs: np.ndarray, res: np.ndarray) -> np.ndarray:
     return out
 
 
-def _check_contact(robot, grid, qf, ks, res, path) -> dict:
+def _window_force(robot, grid, qf, ks, res) -> np.ndarray:
+    """Per fit row, the mean residual force at the frame over ``CONTACT_WINDOW`` s around it."""
     f = _force_of(robot, qf[ks], res)
     w = max(1, int(round(CONTACT_WINDOW / (grid.T * max(1, ks[1] - ks[0] if ks.size > 1 else 1)))))
-    c = np.convolve(f, np.ones(w) / w, "valid") if f.size >= w else f
-    med = float(np.median(c))
+    return np.convolve(f, np.ones(w) / w, "same") if f.size >= w else f
+
+
+def _check_contact(robot, grid, qf, ks, res, path, inl) -> dict:
+    c = _window_force(robot, grid, qf, ks, res)
+    med = float(np.median(c[inl]))
     thr = max(CONTACT_FORCE, 6.0 * med)
     k = int(np.argmax(c))
     if c[k] > thr:
         t0 = grid.t[ks[k]] - grid.t[0]
         raise LogError(
-            f"{path}: the log has contact (or a load change) in it: a sustained {c[k]:.3g} N at the "
+            f"{path}: the log has contact (or a load change) in it: a sustained {c[k]:.3g} N "
+            f"at the "
             f"frame {robot.frame!r} near t = {t0:.3g} s from the start (free motion reads "
             f"{med:.3g} N; limit {thr:.3g} N); calibrate needs free motion"
         )
@@ -306,12 +314,23 @@ def calibrate_log(
     Y = Y3.reshape(-1, n_par)
     y = tf[ks].reshape(-1)
     th, s, Vt, live, rank = _solve(Y, y, theta0, ridge)
+    # a trimmed refit: windows whose residual force stands out (contact) are left out, so that
+    # a contact cannot hide in the parameters; the check below then sees it whole
+    inl = np.ones(ks.size, dtype=bool)
+    for _ in range(4):
+        c = _window_force(robot, grid, qf, ks, (Y @ th - y).reshape(-1, nv))
+        out = c > 2.0 * float(np.median(c[inl]))
+        if not out.any() or out.mean() > 0.5 or np.array_equal(~out, inl):
+            break
+        inl = ~out
+        rows = np.repeat(inl, nv)
+        th = _solve(Y[rows], y[rows], theta0, ridge)[0]
     excited = Vt[s > 1e-4 * s[0]]
     ident_frac = np.zeros(n_par)
     ident_frac[live] = np.linalg.norm(excited, axis=0)
     res3 = (Y @ th - y).reshape(-1, nv)
     res0 = (Y @ theta0 - y).reshape(-1, nv)  # URDF, no friction
-    contact = _check_contact(robot, grid, qf, ks, res3, path)
+    contact = _check_contact(robot, grid, qf, ks, res3, path, inl)
     friction = LogFriction(th[n_in:].reshape(nv, N_TERMS), scales)
     theta = th[:n_in]
     ident = identified_robot(robot, theta)

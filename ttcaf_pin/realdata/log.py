@@ -12,13 +12,14 @@ others are lost. :func:`robot_grid` rebuilds the robot's grid:
 
 * the period ``T``: first the median positive stamp step, then the stamps'
   mean rate over the rebuilt samples (the robot's clock, not the host's);
-* a row identical to the previous one in ``q``, ``v`` and ``tau`` is a repeat
-  and is dropped;
+* a row identical to the previous one in ``q`` and ``v`` is a repeat and is
+  dropped (its ``tau`` may have been refreshed: the first is kept);
 * the number of robot samples between two rows is read from the motion:
   ``n = (dq . v_mid) / (T |v_mid|^2)`` (``v_mid`` the mean recorded velocity of
   the two rows), an integer up to noise; where the arm barely moves (less than
   ``MOVE_QUANTA`` position quanta per sample) or ``n`` is not near an integer,
-  from the stamps, ``max(1, round(dt / T))``;
+  from the stamps, ``max(1, round(dt / T))``; a lag of the recorded velocity
+  is compensated first (the row shift of ``v`` that best explains ``dq``);
 * the missing samples are filled by linear interpolation and marked
   (``filled``): the fit leaves them out, the causal estimator integrates over
   the gap with the last sample held.
@@ -45,6 +46,8 @@ MIN_ROWS = 100
 MOVE_QUANTA = 20.0
 #: Largest distance of the motion's step count from an integer to trust it.
 STEP_TOLERANCE = 0.3
+#: Largest lag (rows) of the recorded velocity the grid rebuild compensates.
+MAX_SHIFT = 20
 
 
 class LogError(ConfigurationError):
@@ -166,7 +169,8 @@ def load_log(path, nv: int | None = None) -> RobotLog:
     bad = ~np.all(np.isfinite(stacked), axis=1)
     if bad.any():
         raise LogError(
-            f"{p}: {int(bad.sum())} row(s) with NaN or inf values (first: row {int(np.argmax(bad))})"
+            f"{p}: {int(bad.sum())} row(s) with NaN or inf values "
+            f"(first: row {int(np.argmax(bad))})"
         )
     if n < MIN_ROWS:
         raise LogError(f"{p}: too short, {n} rows (at least {MIN_ROWS})")
@@ -194,24 +198,36 @@ def robot_grid(log: RobotLog) -> Grid:
         raise LogError(f"{log.path}: the time stamps do not advance")
     T = float(np.median(pos))
     step, repeat, trusted = _steps(t, q, v, tau, T)
+    # the recorded velocity's lag (rows): the shift of v that best explains the motion
+    dq = np.diff(q, axis=0)
+    best, shift = math.inf, 0
+    for s in range(min(MAX_SHIFT, len(t) // 10) + 1):
+        e = dq[trusted] - step[trusted, None] * T * _vmid(v, s)[trusted]
+        err = float(np.sum(e * e))
+        if err < best:
+            best, shift = err, s
     # the robot's clock: the stamps' rate over the whole log (the median step is the host's)
+    step, repeat, trusted = _steps(t, q, v, tau, T, shift)
     idx_end = float(step.sum())
     if idx_end > 0:
         T = float((t[-1] - t[0]) / idx_end)
-        step, repeat, trusted = _steps(t, q, v, tau, T)
-    return _grid(log, T, step, repeat, trusted, pos)
+        step, repeat, trusted = _steps(t, q, v, tau, T, shift)
+    return _grid(log, T, step, repeat, trusted, pos, shift)
 
 
-def _steps(t, q, v, tau, T):
+def _vmid(v: np.ndarray, shift: int) -> np.ndarray:
+    """Mean recorded velocity of consecutive rows, taken ``shift`` rows later (lag)."""
+    if shift:
+        v = np.vstack([v[shift:], np.repeat(v[-1:], shift, axis=0)])
+    return 0.5 * (v[1:] + v[:-1])
+
+
+def _steps(t, q, v, tau, T, shift=0):
     """Robot samples between rows: from the motion where it is clear, else from the stamps."""
     dt = np.diff(t)
     dq = np.diff(q, axis=0)
-    repeat = (
-        np.all(dq == 0, axis=1)
-        & np.all(np.diff(v, axis=0) == 0, axis=1)
-        & np.all(np.diff(tau, axis=0) == 0, axis=1)
-    )
-    vm = 0.5 * (v[1:] + v[:-1])
+    repeat = np.all(dq == 0, axis=1) & np.all(np.diff(v, axis=0) == 0, axis=1)
+    vm = _vmid(v, shift)
     num = np.einsum("ij,ij->i", dq, vm)
     den = np.einsum("ij,ij->i", vm, vm) * T
     n_mot = np.divide(num, den, out=np.zeros_like(num), where=den > 0)
@@ -224,7 +240,7 @@ def _steps(t, q, v, tau, T):
     return step, repeat, trusted
 
 
-def _grid(log, T, step, repeat, trusted, pos):
+def _grid(log, T, step, repeat, trusted, pos, shift):
     t, q, v, tau = log.t, log.q, log.v, log.tau
     keep = np.concatenate([[True], step > 0])
     idx = np.concatenate([[0], np.cumsum(step)])[keep]
@@ -250,6 +266,7 @@ def _grid(log, T, step, repeat, trusted, pos):
         "gaps_single": int(np.count_nonzero(gaps == 2)),
         "gaps_longer": int(np.count_nonzero(gaps > 2)),
         "longest_gap_samples": int(gaps.max() - 1) if gaps.size else 0,
+        "velocity_lag_rows": int(shift),
         "steps_from_motion": int(np.count_nonzero(trusted & ~repeat)),
         "steps_from_stamps": int(np.count_nonzero(~trusted & ~repeat)),
         "stamp_step_ms": [

@@ -258,7 +258,7 @@ def momentum_noise(
 
 
 def observer_gain(sigma_model, sigma_mv, T: float, bandwidth: float = 0.5) -> tuple[float, int]:
-    """``K_O = min_j sigma_model,j / sigma_Mv,j`` (1/s), at most ``bandwidth / T``; and the joint."""
+    """``K_O = min_j sigma_model,j / sigma_Mv,j`` (1/s), at most ``bandwidth / T``; and ``j``."""
     sm = np.asarray(sigma_model, dtype=float)
     sv = np.maximum(np.asarray(sigma_mv, dtype=float), 1e-300)
     ratio = sm / sv

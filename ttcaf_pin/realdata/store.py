@@ -1,4 +1,4 @@
-"""``calibration.npz``: what ``ttcaf-pin calibrate`` writes and ``estimate`` / ``[robot] calibration`` read.
+"""``calibration.npz``: written by ``ttcaf-pin calibrate``, read by ``estimate``.
 
 Arrays: ``theta`` (identified inertial parameters, 10 per body), ``theta_urdf``,
 ``friction_coeffs`` (nv x 4, :class:`~ttcaf_pin.realdata.friction.LogFriction`),
