@@ -32,8 +32,9 @@ excitation (a joint whose motion stays under ``MIN_RANGE`` rad or
 ``MIN_SPEED`` rad/s RMS), contact in the log (the fitted residual, mapped to a
 force at the frame, holds a sustained force: the mean over any
 ``CONTACT_WINDOW`` s window above ``max(CONTACT_FORCE, 6 x`` its median``)``;
-the fit is refitted (up to 4 times) without windows above 2 x the median first, so that a
-contact does not hide in the parameters).
+the fit is refitted (up to 4 times) without windows above ``max(2 x`` the
+median, ``CONTACT_FORCE / 2)`` first, so that a contact does not hide in the
+parameters).
 """
 
 from __future__ import annotations
@@ -319,7 +320,7 @@ def calibrate_log(
     inl = np.ones(ks.size, dtype=bool)
     for _ in range(4):
         c = _window_force(robot, grid, qf, ks, (Y @ th - y).reshape(-1, nv))
-        out = c > 2.0 * float(np.median(c[inl]))
+        out = c > max(2.0 * float(np.median(c[inl])), 0.5 * CONTACT_FORCE)
         if not out.any() or out.mean() > 0.5 or np.array_equal(~out, inl):
             break
         inl = ~out
