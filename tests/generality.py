@@ -278,14 +278,18 @@ def representative(arms=ARMS):
             yield arm, PLANES[(i + j) % 3], CONTACTS[(i + 2 * j) % 3], est
 
 
-def run_case(d: dict, duration: float | None = None) -> dict:
-    """Run one scenario dict; returns its metrics (``diverged`` set on a divergence)."""
+def run_case(d: dict, duration: float | None = None, measurement: str = "realistic") -> dict:
+    """Run one scenario dict; returns its metrics (``diverged`` set on a divergence).
+
+    ``measurement``: ``[simulation] measurement`` (default ``"realistic"``: what a real
+    robot's sensors give, issue 27)."""
     from ttcaf_pin.exceptions import SimulationDiverged
     from ttcaf_pin.scenario import Scenario
 
     d = dict(d)
     if duration is not None:
         d["duration"] = duration
+    d["simulation"] = {**d.get("simulation", {}), "measurement": measurement}
     sc = Scenario.from_dict(d)
     try:
         res = sc.run()

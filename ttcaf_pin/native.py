@@ -135,6 +135,8 @@ def supports(controller: Any, plant: Any, contact: Any, config: Any) -> str | No
 
     if type(controller) not in _BUILTIN_CONTROLLERS:
         return f"controller {type(controller).__name__} is not a built-in law"
+    if getattr(config, "measurement", "exact") != "exact":
+        return f"measurement = {config.measurement!r}"
     if getattr(controller, "joint_friction", None) is not None:
         return "controller joint_friction"
     ident = getattr(controller, "identifier", None)

@@ -153,6 +153,8 @@ SCHEMA: dict[str, dict[str, tuple]] = {
         "locked_joints": (_STRS, False, None),
         # geometry (issue 12): the IK seed, apart from the initial state q0
         "seed": (_NUMS, False, None),
+        # issue 27: calibration.npz from `ttcaf-pin calibrate` (the controller's model)
+        "calibration": (_STR, False, None),
     },
     "surface": {"point": (_VEC3, True, None), "normal": (_VEC3, True, None)},
     "environment": {
@@ -209,6 +211,7 @@ SCHEMA: dict[str, dict[str, tuple]] = {
         "seed": (_INT, False, None),
         "q_noise": (_NUM, False, _NONNEG),
         "v_noise": (_NUM, False, _NONNEG),
+        "measurement": (_STR, False, None),
         "max_speed": (_NUM, False, _POS),
         "max_position_error": (_NUM, False, _POS),
         # keep every N-th control sample in the log (long runs)
@@ -380,6 +383,11 @@ KEY_DOCS: dict[str, str] = {
     "simulation.seed": "Seed of the measurement noise (default 0).",
     "simulation.q_noise": "Standard deviation of the noise on measured q [rad or m].",
     "simulation.v_noise": "Standard deviation of the noise on measured v [rad/s or m/s].",
+    "simulation.measurement": "`exact` (default) or `realistic`: what a real robot's sensors give "
+    "(velocity lag 5 ms and noise, position quantisation, repeated and lost samples; defaults "
+    "measured on a real Panda, `ttcaf_pin.realdata.measurement`).",
+    "robot.calibration": "A `calibration.npz` written by `ttcaf-pin calibrate` (relative to this "
+    "file): the controller uses its identified dynamics and joint friction.",
     "simulation.max_speed": "A joint speed above this is a divergence [rad/s] (default 10x the "
     "largest URDF velocity limit).",
     "simulation.max_position_error": "A contact point farther than this from its reference is "
@@ -1044,6 +1052,7 @@ class Scenario:
                 substeps=s.get("substeps", "auto"),
                 q_noise=s.get("q_noise", 0.0),
                 v_noise=s.get("v_noise", 0.0),
+                measurement=s.get("measurement", "exact"),
                 seed=s.get("seed", 0),
                 max_speed=s.get("max_speed"),
                 max_position_error=s.get("max_position_error", 0.5),
@@ -1318,6 +1327,17 @@ class Scenario:
             warns = [*warns, *report.warnings]
         window = tuple(self.window) if self.window else None
         cal = None
+        if self.robot.get("calibration"):  # a calibration from a recorded log (issue 27)
+            from .realdata.store import load_calibration
+
+            path = self.resolve_path(self.robot["calibration"])
+            try:
+                rid, fr, _, _ = load_calibration(path, b["robot"])
+            except ConfigurationError as exc:
+                raise self._err(str(exc), "robot.calibration") from None
+            b["controller"] = self._controller(
+                b["robot"], b["task"], b["trajectory"], b["q0"], rid, fr
+            )
         if self.task.get("calibrate", False):
             cal = self.run_calibration(b)
             b["controller"] = self._controller(

@@ -103,6 +103,7 @@ class SimulationConfig:
     q_noise: float = 0.0
     v_noise: float = 0.0
     seed: int = 0
+    measurement: str = "exact"
     max_speed: float | None = None
     max_position_error: float = 0.5
     check_step: bool = True
@@ -142,6 +143,9 @@ class SimulationConfig:
             v = getattr(self, k)
             if not (math.isfinite(v) and v >= 0):
                 raise ConfigurationError(f"{k} must be >= 0, got {v!r}")
+        from .realdata.measurement import measurement_model
+
+        measurement_model(self.measurement)  # "exact" | "realistic" (ttcaf_pin.realdata)
         self._check_engine()
         if self.backend not in native.BACKENDS:
             raise ConfigurationError(
@@ -790,6 +794,11 @@ def _run_loop(run: _Run, controller: BaseController, config: SimulationConfig, b
     q, v = run.q, run.v
     rng = np.random.default_rng(config.seed)
     noisy = config.q_noise > 0 or config.v_noise > 0
+    from .realdata.measurement import measurement_model
+
+    meas = measurement_model(config.measurement)  # None: exact (or Gaussian) measurement
+    if meas is not None:
+        meas.start(nv, dt, rng)
     max_speed, max_perr = run.max_speed, config.max_position_error
     lim = robot.effort_limit
     lim_finite = bool(np.any(np.isfinite(lim)))
@@ -818,7 +827,9 @@ def _run_loop(run: _Run, controller: BaseController, config: SimulationConfig, b
                         f"the contact point is {pe:.3g} m from its reference "
                         f"(limit {max_perr:g} m)",
                     )
-            if noisy:
+            if meas is not None:
+                qm, vm = meas.measure(robot, q, v)
+            elif noisy:
                 qm = robot.integrate(q, rng.normal(0.0, config.q_noise, nv))
                 vm = v + rng.normal(0.0, config.v_noise, nv)
             else:

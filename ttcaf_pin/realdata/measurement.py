@@ -17,11 +17,15 @@ torque noise           ``tau_noise = 1e-3``        x effort limit (0.03-0.09 N m
 torque offsets         ``tau_offset = 2e-3``       x effort limit (identified 0.02-0.28 N m)
 =====================  ==========================  ===============================
 
-In simulation (``[simulation] measurement = "realistic"``) the controller
-sees, each period: ``q`` rounded to ``q_quantum``; ``v`` delayed by
+In simulation (``[simulation] measurement = "realistic"``) the robot gives,
+each period: ``q`` rounded to ``q_quantum``; ``v`` delayed by
 ``velocity_lag`` (linear interpolation between periods) plus Gaussian noise;
 with probability ``repeat + skip`` the previous measurement again (a stale or
-lost sample: a control loop cannot tell them apart). The torque-sensor terms
+lost sample: a control loop cannot tell them apart). The loop's velocity is
+then chosen from those numbers (:meth:`MeasurementModel.loop_velocity`): the
+difference of the measured ``q`` when it is less noisy and less late than
+the recorded ``v`` (with the defaults: 4e-4 against 0.012 rad/s, 0.5 against
+5 ms), as ``ttcaf-pin calibrate`` chooses it from a log's measured noise. The torque-sensor terms
 apply where torques are measured: :func:`synthetic_log`, which writes a log
 as a logger would (stamps with jitter, repeated rows, lost rows).
 """
@@ -63,6 +67,15 @@ class MeasurementModel:
             raise ConfigurationError("measurement: repeat + skip must be < 0.5")
 
     # ---------------------------------------------------------- control loop
+    def loop_velocity(self, dt: float) -> str:
+        """The velocity the control loop uses: ``"difference"`` of the measured ``q`` when its
+        noise (``q_quantum / (sqrt(6) dt)``, two rounded positions) is below the recorded
+        ``v``'s and its lag (``dt / 2``) below ``velocity_lag``; else ``"recorded"``."""
+        diff_noise = self.q_quantum / (math.sqrt(6.0) * dt)
+        if diff_noise < self.velocity_noise and 0.5 * dt < self.velocity_lag:
+            return "difference"
+        return "recorded"
+
     def start(self, nv: int, dt: float, rng: np.random.Generator) -> None:
         """Reset for a run at period ``dt`` (s) with the run's random generator."""
         self._rng = rng
@@ -71,6 +84,9 @@ class MeasurementModel:
         self._hist = None
         self._last = None
         self._nv = nv
+        self.velocity_source = self.loop_velocity(dt)
+        self._q_prev = None
+        self._since = 1
 
     def measure(self, robot, q: np.ndarray, v: np.ndarray):
         """The measured ``(q, v)`` of this period (see the module doc)."""
@@ -80,6 +96,7 @@ class MeasurementModel:
         self._hist = np.roll(self._hist, 1, axis=0)
         self._hist[0] = v
         if self._last is not None and rng.random() < self.repeat + self.skip:
+            self._since += 1
             return self._last
         x = self.velocity_lag / self._dt
         i = int(x)
@@ -90,6 +107,11 @@ class MeasurementModel:
         qm = np.array(q, dtype=float)
         if self.q_quantum > 0:
             qm = np.round(qm / self.q_quantum) * self.q_quantum
+        if self.velocity_source == "difference":
+            d = vm if self._q_prev is None else (qm - self._q_prev) / (self._since * self._dt)
+            self._q_prev = qm
+            vm = d if self._q_prev is not None and self._last is not None else vm
+        self._since = 1
         self._last = (qm, vm)
         return self._last
 
