@@ -48,7 +48,7 @@ import pinocchio as pin
 from ..robot import Robot
 from .friction import N_TERMS, LogFriction
 from .log import Grid, LogError
-from .signals import momentum_noise, observer_gain, signal_stats, zero_phase
+from .signals import mass_samples, momentum_noise, observer_gain, signal_stats, zero_phase
 
 __all__ = ["LogCalibration", "calibrate_log", "identified_robot", "residual_stats"]
 
@@ -225,11 +225,15 @@ def _solve(Y, y, theta0, ridge):
     scale = np.linalg.norm(Y, axis=0)
     live = scale > 1e-9 * max(float(scale.max()), 1e-300)
     Ys = Y[:, live] / scale[live]
-    _, s, Vt = np.linalg.svd(Ys, full_matrices=False)
+    G = Ys.T @ Ys
+    w, V = np.linalg.eigh(G)  # G = V diag(s^2) V^T: V holds the right singular vectors of Ys
+    order = np.argsort(w)[::-1]
+    s = np.sqrt(np.maximum(w[order], 0.0))
+    Vt = V[:, order].T
     rank = int(np.count_nonzero(s > 1e-6 * s[0]))
     lam = ridge * float(s[0]) ** 2
     x0 = theta0[live] * scale[live]
-    A = Ys.T @ Ys + lam * np.eye(Ys.shape[1])
+    A = G + lam * np.eye(Ys.shape[1])
     x = x0 + np.linalg.solve(A, Ys.T @ (y - Ys @ x0))
     th = theta0.copy()
     th[live] = x / scale[live]
@@ -253,6 +257,7 @@ def _choose_cutoff(robot, grid, sig, scales, theta0, ridge, path):
     if len(test) * grid.T < 1.0 or len(cands) < 2:
         return sig["fit_cutoff_hz"], {}
     vel = sig["velocity"]
+    masses = mass_samples(robot, grid, vel["use"])
     scores = {}
     for fc in cands:
         qf, vf, af, tf = _filtered(train, fc)
@@ -265,7 +270,7 @@ def _choose_cutoff(robot, grid, sig, scales, theta0, ridge, path):
         ident = identified_robot(robot, th[:n_in])
         best = None
         for mode, st in vel["sources"].items():
-            smv = momentum_noise(ident, grid, st["_values"], vel["reference"], vel["use"])
+            smv = momentum_noise(masses, st["_values"], vel["reference"])
             K = observer_gain(sm, smv, grid.T)[0]
             if best is None or K > best[1]:
                 best = (mode, K)
@@ -336,10 +341,11 @@ def calibrate_log(
     theta = th[:n_in]
     ident = identified_robot(robot, theta)
     sigma_model = np.sqrt(np.mean(res3**2, axis=0))
+    masses = mass_samples(ident, grid, vel["use"])
     # the estimator's velocity and gain: the source that allows the fastest observer
     choice = {}
     for mode, st in vel["sources"].items():
-        smv = momentum_noise(ident, grid, st["_values"], vel["reference"], vel["use"])
+        smv = momentum_noise(masses, st["_values"], vel["reference"])
         K, j = observer_gain(sigma_model, smv, grid.T)
         choice[mode] = {"gain": K, "limiting_joint": j + 1, "momentum_noise_Nms": smv.tolist()}
     mode = max(choice, key=lambda m: choice[m]["gain"])

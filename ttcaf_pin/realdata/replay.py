@@ -26,7 +26,7 @@ from ..robot import Robot
 from .fit import _filtered, _regressor, _rows, _theta0
 from .friction import N_TERMS, LogFriction
 from .log import Grid
-from .signals import VelocitySource, momentum_noise, observer_gain, signal_stats
+from .signals import VelocitySource, mass_samples, momentum_noise, observer_gain, signal_stats
 
 __all__ = ["estimate_log", "probe_defaults", "PROBE_SECONDS"]
 
@@ -54,8 +54,9 @@ def probe_defaults(robot: Robot, grid: Grid, friction: LogFriction | None = None
     sigma_model = np.sqrt(np.mean((Y @ x - tf[ks]) ** 2, axis=0))
     vel = sig["velocity"]
     best = None
+    masses = mass_samples(robot, g, vel["use"])
     for mode, st in vel["sources"].items():
-        smv = momentum_noise(robot, g, st["_values"], vel["reference"], vel["use"])
+        smv = momentum_noise(masses, st["_values"], vel["reference"])
         K, j = observer_gain(sigma_model, smv, g.T)
         if best is None or K > best["gain"]:
             best = {

@@ -48,6 +48,7 @@ __all__ = [
     "reference_velocity",
     "velocity_stats",
     "signal_stats",
+    "mass_samples",
     "momentum_noise",
     "observer_gain",
 ]
@@ -242,18 +243,22 @@ def signal_stats(grid: Grid) -> dict:
     }
 
 
-def momentum_noise(
-    robot, grid: Grid, vel: np.ndarray, ref: np.ndarray, use: np.ndarray
-) -> np.ndarray:
-    """Per joint RMS of ``M(q) (v - v_ref)`` (N m s) over (a subsample of) the usable samples."""
+def mass_samples(robot, grid: Grid, use: np.ndarray, n: int = 1000):
+    """``(ks, M)``: a subsample of the usable samples and the mass matrices there."""
     ks = np.flatnonzero(use)
-    ks = ks[:: max(1, ks.size // 2000)]
+    ks = ks[:: max(1, ks.size // n)]
     m, d = robot.model, robot.model.createData()
-    E = np.empty((ks.size, robot.nv))
+    M = np.empty((ks.size, robot.nv, robot.nv))
     for i, k in enumerate(ks):
-        M = pin.crba(m, d, grid.q[k])
-        M = np.triu(M) + np.triu(M, 1).T
-        E[i] = M @ (vel[k] - ref[k])
+        M[i] = pin.crba(m, d, grid.q[k])
+    M = np.triu(M) + np.transpose(np.triu(M, 1), (0, 2, 1))  # symmetric whatever crba fills
+    return ks, M
+
+
+def momentum_noise(masses, vel: np.ndarray, ref: np.ndarray) -> np.ndarray:
+    """Per joint RMS of ``M(q) (v - v_ref)`` (N m s) on the samples of :func:`mass_samples`."""
+    ks, M = masses
+    E = np.einsum("kij,kj->ki", M, vel[ks] - ref[ks])
     return np.sqrt(np.mean(E**2, axis=0))
 
 
