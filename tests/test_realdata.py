@@ -202,3 +202,62 @@ def test_csv_log(tmp_path, good):
     with pytest.raises(LogError, match="missing field"):
         np.savetxt(p, data[:, :-nv], delimiter=",", header=",".join(cols[:-nv]), comments="")
         load_log(p, nv)
+
+
+# ------------------------------------------------------------ measurement model (simulation)
+def test_measurement_model_lag_quantisation_and_stale_samples():
+    class _R:
+        nq = nv = 2
+
+        @staticmethod
+        def difference(a, b):
+            return b - a
+
+    T = 1e-3
+    mm = MeasurementModel(
+        velocity_noise=0.0, repeat=0.0, skip=0.0, q_quantum=1e-3, velocity_lag=0.0025
+    )
+    mm.start(2, T, np.random.default_rng(0))
+    assert mm.velocity_source == "recorded"  # the difference's 0.41 rad/s > 0 noise
+    out = [
+        mm.measure(_R, np.array([0.01234, -0.5]) * k, np.array([1.0, 2.0]) * k * T)
+        for k in range(10)
+    ]
+    qm, vm = out[9]
+    np.testing.assert_allclose(qm, np.round(np.array([0.01234, -0.5]) * 9 / 1e-3) * 1e-3)
+    np.testing.assert_allclose(vm, np.array([1.0, 2.0]) * (9 - 2.5) * T)  # v(t - 2.5 ms), linear
+    mm = MeasurementModel()
+    mm.start(2, T, np.random.default_rng(1))
+    res = [mm.measure(_R, np.full(2, float(k)), np.zeros(2)) for k in range(4000)]
+    stale = np.mean([res[k][0][0] == res[k - 1][0][0] for k in range(1, 4000)])
+    assert stale == pytest.approx(0.13, abs=0.02)
+
+
+def test_loop_velocity_follows_the_noise():
+    assert MeasurementModel().loop_velocity(1e-3) == "difference"
+    assert MeasurementModel(q_quantum=1e-3).loop_velocity(1e-3) == "recorded"
+    assert MeasurementModel(velocity_lag=0.0).loop_velocity(1e-3) == "recorded"
+
+
+def test_scenario_measurement_and_calibration_keys(tmp_path):
+    from ttcaf_pin.exceptions import ScenarioError
+    from ttcaf_pin.realdata import save_calibration
+    from ttcaf_pin.realdata.log import RobotLog
+    from ttcaf_pin.scenario import paper_scenario
+
+    sc = paper_scenario("ttcaf", 1.0).replace(duration=2.0)
+    with pytest.raises(ScenarioError, match="measurement"):
+        sc.replace(**{"simulation.measurement": "noisy"}).build()
+    m = sc.replace(**{"simulation.measurement": "realistic"}).run(progress=False).metrics
+    assert m["backend"] == "python" and "measurement" in m["backend_reason"]
+    exact = sc.run(progress=False).metrics["force_error_peak_pct"]
+    # a calibration from nearly exact signals reproduces the URDF run
+    robot = sc.build()["robot"]
+    mm = MeasurementModel(tau_noise=0, tau_offset=0, tau_quantum=0, velocity_noise=0.001)
+    d = synthetic_log(robot, duration=4.0, amplitude=0.3, model=mm)
+    cal = calibrate_log(robot, robot_grid(RobotLog(d["t"], d["q"], d["v"], d["tau"])))
+    save_calibration(tmp_path / "cal.npz", cal, robot)
+    m = sc.replace(**{"robot.calibration": str(tmp_path / "cal.npz")}).run(progress=False).metrics
+    assert abs(m["force_error_peak_pct"] - exact) < 5.0
+    with pytest.raises(ScenarioError, match="robot.calibration"):
+        sc.replace(**{"robot.calibration": str(tmp_path / "none.npz")}).run(progress=False)

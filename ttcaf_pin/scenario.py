@@ -1335,8 +1335,8 @@ class Scenario:
                 rid, fr, _, _ = load_calibration(path, b["robot"])
             except ConfigurationError as exc:
                 raise self._err(str(exc), "robot.calibration") from None
-            b["controller"] = self._controller(
-                b["robot"], b["task"], b["trajectory"], b["q0"], rid, fr
+            b["controller"] = self._controller(  # the sensor's offsets stay out of the law
+                b["robot"], b["task"], b["trajectory"], b["q0"], rid, fr.without_offset()
             )
         if self.task.get("calibrate", False):
             cal = self.run_calibration(b)

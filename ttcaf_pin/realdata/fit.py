@@ -48,7 +48,7 @@ import pinocchio as pin
 from ..robot import Robot
 from .friction import N_TERMS, LogFriction
 from .log import Grid, LogError
-from .signals import mass_samples, momentum_noise, observer_gain, signal_stats, zero_phase
+from .signals import mass_samples, momentum_noise, observer_gain, pin_q, signal_stats, zero_phase
 
 __all__ = ["LogCalibration", "calibrate_log", "identified_robot", "residual_stats"]
 
@@ -132,7 +132,7 @@ def _regressor(robot: Robot, qf, vf, af, ks, scales) -> np.ndarray:
     Y = np.zeros((ks.size, nv, n_in + N_TERMS * nv))
     idx = np.arange(nv)
     for i, k in enumerate(ks):
-        Y[i, :, :n_in] = pin.computeJointTorqueRegressor(m, d, qf[k], vf[k], af[k])
+        Y[i, :, :n_in] = pin.computeJointTorqueRegressor(m, d, pin_q(robot, qf[k]), vf[k], af[k])
     B = LogFriction.basis(vf[ks], scales)  # (N, nv, 4)
     for c in range(N_TERMS):
         Y[:, idx, n_in + N_TERMS * idx + c] = B[:, :, c]
@@ -161,7 +161,7 @@ def _payload_change(robot: Robot, ident: Robot, qs: np.ndarray) -> float:
     """Point mass at the frame (kg) that best explains ``g_identified - g_urdf`` on the poses."""
     gvec = np.asarray(robot.model.gravity.linear)
     num = den = 0.0
-    for q in qs:
+    for q in (pin_q(robot, a) for a in qs):
         dg = pin.computeGeneralizedGravity(ident.model, ident.data, q).copy()
         dg -= pin.computeGeneralizedGravity(robot.model, robot.data, q)
         pin.computeJointJacobians(robot.model, robot.data, q)
@@ -178,7 +178,8 @@ def _payload_change(robot: Robot, ident: Robot, qs: np.ndarray) -> float:
 def _force_of(robot: Robot, qs: np.ndarray, res: np.ndarray) -> np.ndarray:
     """|f| of the residual torques through the 3-D force map at the frame."""
     out = np.empty(len(qs))
-    for i, (q, r) in enumerate(zip(qs, res)):
+    for i, (a, r) in enumerate(zip(qs, res)):
+        q = pin_q(robot, a)
         pin.computeJointJacobians(robot.model, robot.data, q)
         pin.updateFramePlacements(robot.model, robot.data)
         J = pin.getFrameJacobian(robot.model, robot.data, robot.frame_id, pin.LOCAL_WORLD_ALIGNED)[

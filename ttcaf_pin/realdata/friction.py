@@ -51,6 +51,16 @@ class LogFriction:
         """Friction torque plus offset (N m) at velocity ``v`` (``(nv,)`` or ``(N, nv)``)."""
         return np.einsum("...jk,jk->...j", self.basis(v, self.scales), self.coeffs)
 
+    def without_offset(self) -> LogFriction:
+        """The friction alone: a torque sensor's offset is in what it reads, not in what the
+        joint needs (what a controller's feed-forward uses)."""
+        c = self.coeffs.copy()
+        c[:, 0] = 0.0
+        return LogFriction(c, self.scales)
+
+    def params(self) -> dict:
+        return self.to_dict()
+
     def to_dict(self) -> dict:
         c = self.coeffs
         return {

@@ -105,12 +105,14 @@ class MeasurementModel:
         if self.velocity_noise > 0:
             vm = vm + rng.normal(0.0, self.velocity_noise, self._nv)
         qm = np.array(q, dtype=float)
-        if self.q_quantum > 0:
-            qm = np.round(qm / self.q_quantum) * self.q_quantum
+        if self.q_quantum > 0:  # on the joint angles (continuous joints: not on cos / sin)
+            a = robot.angles_from_q(qm) if robot.nq != robot.nv else qm
+            a = np.round(a / self.q_quantum) * self.q_quantum
+            qm = robot.q_from_angles(a) if robot.nq != robot.nv else a
         if self.velocity_source == "difference":
-            d = vm if self._q_prev is None else (qm - self._q_prev) / (self._since * self._dt)
+            if self._q_prev is not None:
+                vm = robot.difference(self._q_prev, qm) / (self._since * self._dt)
             self._q_prev = qm
-            vm = d if self._q_prev is not None and self._last is not None else vm
         self._since = 1
         self._last = (qm, vm)
         return self._last
@@ -126,7 +128,7 @@ def measurement_model(mode: str) -> MeasurementModel | None:
 
 
 def _excitation(robot, q_c, t, amplitude):
-    """A multisine per joint (rad), periodic over the log; (q, v, a)."""
+    """A multisine per joint angle (rad) about ``q_c`` (angles), periodic over the log."""
     nv = robot.nv
     dur = float(t[-1] - t[0]) or 1.0
     w = 2.0 * math.pi / dur
@@ -172,13 +174,15 @@ def synthetic_log(
     N = int(round(duration / T)) + 1
     t = np.arange(N) * T
     qc = robot.posture if q_center is None else np.asarray(q_center, dtype=float)
-    Q, V, A = _excitation(robot, qc, t, amplitude)
+    Q, V, A = _excitation(robot, robot.angles_from_q(qc) if robot.nq != robot.nv else qc, t,
+                          amplitude)  # fmt: skip
+    pq = (lambda a: a) if robot.nq == robot.nv else robot.q_from_angles
     tau = np.zeros_like(Q)
     m, d = robot.model, robot.model.createData()
     for k in range(N):
-        tau[k] = pin.rnea(m, d, Q[k], V[k], A[k])
+        tau[k] = pin.rnea(m, d, pq(Q[k]), V[k], A[k])
         if force is not None:  # tau_ext = -J^T f (the estimators' convention, docs/theory.md)
-            tau[k] += robot.frame_jacobian(Q[k]).T @ np.asarray(force(t[k]), dtype=float)
+            tau[k] += robot.frame_jacobian(pq(Q[k])).T @ np.asarray(force(t[k]), dtype=float)
     if friction is not None:
         tau += friction.torque(V)
     eff = np.where(np.isfinite(robot.effort_limit), robot.effort_limit, 100.0)

@@ -26,7 +26,14 @@ from ..robot import Robot
 from .fit import _filtered, _regressor, _rows, _theta0
 from .friction import N_TERMS, LogFriction
 from .log import Grid
-from .signals import VelocitySource, mass_samples, momentum_noise, observer_gain, signal_stats
+from .signals import (
+    VelocitySource,
+    mass_samples,
+    momentum_noise,
+    observer_gain,
+    pin_q,
+    signal_stats,
+)
 
 __all__ = ["estimate_log", "probe_defaults", "PROBE_SECONDS"]
 
@@ -110,7 +117,7 @@ def estimate_log(
     est = make_estimator(estimator, **params)
     from ..contact import Plane
 
-    q0 = grid.q[0]
+    q0 = pin_q(robot, grid.q[0])
     plane = Plane(robot.frame_position(q0) + np.array([0.0, 0.0, -1e3]), [0.0, 0.0, 1.0])
     est.reset(robot, plane, grid.T, q0, grid.v[0])
     nv = robot.nv
@@ -122,9 +129,8 @@ def estimate_log(
     prev = None
     for i, k in enumerate(keep):
         n = 1 if prev is None else int(k - prev)
-        q = grid.q[k]
-        v = src.step(q, grid.v[k], n)
-        terms = robot.compute(q, v)
+        v = src.step(grid.q[k], grid.v[k], n)  # joint angles: differences are velocities
+        terms = robot.compute(pin_q(robot, grid.q[k]), v)
         est.dt = n * grid.T  # the time since the last sample (the log may have lost some)
         F[i] = est.update(grid.t[k] - grid.t[0], terms, v, zeros, tau_prev, None)
         res = getattr(est, "residual", None)

@@ -49,6 +49,7 @@ __all__ = [
     "velocity_stats",
     "signal_stats",
     "mass_samples",
+    "pin_q",
     "momentum_noise",
     "observer_gain",
 ]
@@ -243,6 +244,11 @@ def signal_stats(grid: Grid) -> dict:
     }
 
 
+def pin_q(robot, angles: np.ndarray) -> np.ndarray:
+    """Pinocchio's ``q`` of a log's joint angles (they differ on continuous joints)."""
+    return angles if robot.nq == robot.nv else robot.q_from_angles(angles)
+
+
 def mass_samples(robot, grid: Grid, use: np.ndarray, n: int = 1000):
     """``(ks, M)``: a subsample of the usable samples and the mass matrices there."""
     ks = np.flatnonzero(use)
@@ -250,7 +256,7 @@ def mass_samples(robot, grid: Grid, use: np.ndarray, n: int = 1000):
     m, d = robot.model, robot.model.createData()
     M = np.empty((ks.size, robot.nv, robot.nv))
     for i, k in enumerate(ks):
-        M[i] = pin.crba(m, d, grid.q[k])
+        M[i] = pin.crba(m, d, pin_q(robot, grid.q[k]))
     M = np.triu(M) + np.transpose(np.triu(M, 1), (0, 2, 1))  # symmetric whatever crba fills
     return ks, M
 
