@@ -7,10 +7,12 @@ Everything here is read from the data (a :class:`~ttcaf_pin.realdata.log.Grid`):
   position noise (differentiated twice); its minimum is where the noise takes
   over (median over joints).
 * **Signal band** ``f_signal``: the frequency below which 99 % of the
-  acceleration's power (above that noise floor, up to ``f_cross``) lies. The
-  fit's zero-phase filter cuts one octave above it, ``f_fit = 2 f_signal``
-  (at most ``f_cross``): it passes the motion and as little of the noise as it
-  can, so the regressor's noise does not bias the inertias.
+  acceleration's power (above that noise floor, up to ``f_cross``) lies;
+  ``fit_cutoff_hz = min(2 f_signal, f_cross)`` is one candidate of the fit's
+  zero-phase filter (:func:`ttcaf_pin.realdata.fit.calibrate_log` validates it
+  against ``f_cross / 2^k`` on held-out motion): the filter should pass the
+  motion and as little noise as it can, so that the regressor's noise does not
+  bias the inertias.
 * **Reference velocity**: the central difference of ``q`` through that
   zero-phase filter (no lag, no noise: only for measuring, not causal).
 * **Noise and lag** of each causal velocity the estimator could use
