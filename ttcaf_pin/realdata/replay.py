@@ -115,6 +115,13 @@ def estimate_log(
     if estimator == "momentum" and K is not None:
         params["gain"] = float(K)
     est = make_estimator(estimator, **params)
+    if est.needs_measurement:
+        from .log import LogError
+
+        raise LogError(
+            f"estimator {estimator!r} needs a force sensor; a log holds t, q, v, tau "
+            "(use a sensorless one: momentum)"
+        )
     from ..contact import Plane
 
     q0 = pin_q(robot, grid.q[0])
