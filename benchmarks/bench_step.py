@@ -10,6 +10,11 @@ median microseconds of
 * ``native_bare``: the same ``computeAllTerms`` + ``aba`` in C++ (no Python call);
 * ``native_controller`` / ``native_closed_loop``: the compiled step
   (``ttcaf_pin.native``), amortised over a batch run in C++;
+* ``own_loop``: what a robot loop pays per sample, one compiled
+  ``Controller.step(t, q, v, dt=...)`` called from Python (TTCAF with the momentum
+  observer, ``ttcaf_pin.native_step``), timed call by call against a bare step
+  timed call by call just before it: ``own_loop_us`` (median), ``own_loop_p99_us``
+  and ``own_loop_ratio`` (median step over median bare);
 
 and the ratios over ``bare``, measured interleaved in the same process (ratios,
 not absolute times, are what compare across machines and loads). Cost growth
@@ -80,14 +85,47 @@ def _setup(name: str):
     traj = plan_joint_reference(robot, task, 0.5, 1000.0, q0, check_limits=False)
     gains = Gains.paper() if name == "planar-2link" else Gains.default_for(robot, traj.q[0])
     ctrl = make_controller("ttcaf", robot, task, traj, gains=gains)
+    ctrl.step_backend = "python"  # the Python rows (the compiled step: own_loop)
     q, v = traj.q[0].copy(), traj.v[0].copy() + 0.01
     ctrl.reset(0.0, q, v)
     plant = Plant(robot, plane, env)
-    return robot, ctrl, plant, q, v
+    own = make_controller("ttcaf", robot, task, traj, gains=gains, estimator="momentum")
+    own.reset(0.0, q, v)
+    return robot, ctrl, plant, q, v, own
+
+
+def own_loop(robot, own, q, v, repeat: int) -> dict:
+    """The robot loop's compiled ``Controller.step``, call by call, against bare dynamics."""
+    if own.step_backend_reason is not None and own.step_backend_reason.startswith("not"):
+        return {"own_loop_reason": own.step_backend_reason}
+    m, d = robot.model, robot.model.createData()
+    tau = np.zeros(robot.nv)
+    dt = own.dt
+    clock = time.perf_counter_ns
+    n = max(repeat, 2000)
+    bare = np.empty(n)
+    step = np.empty(n)
+    for i in range(-200, n):  # the first 200: warm-up
+        t0 = clock()
+        pin.computeAllTerms(m, d, q, v)
+        pin.aba(m, d, q, v, tau)
+        t1 = clock()
+        own.step(0.1, q, v, dt=dt)
+        t2 = clock()
+        if i >= 0:
+            bare[i], step[i] = t1 - t0, t2 - t1
+    out = {
+        "own_loop_backend": "python" if own.step_backend_reason else "native",
+        "own_loop_us": float(np.median(step) / 1e3),
+        "own_loop_p99_us": float(np.percentile(step, 99) / 1e3),
+        "own_loop_bare_us": float(np.median(bare) / 1e3),
+    }
+    out["own_loop_ratio"] = out["own_loop_us"] / out["own_loop_bare_us"]
+    return out
 
 
 def bench_arm(name: str, repeat: int, substeps: bool = False) -> dict:
-    robot, ctrl, plant, q, v = _setup(name)
+    robot, ctrl, plant, q, v, own = _setup(name)
     m, d = robot.model, robot.model.createData()
     tau = np.zeros(robot.nv)
 
@@ -129,6 +167,7 @@ def bench_arm(name: str, repeat: int, substeps: bool = False) -> dict:
             fns[f"closed_loop_sub{sub}"] = python_sub
     res = {"nv": robot.nv}
     res.update(_interleaved_us(fns, repeat))
+    res.update(own_loop(robot, own, q, v, repeat))
     return res
 
 
@@ -172,6 +211,19 @@ def markdown(out: dict) -> str:
             f"{r['closed_loop_ratio']:.1f} | "
             f"{r.get('native_closed_loop_ratio', float('nan')):.2f} |"
         )
+    rows += [
+        "",
+        "Robot loop, compiled `Controller.step` from Python (TTCAF + momentum):",
+        "",
+        "| arm | step median us | p99 us | median / bare |",
+        "|---|---:|---:|---:|",
+    ]
+    for name, r in out["arms"].items():
+        if "own_loop_us" in r:
+            rows.append(
+                f"| {name} | {r['own_loop_us']:.1f} | {r['own_loop_p99_us']:.1f} | "
+                f"{r['own_loop_ratio']:.2f} |"
+            )
     if "paper_real_time_factor" in out:
         rows.append("")
         rows.append(

@@ -22,6 +22,7 @@
 
 #include <Eigen/Cholesky>
 #include <Eigen/SVD>
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <string>
@@ -267,6 +268,12 @@ struct Input {
   }
 };
 
+// A sample outside the joint reference (the Python path raises ReferenceEnded)
+struct RefEnded {
+  double t;
+  long k;
+};
+
 // ------------------------------------------------------------------ the run
 struct Sim {
   // controller's model and terms
@@ -302,6 +309,8 @@ struct Sim {
   bool loop_f_n_set = false;
   double loop_f_n = 0;
   VectorXd d_nom, dd_nom;  // reference penetration and rate per sample (loop only)
+  bool pen_at_t = false;   // OwnStep: the penetration at the sample's own t is given
+  double pen_d = 0, pen_dd = 0;
   // estimator (0 none, 1 fuzzy, 2 momentum, 3 sensor)
   int est = 0;
   Vector3d f_hat = Vector3d::Zero();
@@ -632,8 +641,12 @@ struct Sim {
     loop_u = uu;
     loop_delta_c += dt * uu;
     delta_c = dc;
-    const long kk = std::min<long>(std::max<long>(ks, 0), d_nom.size() - 1);
-    const double dn = d_nom[kk], ddn = dd_nom[kk];
+    double dn = pen_d, ddn = pen_dd;
+    if (!pen_at_t) {
+      const long kk = std::min<long>(std::max<long>(ks, 0), d_nom.size() - 1);
+      dn = d_nom[kk];
+      ddn = dd_nom[kk];
+    }
     Eigen::JacobiSVD<MatrixXd> svd(J, Eigen::ComputeThinU | Eigen::ComputeThinV);
     const VectorXd & s = svd.singularValues();
     const double cut = 1e-8 * (s.size() ? s.maxCoeff() : 0.0);
@@ -660,8 +673,9 @@ struct Sim {
     } else {
       compute(q, v);
     }
-    long k = static_cast<long>(t * rate + 0.5);
-    k = k < 0 ? 0 : (k > last ? last : k);
+    const double x = t * rate + 0.5;  // the nearest sample (JointTrajectory.index)
+    const long k = static_cast<long>(x);
+    if (k > last || x < 0.0) throw RefEnded{t, k};  // as Controller._past_end: no clamp
     q_d = Q.row(k).transpose();
     v_d = V.row(k).transpose();
     if (loop >= 0) shifted_reference(t, ks, q_d, v_d);
@@ -776,7 +790,11 @@ struct Sim {
         qc = &qm;
         vc = &vm;
       }
-      tau_c = step(t, k, *qc, *vc, fk);
+      try {
+        tau_c = step(t, k, *qc, *vc, fk);
+      } catch (const RefEnded & end) {
+        return py::make_tuple(4, end.t, static_cast<double>(end.k), j);
+      }
       bool sat = saturated;
       if (lim_finite && tau_c.cwiseAbs().maxCoeff() > lim_min) {
         if ((tau_c.cwiseAbs().array() > limit.array()).any()) {
@@ -839,6 +857,186 @@ struct Sim {
   }
 };
 
+
+// ---------------------------------------------------- the robot loop's step
+// Controller.step from Python on the compiled path (ttcaf_pin/native_step.py): one
+// Sim's law and estimator, stepped one sample at a time at the caller's t. The Python
+// objects stay the state's owners: before each step the carried state is read from
+// them (the estimator's arrays, its flags, the force loop, the rho r term's previous
+// force error) and after it written back, with the StepRecord, so Python reads, a
+// set_state or interleaved Python steps see and change the same state.
+struct OwnStep {
+  Sim sim;
+  int est = 0;
+  bool use_rho = false, has_loop = false;
+  py::object ctrl, estimator, floop;  // the Controller, its estimator, its ForceLoop
+  // the estimator's own arrays (in and out) and the record's buffers (out)
+  py::array_t<double> f_hat, phi, p_hat, residual, beta, e, edot, q_d, v_d, r;
+  VectorXd qb, vb;
+  py::str s_last, s_tau, s_f_hat, s_e, s_edot, s_q_d, s_v_d, s_r, s_tau_prev, s_sat, s_dc;
+  py::str s_first, s_started, s_dfd, s_f_n, s_delta_c, s_u, s_c_hat;
+
+  static py::array_t<double> arr(const py::dict & b, const char * key) {
+    return get<py::array_t<double, py::array::c_style>>(b, key);
+  }
+  static double * ptr(py::array_t<double> & a) { return a.mutable_data(); }
+
+  void init(py::handle model, py::dict cfg, py::object controller, py::dict bufs) {
+    sim.init(model, cfg);
+    sim.pen_at_t = true;
+    est = sim.est;
+    use_rho = sim.use_rho;
+    has_loop = sim.loop >= 0;
+    ctrl = controller;
+    estimator = controller.attr("estimator");
+    floop = controller.attr("force_loop");
+    f_hat = arr(bufs, "f_hat");
+    if (est == 1) phi = arr(bufs, "phi");
+    if (est == 2) {
+      p_hat = arr(bufs, "p_hat");
+      residual = arr(bufs, "residual");
+      beta = arr(bufs, "beta");
+    }
+    e = arr(bufs, "e");
+    edot = arr(bufs, "edot");
+    q_d = arr(bufs, "q_d");
+    v_d = arr(bufs, "v_d");
+    r = arr(bufs, "r");
+    const long nv = sim.nv, nq = sim.nq;
+    if (f_hat.size() != 3 || e.size() != nv || edot.size() != nv || q_d.size() != nq ||
+        v_d.size() != nv || r.size() != nv ||
+        (est == 1 && phi.size() != sim.phi.size()) ||
+        (est == 2 && (p_hat.size() != nv || residual.size() != nv || beta.size() != nv)))
+      throw py::value_error("native step: a state buffer has the wrong size");
+    qb = VectorXd::Zero(nq);
+    vb = VectorXd::Zero(nv);
+    s_last = py::str("last");
+    s_tau = py::str("tau");
+    s_f_hat = py::str("f_hat");
+    s_e = py::str("e");
+    s_edot = py::str("edot");
+    s_q_d = py::str("q_d");
+    s_v_d = py::str("v_d");
+    s_r = py::str("r");
+    s_tau_prev = py::str("tau_prev");
+    s_sat = py::str("saturated");
+    s_dc = py::str("delta_c");
+    s_first = py::str("_first");
+    s_started = py::str("_started");
+    s_dfd = py::str("_dfd_prev");
+    s_f_n = py::str("_loop_f_n");
+    s_delta_c = py::str("delta_c");
+    s_u = py::str("u");
+    s_c_hat = py::str("c_hat");
+  }
+
+  void load(const CRef & tau_in) {
+    if (est == 1) {
+      std::copy_n(phi.data(), sim.phi.size(), sim.phi.data());
+    } else if (est == 2) {
+      std::copy_n(p_hat.data(), sim.nv, sim.p_hat.data());
+      std::copy_n(residual.data(), sim.nv, sim.res.data());
+      std::copy_n(beta.data(), sim.nv, sim.beta.data());
+      sim.first = estimator.attr(s_first).cast<bool>();
+    } else if (est == 3) {
+      std::copy_n(f_hat.data(), 3, sim.f_hat.data());
+      sim.started = estimator.attr(s_started).cast<bool>();
+    }
+    if (use_rho) {
+      py::object prev = ctrl.attr(s_dfd);
+      sim.dfd_set = !prev.is_none();
+      if (sim.dfd_set) {
+        auto tup = prev.cast<py::tuple>();
+        for (int i = 0; i < 3; ++i) sim.dfd_prev[i] = tup[i].cast<double>();
+      }
+    }
+    if (has_loop) {
+      sim.loop_delta_c = floop.attr(s_delta_c).cast<double>();
+      sim.loop_u = floop.attr(s_u).cast<double>();
+      sim.c_hat = floop.attr(s_c_hat).cast<double>();
+      py::object fn = ctrl.attr(s_f_n);
+      sim.loop_f_n_set = !fn.is_none();
+      if (sim.loop_f_n_set) sim.loop_f_n = fn.cast<double>();
+    }
+    sim.tau_prev = tau_in;  // the momentum observer's input: the last command or measured
+  }
+
+  void store() {
+    std::copy_n(sim.f_hat.data(), 3, ptr(f_hat));
+    if (est == 1) {
+      std::copy_n(sim.phi.data(), sim.phi.size(), ptr(phi));
+    } else if (est == 2) {
+      std::copy_n(sim.p_hat.data(), sim.nv, ptr(p_hat));
+      std::copy_n(sim.res.data(), sim.nv, ptr(residual));
+      std::copy_n(sim.beta.data(), sim.nv, ptr(beta));
+      estimator.attr(s_first) = py::bool_(sim.first);
+    } else if (est == 3) {
+      estimator.attr(s_started) = py::bool_(sim.started);
+    }
+    if (use_rho && sim.dfd_set)
+      ctrl.attr(s_dfd) = py::make_tuple(sim.dfd_prev[0], sim.dfd_prev[1], sim.dfd_prev[2]);
+    if (has_loop) {
+      floop.attr(s_delta_c) = py::float_(sim.loop_delta_c);
+      floop.attr(s_u) = py::float_(sim.loop_u);
+      floop.attr(s_c_hat) = py::float_(sim.c_hat);
+      ctrl.attr(s_f_n) = py::float_(sim.loop_f_n);
+    }
+    std::copy_n(sim.e.data(), sim.nv, ptr(e));
+    std::copy_n(sim.edot.data(), sim.nv, ptr(edot));
+    std::copy_n(sim.q_d.data(), sim.nq, ptr(q_d));
+    std::copy_n(sim.v_d.data(), sim.nv, ptr(v_d));
+    std::copy_n(sim.r.data(), sim.nv, ptr(r));
+  }
+
+  // One Controller.step at time t (s); dn, ddn: task.penetration(t) for a force loop.
+  // Returns the torque, a new array, also left as last.tau and tau_prev.
+  py::array_t<double> step(double t, const CRef & q, const CRef & v, const Vector3d & fm,
+                           const CRef & tau_in, double dn, double ddn) {
+    if (q.size() != sim.nq || v.size() != sim.nv || tau_in.size() != sim.nv)
+      throw py::value_error("native step: q, v or tau_in of the wrong size");
+    load(tau_in);
+    sim.pen_d = dn;
+    sim.pen_dd = ddn;
+    qb = q;
+    vb = v;
+    const VectorXd * tau = nullptr;
+    try {
+      tau = &sim.step(t, 0, qb, vb, fm);
+    } catch (const RefEnded & end) {
+      throw py::index_error("t = " + std::to_string(end.t) + " s is outside the joint reference");
+    }
+    store();
+    py::array_t<double> out(sim.nv);
+    std::copy_n(tau->data(), sim.nv, out.mutable_data());
+    py::object rec = ctrl.attr(s_last);
+    rec.attr(s_tau) = out;
+    rec.attr(s_f_hat) = f_hat;
+    rec.attr(s_e) = e;
+    rec.attr(s_edot) = edot;
+    rec.attr(s_q_d) = q_d;
+    rec.attr(s_v_d) = v_d;
+    if (sim.finite_limit) rec.attr(s_sat) = py::bool_(sim.saturated);
+    if (has_loop) rec.attr(s_dc) = py::float_(sim.delta_c);
+    ctrl.attr(s_r) = r;
+    ctrl.attr(s_tau_prev) = out;
+    return out;
+  }
+};
+
+void register_own_step(py::module_ & m) {
+  py::class_<OwnStep>(m, "OwnStep")
+      .def(py::init<>())
+      .def("init", &OwnStep::init)
+      .def("step", &OwnStep::step)
+      // benchmark helper: n compiled steps at one state, without Python in between
+      .def("repeat", [](OwnStep & s, double t, const VectorXd & q, const VectorXd & v, long n) {
+        const Vector3d f = Vector3d::Zero();
+        double acc = 0.0;
+        for (long i = 0; i < n; ++i) acc += s.sim.step(t, 0, q, v, f)[0];
+        return acc;
+      });
+}
+
 }  // namespace
 
 PYBIND11_MODULE(_ttcaf_pin_native, m) {
@@ -851,7 +1049,14 @@ PYBIND11_MODULE(_ttcaf_pin_native, m) {
       .def(
           "step",
           [](Sim & s, double t, long k, const VectorXd & q, const VectorXd & v,
-             const Vector3d & f) { return VectorXd(s.step(t, k, q, v, f)); })
+             const Vector3d & f) {
+            try {
+              return VectorXd(s.step(t, k, q, v, f));
+            } catch (const RefEnded & end) {
+              throw py::index_error("t = " + std::to_string(end.t) +
+                                    " s is outside the joint reference");
+            }
+          })
       .def("contact_force",
            [](Sim & s, const VectorXd & q, const VectorXd & v) {
              s.plant.contact_force(q, v);
@@ -907,4 +1112,5 @@ PYBIND11_MODULE(_ttcaf_pin_native, m) {
     }
     return acc;
   });
+  register_own_step(m);  // the robot loop's compiled Controller.step
 }

@@ -87,6 +87,7 @@ def _pair(name, law, estimator, contact=None, **kw):
     ctrls = []
     for _ in range(2):
         c = make_controller(law, robot, task, traj, gains=gains, estimator=estimator, **kw)
+        c.step_backend = "python"  # the reference (not the compiled Controller.step)
         c.reset(0.0, q, v)
         ctrls.append(c)
     plant = Plant(robot, plane, contact)
@@ -147,6 +148,7 @@ def test_fuzzy_variants_and_noisy_sensor_match():
         q, v = traj.q[0].copy(), traj.v[0].copy()
         law = "sensor" if est_py.name == "sensor" else "ttcaf"
         py = make_controller(law, robot, task, traj, gains=gains, estimator=est_py)
+        py.step_backend = "python"
         cn = make_controller(law, robot, task, traj, gains=gains, estimator=est_nat)
         py.reset(0.0, q, v)
         cn.reset(0.0, q, v)

@@ -279,7 +279,9 @@ class Controller(BaseController):
     describes that sample; ``f_hat``, ``e``, ``edot``, ``q_d``, ``v_d``, ``delta_c``,
     ``saturated`` and ``tau`` read the same fields. ``f_hat`` may be the
     estimator's own buffer, rewritten by the next step: copy it to keep it.
-    The torque :meth:`step` returns is a new array each time.
+    The torque :meth:`step` returns is a new array each time. For the built-in
+    laws and estimators :meth:`step` runs compiled, with the same results per step
+    (:attr:`step_backend`, :mod:`ttcaf_pin.native_step`).
     """
 
     name: ClassVar[str] = ""
@@ -288,6 +290,13 @@ class Controller(BaseController):
     rho_term: ClassVar[bool] = False
     default_loop: ClassVar[str | None] = None
     default_k_f: ClassVar[float] = 20.0  # 1/s, outer force-loop gain
+    #: Which path :meth:`step` takes, read at :meth:`reset`: ``"auto"`` the compiled
+    #: step when it covers this controller (:mod:`ttcaf_pin.native_step`), ``"native"``
+    #: that or an error at ``reset``, ``"python"`` always the Python reference.
+    step_backend: str = "auto"
+    #: Why :meth:`step` runs in Python (``None`` when compiled), set by :meth:`reset`.
+    step_backend_reason: str | None = None
+    _native: Any = None  # the compiled step (native_step), or None
 
     def __init__(
         self,
@@ -514,6 +523,9 @@ class Controller(BaseController):
         self._ready = True
         if self._law is not None:
             self._law.reset(t0, q, v)
+        from .native_step import prepare  # (lazy: native_step imports this module)
+
+        self._native = prepare(self)
 
     def _sample(self, q, v) -> tuple[np.ndarray, np.ndarray]:
         """``(q, v)`` as float arrays of the right size and finite, or :class:`InvalidSample`."""
@@ -582,19 +594,10 @@ class Controller(BaseController):
         """
         if not self._ready:
             raise NotReady(f"{type(self).__name__}.step called before reset(t0, q, v)")
-        q, v = self._sample(q, v)
-        tau_in = self.tau_prev
-        if tau_measured is not None:
-            tau_in = self._as_vector(tau_measured, "tau_measured")
-            if tau_in.shape != (self._nv,) or not np.all(np.isfinite(tau_in)):
-                raise InvalidSample(
-                    f"tau_measured must be {self._nv} finite numbers, got {tau_measured!r}"
-                )
-        if dt is not None and not abs(dt - self.dt) <= 0.1 * self.dt:
-            raise InvalidSample(
-                f"dt = {dt!r} s is off the control period {self.dt:g} s by more than 10 %; "
-                "build the controller for this rate"
-            )
+        nat = self._native
+        if nat is not None and self.step_backend != "python":  # the compiled step
+            return nat(t, q, v, f_measured, dt, tau_measured)
+        q, v, tau_in = self._checked(q, v, dt, tau_measured)
         robot = self.robot
         rec = self.last
         terms = robot.compute(q, v)
@@ -669,6 +672,23 @@ class Controller(BaseController):
         return tau
 
     # ----------------------------------------------------------- pieces
+    def _checked(self, q, v, dt, tau_measured) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(q, v, tau_in)`` of a valid sample (both paths), or :class:`InvalidSample`."""
+        q, v = self._sample(q, v)
+        tau_in = self.tau_prev
+        if tau_measured is not None:
+            tau_in = self._as_vector(tau_measured, "tau_measured")
+            if tau_in.shape != (self._nv,) or not np.all(np.isfinite(tau_in)):
+                raise InvalidSample(
+                    f"tau_measured must be {self._nv} finite numbers, got {tau_measured!r}"
+                )
+        if dt is not None and not abs(dt - self.dt) <= 0.1 * self.dt:
+            raise InvalidSample(
+                f"dt = {dt!r} s is off the control period {self.dt:g} s by more than 10 %; "
+                "build the controller for this rate"
+            )
+        return q, v, tau_in
+
     def _past_end(self, t: float, k: int) -> None:
         """Refuse a sample outside the joint reference (it used to be clamped silently)."""
         end = self._last * self.dt

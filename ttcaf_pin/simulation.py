@@ -804,6 +804,11 @@ def _run_loop(run: _Run, controller: BaseController, config: SimulationConfig, b
     j = 0  # next log row
     # A diverging loop overflows before the checks below catch it: no numpy warnings.
     old_err = np.seterr(over="ignore", invalid="ignore")
+    # The Python loop is the reference end to end: its controller steps in Python too.
+    law = getattr(controller, "inner", controller)  # (a Watchdog's wrapped law)
+    stepping = law.__dict__.get("step_backend") if hasattr(law, "step_backend") else None
+    if hasattr(law, "step_backend"):
+        law.step_backend = "python"
     try:
         for k in range(n_steps + 1):
             t = k * dt
@@ -857,6 +862,11 @@ def _run_loop(run: _Run, controller: BaseController, config: SimulationConfig, b
                 bar.update(500 if k else 0)
     finally:
         np.seterr(**old_err)
+        if hasattr(law, "step_backend"):  # the controller's own choice again
+            if stepping is None:
+                del law.step_backend
+            else:
+                law.step_backend = stepping
     run.q, run.v = q, v
 
 
