@@ -869,7 +869,11 @@ struct OwnStep {
   Sim sim;
   int est = 0;
   bool use_rho = false, has_loop = false;
-  py::object ctrl, estimator, floop;  // the Controller, its estimator, its ForceLoop
+  py::object estimator, floop;  // the controller's estimator and ForceLoop (no cycle:
+                                // the Controller itself is passed to each call)
+  py::object slow;         // native_step._slow(ctrl, t, q, v, f, dt, tau_m): the checks
+  py::object penetration;  // task.penetration (with a force loop)
+  double dt_ctrl = 0.0;
   // the estimator's own arrays (in and out) and the record's buffers (out)
   py::array_t<double> f_hat, phi, p_hat, residual, beta, e, edot, q_d, v_d, r;
   VectorXd qb, vb;
@@ -881,15 +885,18 @@ struct OwnStep {
   }
   static double * ptr(py::array_t<double> & a) { return a.mutable_data(); }
 
-  void init(py::handle model, py::dict cfg, py::object controller, py::dict bufs) {
+  void init(py::handle model, py::dict cfg, py::object estimator_, py::object floop_,
+            py::dict bufs, py::object slow_, py::object penetration_) {
     sim.init(model, cfg);
     sim.pen_at_t = true;
     est = sim.est;
     use_rho = sim.use_rho;
     has_loop = sim.loop >= 0;
-    ctrl = controller;
-    estimator = controller.attr("estimator");
-    floop = controller.attr("force_loop");
+    estimator = estimator_;
+    floop = floop_;
+    slow = slow_;
+    penetration = penetration_;
+    dt_ctrl = sim.dt;
     f_hat = arr(bufs, "f_hat");
     if (est == 1) phi = arr(bufs, "phi");
     if (est == 2) {
@@ -930,7 +937,7 @@ struct OwnStep {
     s_c_hat = py::str("c_hat");
   }
 
-  void load(const CRef & tau_in) {
+  void load(const py::object & ctrl, const CRef & tau_in) {
     if (est == 1) {
       std::copy_n(phi.data(), sim.phi.size(), sim.phi.data());
     } else if (est == 2) {
@@ -961,7 +968,7 @@ struct OwnStep {
     sim.tau_prev = tau_in;  // the momentum observer's input: the last command or measured
   }
 
-  void store() {
+  void store(const py::object & ctrl) {
     std::copy_n(sim.f_hat.data(), 3, ptr(f_hat));
     if (est == 1) {
       std::copy_n(sim.phi.data(), sim.phi.size(), ptr(phi));
@@ -988,24 +995,21 @@ struct OwnStep {
     std::copy_n(sim.r.data(), sim.nv, ptr(r));
   }
 
-  // One Controller.step at time t (s); dn, ddn: task.penetration(t) for a force loop.
-  // Returns the torque, a new array, also left as last.tau and tau_prev.
-  py::array_t<double> step(double t, const CRef & q, const CRef & v, const Vector3d & fm,
-                           const CRef & tau_in, double dn, double ddn) {
-    if (q.size() != sim.nq || v.size() != sim.nv || tau_in.size() != sim.nv)
-      throw py::value_error("native step: q, v or tau_in of the wrong size");
-    load(tau_in);
+  // One Controller.step at time t (s), from valid inputs (qb, vb set); dn, ddn:
+  // task.penetration(t) for a force loop. Returns the torque, a new array, also left
+  // as last.tau and tau_prev.
+  py::object core(const py::object & ctrl, double t, const Vector3d & fm, const CRef & tau_in,
+                  double dn, double ddn) {
+    load(ctrl, tau_in);
     sim.pen_d = dn;
     sim.pen_dd = ddn;
-    qb = q;
-    vb = v;
     const VectorXd * tau = nullptr;
     try {
       tau = &sim.step(t, 0, qb, vb, fm);
     } catch (const RefEnded & end) {
       throw py::index_error("t = " + std::to_string(end.t) + " s is outside the joint reference");
     }
-    store();
+    store(ctrl);
     py::array_t<double> out(sim.nv);
     std::copy_n(tau->data(), sim.nv, out.mutable_data());
     py::object rec = ctrl.attr(s_last);
@@ -1019,7 +1023,89 @@ struct OwnStep {
     if (has_loop) rec.attr(s_dc) = py::float_(sim.delta_c);
     ctrl.attr(s_r) = r;
     ctrl.attr(s_tau_prev) = out;
-    return out;
+    return std::move(out);
+  }
+
+  // The checked entry (native_step._slow, after the Python checks).
+  py::object step(py::object ctrl, double t, const CRef & q, const CRef & v, const Vector3d & fm,
+                  const CRef & tau_in, double dn, double ddn) {
+    if (q.size() != sim.nq || v.size() != sim.nv || tau_in.size() != sim.nv)
+      throw py::value_error("native step: q, v or tau_in of the wrong size");
+    qb = q;
+    vb = v;
+    return core(ctrl, t, fm, tau_in, dn, ddn);
+  }
+
+  // a float64 C-contiguous 1-D array of n entries (finite ones if `finite`), or nullptr
+  static const double * vec(py::handle x, long n, bool finite = true) {
+    if (!py::array_t<double, py::array::c_style>::check_(x)) return nullptr;
+    auto a = py::reinterpret_borrow<py::array>(x);
+    if (a.ndim() != 1 || a.shape(0) != n) return nullptr;
+    const double * p = static_cast<const double *>(a.data());
+    if (finite)
+      for (long i = 0; i < n; ++i)
+        if (!std::isfinite(p[i])) return nullptr;
+    return p;
+  }
+
+  // Controller.step(t, q, v, f_measured, dt=, tau_measured=): the common case in C++;
+  // anything else (a list, a bad sample, a sample past the reference, a sensor without
+  // f_measured) goes to the Python checks, which raise or step as the Python path.
+  py::object call(py::object ctrl, double t, py::handle q, py::handle v, py::handle fm,
+                  py::handle dt, py::handle tau_m) {
+    const long nq = sim.nq, nv = sim.nv;
+    const double * pq = vec(q, nq, false);
+    const double * pv = pq ? vec(v, nv, false) : nullptr;
+    bool ok = pv != nullptr;
+    if (ok) {  // as Controller._sample: q.q + v.v finite (NaN and inf both propagate)
+      double ss = 0.0;
+      for (long i = 0; i < nq; ++i) ss += pq[i] * pq[i];
+      for (long i = 0; i < nv; ++i) ss += pv[i] * pv[i];
+      ok = std::isfinite(ss);
+    }
+    const double * pt = nullptr;
+    py::object tau_prev;
+    if (ok) {
+      if (tau_m.is_none()) {
+        tau_prev = ctrl.attr(s_tau_prev);
+        if (py::array_t<double, py::array::c_style>::check_(tau_prev) &&
+            py::reinterpret_borrow<py::array>(tau_prev).size() == nv)
+          pt = static_cast<const double *>(py::reinterpret_borrow<py::array>(tau_prev).data());
+      } else {
+        pt = vec(tau_m, nv);
+      }
+      ok = pt != nullptr;
+    }
+    if (ok && !dt.is_none()) {
+      ok = PyFloat_Check(dt.ptr());
+      if (ok) ok = std::abs(PyFloat_AS_DOUBLE(dt.ptr()) - dt_ctrl) <= 0.1 * dt_ctrl;
+    }
+    if (ok) {
+      const double x = t * sim.rate + 0.5;
+      const long k = static_cast<long>(x);
+      ok = !(k > sim.last || x < 0.0);
+    }
+    Vector3d f = Vector3d::Zero();
+    if (ok) {
+      if (fm.is_none()) {
+        ok = est != 3;
+      } else {
+        const double * pf = vec(fm, 3);
+        ok = pf != nullptr;
+        if (ok) f = Eigen::Map<const Vector3d>(pf);
+      }
+    }
+    if (!ok) return slow(ctrl, t, q, v, fm, dt, tau_m);
+    double dn = 0.0, ddn = 0.0;
+    if (has_loop) {
+      py::tuple pen = penetration(t);
+      dn = pen[0].cast<double>();
+      ddn = pen[1].cast<double>();
+    }
+    qb = Eigen::Map<const VectorXd>(pq, nq);
+    vb = Eigen::Map<const VectorXd>(pv, nv);
+    const Eigen::Map<const VectorXd> tin(pt, nv);
+    return core(ctrl, t, f, tin, dn, ddn);
   }
 };
 
@@ -1028,6 +1114,7 @@ void register_own_step(py::module_ & m) {
       .def(py::init<>())
       .def("init", &OwnStep::init)
       .def("step", &OwnStep::step)
+      .def("call", &OwnStep::call)
       // benchmark helper: n compiled steps at one state, without Python in between
       .def("repeat", [](OwnStep & s, double t, const VectorXd & q, const VectorXd & v, long n) {
         const Vector3d f = Vector3d::Zero();

@@ -268,3 +268,26 @@ def test_simulate_python_loop_keeps_the_python_step_and_the_users_choice():
     ctrl.step_backend = "native"
     simulate(robot, plane, contact, ctrl, replace(config, backend="python"), traj.q[0])
     assert ctrl.step_backend == "native"
+
+
+def test_lists_strided_arrays_and_a_missing_measurement_take_the_checked_entry():
+    robot, plant, py, nat = _pair("ur5", "ttcaf", "fuzzy")
+    _, _, _, _, traj = _setup("ur5")
+    for c in (py, nat):
+        c.reset(0.0, traj.q[0], traj.v[0])
+    wide = np.repeat(traj.q[:40], 2, axis=1)  # rows whose [::2] is a strided view of q
+    for k in range(40):
+        qs = wide[k, ::2] if k % 2 else traj.q[k].tolist()
+        f = [0.1, 0.0, 1.0 + 0.01 * k]
+        tau_py = py.step(k * py.dt, qs, traj.v[k], f, dt=py.dt)
+        tau_nat = nat.step(k * nat.dt, qs, traj.v[k], f, dt=nat.dt)
+        _close(tau_py, tau_nat, f"tau sample {k}")
+        _compare(py, nat, f"sample {k}")
+    robot, plant, py, nat = _pair("ur5", "sensor", "sensor")
+    msgs = []
+    for c in (py, nat):
+        c.reset(0.0, traj.q[0], traj.v[0])
+        with pytest.raises(ConfigurationError) as exc:
+            c.step(0.0, traj.q[0], traj.v[0])
+        msgs.append(str(exc.value))
+    assert msgs[0] == msgs[1] and "f_measured" in msgs[0]

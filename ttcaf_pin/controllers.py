@@ -596,7 +596,7 @@ class Controller(BaseController):
             raise NotReady(f"{type(self).__name__}.step called before reset(t0, q, v)")
         nat = self._native
         if nat is not None and self.step_backend != "python":  # the compiled step
-            return nat(t, q, v, f_measured, dt, tau_measured)
+            return nat(self, t, q, v, f_measured, dt, tau_measured)
         q, v, tau_in = self._checked(q, v, dt, tau_measured)
         robot = self.robot
         rec = self.last

@@ -29,6 +29,9 @@ controller's joint friction model (the plant's is covered), the
 streaming joint reference, a controller wrapped in a
 :class:`~ttcaf_pin.watchdog.Watchdog`.
 
+A robot loop's ``Controller.step`` runs the same compiled law and estimator one
+sample at a time (:mod:`ttcaf_pin.native_step`).
+
 The extension is optional: an install without a C++ compiler, or the environment
 variable ``TTCAF_PIN_NATIVE=0``, gives the Python path, and the first run that
 would have used it prints one ``warning:`` line on stderr saying why.

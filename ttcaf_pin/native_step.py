@@ -46,7 +46,7 @@ from . import native
 from .estimators import FuzzyEstimator, MomentumObserver, SensorEstimator
 from .exceptions import ConfigurationError
 
-__all__ = ["BACKENDS", "NativeStep", "prepare"]
+__all__ = ["BACKENDS", "NativeStep", "prepare", "reason"]
 
 #: Values of ``Controller.step_backend``.
 BACKENDS = ("auto", "native", "python")
@@ -91,21 +91,21 @@ def reason(controller: Any) -> str | None:
 class _Pending:
     """Stands for the compiled step until the first call builds it (after ``reset``)."""
 
-    __slots__ = ("ctrl",)
+    __slots__ = ()
 
-    def __init__(self, controller: Any):
-        self.ctrl = controller
+    def __call__(self, ctrl, t, q, v, f_measured, dt, tau_measured):
+        ctrl._native = NativeStep(ctrl).call
+        return ctrl._native(ctrl, t, q, v, f_measured, dt, tau_measured)
 
-    def __call__(self, t, q, v, f_measured, dt, tau_measured):
-        nat = NativeStep(self.ctrl)
-        self.ctrl._native = nat
-        return nat(t, q, v, f_measured, dt, tau_measured)
+
+_PENDING = _Pending()
 
 
 def prepare(controller: Any) -> Any:
-    """At ``reset``: the callable ``Controller.step`` dispatches to, or ``None`` (Python).
+    """At ``reset``: what ``Controller.step`` dispatches to, or ``None`` (Python).
 
-    Sets ``controller.step_backend_reason``.
+    ``controller._native(controller, t, q, v, f_measured, dt, tau_measured)`` is
+    the compiled step (built at its first call). Sets ``controller.step_backend_reason``.
 
     Raises:
         ConfigurationError: ``step_backend = "native"`` on a controller the compiled
@@ -113,21 +113,43 @@ def prepare(controller: Any) -> Any:
     """
     why = reason(controller)
     controller.step_backend_reason = why
-    return None if why is not None else _Pending(controller)
+    return None if why is not None else _PENDING
+
+
+def _slow(ctrl, t, q, v, f_measured, dt, tau_measured) -> np.ndarray:
+    """The compiled step of a sample the C++ entry does not take as it is: the Python
+    path's checks and errors (and conversions: a list, a strided array), then the step."""
+    q, v, tau_in = ctrl._checked(q, v, dt, tau_measured)
+    x = t * ctrl._rate + 0.5  # the nearest sample, as the Python path
+    k = int(x)
+    if k > ctrl._last or x < 0.0:
+        ctrl._past_end(t, k)
+    if f_measured is None:
+        if isinstance(ctrl.estimator, SensorEstimator):  # the Python path's error
+            ctrl.estimator.update(t, None, v, None, tau_in, None)
+        f_measured = _ZERO3
+    f = np.asarray(f_measured, dtype=float).reshape(3)
+    d = dd = 0.0
+    if ctrl.force_loop is not None:
+        d, dd, _ = ctrl.task.penetration(t)
+    own = ctrl._native.__self__
+    return own.step(ctrl, float(t), q, v, f, np.asarray(tau_in, dtype=float), d, dd)
 
 
 class NativeStep:
     """The compiled law and estimator of one controller after ``reset``.
 
-    Called as ``Controller.step`` is (``controller._native(t, q, v, f_measured,
-    dt, tau_measured)``): the same checks and errors, the same outputs.
+    :attr:`call` is what ``Controller.step`` calls:
+    ``call(controller, t, q, v, f_measured, dt, tau_measured)``, with the same
+    checks and errors and the same outputs as the Python path. It holds the
+    estimator and the force loop, not the controller (no reference cycle).
     """
 
     def __init__(self, controller: Any):
         mod = native._load()
         if mod is None:
             raise ConfigurationError(f"compiled step unavailable: {native.unavailable_reason()}")
-        c = self.ctrl = controller
+        c = controller
         robot, est = c.robot, c.estimator
         nq, nv = robot.nq, robot.nv
         bufs = {
@@ -146,26 +168,19 @@ class NativeStep:
                 residual=_buffer(est.residual, (nv,), "estimator.residual"),
                 beta=_buffer(est._beta, (nv,), "estimator beta"),
             )
-        self._own = mod.OwnStep()
-        self._own.init(robot.model, native.controller_config(c, None), c, bufs)
-        self._loop = c.force_loop is not None
-        self._sensor = isinstance(est, SensorEstimator)
-
-    def __call__(self, t, q, v, f_measured, dt, tau_measured) -> np.ndarray:
-        c = self.ctrl
-        q, v, tau_in = c._checked(q, v, dt, tau_measured)
-        x = t * c._rate + 0.5  # the nearest sample, as the Python path
-        k = int(x)
-        if k > c._last or x < 0.0:
-            c._past_end(t, k)
-        if f_measured is None:
-            if self._sensor:  # the Python path's error
-                c.estimator.update(t, None, v, None, tau_in, None)
-            f_measured = _ZERO3
-        if self._loop:
-            d, dd, _ = c.task.penetration(t)
-            return self._own.step(t, q, v, f_measured, tau_in, d, dd)
-        return self._own.step(t, q, v, f_measured, tau_in, 0.0, 0.0)
+        loop = c.force_loop
+        self._own = own = mod.OwnStep()
+        own.init(
+            robot.model,
+            native.controller_config(c, None),
+            est,
+            loop,
+            bufs,
+            _slow,
+            None if loop is None else c.task.penetration,
+        )
+        #: The compiled entry (a method of the extension's object).
+        self.call = own.call
 
     def repeat(self, t: float, q, v, n: int) -> float:
         """Benchmark helper: ``n`` compiled steps at one state, no Python in between."""
