@@ -14,7 +14,8 @@ median microseconds of
   ``Controller.step(t, q, v, dt=...)`` called from Python (TTCAF with the momentum
   observer, ``ttcaf_pin.native_step``), timed call by call against a bare step
   timed call by call just before it: ``own_loop_us`` (median), ``own_loop_p99_us``
-  and ``own_loop_ratio`` (median step over median bare);
+  and ``own_loop_ratio`` (median step over median bare); ``own_loop_bare_p99_us``
+  (the shared machine's own tail) and ``own_loop_python_ratio`` (the Python path);
 
 and the ratios over ``bare``, measured interleaved in the same process (ratios,
 not absolute times, are what compare across machines and loads). Cost growth
@@ -102,7 +103,7 @@ def own_loop(robot, own, q, v, repeat: int) -> dict:
     tau = np.zeros(robot.nv)
     dt = own.dt
     clock = time.perf_counter_ns
-    n = max(repeat, 2000)
+    n = max(5 * repeat, 10000)  # samples enough for a p99
     bare = np.empty(n)
     step = np.empty(n)
     for i in range(-200, n):  # the first 200: warm-up
@@ -119,8 +120,25 @@ def own_loop(robot, own, q, v, repeat: int) -> dict:
         "own_loop_us": float(np.median(step) / 1e3),
         "own_loop_p99_us": float(np.percentile(step, 99) / 1e3),
         "own_loop_bare_us": float(np.median(bare) / 1e3),
+        # the machine's own tail: a shared host preempts the bare step alike
+        "own_loop_bare_p99_us": float(np.percentile(bare, 99) / 1e3),
     }
     out["own_loop_ratio"] = out["own_loop_us"] / out["own_loop_bare_us"]
+    # the same call on the Python path, for comparison (its own bare steps alongside)
+    own.step_backend = "python"
+    for i in range(-50, n // 4):
+        t0 = clock()
+        pin.computeAllTerms(m, d, q, v)
+        pin.aba(m, d, q, v, tau)
+        t1 = clock()
+        own.step(0.1, q, v, dt=dt)
+        t2 = clock()
+        if i >= 0:
+            bare[i], step[i] = t1 - t0, t2 - t1
+    own.step_backend = "auto"
+    py_us = float(np.median(step[: n // 4]) / 1e3)
+    out["own_loop_python_us"] = py_us
+    out["own_loop_python_ratio"] = py_us / float(np.median(bare[: n // 4]) / 1e3)
     return out
 
 
@@ -215,14 +233,15 @@ def markdown(out: dict) -> str:
         "",
         "Robot loop, compiled `Controller.step` from Python (TTCAF + momentum):",
         "",
-        "| arm | step median us | p99 us | median / bare |",
-        "|---|---:|---:|---:|",
+        "| arm | step median us | p99 us | bare p99 us | median / bare | Python path / bare |",
+        "|---|---:|---:|---:|---:|---:|",
     ]
     for name, r in out["arms"].items():
         if "own_loop_us" in r:
             rows.append(
                 f"| {name} | {r['own_loop_us']:.1f} | {r['own_loop_p99_us']:.1f} | "
-                f"{r['own_loop_ratio']:.2f} |"
+                f"{r['own_loop_bare_p99_us']:.1f} | {r['own_loop_ratio']:.2f} | "
+                f"{r['own_loop_python_ratio']:.1f} |"
             )
     if "paper_real_time_factor" in out:
         rows.append("")

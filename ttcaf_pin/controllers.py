@@ -292,7 +292,8 @@ class Controller(BaseController):
     default_k_f: ClassVar[float] = 20.0  # 1/s, outer force-loop gain
     #: Which path :meth:`step` takes, read at :meth:`reset`: ``"auto"`` the compiled
     #: step when it covers this controller (:mod:`ttcaf_pin.native_step`), ``"native"``
-    #: that or an error at ``reset``, ``"python"`` always the Python reference.
+    #: that or an error at ``reset``, ``"python"`` always the Python reference (which
+    #: also takes effect at once, between two steps).
     step_backend: str = "auto"
     #: Why :meth:`step` runs in Python (``None`` when compiled), set by :meth:`reset`.
     step_backend_reason: str | None = None

@@ -38,6 +38,7 @@ estimator and the reference are read then), and again after each ``reset``.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -46,7 +47,7 @@ from . import native
 from .estimators import FuzzyEstimator, MomentumObserver, SensorEstimator
 from .exceptions import ConfigurationError
 
-__all__ = ["BACKENDS", "NativeStep", "prepare", "reason"]
+__all__ = ["BACKENDS", "NativeStep", "prepare", "python_steps", "reason"]
 
 #: Values of ``Controller.step_backend``.
 BACKENDS = ("auto", "native", "python")
@@ -86,6 +87,25 @@ def reason(controller: Any) -> str | None:
     if why is not None and backend == "native":
         raise ConfigurationError(f'step_backend = "native" but {why}; use "auto" or "python"')
     return why
+
+
+def python_steps(controller: Any) -> Callable[[], None]:
+    """Make ``controller`` (or a wrapper's ``inner`` law) step in Python until the
+    returned function is called, which restores its own ``step_backend``."""
+    law = getattr(controller, "inner", controller)  # (a Watchdog's wrapped law)
+    if not hasattr(law, "step_backend") or not hasattr(law, "__dict__"):
+        return lambda: None
+    missing = object()
+    own = law.__dict__.get("step_backend", missing)
+    law.step_backend = "python"
+
+    def restore() -> None:
+        if own is missing:
+            del law.step_backend
+        else:
+            law.step_backend = own
+
+    return restore
 
 
 class _Pending:

@@ -29,7 +29,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike
 
-from . import native
+from . import native, native_step
 from .contact import ContactModel, Plane
 from .exceptions import ConfigurationError, SimulationDiverged, UnstableStep
 from .protocol import BaseController
@@ -805,10 +805,7 @@ def _run_loop(run: _Run, controller: BaseController, config: SimulationConfig, b
     # A diverging loop overflows before the checks below catch it: no numpy warnings.
     old_err = np.seterr(over="ignore", invalid="ignore")
     # The Python loop is the reference end to end: its controller steps in Python too.
-    law = getattr(controller, "inner", controller)  # (a Watchdog's wrapped law)
-    stepping = law.__dict__.get("step_backend") if hasattr(law, "step_backend") else None
-    if hasattr(law, "step_backend"):
-        law.step_backend = "python"
+    restore = native_step.python_steps(controller)
     try:
         for k in range(n_steps + 1):
             t = k * dt
@@ -862,11 +859,7 @@ def _run_loop(run: _Run, controller: BaseController, config: SimulationConfig, b
                 bar.update(500 if k else 0)
     finally:
         np.seterr(**old_err)
-        if hasattr(law, "step_backend"):  # the controller's own choice again
-            if stepping is None:
-                del law.step_backend
-            else:
-                law.step_backend = stepping
+        restore()  # the controller's own choice again
     run.q, run.v = q, v
 
 
