@@ -291,3 +291,26 @@ def test_lists_strided_arrays_and_a_missing_measurement_take_the_checked_entry()
             c.step(0.0, traj.q[0], traj.v[0])
         msgs.append(str(exc.value))
     assert msgs[0] == msgs[1] and "f_measured" in msgs[0]
+
+
+def test_a_copied_or_pickled_controller_steps_on_from_the_copied_state():
+    import copy
+    import pickle
+
+    robot, plant, py, nat = _pair("planar-2link", "ttcaf", "momentum")
+    _, _, _, _, traj = _setup("planar-2link")
+    for c in (py, nat):
+        c.reset(0.0, traj.q[0], traj.v[0])
+        for k in range(10):
+            c.step(k * c.dt, traj.q[k], traj.v[k], np.array([0.5, 0.0, 0.0]))
+    # the reference keeps the Robot: a copied Robot's compute() gives another h (its
+    # scratch arrays no longer alias its Data), which is not this test's subject
+    keep = {id(robot): robot}
+    for clone in (copy.deepcopy(nat, dict(keep)), pickle.loads(pickle.dumps(nat))):
+        py2 = copy.deepcopy(py, dict(keep))
+        assert clone.step_backend_reason is None
+        for k in range(10, 20):
+            f = np.array([0.5, 0.0, 0.0])
+            py2.step(k * py.dt, traj.q[k], traj.v[k], f)
+            clone.step(k * py.dt, traj.q[k], traj.v[k], f)
+            _compare(py2, clone, f"copied, sample {k}")

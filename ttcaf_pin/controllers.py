@@ -380,6 +380,16 @@ class Controller(BaseController):
                 'set identification.model = "none" or task.approach = 0'
             )
 
+    def __getstate__(self) -> dict:
+        """A copy or a pickle rebuilds the compiled step at its first step (from the
+        copied Python state, which owns it)."""
+        state = self.__dict__.copy()
+        if state.get("_native") is not None:
+            from .native_step import prepare
+
+            state["_native"] = prepare(self)
+        return state
+
     # ------------------------------------------- the record, by its old names
     def _field(name: str, doc: str):  # noqa: N805 - a class-body helper
         def get(self):
