@@ -223,104 +223,6 @@ def _diag(a: np.ndarray) -> bool:
     return bool(np.count_nonzero(a - np.diag(np.diag(a))) == 0)
 
 
-def controller_config(controller: Controller, n_samples: int | None) -> dict:
-    """What the compiled law and estimator read from a built-in controller after ``reset``.
-
-    ``n_samples``: the number of control samples of a ``simulate`` run (the force
-    loop's reference penetration is tabulated per sample), or ``None`` for the
-    per-step object (:mod:`ttcaf_pin.native_step`), which is given it per step.
-    """
-    robot, g, task, traj = controller.robot, controller.gains, controller.task, controller.traj
-    est = controller.estimator
-    loop = controller.force_loop
-    dt = controller.dt
-    cfg: dict[str, Any] = {
-        "frame_id": int(robot.frame_id),
-        "plain": bool(robot.all_plain),
-        "K": np.asarray(g.K, dtype=float),
-        "Lambda": np.asarray(g.Lambda, dtype=float),
-        "lambda_diag": _diag(g.Lambda),
-        "K_delta": np.asarray(g.K_delta, dtype=float),
-        "K_delta_identity": bool(np.array_equal(g.K_delta, np.eye(3))),
-        "W": float(g.W),
-        "rho_max": float(g.rho_max),
-        "rho_r_min": float(g.rho_r_min),
-        "rho_gain_max": float(g.rho_gain_max),
-        "rho_bound_force_error": bool(g.rho_bound_force_error),
-        "feedforward": bool(controller.feedforward),
-        "use_rho": bool(controller.rho_term and g.rho),
-        "Q": traj.q,
-        "V": traj.v,
-        "A": traj.a,
-        "P": traj.p,
-        "dt": float(dt),
-        "f_offset": float(task.force.offset),
-        "f_amplitude": float(task.force.amplitude),
-        "f_frequency": float(task.force.frequency),
-        "normal": np.asarray(task.plane.normal, dtype=float),
-        "limit": np.asarray(robot.effort_limit, dtype=float),
-        "loop": -1 if loop is None else _LOOPS[loop.kind],
-        "estimator": _ESTIMATORS[type(est)],
-    }
-    if loop is not None:
-        # per sample of a simulate run; None: the caller gives task.penetration(t) per step
-        pen = (
-            np.zeros((0, 2))
-            if n_samples is None
-            else np.array([task.penetration(k * dt)[:2] for k in range(n_samples)])
-        )
-        cfg.update(
-            c0=loop.c0,
-            k_f=loop.k_f,
-            gamma=loop.gamma,
-            c_hat=loop.c_hat,
-            c_min=loop.c_min,
-            loop_delta_c=loop.delta_c,
-            loop_u=loop.u,
-            d_nom=np.ascontiguousarray(pen[:, 0]),
-            dd_nom=np.ascontiguousarray(pen[:, 1]),
-        )
-    if isinstance(est, FuzzyEstimator):
-        pl = est.plane
-        d_in, r_in = est.system.inputs
-        cfg.update(
-            est_plane_d=float(pl.point @ pl.normal),
-            est_normal=np.asarray(pl.normal, dtype=float),
-            fz_c0=[float(c) for c in d_in.centers],
-            fz_w0=[1.0 / float(s) for s in d_in.sigmas],
-            fz_c1=[float(c) for c in r_in.centers],
-            fz_w1=[1.0 / float(s) for s in r_in.sigmas],
-            phi=np.ascontiguousarray(est.phi),
-            fz_B=np.asarray(est.B, dtype=float),
-            fz_step=est.dt * float(est.tuned()["gain"]),
-            fz_gate=bool(est.contact_gate),
-            fz_bounded=est.bounds is not None,
-        )
-        if est.tangential:
-            vt_in = est.tangential_system.inputs[1]
-            cfg.update(
-                fz_c2=[float(c) for c in vt_in.centers],
-                fz_w2=[1.0 / float(s) for s in vt_in.sigmas],
-            )
-        if est.bounds is not None:
-            lo, hi = est.bounds
-            big = max(abs(lo), abs(hi))
-            m = est.phi.shape[0]
-            cfg.update(
-                fz_lo=np.array([lo] + [-big] * (m - 1), dtype=float),
-                fz_hi=np.array([hi] + [big] * (m - 1), dtype=float),
-            )
-    elif isinstance(est, MomentumObserver):
-        cfg.update(mo_gain=float(est.gain), mo_damping=float(est.damping))
-    elif isinstance(est, SensorEstimator):
-        a = 0.0 if est.cutoff_hz is None else math.exp(-2.0 * math.pi * est.cutoff_hz * est.dt)
-        cfg.update(se_bias=np.asarray(est.bias, dtype=float), se_a=a)
-        if est.noise_std > 0.0:  # the estimator's own stream, re-seeded at reset
-            rng = np.random.default_rng(est.seed)
-            cfg["se_noise"] = rng.normal(0.0, est.noise_std, (n_samples, 3))
-    return cfg
-
-
 class NativeLoop:
     """The compiled controller + plant of one run, built after ``controller.reset``.
 
@@ -334,14 +236,111 @@ class NativeLoop:
         n_samples: Number of control samples of the run (for per-sample tables).
     """
 
+    @staticmethod
+    def controller_config(controller: Controller, n_samples: int | None) -> dict:
+        """What the compiled law and estimator read from a built-in controller after ``reset``.
+
+        ``n_samples``: the number of control samples of a ``simulate`` run (the force
+        loop's reference penetration is tabulated per sample), or ``None`` for the
+        per-step object (:mod:`ttcaf_pin.native_step`), which is given it per step.
+        """
+        robot, g, task, traj = controller.robot, controller.gains, controller.task, controller.traj
+        est = controller.estimator
+        loop = controller.force_loop
+        dt = controller.dt
+        cfg: dict[str, Any] = {
+            "frame_id": int(robot.frame_id),
+            "plain": bool(robot.all_plain),
+            "K": np.asarray(g.K, dtype=float),
+            "Lambda": np.asarray(g.Lambda, dtype=float),
+            "lambda_diag": _diag(g.Lambda),
+            "K_delta": np.asarray(g.K_delta, dtype=float),
+            "K_delta_identity": bool(np.array_equal(g.K_delta, np.eye(3))),
+            "W": float(g.W),
+            "rho_max": float(g.rho_max),
+            "rho_r_min": float(g.rho_r_min),
+            "rho_gain_max": float(g.rho_gain_max),
+            "rho_bound_force_error": bool(g.rho_bound_force_error),
+            "feedforward": bool(controller.feedforward),
+            "use_rho": bool(controller.rho_term and g.rho),
+            "Q": traj.q,
+            "V": traj.v,
+            "A": traj.a,
+            "P": traj.p,
+            "dt": float(dt),
+            "f_offset": float(task.force.offset),
+            "f_amplitude": float(task.force.amplitude),
+            "f_frequency": float(task.force.frequency),
+            "normal": np.asarray(task.plane.normal, dtype=float),
+            "limit": np.asarray(robot.effort_limit, dtype=float),
+            "loop": -1 if loop is None else _LOOPS[loop.kind],
+            "estimator": _ESTIMATORS[type(est)],
+        }
+        if loop is not None:
+            # per sample of a simulate run; None: the caller gives task.penetration(t) per step
+            pen = (
+                np.zeros((0, 2))
+                if n_samples is None
+                else np.array([task.penetration(k * dt)[:2] for k in range(n_samples)])
+            )
+            cfg.update(
+                c0=loop.c0,
+                k_f=loop.k_f,
+                gamma=loop.gamma,
+                c_hat=loop.c_hat,
+                c_min=loop.c_min,
+                loop_delta_c=loop.delta_c,
+                loop_u=loop.u,
+                d_nom=np.ascontiguousarray(pen[:, 0]),
+                dd_nom=np.ascontiguousarray(pen[:, 1]),
+            )
+        if isinstance(est, FuzzyEstimator):
+            pl = est.plane
+            d_in, r_in = est.system.inputs
+            cfg.update(
+                est_plane_d=float(pl.point @ pl.normal),
+                est_normal=np.asarray(pl.normal, dtype=float),
+                fz_c0=[float(c) for c in d_in.centers],
+                fz_w0=[1.0 / float(s) for s in d_in.sigmas],
+                fz_c1=[float(c) for c in r_in.centers],
+                fz_w1=[1.0 / float(s) for s in r_in.sigmas],
+                phi=np.ascontiguousarray(est.phi),
+                fz_B=np.asarray(est.B, dtype=float),
+                fz_step=est.dt * float(est.tuned()["gain"]),
+                fz_gate=bool(est.contact_gate),
+                fz_bounded=est.bounds is not None,
+            )
+            if est.tangential:
+                vt_in = est.tangential_system.inputs[1]
+                cfg.update(
+                    fz_c2=[float(c) for c in vt_in.centers],
+                    fz_w2=[1.0 / float(s) for s in vt_in.sigmas],
+                )
+            if est.bounds is not None:
+                lo, hi = est.bounds
+                big = max(abs(lo), abs(hi))
+                m = est.phi.shape[0]
+                cfg.update(
+                    fz_lo=np.array([lo] + [-big] * (m - 1), dtype=float),
+                    fz_hi=np.array([hi] + [big] * (m - 1), dtype=float),
+                )
+        elif isinstance(est, MomentumObserver):
+            cfg.update(mo_gain=float(est.gain), mo_damping=float(est.damping))
+        elif isinstance(est, SensorEstimator):
+            a = 0.0 if est.cutoff_hz is None else math.exp(-2.0 * math.pi * est.cutoff_hz * est.dt)
+            cfg.update(se_bias=np.asarray(est.bias, dtype=float), se_a=a)
+            if est.noise_std > 0.0:  # the estimator's own stream, re-seeded at reset
+                rng = np.random.default_rng(est.seed)
+                cfg["se_noise"] = rng.normal(0.0, est.noise_std, (n_samples, 3))
+        return cfg
+
     def __init__(self, controller: Controller, plant: Any, n_samples: int):
         mod = _load()
         if mod is None:
             raise ConfigurationError(f"compiled hot path unavailable: {unavailable_reason()}")
         self.controller, self.plant = controller, plant
-        cfg = controller_config(controller, n_samples)
         self._sim = mod.Sim()
-        self._sim.init(controller.robot.model, cfg)
+        self._sim.init(controller.robot.model, self.controller_config(controller, n_samples))
         robot = controller.robot
         contact = plant.contact
         fr = contact.friction
@@ -449,6 +448,10 @@ class NativeLoop:
             est.phi[...] = s["phi"]
         if "residual" in s:
             est.residual[:] = s["residual"]
+
+
+#: :meth:`NativeLoop.controller_config`, for the per-step object.
+controller_config = NativeLoop.controller_config
 
 
 def measurement_noise(config, n_samples: int, nv: int) -> np.ndarray | None:
