@@ -31,6 +31,9 @@ controller's joint friction model (the plant's is covered), the
 streaming joint reference, a controller wrapped in a
 :class:`~ttcaf_pin.watchdog.Watchdog`.
 
+A robot loop's ``Controller.step`` runs the same compiled law and estimator one
+sample at a time (:mod:`ttcaf_pin.native_step`).
+
 The extension is optional: an install without a C++ compiler, or the environment
 variable ``TTCAF_PIN_NATIVE=0``, gives the Python path, and the first run that
 would have used it prints one ``warning:`` line on stderr saying why.
@@ -68,7 +71,9 @@ __all__ = [
     "available",
     "unavailable_reason",
     "supports",
+    "controller_supports",
     "choose_backend",
+    "controller_config",
     "NativeLoop",
     "measurement_noise",
 ]
@@ -131,10 +136,8 @@ def _warn_once() -> None:
         )
 
 
-def supports(controller: Any, plant: Any, contact: Any, config: Any) -> str | None:
-    """``None`` when the compiled loop covers this run, else what it does not cover."""
-    from .simulation import Plant
-
+def controller_supports(controller: Any) -> str | None:
+    """``None`` when the compiled law and estimator cover ``controller``, else what not."""
     if type(controller) not in _BUILTIN_CONTROLLERS:
         return f"controller {type(controller).__name__} is not a built-in law"
     if getattr(config, "measurement", "exact") != "exact":
@@ -168,6 +171,16 @@ def supports(controller: Any, plant: Any, contact: Any, config: Any) -> str | No
     loop = controller.force_loop
     if loop is not None and (type(loop) is not ForceLoop or loop.kind not in _LOOPS):
         return f"force loop {type(loop).__name__}"
+    return None
+
+
+def supports(controller: Any, plant: Any, contact: Any, config: Any) -> str | None:
+    """``None`` when the compiled loop covers this run, else what it does not cover."""
+    from .simulation import Plant
+
+    why = controller_supports(controller)
+    if why is not None:
+        return why
     if config.engine != "pinocchio" or type(plant) is not Plant:
         return f"engine {config.engine!r}"
     if plant.friction is not None and type(plant.friction) is not JointFriction:
@@ -230,11 +243,14 @@ class NativeLoop:
         n_samples: Number of control samples of the run (for per-sample tables).
     """
 
-    def __init__(self, controller: Controller, plant: Any, n_samples: int):
-        mod = _load()
-        if mod is None:
-            raise ConfigurationError(f"compiled hot path unavailable: {unavailable_reason()}")
-        self.controller, self.plant = controller, plant
+    @staticmethod
+    def controller_config(controller: Controller, n_samples: int | None) -> dict:
+        """What the compiled law and estimator read from a built-in controller after ``reset``.
+
+        ``n_samples``: the number of control samples of a ``simulate`` run (the force
+        loop's reference penetration is tabulated per sample), or ``None`` for the
+        per-step object (:mod:`ttcaf_pin.native_step`), which is given it per step.
+        """
         robot, g, task, traj = controller.robot, controller.gains, controller.task, controller.traj
         est = controller.estimator
         loop = controller.force_loop
@@ -268,7 +284,12 @@ class NativeLoop:
             "estimator": _ESTIMATORS[type(est)],
         }
         if loop is not None:
-            pen = np.array([task.penetration(k * dt)[:2] for k in range(n_samples)])
+            # per sample of a simulate run; None: the caller gives task.penetration(t) per step
+            pen = (
+                np.zeros((0, 2))
+                if n_samples is None
+                else np.array([task.penetration(k * dt)[:2] for k in range(n_samples)])
+            )
             cfg.update(
                 c0=loop.c0,
                 k_f=loop.k_f,
@@ -318,8 +339,16 @@ class NativeLoop:
             if est.noise_std > 0.0:  # the estimator's own stream, re-seeded at reset
                 rng = np.random.default_rng(est.seed)
                 cfg["se_noise"] = rng.normal(0.0, est.noise_std, (n_samples, 3))
+        return cfg
+
+    def __init__(self, controller: Controller, plant: Any, n_samples: int):
+        mod = _load()
+        if mod is None:
+            raise ConfigurationError(f"compiled hot path unavailable: {unavailable_reason()}")
+        self.controller, self.plant = controller, plant
         self._sim = mod.Sim()
-        self._sim.init(robot.model, cfg)
+        self._sim.init(controller.robot.model, self.controller_config(controller, n_samples))
+        robot = controller.robot
         contact = plant.contact
         fr = contact.friction
         pl = plant.plane
@@ -403,6 +432,8 @@ class NativeLoop:
             )
         if status == 2:
             raise SimulationDiverged(t, "the state became non-finite")
+        if status == 4:  # a sample outside the joint reference, as the Python path
+            self.controller._past_end(t, int(value))
         if status == 3:
             raise SimulationDiverged(
                 t, f"joint speed {value:.3g} rad/s exceeds {max_speed:g} rad/s"
@@ -424,6 +455,10 @@ class NativeLoop:
             est.phi[...] = s["phi"]
         if "residual" in s:
             est.residual[:] = s["residual"]
+
+
+#: :meth:`NativeLoop.controller_config`, for the per-step object.
+controller_config = NativeLoop.controller_config
 
 
 def measurement_noise(config, n_samples: int, nv: int) -> np.ndarray | None:
