@@ -87,7 +87,9 @@ def _compare(py, nat, what):
         worst = max(worst, _close(a, b, f"{field} {what}", refs.get(field), floor))
     assert py.last.saturated == nat.last.saturated, what
     assert abs(py.last.delta_c - nat.last.delta_c) <= RTOL * max(abs(py.last.delta_c), 1e-9), what
-    _close(py.r, nat.r, f"r {what}", np.abs(rec.v_d) + np.abs(rec.e))
+    # r = edot + Lambda e: relative to what edot and e are differences of (v_d, q_d)
+    lam = float(np.abs(np.asarray(py.gains.Lambda)).max())
+    _close(py.r, nat.r, f"r {what}", np.abs(rec.v_d) + lam * np.abs(rec.q_d))
     _close(py.tau_prev, nat.tau_prev, f"tau_prev {what}")
     worst = max(worst, _close(py.get_state(), nat.get_state(), f"state {what}"))
     return worst

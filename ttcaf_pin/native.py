@@ -140,8 +140,6 @@ def controller_supports(controller: Any) -> str | None:
     """``None`` when the compiled law and estimator cover ``controller``, else what not."""
     if type(controller) not in _BUILTIN_CONTROLLERS:
         return f"controller {type(controller).__name__} is not a built-in law"
-    if getattr(config, "measurement", "exact") != "exact":
-        return f"measurement = {config.measurement!r}"
     if getattr(controller, "joint_friction", None) is not None:
         return "controller joint_friction"
     ident = getattr(controller, "identifier", None)
@@ -154,9 +152,8 @@ def controller_supports(controller: Any) -> str | None:
         return f"task {type(task).__name__} (an approach phase)"
     if type(task.force) is not ForceProfile or type(task.plane) is not Plane:
         return "a custom force profile or surface"
-    if getattr(task, "surface", None) is not None or type(plant.plane) is not Plane:
-        shape = getattr(getattr(task, "surface", None) or plant.plane, "name", "custom")
-        return f"surface {shape!r} (the compiled loop knows planes only)"
+    if getattr(task, "surface", None) is not None:
+        return f"surface {task.surface.name!r} (the compiled loop knows planes only)"
     est = controller.estimator
     if type(est) not in _ESTIMATORS:
         return f"estimator {getattr(est, 'name', type(est).__name__)!r}"
@@ -183,6 +180,11 @@ def supports(controller: Any, plant: Any, contact: Any, config: Any) -> str | No
         return why
     if config.engine != "pinocchio" or type(plant) is not Plant:
         return f"engine {config.engine!r}"
+    if getattr(config, "measurement", "exact") != "exact":
+        return f"measurement = {config.measurement!r}"
+    if type(plant.plane) is not Plane:
+        shape = getattr(plant.plane, "name", "custom")
+        return f"surface {shape!r} (the compiled loop knows planes only)"
     if plant.friction is not None and type(plant.friction) is not JointFriction:
         return f"plant joint friction {type(plant.friction).__name__}"
     if type(contact) not in _CONTACTS:
