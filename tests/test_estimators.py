@@ -344,3 +344,53 @@ def test_fuzzy_default_gain_scales_with_the_believed_stiffness(robot):
     fixed = FuzzyEstimator(gain=50.0)
     fixed.reset(robot, WALL, DT, q, v, TaskHints(5.0, 5.0 / 2000.0, 0.01))
     assert fixed.params()["gain"] == 50.0
+
+
+def test_fuzzy_default_projection_from_the_task(robot):
+    """Default bounds +-2 F, F the believed force at delta_max and the task's fastest rate;
+    ``bound_ratio = inf`` (or explicit bounds) keeps the law unprojected / as given."""
+    q, v, _ = _contact_state(robot)
+    hints = TaskHints(0.5, 0.5 / KF, 0.01, stiffness=KF, damping=3.0)
+    est = FuzzyEstimator()
+    est.reset(robot, WALL, DT, q, v, hints)
+    F = 0.5 + KF * (2.0 - 1.0) * 0.5 / KF + 3.0 * 1.5 * 0.01
+    assert est.projection == pytest.approx((-2.0 * F, 2.0 * F), rel=1e-12)
+    assert est.params()["bounds"] == pytest.approx([-2.0 * F, 2.0 * F], rel=1e-12)
+    off = FuzzyEstimator(bound_ratio=math.inf)
+    off.reset(robot, WALL, DT, q, v, hints)
+    assert off.projection is None and off.params()["bounds"] is None
+    given = FuzzyEstimator(bounds=(0.0, 0.3))
+    given.reset(robot, WALL, DT, q, v, hints)
+    assert given.projection == (0.0, 0.3)
+    with pytest.raises(ConfigurationError, match="bound_ratio"):
+        FuzzyEstimator(bound_ratio=-1.0)
+
+
+def _paper_task_at_defaults(**dotted):
+    """The paper's task (arm, wall, path, force) with every gain self-tuned."""
+    import tomllib
+
+    from ttcaf_pin.scenario import PAPER_TOML, Scenario, set_dotted
+
+    d = tomllib.loads(PAPER_TOML)
+    for k in ("K", "Lambda", "rho_max"):
+        d["controller"].pop(k)
+    d["estimator"].pop("gain_ratio")
+    for k, val in dotted.items():
+        set_dotted(d, k, val)
+    return Scenario.from_dict(d, file=None)
+
+
+@pytest.mark.slow
+def test_default_fuzzy_estimates_on_the_paper_task():
+    """Issue 26: with the self-tuned gains (K = kappa M, Lambda = 100 I, derived adaptation
+    gain) the fuzzy estimate on the paper's task was 0.268 N RMS off the plant's force (no
+    estimate at all: 0.18 N; the paper's gains: 0.028 N): the start's tracking transient
+    (the reference starts 3.5 mm inside the wall, closed at 100 1/s) wound the consequents
+    up to 28 N, far beyond the 0.5 N the task asks, and they unwound over minutes. With the
+    default projection onto +-2 F (here +-2 N) it is 0.011 N; unprojected it still fails."""
+    m = _paper_task_at_defaults().run().metrics
+    assert m["force_estimate_rms_error"] <= 0.05
+    assert m["tuning"]["estimator"]["bounds"] == pytest.approx([-2.0, 2.0], rel=1e-6)
+    unprojected = _paper_task_at_defaults(**{"estimator.bound_ratio": math.inf}).run().metrics
+    assert unprojected["force_estimate_rms_error"] > 0.2

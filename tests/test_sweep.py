@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import concurrent.futures as cf
+import concurrent.futures.process  # noqa: F401 - cf.process.BrokenProcessPool below
 import csv
 import json
 import logging
@@ -359,3 +360,52 @@ def test_separately_started_scheduler(tmp_path):
                 p.wait(timeout=15)
             except subprocess.TimeoutExpired:
                 p.kill()
+
+
+_SCRIPT = """\
+from ttcaf_pin.sweep import run_sweep
+
+spec = {"base": "paper", "set": {"duration": 0.02}, "axes": {"environment.stiffness": [80.0]}}
+@BODY@
+"""
+
+
+@pytest.mark.parametrize(
+    "body,refused",
+    [
+        ("table = run_sweep(spec, 'process', workers=1)", True),
+        ("def main():\n    run_sweep(spec, workers=1)\n\nmain()", True),
+        (
+            "if __name__ == '__main__':\n    print('ok', run_sweep(spec, workers=1).stats['ok'])",
+            False,
+        ),
+    ],
+)
+def test_unguarded_script_is_refused_before_workers_start(tmp_path, body, refused):
+    """A script calling the sweep at its top level without the __main__ guard used to
+    fail every variant with BrokenProcessPool and exit 0 (issue 26): the workers import
+    the script again when they start. It is refused first, naming the script and the fix."""
+    script = tmp_path / "study.py"
+    script.write_text(_SCRIPT.replace("@BODY@", body), encoding="utf-8")
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}
+    p = subprocess.run(
+        [sys.executable, str(script)], capture_output=True, text=True, env=env, timeout=300
+    )
+    if refused:
+        assert p.returncode != 0
+        assert "BrokenProcessPool" not in p.stderr.replace("(BrokenProcessPool)", "")
+        assert 'without `if __name__ == "__main__":`' in p.stderr
+        assert str(script) in p.stderr
+    else:
+        assert p.returncode == 0, p.stderr
+        assert "ok 1" in p.stdout
+
+
+def test_worker_reimporting_the_script_is_named(monkeypatch):
+    import multiprocessing as mp
+
+    from ttcaf_pin.exceptions import ConfigurationError
+
+    monkeypatch.setattr(mp.current_process(), "_inheriting", True, raising=False)
+    with pytest.raises(ConfigurationError, match="__main__"):
+        run_sweep({"base": "paper", "axes": {"environment.stiffness": [80.0]}}, "process")

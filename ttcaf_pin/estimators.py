@@ -249,6 +249,8 @@ def available_estimators() -> list[str]:
 PAPER_GAIN_RATIO = 1000.0 / 86.9
 #: Default dimensionless adaptation rate of :class:`FuzzyEstimator` (see its ``adaptation``).
 DEFAULT_ADAPTATION = 0.25
+#: Default projection of the fuzzy consequents, in believed forces (see FuzzyEstimator).
+DEFAULT_BOUND_RATIO = 2.0
 
 
 @register_estimator
@@ -324,7 +326,18 @@ class FuzzyEstimator(ForceEstimator):
             VL = ``hints.f_max`` evenly; tangential ones start at 0).
         bounds: ``(phi_min, phi_max)`` (N) to project the normal consequents
             onto after each update; tangential ones are projected onto
-            ``+-max(|phi_min|, |phi_max|)``. ``None``: no projection.
+            ``+-max(|phi_min|, |phi_max|)``. ``None`` (default): derived from
+            ``bound_ratio`` (below).
+        bound_ratio: When ``bounds`` is not given, the consequents are projected onto
+            ``+-bound_ratio * F`` with ``F`` the believed force at the layout's deepest
+            penetration and the task's fastest rate, ``hints.f_max + hints.stiffness
+            (delta_max - hints.delta_max)`` (``hints.f_max delta_max / hints.delta_max`` when
+            the stiffness is unknown) ``+ hints.damping rate_range hints.delta_dot_max``
+            (N): a rule's consequent is the force at its centre,
+            so an honest one is never near the bound, while the start's tracking
+            transient (which the adaptation cannot tell from a force error) cannot wind
+            the consequents up to forces the task never asks. ``math.inf`` (TOML ``inf``)
+            or ``None``: no projection (the paper's law). Default 2.
         tangential: Also estimate the friction components.
         vt_max: Half range of the sliding-speed sets (m/s); default from hints.
         contact_gate: When true, ``f_hat = 0`` and no adaptation while
@@ -354,6 +367,7 @@ class FuzzyEstimator(ForceEstimator):
         width_v: float = 0.7,
         init: str = "zeros",
         bounds: tuple[float, float] | None = None,
+        bound_ratio: float | None = DEFAULT_BOUND_RATIO,
         tangential: bool = False,
         vt_max: float | None = None,
         contact_gate: bool = False,
@@ -385,6 +399,10 @@ class FuzzyEstimator(ForceEstimator):
                 )
             bounds = (lo, hi)
         self.bounds = bounds
+        if bound_ratio is not None and bound_ratio != math.inf:
+            bound_ratio = positive(own, "bound_ratio", bound_ratio)
+        self.bound_ratio = None if bound_ratio in (None, math.inf) else bound_ratio
+        self.projection: tuple[float, float] | None = bounds  # resolved at reset
         if not isinstance(tangential, bool):
             raise ConfigurationError(f"{own}: tangential must be true or false, got {tangential!r}")
         self.tangential = tangential
@@ -465,11 +483,30 @@ class FuzzyEstimator(ForceEstimator):
         self._factored = not self.tangential and sys_.full_2d_grid and self.phi.flags.c_contiguous
         if self._factored:  # phi[0] seen as the (n_delta x n_delta_dot) rule grid
             self._Phi = self.phi[0].reshape(len(sys_.inputs[0].centers), -1)
-        if self.bounds is not None:
-            lo, hi = self.bounds
+        self.projection = self.bounds
+        if self.projection is None:
+            self.projection = self._derive_bounds(hints, dmax, vmax)
+        if self.projection is not None:
+            resolved["bounds"] = list(self.projection)
+            lo, hi = self.projection
             big = max(abs(lo), abs(hi))
             self._lo = np.array([lo] + [-big] * (m - 1)).reshape(m, 1)
             self._hi = np.array([hi] + [big] * (m - 1)).reshape(m, 1)
+
+    def _derive_bounds(self, hints, dmax, vmax) -> tuple[float, float] | None:
+        """``+-bound_ratio * F`` (N, see the class doc), or ``None`` (no projection)."""
+        if self.bound_ratio is None or hints is None or not hints.f_max > 0.0:
+            return None
+        if hints.stiffness > 0.0 and hints.delta_max > 0.0:
+            F = hints.f_max + hints.stiffness * max(dmax - hints.delta_max, 0.0)
+        elif hints.delta_max > 0.0:
+            F = hints.f_max * max(dmax / hints.delta_max, 1.0)
+        else:
+            F = hints.f_max
+        F += hints.damping * self.rate_range * hints.delta_dot_max
+        if not (math.isfinite(F) and F > 0.0):
+            return None
+        return (-self.bound_ratio * F, self.bound_ratio * F)
 
     def _derive_gain(self, hints) -> tuple[float, dict]:
         """The adaptation gain (N/m) and how it was obtained (see the class doc)."""
@@ -528,7 +565,7 @@ class FuzzyEstimator(ForceEstimator):
             np.multiply(self._Bt[0], fn, out=self.f_hat)
             s = self._step * float(self._Bt[0] @ (terms.J @ r))
             Phi += np.multiply.outer(a * s, b)
-            if self.bounds is not None:
+            if self.projection is not None:
                 np.clip(self.phi, self._lo, self._hi, out=self.phi)
             return self.f_hat
         x = self._x
@@ -557,7 +594,7 @@ class FuzzyEstimator(ForceEstimator):
             self._s *= self._step
             zeta *= self._s[:, None]
             self.phi += zeta
-        if self.bounds is not None:
+        if self.projection is not None:
             np.clip(self.phi, self._lo, self._hi, out=self.phi)
         return self.f_hat
 
@@ -581,6 +618,7 @@ class FuzzyEstimator(ForceEstimator):
             "width_v": self.width_v,
             "init": self.init,
             "bounds": None if self.bounds is None else list(self.bounds),
+            "bound_ratio": math.inf if self.bound_ratio is None else self.bound_ratio,
             "tangential": self.tangential,
             "vt_max": self.vt_max,
             "contact_gate": self.contact_gate,

@@ -287,7 +287,7 @@ class NativeLoop:
                 fz_B=np.asarray(est.B, dtype=float),
                 fz_step=est.dt * float(est.tuned()["gain"]),
                 fz_gate=bool(est.contact_gate),
-                fz_bounded=est.bounds is not None,
+                fz_bounded=est.projection is not None,
             )
             if est.tangential:
                 vt_in = est.tangential_system.inputs[1]
@@ -295,8 +295,8 @@ class NativeLoop:
                     fz_c2=[float(c) for c in vt_in.centers],
                     fz_w2=[1.0 / float(s) for s in vt_in.sigmas],
                 )
-            if est.bounds is not None:
-                lo, hi = est.bounds
+            if est.projection is not None:
+                lo, hi = est.projection
                 big = max(abs(lo), abs(hi))
                 m = est.phi.shape[0]
                 cfg.update(

@@ -14,6 +14,7 @@ from typing import Any
 from ..exceptions import ConfigurationError
 from ..outputs import write_atomic
 from .executors import make_executor, terminate_pool
+from .mainguard import GUARD_ADVICE, in_worker_bootstrap, unguarded_script
 from .report import SweepTable, build_table, write_outputs
 from .spec import SweepSpec, Variant, load_sweep
 
@@ -41,6 +42,26 @@ def run_variant(scenario: dict, plugins: bytes | None = None) -> dict:
     rec["cpu_s"] = time.process_time() - c0
     rec["worker"] = f"{socket.gethostname()}:{os.getpid()}"
     return rec
+
+
+def _refuse_unguarded_start(executor, scheduler) -> None:
+    """A sweep on new worker processes, started from a script's top level without the
+    ``__main__`` guard (or from a worker re-running that script): refused, with the fix."""
+    spawns = executor in (None, "process") or (executor == "dask" and scheduler in (None, "local"))
+    if not spawns:
+        return
+    if in_worker_bootstrap():
+        raise ConfigurationError(
+            "sweep: started again by a worker process while it imported the main script; "
+            + GUARD_ADVICE
+        )
+    script = unguarded_script()
+    if script is not None:
+        raise ConfigurationError(
+            f"sweep: started at the top level of {script} without "
+            '`if __name__ == "__main__":`; every worker process would run the script again '
+            "and die (BrokenProcessPool); " + GUARD_ADVICE
+        )
 
 
 def _load_done(path: Path, v: Variant) -> dict | None:
@@ -96,8 +117,12 @@ def run_sweep(
 
     Raises:
         ScenarioError: The sweep file or a variant is invalid (before anything runs).
-        ConfigurationError: Bad executor / workers, dask missing or unreachable.
+        ConfigurationError: Bad executor / workers, dask missing or unreachable; a
+            process-pool (or Dask LocalCluster) sweep started from a script's top level
+            without ``if __name__ == "__main__":`` (refused before any worker starts:
+            each worker would import the script again).
     """
+    _refuse_unguarded_start(executor, scheduler)
     t0 = time.perf_counter()
     spec = load_sweep(spec_or_path)
     variants = spec.variants()  # validates everything first
