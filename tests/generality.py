@@ -8,7 +8,11 @@ joint) to ``p0``:
 
 * ``wall``: outward normal ``-u`` (facing the robot), path vertical;
 * ``table``: normal ``+z``, path horizontal, across ``u``;
-* ``tilted``: normal ``(-u + z) / sqrt(2)`` (45 degrees), path up the slope.
+* ``tilted``: normal ``(-u + z) / sqrt(2)`` (45 degrees), path up the slope;
+* ``oblique`` (arms of 6 or more joints): normal tilted 35 degrees from vertical
+  towards an azimuth 40 degrees off ``-u`` (the tool turns about two axes, which
+  none of the other three planes asks), path up the slope. Issue 26: a held-out
+  xarm7 plane tilted another way than the grid's failed where the grid passed.
 
 Every run holds the default tool orientation (``orientation = "normal"``: the
 arm's tool axis along the normal), so the plane must be in reach *with that
@@ -43,7 +47,10 @@ import math
 import numpy as np
 
 ARMS = ("planar-2link", "ur3", "ur5", "ur10", "panda", "kinova", "xarm7", "z1", "so100")
-PLANES = ("wall", "table", "tilted")
+PLANES = ("wall", "table", "tilted", "oblique")
+#: The planes every arm gets; ``oblique`` needs a full orientation (6 or more joints).
+PLANES_ANY_ARM = ("wall", "table", "tilted")
+OBLIQUE_TILT, OBLIQUE_AZIMUTH = math.radians(35.0), math.radians(40.0)
 CONTACTS = ("spring", "kelvin-voigt", "hunt-crossley")
 ESTIMATORS = ("fuzzy", "momentum")
 DURATION = 10.0
@@ -111,7 +118,17 @@ def plane_of(kind: str, u) -> tuple[np.ndarray, list[np.ndarray]]:
         n = _unit(-u + z)
         up = _unit(np.cross(across, n))
         return n, [up, across]
+    if kind == "oblique":
+        side = math.cos(OBLIQUE_AZIMUTH) * (-u) + math.sin(OBLIQUE_AZIMUTH) * across
+        n = _unit(math.cos(OBLIQUE_TILT) * z + math.sin(OBLIQUE_TILT) * side)
+        up = _unit(np.cross(np.cross(n, z), n)) if abs(n[2]) < 1.0 else across
+        return n, [up, _unit(np.cross(n, up))]
     raise ValueError(kind)
+
+
+def planes_for(robot) -> tuple[str, ...]:
+    """The planes of the grid this arm gets (:data:`PLANES`; ``oblique`` for 6+ joints)."""
+    return PLANES if robot.nv >= 6 else PLANES_ANY_ARM
 
 
 def _path_margin(robot, seed, normal, start, end) -> tuple[float, np.ndarray | None]:
@@ -261,10 +278,14 @@ def case(arm: str, plane: str, contact: str, estimator: str, robot=None) -> dict
     }
 
 
+#: Arms with fewer than 6 joints (no ``oblique`` plane for them).
+FEW_JOINTS = ("planar-2link", "so100")
+
+
 def grid(arms=ARMS):
     """Every (arm, plane, contact, estimator) cell, in a fixed order."""
     for arm in arms:
-        for plane in PLANES:
+        for plane in PLANES_ANY_ARM if arm in FEW_JOINTS else PLANES:
             for contact in CONTACTS:
                 for est in ESTIMATORS:
                     yield arm, plane, contact, est

@@ -32,6 +32,10 @@ DATA = Path(__file__).resolve().parent / "data"
 FULL = os.environ.get("TTCAF_GRID") == "1"
 PEAK_WORST = 5.0  # %
 PEAK_MEDIAN = 2.0  # %
+# The estimate itself (issue 26: the force tracked while the fuzzy estimate did not):
+# RMS of f_hat - f over the window, as a share of the largest desired force. The paper's
+# task with the paper's gains: 0.028 N of 0.5 N (5.6 %); at defaults 0.011 N (2.3 %).
+EST_WORST = 0.05
 
 ISSUE_CASES = [
     ("xarm7_tilted_kv.toml", "fuzzy"),
@@ -74,6 +78,9 @@ def test_issue_cases_track_at_defaults(tmp_path, name, estimator):
     assert m["window"] == [5.0, 10.0]
     assert m["force_error_peak_pct"] <= PEAK_WORST, m["warnings"]
     assert not any("does not track" in w for w in m["warnings"])
+    f = read_toml(path)["task"]["force"]
+    f_max = f["offset"] + f.get("amplitude", 0.0)
+    assert m["force_estimate_rms_error"] <= EST_WORST * f_max
 
 
 def _cells():
@@ -96,10 +103,35 @@ def test_generated_case_tracks_at_defaults(arm, plane, contact, estimator):
         robot = load_robot(arm)
     except Exception as exc:  # listed by `ttcaf-pin robots` but not loadable (yet)
         pytest.skip(f"{arm} does not load: {str(exc).splitlines()[0][:160]}")
-    m = G.run_case(G.case(arm, plane, contact, estimator, robot=robot))
+    d = G.case(arm, plane, contact, estimator, robot=robot)
+    m = G.run_case(d)
     assert m["diverged"] is None, f"diverged at {m['diverged']} s"
     _RESULTS[(arm, plane, contact, estimator)] = m["force_error_peak_pct"]
     assert m["force_error_peak_pct"] <= PEAK_WORST
+    f_max = d["task"]["force"]["offset"] + d["task"]["force"]["amplitude"]
+    assert m["force_estimate_rms_error"] <= EST_WORST * f_max
+
+
+OBLIQUE_ARMS = [a for a in G.ARMS if a not in G.FEW_JOINTS]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("arm", [] if FULL else OBLIQUE_ARMS)
+def test_oblique_plane_at_defaults(arm):
+    """Issue 26: a plane tilted another way than the grid's three (here 35 degrees towards
+    an azimuth 40 degrees off the base direction: the tool turns about two axes), Kelvin-
+    Voigt, fuzzy estimator, default orientation "normal": tracks, estimates, and does not
+    ride the effort limits (the full grid runs it with every contact law and estimator)."""
+    from ttcaf_pin.robot import load_robot
+
+    d = G.case(arm, "oblique", "kelvin-voigt", "fuzzy", robot=load_robot(arm))
+    m = G.run_case(d)
+    assert m["diverged"] is None, f"diverged at {m['diverged']} s"
+    assert m["force_error_peak_pct"] <= PEAK_WORST, m["warnings"]
+    f_max = d["task"]["force"]["offset"] + d["task"]["force"]["amplitude"]
+    assert m["force_estimate_rms_error"] <= EST_WORST * f_max
+    samples = m["duration"] * m["control_rate"]
+    assert m["saturated_samples"] <= 0.005 * samples, m["warnings"]
 
 
 @pytest.mark.slow

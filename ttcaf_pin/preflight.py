@@ -35,6 +35,7 @@ import numpy as np
 from .exceptions import ConfigurationError, ResourceLimit
 
 __all__ = [
+    "start_rotation_warning",
     "add_warning",
     "print_warnings",
     "check_output_dir",
@@ -336,6 +337,28 @@ def scenario_warnings(
                 "soften the contact"
             )
     return out
+
+
+def start_rotation_warning(robot, q0, q_ref0, limit_deg: float = 2.0) -> str | None:
+    """A warning when ``robot.q0`` holds the contact frame more than ``limit_deg`` off the
+    rotation of the reference's first sample (``task.orientation = "normal"`` turns the
+    tool onto the surface normal; with ``q0`` and no ``seed`` the run starts at ``q0``):
+    the inner law then closes that rotation in a few of its time constants, which asks
+    far more torque than the task (the xarm7 on a 45 degree plane: 175 samples at the
+    effort limit, or a divergence). ``None`` when the start is on the reference."""
+    R0 = robot.frame_pose(q0).rotation
+    R1 = robot.frame_pose(q_ref0).rotation
+    c = 0.5 * (float(np.trace(R0.T @ R1)) - 1.0)
+    angle = math.degrees(math.acos(min(1.0, max(-1.0, c))))
+    if angle <= limit_deg:
+        return None
+    return (
+        f"robot.q0 holds the contact frame {angle:.3g} degrees off the rotation the reference "
+        'starts with (task.orientation = "normal": the tool along the surface normal); the '
+        "first samples close that rotation at the inner law's rate and may saturate the "
+        "joints: give robot.seed instead of robot.q0 (the run then starts on the reference), "
+        'or set task.orientation = "keep" (the rotation at q0)'
+    )
 
 
 # ------------------------------------------------------------------ progress

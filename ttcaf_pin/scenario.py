@@ -1274,7 +1274,7 @@ class Scenario:
                     f"simulating {n:,} control steps x {sp.substeps} plant substeps: about "
                     f"{t_sim / 60:.2g} min (rough)"
                 )
-        return preflight.scenario_warnings(
+        out = preflight.scenario_warnings(
             b["robot"],
             b["plane"],
             b["task"],
@@ -1284,6 +1284,12 @@ class Scenario:
             m_eff=sp.m_eff,
             k_contact=sp.k_probe,
         )
+        r, traj = self.robot, b["trajectory"]
+        if "q0" in r and "seed" not in r and self.task.get("orientation", "normal") != "keep":
+            q_ref0 = traj.q[0] if hasattr(traj, "q") else traj.sample(0)[0]
+            w = preflight.start_rotation_warning(b["robot"], b["q0"], q_ref0)
+            out += [w] if w else []
+        return out
 
     def run(
         self, *, progress: bool = False, on_warning=None, on_note=None, check: bool = True

@@ -1,0 +1,116 @@
+"""Issue 26 (part B): defects a new user and held-out cases found, each with its fix."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from ttcaf_pin.scenario import Scenario
+
+# xarm7 on a 45 degree Kelvin-Voigt plane, not the grid's placement
+XARM7_45 = {
+    "duration": 1.0,
+    "robot": {"model": "xarm7"},
+    "surface": {"point": [0.3, 0.0, 0.15], "normal": [-1.0, 0.0, 1.0]},
+    "environment": {"model": "kelvin-voigt", "stiffness": 5000.0, "damping": 20.0},
+    "task": {
+        "start": [0.3, -0.08, 0.15],
+        "end": [0.3, 0.08, 0.15],
+        "period": 10.0,
+        "force": {"offset": 8.0, "amplitude": 3.0, "frequency": 0.5},
+    },
+}
+# the xarm7's start configuration with its tool kept vertical (orientation "keep")
+Q0_TOOL_DOWN = [-0.112, 0.0565, -0.1413, 0.3248, 0.0299, 0.269, -0.2819]
+
+
+def _scenario(d, **robot):
+    d = {**d, "robot": {**d["robot"], **robot}}
+    return Scenario.from_dict(d)
+
+
+def test_q0_off_the_normal_rotation_is_warned():
+    """robot.q0 with the tool vertical and the default orientation "normal": the reference
+    starts with the tool turned 45 degrees onto the normal, which the inner law closed in
+    a few milliseconds (175 samples at the effort limit with the momentum observer, a
+    divergence with the fuzzy estimator) without a word before the run."""
+    sc = _scenario(XARM7_45, q0=Q0_TOOL_DOWN)
+    warns = sc.preflight(sc.build())
+    hits = [w for w in warns if "robot.q0 holds the contact frame" in w]
+    assert len(hits) == 1, warns
+    angle = float(hits[0].split("frame ")[1].split(" degrees")[0])
+    assert 30.0 < angle < 60.0
+    assert "robot.seed" in hits[0] and 'task.orientation = "keep"' in hits[0]
+    seeded = _scenario(XARM7_45, seed=Q0_TOOL_DOWN)  # starts on the reference: no warning
+    assert not [w for w in seeded.preflight(seeded.build()) if "robot.q0" in w]
+    kept = Scenario.from_dict(
+        {**XARM7_45, "robot": {"model": "xarm7", "q0": Q0_TOOL_DOWN},
+         "task": {**XARM7_45["task"], "orientation": "keep"}}  # fmt: skip
+    )
+    assert not [w for w in kept.preflight(kept.build()) if "robot.q0" in w]
+    assert np.isfinite(angle)
+
+
+def _glitch_loop(hold, n=640, bad=600):
+    """The UR5 table of examples/robot_loop.py in an own loop, momentum observer, no
+    tau_measured, one NaN q at sample ``bad``: (error before, error after, torques, k)."""
+    from ttcaf_pin.contact import Plane, Spring
+    from ttcaf_pin.controllers import make_controller
+    from ttcaf_pin.reference import (
+        CosinePath,
+        ForceProfile,
+        TaskReference,
+        inverse_kinematics,
+        joint_reference,
+    )
+    from ttcaf_pin.robot import load_robot
+    from ttcaf_pin.simulation import Plant
+    from ttcaf_pin.watchdog import Watchdog
+
+    robot = load_robot("ur5")
+    plane = Plane([0.45, 0.1, 0.2], [0.0, 0.0, 1.0])
+    path = CosinePath([0.45, 0.1, 0.2], [0.45, -0.1, 0.2], period=2.0)
+    task = TaskReference(plane, path, ForceProfile(5.0, 2.0, 0.5), Spring(5000.0))
+    R0 = robot.frame_pose(robot.posture).rotation
+    q0 = inverse_kinematics(robot, path.position(0.0), R0, robot.posture)
+    traj = joint_reference(robot, task, n * 1e-3, 1000.0, q0)
+    ctrl = Watchdog(make_controller("ttcaf", robot, task, traj, estimator="momentum"), hold=hold)
+    plant = Plant(robot, plane, Spring(5000.0))
+    q, v = q0.copy(), np.zeros(robot.nv)
+    ctrl.reset(0.0, q, v)
+    err, taus = [], []
+    for k in range(n):
+        tau = ctrl.step(k * 1e-3, np.full(robot.nq, np.nan) if k == bad else q, v)
+        err.append(float(np.linalg.norm(ctrl.last.f_hat - plant.contact_force(q, v)[0])))
+        taus.append(tau)
+        q, v = plant.step(q, v, tau, 1e-3, "rk4")
+    err = np.array(err)
+    return err[bad - 50 : bad].max(), err[bad + 1 :], np.array(taus), ctrl
+
+
+@pytest.mark.parametrize("hold", ["gravity", "last"])
+def test_watchdog_glitch_leaves_the_estimate_nearly_alone(hold):
+    """One NaN sample, momentum observer, no tau_measured: the arm got the held torque while
+    the observer, on the next sample, assumed the law's previous torque; its estimate
+    error jumped from 0.002 N to 3.4 N. The watchdog now passes the held torque as
+    tau_measured on the next valid sample: what remains is the one period the observer
+    did not integrate (0.83 N, halving every sample at K_O T = 0.5)."""
+    before, after, taus, ctrl = _glitch_loop(hold)
+    assert before < 0.01
+    assert after[0] < 1.2 and after[4] < 0.1 and after[20:].max() < 0.01
+    if hold == "last":
+        np.testing.assert_array_equal(taus[600], taus[599])
+        assert "held the last torque on 1 samples" in ctrl.warnings()[-1]
+    else:
+        assert "held the gravity torque on 1 samples" in ctrl.warnings()[-1]
+
+
+def test_watchdog_hold_is_checked():
+    from ttcaf_pin import paper_scenario
+    from ttcaf_pin.exceptions import ConfigurationError
+    from ttcaf_pin.watchdog import Watchdog
+
+    c = paper_scenario(duration=0.01).build()["controller"]
+    with pytest.raises(ConfigurationError, match="hold must be one of"):
+        Watchdog(c, hold="zero")
+    assert Watchdog(c, hold="last").params()["watchdog"]["hold"] == "last"
