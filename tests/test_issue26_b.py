@@ -114,3 +114,64 @@ def test_watchdog_hold_is_checked():
     with pytest.raises(ConfigurationError, match="hold must be one of"):
         Watchdog(c, hold="zero")
     assert Watchdog(c, hold="last").params()["watchdog"]["hold"] == "last"
+
+
+def test_python_users_see_the_run_warnings():
+    """The README's first Python example (the paper preset, 4 s) printed 22.6 % with no
+    hint: its "does not track" warning stayed in metrics.json. Without an on_warning
+    callback, Scenario.run issues every warning as a RunWarning; summary() lists them."""
+    import ttcaf_pin as tp
+
+    with pytest.warns(tp.RunWarning, match="does not track"):
+        result = tp.paper_scenario(duration=4.0).run()
+    assert result.metrics["force_error_peak_pct"] > 5.0
+    assert "\n  warning: the run does not track" in result.summary()
+    seen = []
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", tp.RunWarning)  # a callback takes them instead
+        tp.paper_scenario(duration=4.0).run(on_warning=seen.append)
+    assert any("does not track" in w for w in seen) or seen == []
+
+
+def test_unknown_names_suggest_and_dedupe():
+    from ttcaf_pin.exceptions import UnknownName
+    from ttcaf_pin.robot import RobotNotFound, load_robot
+
+    with pytest.raises(RobotNotFound, match=r"did you mean 'panda'"):
+        load_robot("pandaa")
+    e = UnknownName("frame", "gripper", ["a", "gripperStator", "gripperStator", "b"])
+    assert str(e).count("gripperStator") == 2  # once suggested, once listed
+    assert e.valid == ["a", "gripperStator", "b"]
+    assert "did you mean" not in str(UnknownName("robot", "zzzz", ["panda", "ur5"]))
+
+
+def test_sensor_controller_without_a_sensor_is_warned():
+    from ttcaf_pin import paper_scenario
+
+    for ctype, est, warned in (("sensor", "fuzzy", True), ("ttca", "momentum", True),
+                               ("sensor", "sensor", False), ("ttcaf", "fuzzy", False)):  # fmt: skip
+        sc = paper_scenario(controller=ctype, duration=0.05, **{"estimator.type": est})
+        hits = [w for w in sc.preflight(sc.build()) if "is built on a force sensor" in w]
+        assert bool(hits) == warned, (ctype, est, hits)
+        if warned:
+            assert f"estimator.type = {est!r}" in hits[0]
+
+
+def test_frames_prints_the_contact_pose_and_a_reach(capsys):
+    """`ttcaf-pin frames ARM` says where the contact frame is at the default posture and a
+    rough reach (the paper's arm: l1 + l2 = 2 m), so a surface can be placed at once; an
+    arm without a known tool frame says its default is the model's last frame."""
+    from ttcaf_pin.cli import main
+    from ttcaf_pin.robot import load_robot
+
+    assert main(["frames", "planar-2link"]) == 0
+    out = capsys.readouterr().out
+    p = load_robot("planar-2link").frame_position(load_robot("planar-2link").posture)
+    assert f"position [{p[0]:.3f}, {p[1]:.3f}, {p[2]:.3f}] m" in out
+    assert "rough reach 2.000 m" in out
+    assert main(["frames", "so101"]) == 0
+    assert "the model's last frame" in capsys.readouterr().out
+    assert main(["robots"]) == 0
+    assert "default contact frame: the model's last frame" in capsys.readouterr().out

@@ -48,6 +48,7 @@ from .exceptions import (
     NotReady,
     ReferenceEnded,
     RobotNotFound,
+    RunWarning,
     ScenarioError,
     SimulationDiverged,
     TTCAFError,
@@ -146,5 +147,6 @@ __all__ = [
     "InvalidSample",
     "ReferenceEnded",
     "NotReady",
+    "RunWarning",
     "__version__",
 ]

@@ -89,7 +89,9 @@ def cmd_robots(args) -> int:
     for name, frame in ERD_ROBOTS.items():
         print(f"  {name:16s} contact frame {frame!r}")
     others = [n for n in erd_names() if n not in ERD_ROBOTS]
-    print("other example-robot-data models (give --frame / robot.frame):")
+    print("other example-robot-data models (default contact frame: the model's last frame, "
+          "which may not be a tool; choose one with --frame / robot.frame, "
+          "`ttcaf-pin frames NAME` lists them):")  # fmt: skip
     print("  " + ", ".join(others))
     return 0
 
@@ -102,7 +104,13 @@ def cmd_frames(args) -> int:
         print(f"warning: mesh files not found: {', '.join(robot.missing_meshes)} "
               "(give --package-dir)", file=sys.stderr)  # fmt: skip
     m = robot.model
-    print(f"{robot.name}: nq={m.nq} nv={m.nv}, default contact frame {robot.frame!r}")
+    from .robot import BUNDLED_ROBOTS, ERD_ROBOTS
+
+    known = args.robot in BUNDLED_ROBOTS or args.robot in ERD_ROBOTS
+    how = "" if known else " (the model's last frame: no known tool frame; choose with --frame)"
+    print(f"{robot.name}: nq={m.nq} nv={m.nv}, default contact frame {robot.frame!r}{how}")
+    for line in _frame_placement(robot):
+        print(line)
     if robot.urdf_path is not None and Path(robot.urdf_path).is_file():
         info = inspect_urdf(robot.urdf_path)
         print("joints:")
@@ -116,6 +124,34 @@ def cmd_frames(args) -> int:
     for f in list(m.frames)[1:]:
         print(f"  {f.name:40s} {str(f.type).split('.')[-1]:10s} (joint {m.names[f.parentJoint]})")
     return 0
+
+
+def _frame_placement(robot) -> list[str]:
+    """Where the contact frame is at the robot's default posture, and a rough reach: enough
+    to place a surface without trial and error."""
+    import numpy as np
+    import pinocchio as pin
+
+    m, d = robot.model, robot.model.createData()
+    q = robot.posture
+    pin.framesForwardKinematics(m, d, q)
+    pose = d.oMf[robot.frame_id]
+    axis = pose.rotation @ np.asarray(robot.tool_axis, dtype=float)
+    chain = [j for j in m.supports[m.frames[robot.frame_id].parentJoint] if j > 0 and m.nvs[j] > 0]
+    base = d.oMi[chain[0]].translation if chain else np.zeros(3)
+    # rough reach: the joint origins' distances along the chain, first moving joint to the frame
+    pts = [d.oMi[j].translation for j in chain] + [pose.translation]
+    reach = float(sum(np.linalg.norm(b - a) for a, b in zip(pts[:-1], pts[1:])))
+
+    def fmt(x):
+        return "[" + ", ".join(f"{float(v):.3f}" for v in x) + "]"
+
+    return [
+        f"contact frame {robot.frame!r} at the default posture: position {fmt(pose.translation)} m, "
+        f"approach axis {fmt(axis)} (world)",
+        f"first moving joint at {fmt(base)} m; rough reach {reach:.3f} m (sum of the joint "
+        "offsets along the chain: surfaces farther from that joint are out of reach)",
+    ]
 
 
 def _save_result(result, out: Path, args) -> dict:
@@ -398,7 +434,13 @@ def _dispatch(argv) -> int:
 
 
 def main(argv=None) -> int:
-    return guarded(_dispatch, argv)
+    import warnings
+
+    from .exceptions import RunWarning
+
+    with warnings.catch_warnings():  # the commands print a run's warnings themselves
+        warnings.simplefilter("ignore", RunWarning)
+        return guarded(_dispatch, argv)
 
 
 if __name__ == "__main__":  # pragma: no cover

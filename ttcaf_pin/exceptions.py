@@ -26,6 +26,7 @@ __all__ = [
     "InvalidSample",
     "ReferenceEnded",
     "NotReady",
+    "RunWarning",
 ]
 
 
@@ -35,6 +36,22 @@ def _choices(valid: Iterable[str], limit: int = 40) -> str:
     if len(valid) > limit:
         shown += f", ... ({len(valid) - limit} more)"
     return shown
+
+
+def _did_you_mean(name, valid: list[str]) -> str:
+    """``"; did you mean 'x'?"`` for the closest valid names (difflib), or ``""``."""
+    import difflib
+
+    if not isinstance(name, str) or not valid:
+        return ""
+    by_lower = {}
+    for v in valid:
+        by_lower.setdefault(str(v).lower(), str(v))
+    close = difflib.get_close_matches(name.lower(), list(by_lower), n=3, cutoff=0.6)
+    if not close:
+        return ""
+    shown = " or ".join(repr(by_lower[c]) for c in close)
+    return f"; did you mean {shown}?"
 
 
 def _rebuild(cls: type, args: tuple, state: dict) -> BaseException:
@@ -68,8 +85,9 @@ class UnknownName(TTCAFError, KeyError):
     def __init__(self, kind: str, name: str, valid: Iterable[str]):
         self.kind = kind
         self.name = name
-        self.valid = list(valid)
-        super().__init__(f"unknown {kind} {name!r}; valid: {_choices(self.valid)}")
+        self.valid = list(dict.fromkeys(valid))  # each name once, in order
+        super().__init__(f"unknown {kind} {name!r}{_did_you_mean(name, self.valid)}; "
+                         f"valid: {_choices(self.valid)}")  # fmt: skip
 
     def __str__(self) -> str:  # KeyError would quote the message
         return str(self.args[0])
@@ -82,7 +100,8 @@ class RobotNotFound(UnknownName):
         super().__init__("robot", name, valid)
         self.args = (
             f"unknown robot {name!r} (not a bundled robot, not an example-robot-data "
-            f"robot, not an existing .urdf file); valid names: {_choices(self.valid)}",
+            f"robot, not an existing .urdf file){_did_you_mean(name, self.valid)}; "
+            f"valid names: {_choices(self.valid)}",
         )
 
 
@@ -92,7 +111,10 @@ class FrameNotFound(UnknownName):
     def __init__(self, name: str, valid: Iterable[str], robot: str = ""):
         super().__init__("frame", name, valid)
         where = f" of robot {robot!r}" if robot else ""
-        self.args = (f"unknown frame {name!r}{where}; valid frames: {_choices(self.valid, 80)}",)
+        self.args = (
+            f"unknown frame {name!r}{where}{_did_you_mean(name, self.valid)}; "
+            f"valid frames: {_choices(self.valid, 80)}",
+        )
 
 
 class URDFError(TTCAFError):
@@ -174,3 +196,9 @@ class ReferenceEnded(InvalidSample):
 
 class NotReady(TTCAFError, RuntimeError):
     """An object was used before it was prepared (``Controller.step`` before ``reset``)."""
+
+
+class RunWarning(UserWarning):
+    """What a finished run warns about (``metrics["warnings"]``), issued by
+    :meth:`~ttcaf_pin.scenario.Scenario.run` through :mod:`warnings` when no
+    ``on_warning`` callback takes them (the command line prints them itself)."""

@@ -38,11 +38,12 @@ from . import preflight
 from .approach import ApproachReference
 from .calibration import CalibrationConfig, calibrate
 from .contact import CONTACT_MODELS, Friction, Plane, make_contact_model
-from .controllers import CONTROLLERS, Controller, Gains, make_controller
+from .controllers import CONTROLLERS, Controller, Gains, default_estimator_of, make_controller
 from .estimators import ESTIMATORS, PAPER_GAIN_RATIO, make_estimator
 from .exceptions import (
     ConfigurationError,
     ResourceLimit,
+    RunWarning,
     ScenarioError,
     TTCAFError,
     UnknownName,
@@ -1284,6 +1285,15 @@ class Scenario:
             m_eff=sp.m_eff,
             k_contact=sp.k_probe,
         )
+        ctype = self.controller.get("type", "ttcaf")
+        etype = self.estimator.get("type")
+        if etype and etype != "sensor" and default_estimator_of(ctype) == "sensor":
+            out.append(
+                f"controller.type = {ctype!r} is built on a force sensor, but estimator.type "
+                f"= {etype!r} replaces the sensor: this run measures no force (it feeds "
+                f"{etype!r} estimates to the {ctype!r} law); remove [estimator] type for the "
+                "sensor, or use a sensorless controller (ttcaf, ttcaf-fb)"
+            )
         r, traj = self.robot, b["trajectory"]
         if "q0" in r and "seed" not in r and self.task.get("orientation", "normal") != "keep":
             q_ref0 = traj.q[0] if hasattr(traj, "q") else traj.sample(0)[0]
@@ -1303,6 +1313,9 @@ class Scenario:
 
         The warnings of :meth:`preflight` go to ``on_warning(message)`` before
         the simulation starts (when given) and into ``metrics["warnings"]``.
+        Without ``on_warning``, every warning of the finished run (those and the
+        run's own, e.g. "the run does not track") is also issued as a
+        :class:`~ttcaf_pin.exceptions.RunWarning` through :mod:`warnings`.
         ``on_note(message)`` receives time estimates of long runs.
         """
         b = self.build(progress=progress, on_note=on_note)
@@ -1353,6 +1366,11 @@ class Scenario:
         result.metrics["warnings"] = []
         for w in [*warns, *after]:
             preflight.add_warning(result.metrics, w)
+        if on_warning is None:  # a Python user sees them too, not only metrics.json
+            import warnings as _w
+
+            for w in result.metrics["warnings"]:
+                _w.warn(w, RunWarning, stacklevel=2)
         return result
 
     def run_calibration(self, built: dict | None = None):

@@ -561,7 +561,7 @@ class Result:
             f"position error peak {m['position_error_peak']:.3g} m "
             f"(window {m['window'][0]:g}-{m['window'][1]:g} s; "
             f"{m['wall_time_s']:.2f} s wall, {m['real_time_factor']:.1f}x real time)"
-        )
+        ) + "".join(f"\n  warning: {w}" for w in m.get("warnings", []))
 
     def __repr__(self) -> str:
         return f"<Result {self.name}: {self.controller}/{self.estimator}, {len(self.t)} samples>"

@@ -8,10 +8,11 @@ import os
 import socket
 import sys
 import time
+import warnings
 from pathlib import Path
 from typing import Any
 
-from ..exceptions import ConfigurationError
+from ..exceptions import ConfigurationError, RunWarning
 from ..outputs import write_atomic
 from .executors import make_executor, terminate_pool
 from .mainguard import GUARD_ADVICE, in_worker_bootstrap, unguarded_script
@@ -35,7 +36,9 @@ def run_variant(scenario: dict, plugins: bytes | None = None) -> dict:
     rec = {"status": "ok", "metrics": None, "error": None}
     try:
         install_plugins_in_worker(plugins)
-        rec["metrics"] = Scenario.from_dict(scenario).run().to_dict()
+        with warnings.catch_warnings():  # they are in the record's metrics
+            warnings.simplefilter("ignore", RunWarning)
+            rec["metrics"] = Scenario.from_dict(scenario).run().to_dict()
     except Exception as exc:  # noqa: BLE001 - any failure is a result of the sweep
         rec.update(status="error", error=f"{type(exc).__name__}: {exc}")
     rec["elapsed_s"] = time.perf_counter() - t0
