@@ -44,8 +44,11 @@ def test_q0_off_the_normal_rotation_is_warned():
     seeded = _scenario(XARM7_45, seed=Q0_TOOL_DOWN)  # starts on the reference: no warning
     assert not [w for w in seeded.preflight(seeded.build()) if "robot.q0" in w]
     kept = Scenario.from_dict(
-        {**XARM7_45, "robot": {"model": "xarm7", "q0": Q0_TOOL_DOWN},
-         "task": {**XARM7_45["task"], "orientation": "keep"}}  # fmt: skip
+        {
+            **XARM7_45,
+            "robot": {"model": "xarm7", "q0": Q0_TOOL_DOWN},
+            "task": {**XARM7_45["task"], "orientation": "keep"},
+        }  # fmt: skip
     )
     assert not [w for w in kept.preflight(kept.build()) if "robot.q0" in w]
     assert np.isfinite(angle)
@@ -175,3 +178,35 @@ def test_frames_prints_the_contact_pose_and_a_reach(capsys):
     assert "the model's last frame" in capsys.readouterr().out
     assert main(["robots"]) == 0
     assert "default contact frame: the model's last frame" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("where", ["file", "cwd"])
+def test_plugin_next_to_the_scenario_imports_without_pythonpath(tmp_path, where):
+    """`environment.model = "plug26:Soft"` with plug26.py next to the scenario file (or in
+    the working directory) needed PYTHONPATH=. ; the file's folder and the working
+    directory are now on the import path when an import path is resolved."""
+    import os
+    import shutil
+    import subprocess
+    import sys
+
+    from ttcaf_pin.scenario import PAPER_TOML
+
+    proj = tmp_path / "proj"
+    proj.mkdir()
+    (proj / "plug26.py").write_text(
+        "from ttcaf_pin.contact import Spring\n\n\nclass Soft(Spring):\n    name = 'soft26'\n"
+    )
+    text = PAPER_TOML.replace('model = "spring"', 'model = "plug26:Soft"')
+    text = text.replace("duration = 20.0", "duration = 0.05")
+    (proj / "s.toml").write_text(text)
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(p for p in sys.path if p)}
+    # the console script: unlike `python -m`, it does not put the working directory first
+    exe = shutil.which("ttcaf-pin") or pytest.skip("the ttcaf-pin script is not installed")
+    cwd = tmp_path if where == "file" else proj
+    p = subprocess.run(
+        [exe, "run", str(proj / "s.toml"), "--out",
+         str(tmp_path / "out"), "--no-animation"],
+        capture_output=True, text=True, env=env, cwd=cwd, timeout=300,
+    )  # fmt: skip
+    assert p.returncode == 0, p.stderr

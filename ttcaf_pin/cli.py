@@ -147,8 +147,8 @@ def _frame_placement(robot) -> list[str]:
         return "[" + ", ".join(f"{float(v):.3f}" for v in x) + "]"
 
     return [
-        f"contact frame {robot.frame!r} at the default posture: position {fmt(pose.translation)} m, "
-        f"approach axis {fmt(axis)} (world)",
+        f"contact frame {robot.frame!r} at the default posture: position "
+        f"{fmt(pose.translation)} m, approach axis {fmt(axis)} (world)",
         f"first moving joint at {fmt(base)} m; rough reach {reach:.3f} m (sum of the joint "
         "offsets along the chain: surfaces farther from that joint are out of reach)",
     ]

@@ -27,6 +27,7 @@ from __future__ import annotations
 import hashlib
 import importlib
 import inspect
+import os
 import pickle
 from collections.abc import Iterable, Iterator, MutableMapping
 from typing import Any, Generic, TypeVar
@@ -37,6 +38,7 @@ __all__ = [
     "Registry",
     "init_params",
     "import_class",
+    "extend_import_path",
     "user_classes",
     "plugin_payload",
     "install_plugins",
@@ -73,6 +75,18 @@ def _required_params(cls: type) -> list[str]:
         for p in list(sig.parameters.values())[1:]
         if p.default is p.empty and p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)
     ]
+
+
+def extend_import_path(dirs) -> None:
+    """Append each of ``dirs`` to ``sys.path`` that is not on it yet (for good: the classes
+    imported from there are imported again by name in sweep workers, which inherit the
+    parent's path)."""
+    import sys
+
+    for d in dirs:
+        d = os.path.abspath(str(d))
+        if d not in (os.path.abspath(p or os.curdir) for p in sys.path):
+            sys.path.append(d)
 
 
 def import_class(path: str, kind: str = "class") -> type:

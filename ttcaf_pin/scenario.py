@@ -841,7 +841,16 @@ class Scenario:
             raise self._err(str(exc), "calibration") from None
 
     def _resolve(self, registry: Registry, name: str, key: str) -> type:
-        """The class of a registered name or import path, or a ScenarioError naming ``key``."""
+        """The class of a registered name or import path, or a ScenarioError naming ``key``.
+
+        For an import path (``"module:Class"``) the scenario file's folder and the
+        working directory are put on ``sys.path`` (appended, when missing) first: a
+        plug-in next to the file imports without ``PYTHONPATH``."""
+        if isinstance(name, str) and ":" in name:
+            from .registry import extend_import_path
+
+            here = [os.path.dirname(os.path.abspath(self.file))] if self.file else []
+            extend_import_path([*here, os.getcwd()])
         try:
             return registry[name]
         except TTCAFError as exc:
