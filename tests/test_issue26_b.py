@@ -210,3 +210,25 @@ def test_plugin_next_to_the_scenario_imports_without_pythonpath(tmp_path, where)
         capture_output=True, text=True, env=env, cwd=cwd, timeout=300,
     )  # fmt: skip
     assert p.returncode == 0, p.stderr
+
+
+@pytest.mark.slow
+def test_identification_warning_judges_the_force_the_law_uses():
+    """examples/identification/paper_noise.toml (encoder noise, momentum observer, online
+    identification): the force tracks (0.35 % peak) on the identified law's force, 0.001 N
+    RMS off the plant's, while the momentum observer's own estimate is 1.4 N off; the run
+    warned "the force estimate is far from the plant's force" about the latter."""
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    sc = Scenario.from_toml(root / "examples/identification/paper_noise.toml")
+    sc = sc.replace(duration=12.0, window=[6.0, 12.0])
+    r = sc.run()
+    m = r.metrics
+    assert m["identification"]["feedforward"] == "model"
+    assert m["force_estimate_rms_error"] > 0.5  # the observer's estimate, noisy
+    sel = (r.t >= 6.0) & np.isfinite(r.id_force)
+    assert sel.sum() > 0.9 * np.count_nonzero(r.t >= 6.0)
+    assert np.sqrt(np.mean((r.id_force[sel] - r.f_n[sel]) ** 2)) < 0.01
+    assert m["force_error_peak_pct"] < 5.0
+    assert not any("far from the plant's force" in w for w in m["warnings"]), m["warnings"]

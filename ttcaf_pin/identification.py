@@ -457,13 +457,17 @@ class ContactIdentifier(ABC):
     LOG_FIELDS = ("stiffness", "surface_offset", "exponent", "damping", "residual", "trusted")
 
     def recorder(self, n: int, every: int = 10):
-        """``(arrays, record)``: ``record(k)`` stores :meth:`estimates` into row ``k``.
+        """``(arrays, record)``: ``record(k)`` stores :meth:`estimates` into row ``k``,
+        and ``id_force`` (N, NaN until trusted): the identified law's normal force at
+        the measured penetration and rate, every sample.
 
         The estimates are evaluated every ``every`` samples and at the last one
         (held in between): logging stays off the control's cost.
         """
         arrays = {f"id_{k}": np.full(n, np.nan) for k in self.LOG_FIELDS}
         arrays["id_trusted"] = np.zeros(n, dtype=bool)
+        arrays["id_force"] = np.full(n, np.nan)  # every sample: the estimate the law uses
+        force = arrays["id_force"]
         last = {}
 
         def record(k: int) -> None:
@@ -472,6 +476,8 @@ class ContactIdentifier(ABC):
                 last.update(self.estimates())
             for key, val in last.items():
                 arrays[f"id_{key}"][k] = val
+            if self.trusted:
+                force[k] = max(self.force(self.d_meas, self.v_meas), 0.0)
 
         return arrays, record
 

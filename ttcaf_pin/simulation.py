@@ -408,7 +408,7 @@ def identification_metrics(controller, id_log: dict) -> dict:
     """What the identifier found: final estimates, when it was first trusted (s),
     the basis in use and the controller's law."""
     ident = controller.identifier
-    out = {"model": ident.name, "source": ident.source}
+    out = {"model": ident.name, "source": ident.source, "feedforward": ident.feedforward}
     law = getattr(controller, "_law", None)
     if law is not None:
         out["law"] = law.mode
@@ -449,7 +449,7 @@ class Result:
 
     ID_KEYS = (
         "id_stiffness", "id_surface_offset", "id_exponent", "id_damping", "id_residual",
-        "id_trusted", "delta_c",
+        "id_trusted", "delta_c", "id_force",
     )  # fmt: skip
 
     def __init__(self, name, robot, plane, controller, estimator, log, config, window, extra):
@@ -950,6 +950,20 @@ WARN_PEAK_PCT = 5.0
 WARN_ESTIMATE_PCT = 10.0
 
 
+def _identified_force_used(result: Result, sel: np.ndarray) -> float | None:
+    """RMS (N) of the identified law's force minus the plant's, over the window, when the
+    controller feeds that law forward (``identification.feedforward = "model"``, trusted
+    over most of the window); ``None`` otherwise (the estimate it uses is ``f_hat``)."""
+    ident = result.metrics.get("identification") or {}
+    idf = getattr(result, "id_force", None)
+    if idf is None or ident.get("feedforward") != "model" or ident.get("law") == "loop":
+        return None
+    ok = sel & np.isfinite(idf)
+    if not ok.any() or ok.sum() < 0.5 * sel.sum():
+        return None
+    return float(np.sqrt(np.mean((idf[ok] - result.f_n[ok]) ** 2)))
+
+
 def tracking_warnings(result: Result) -> list[str]:
     """Warnings of a finished run that does not do what was asked (exit code stays 0).
 
@@ -969,14 +983,17 @@ def tracking_warnings(result: Result) -> list[str]:
         )
     sel = (result.t >= t0 - 1e-12) & (result.t <= t1 + 1e-12)
     fd_max = float(np.max(np.abs(result.f_d_n[sel]))) if sel.any() else 0.0
-    est = m["force_estimate_rms_error"]
+    est, what, judged = m["force_estimate_rms_error"], "the force estimate", result.estimator
+    used = _identified_force_used(result, sel)
+    if used is not None:  # the controller feeds forward the identified law, not f_hat
+        est, what, judged = used, "the identified contact law's force (what the law uses)", ""
     if (
-        result.estimator not in ("none", "sensor")
+        judged not in ("none", "sensor")
         and fd_max > 0
         and (not math.isfinite(est) or est > WARN_ESTIMATE_PCT / 100.0 * fd_max)
     ):
         out.append(
-            f"the force estimate is far from the plant's force: RMS error {est:.3g} N "
+            f"{what} is far from the plant's force: RMS error {est:.3g} N "
             f"({100.0 * est / fd_max:.3g} % of the largest desired force {fd_max:.3g} N)"
         )
     n_sat = m["saturated_samples"]
