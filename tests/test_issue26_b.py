@@ -232,3 +232,33 @@ def test_identification_warning_judges_the_force_the_law_uses():
     assert np.sqrt(np.mean((r.id_force[sel] - r.f_n[sel]) ** 2)) < 0.01
     assert m["force_error_peak_pct"] < 5.0
     assert not any("far from the plant's force" in w for w in m["warnings"]), m["warnings"]
+
+
+def test_docs_match_the_code():
+    """own-arm.md gave the former defaults (K = 50 M(q0), Lambda = 10 I) while `check`
+    prints Lambda = 100; the README quoted three figures for one row; "How it works" named
+    15 of the modules; the repository's scenario.md showed a bare marker."""
+    import re
+    from pathlib import Path
+
+    from ttcaf_pin.controllers import Gains
+    from ttcaf_pin.robot import load_robot
+
+    root = Path(__file__).resolve().parents[1]
+    own_arm = (root / "docs/tutorials/own-arm.md").read_text()
+    theory = (root / "docs/theory.md").read_text()
+    assert "50 M(q0)" not in own_arm and "`Lambda = 10 I`" not in own_arm + theory
+    robot = load_robot("ur5")
+    g = Gains.default_for(robot, robot.posture, dt=1e-3)
+    lam = float(np.mean(np.diag(np.asarray(g.Lambda))))
+    assert lam == pytest.approx(100.0) and "`lam = kappa` (100 /s" in own_arm
+    readme = (root / "README.md").read_text()
+    section = readme.split("## How it works")[1].split("Readings of the paper")[0]
+    modules = sorted(p.stem for p in (root / "ttcaf_pin").glob("*.py") if p.stem != "__init__")
+    missing = [m for m in modules if f"`{m}`" not in section]
+    assert not missing, missing
+    row = re.search(r"\| TTCAF \(fuzzy estimator, `rho r` on\) \| \*\*([0-9.]+)\*\*", readme)
+    cmp_row = re.search(r"\| ttcaf \| fuzzy estimate \| ([0-9.]+) \|", readme)
+    assert row and cmp_row and row.group(1) == cmp_row.group(1)
+    scen = (root / "docs/scenario.md").read_text()
+    assert "python tools/docs_hooks.py scenario" in scen
