@@ -186,7 +186,7 @@ def _print_summary(args, result, paper_key=None) -> None:
     paper = PAPER_FIGURES.get(paper_key or result.controller)
     if paper_key is None and result.name != "paper":
         paper = None  # the paper's figures belong to its preset, not to any scenario
-    _say(args, result.summary())
+    _say(args, result.summary(warnings=False))  # the warnings go to stderr
     _say(
         args,
         f"  peak force error {m['force_error_peak_pct']:.3g} %"

@@ -551,7 +551,9 @@ class Result:
             info["files"] = [str(out / n) for n in names]
         return info
 
-    def summary(self) -> str:
+    def summary(self, warnings: bool = True) -> str:
+        """One line of the run's figures, then one ``  warning: ...`` line per warning
+        (``warnings=False``: the figures only)."""
         m = self.metrics
         return (
             f"{self.name} [{self.controller}/{self.estimator}] on {self.robot.name}: "
@@ -561,7 +563,7 @@ class Result:
             f"position error peak {m['position_error_peak']:.3g} m "
             f"(window {m['window'][0]:g}-{m['window'][1]:g} s; "
             f"{m['wall_time_s']:.2f} s wall, {m['real_time_factor']:.1f}x real time)"
-        ) + "".join(f"\n  warning: {w}" for w in m.get("warnings", []))
+        ) + "".join(f"\n  warning: {w}" for w in (m.get("warnings", []) if warnings else []))
 
     def __repr__(self) -> str:
         return f"<Result {self.name}: {self.controller}/{self.estimator}, {len(self.t)} samples>"
