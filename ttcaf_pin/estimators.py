@@ -485,7 +485,7 @@ class FuzzyEstimator(ForceEstimator):
             self._Phi = self.phi[0].reshape(len(sys_.inputs[0].centers), -1)
         self.projection = self.bounds
         if self.projection is None:
-            self.projection = self._derive_bounds(hints, dmax, vmax)
+            self.projection = self._derive_bounds(hints, dmax)
         if self.projection is not None:
             resolved["bounds"] = list(self.projection)
             lo, hi = self.projection
@@ -493,7 +493,7 @@ class FuzzyEstimator(ForceEstimator):
             self._lo = np.array([lo] + [-big] * (m - 1)).reshape(m, 1)
             self._hi = np.array([hi] + [big] * (m - 1)).reshape(m, 1)
 
-    def _derive_bounds(self, hints, dmax, vmax) -> tuple[float, float] | None:
+    def _derive_bounds(self, hints, dmax) -> tuple[float, float] | None:
         """``+-bound_ratio * F`` (N, see the class doc), or ``None`` (no projection)."""
         if self.bound_ratio is None or hints is None or not hints.f_max > 0.0:
             return None
@@ -618,7 +618,7 @@ class FuzzyEstimator(ForceEstimator):
             "width_v": self.width_v,
             "init": self.init,
             "bounds": None if self.bounds is None else list(self.bounds),
-            "bound_ratio": math.inf if self.bound_ratio is None else self.bound_ratio,
+            "bound_ratio": self.bound_ratio,  # None: no projection
             "tangential": self.tangential,
             "vt_max": self.vt_max,
             "contact_gate": self.contact_gate,
