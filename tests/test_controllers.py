@@ -112,7 +112,8 @@ def test_ttcaf_law_and_adaptation_match_closed_form(paper, full_gains):
     K = _spd(rng, lo=20.0, hi=150.0) if full_gains else np.diag([100.0, 80.0])
     Lam = _spd(rng, lo=0.5, hi=5.0) if full_gains else np.eye(2)
     dmax, vmax, gain = 0.0115, 0.0217, 1000.0
-    est = make_estimator("fuzzy", gain=gain, delta_max=dmax, v_max=vmax)
+    # the law itself, unprojected (random consequents reach past the default +-2 F)
+    est = make_estimator("fuzzy", gain=gain, delta_max=dmax, v_max=vmax, bound_ratio=None)
     ctrl = _build(paper, "ttcaf", est, K=K, Lambda=Lam, rho=False)
     traj, dt = paper["trajectory"], paper["trajectory"].dt
     worst_tau = worst_phi = 0.0
