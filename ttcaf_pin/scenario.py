@@ -1296,7 +1296,13 @@ class Scenario:
         )
         ctype = self.controller.get("type", "ttcaf")
         etype = self.estimator.get("type")
-        if etype and etype != "sensor" and default_estimator_of(ctype) == "sensor":
+        identified = self.identification_settings().get("model", "none") != "none"
+        if (
+            etype
+            and etype != "sensor"
+            and not identified  # sensorless on purpose: the identified law closes the loop
+            and default_estimator_of(ctype) == "sensor"
+        ):
             out.append(
                 f"controller.type = {ctype!r} is built on a force sensor, but estimator.type "
                 f"= {etype!r} replaces the sensor: this run measures no force (it feeds "
