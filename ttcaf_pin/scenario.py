@@ -65,6 +65,7 @@ from .registry import Registry, init_params, install_plugins, plugin_payload
 from .robot import load_robot
 from .simulation import ENGINES, INTEGRATORS, Result, SimulationConfig, plan_plant_step, simulate
 from .surfaces.keys import SURFACE_KEY_DOCS, SURFACE_KEYS, KeyedError, surface_from_table
+from .surfaces.motion import MOTION_KEY_DOCS, MOTION_KEYS
 
 try:  # Python >= 3.11
     import tomllib
@@ -220,6 +221,8 @@ SCHEMA: dict[str, dict[str, tuple]] = {
 
 # Surfaces and paths as families (issue 23): [surface] shape, [task] path, [task.force] times.
 SCHEMA["surface"].update(SURFACE_KEYS)
+SCHEMA["surface"]["motion"] = ("table", False, None)
+SCHEMA["surface.motion"] = dict(MOTION_KEYS)
 SCHEMA["surface"]["point"] = SCHEMA["surface"]["normal"] = (_VEC3, False, None)
 SCHEMA["task"].update(start=(_VEC3, False, None), end=(_VEC3, False, None),
                       period=(_NUM, False, _POS))  # fmt: skip
@@ -234,6 +237,7 @@ SCHEMA["task.force"].update(FORCE_KEYS)
 #: schema keys. Units in brackets.
 KEY_DOCS: dict[str, str] = {
     **SURFACE_KEY_DOCS,
+    **MOTION_KEY_DOCS,
     **PATH_KEY_DOCS,
     "name": "Run name (default: the file's stem); names the output.",
     "duration": "Simulated time [s].",
@@ -1052,6 +1056,26 @@ class Scenario:
         except (ConfigurationError, TypeError) as exc:
             raise self._err(f"believed contact law: {exc}", "belief") from None
 
+    def _moving(self, surface, robot, q=None):
+        """The true surface of ``[surface.motion]`` (refused when the arm cannot follow it)."""
+        from .surfaces.motion import check_motion, motion_from_table, motion_limits
+
+        try:
+            moving = motion_from_table(surface, self.surface["motion"])
+            if self.simulation.get("engine", "pinocchio") != "pinocchio":
+                raise ConfigurationError(
+                    'surface.motion: a moving surface runs on engine = "pinocchio" only'
+                )
+            if q is not None:
+                check_motion(moving, *motion_limits(robot, q, moving))
+        except ConfigurationError as exc:
+            msg = str(exc)
+            key, _, rest = msg.partition(": ")
+            if not key.startswith("surface.motion"):
+                key, rest = "surface.motion", msg
+            raise self._err(rest, key) from None
+        return moving
+
     def _belief_plane(self, plane):
         b = self.belief
         if "point" not in b and "normal" not in b:
@@ -1104,12 +1128,15 @@ class Scenario:
         t = self.task
         try:
             path = path_from_table(t)
-            surface = surface_from_table(self.surface, self.resolve_path)
+            static = {k: v for k, v in self.surface.items() if k != "motion"}
+            surface = surface_from_table(static, self.resolve_path)
             surface = surface.with_nominal(path.position(0.0))
             force = force_from_table(t["force"])
         except KeyedError as exc:
             raise self._err(str(exc), exc.key) from None
-        plane = surface  # the truth the plant sees (a Plane, or any Surface)
+        # the truth the plant sees (a Plane, or any Surface; moving with [surface.motion],
+        # which the controller is not told: the task is built on the surface at rest)
+        plane = surface if "motion" not in self.surface else self._moving(surface, robot)
         contact = self._contact_model()
         belief = self._belief_model(contact)
         task = surface_task(self, surface, path, force, belief, robot)
@@ -1149,6 +1176,8 @@ class Scenario:
                     f"{t_plan / 60:.2g} min (rough)"
                 )
         q0, q_plan, R_target = self._start(robot, task)
+        if plane is not surface:  # a moving surface: can the arm follow it from there?
+            self._moving(surface, robot, q_plan)
         planned = ref_mode == "planned"
         bar = preflight.progress_bar(est.samples, "planning", progress) if planned else None
         try:

@@ -346,7 +346,13 @@ def make_plant(
     not (yet) the joint friction.
     """
     if config.engine == "pinocchio":
+        if hasattr(plane, "set_time"):  # a moving surface (issue 23): the plant has a clock
+            from .surfaces.moving_plant import MovingPlant
+
+            return MovingPlant(robot, plane, contact, model=model, friction=friction)
         return Plant(robot, plane, contact, model=model, friction=friction)
+    if hasattr(plane, "set_time"):
+        raise ConfigurationError('a moving surface runs on engine = "pinocchio" only')
     if friction:
         raise ConfigurationError(
             'plant joint friction is not supported with engine = "mujoco" yet; '
@@ -895,17 +901,18 @@ def _finish(run, controller, plane, contact, config, name, window, wall) -> Resu
     else:  # a task with phases (approach): sample by sample
         log["f_d"] = np.array([task.desired_force(t) for t in ts])
         log["p_ref"] = np.array([task.point(t)[0] for t in ts])
+    geo = plane.along(ts) if hasattr(plane, "along") else plane  # a moving surface: at t
     if isinstance(plane, Plane):
         log["f_n"] = -(log["f"] @ n)
         log["f_hat_n"] = -(log["f_hat"] @ n)
         log["f_d_n"] = -(log["f_d"] @ n)
     else:  # a curved surface: normal components along the true local normal at the contact
-        N = plane.normals(log["p"])
+        N = geo.normals(log["p"])
         log["f_n"] = -np.einsum("ij,ij->i", log["f"], N)
         log["f_hat_n"] = -np.einsum("ij,ij->i", log["f_hat"], N)
         log["f_d_n"] = -np.einsum("ij,ij->i", log["f_d"], task.normals(ts))
     # the tangential part (friction) of the force and of its estimate (issue 23)
-    N_true = plane.normals(log["p"])
+    N_true = geo.normals(log["p"])
     f_t = log["f"] + log["f_n"][:, None] * N_true
     fh_t = log["f_hat"] + log["f_hat_n"][:, None] * N_true
     del log["q_d"]
