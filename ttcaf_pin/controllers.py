@@ -1076,6 +1076,8 @@ class _IdentifiedLaw:
             k2 = (ident.slope(target + h) - ident.slope(target - h)) / (2.0 * h)
             rate_t = fd_dot / kt
             acc_t = (fd_dd - k2 * rate_t * rate_t) / kt
+            rate_t += ident.surface_rate  # a tracked moving surface (ttcaf_pin.tracking)
+            acc_t += ident.surface_accel
         else:
             if (
                 ident.search_rate > 0.0

@@ -336,6 +336,10 @@ class ContactIdentifier(ABC):
     name: ClassVar[str] = ""
     #: False for ``none``: the controller then behaves as without identifier.
     active: ClassVar[bool] = True
+    #: Rate (m/s) and acceleration (m/s^2) of the surface's penetration offset that the
+    #: controller feeds forward (a tracked moving surface, :mod:`ttcaf_pin.tracking`).
+    surface_rate: float = 0.0
+    surface_accel: float = 0.0
 
     def __init__(
         self,
@@ -488,11 +492,16 @@ def register_identifier(cls=None, *, replace: bool = False):
 
 
 def make_identifier(name: str, **params: Any) -> ContactIdentifier:
-    """Build a registered identifier by name (``none``, ``linear``, ``hunt-crossley``, ``auto``)."""
+    """Build a registered identifier by name (``none``, ``linear``, ``hunt-crossley``, ``auto``,
+    ``track``)."""
+    from . import tracking  # noqa: F401  (registers "track")
+
     return IDENTIFIERS.build(name, **params)
 
 
 def available_identifiers() -> list[str]:
+    from . import tracking  # noqa: F401  (registers "track")
+
     return list(IDENTIFIERS)
 
 

@@ -35,6 +35,7 @@ from typing import Any
 import numpy as np
 
 from . import preflight, reach_hints
+from . import tracking as _tracking  # noqa: F401  (registers identification model "track")
 from .approach import ApproachReference
 from .calibration import CalibrationConfig, calibrate
 from .contact import CONTACT_MODELS, Friction, Plane, make_contact_model
@@ -261,8 +262,11 @@ KEY_DOCS: dict[str, str] = {
     "belief.damping": "Believed damping [N s/m for kelvin-voigt, s/m for hunt-crossley].",
     "belief.exponent": "Believed Hunt-Crossley exponent.",
     "identification.model": '`"none"`, `"linear"` (stiffness and surface offset), '
-    '`"hunt-crossley"` (a richer basis) or `"auto"` (picked by fit); default `"auto"` '
-    'when a [belief] differs from the truth, else `"none"`.',
+    '`"hunt-crossley"` (a richer basis), `"auto"` (picked by fit) or `"track"` (the believed '
+    'law with the surface position tracked online: a moving surface); default `"track"` '
+    'on a moving surface, `"auto"` when a [belief] differs from the truth, else `"none"`.',
+    "identification.bandwidth": 'With model = "track": bandwidth of the surface tracking '
+    "filter [rad/s] (default 0.03 / T, 30 rad/s at 1 kHz).",
     "identification.source": 'Force signal the fit reads: `"momentum"` (default, its own '
     'low-gain observer), `"fuzzy"` (the controller\'s estimate) or `"sensor"`.',
     "identification.forgetting": "Forgetting factor per accepted sample (default 0.9995: about "
@@ -614,6 +618,7 @@ SCHEMA["identification"] = {
     "search_rate": (_NUM, False, _NONNEG),
     "law": (_STR, False, None),
     "auto_ratio": (_NUM, False, _POS),
+    "bandwidth": (_NUM, False, _POS),
 }
 # on a robot (issue 24): [hardware] and the tool offset (ttcaf_pin.hardware)
 SCHEMA[""]["hardware"] = ("table", False, None)
@@ -1019,7 +1024,8 @@ class Scenario:
     def identification_settings(self) -> dict:
         """The ``[identification]`` table in use.
 
-        Default (no table): ``model = "auto"`` when the scenario has a ``[belief]``
+        Default (no table): ``model = "track"`` on a moving surface (``[surface.motion]``),
+        ``model = "auto"`` when the scenario has a ``[belief]``
         table and its controller uses a contact law (TTCAF, TTC, TTCA, SPR,
         TTCAF-fb): a scenario that says the controller is told something other
         than the truth gets the identification that corrects it. Otherwise
@@ -1029,6 +1035,8 @@ class Scenario:
         if self.identification is not None:
             return dict(self.identification)
         ctype = self.controller.get("type", "ttcaf")
+        if "motion" in self.surface and ctype in IDENTIFIED_CONTROLLERS:
+            return {"model": "track"}  # the untold motion: track the surface (ttcaf_pin.tracking)
         if self.belief and ctype in IDENTIFIED_CONTROLLERS:
             return {"model": "auto"}
         return {"model": "none"}
