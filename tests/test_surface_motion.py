@@ -220,3 +220,35 @@ def test_moving_surface_generality(arm):
     0.89 % on each of the three)."""
     m = Scenario.from_dict(_arm_case(arm, 0.01, 6.0)).run().metrics
     assert m["force_error_peak_pct"] <= 2.0, m["force_error_peak_pct"]
+
+
+# ------------------------------------------------------------ identification with an approach
+def test_identification_runs_with_an_approach():
+    """Refused before (ConfigurationError at construction). The identifier observes from
+    the start and shapes the reference from tracking on: a moving surface met by an
+    approach is tracked (measured 0.88 % peak over [3, 6] s) and trusted soon after
+    the first contact (measured 0.15 s after it)."""
+    d = _arm_case("ur5", 0.01, 6.0)
+    d["task"] = dict(d["task"], approach=0.02)
+    m = Scenario.from_dict(d).run().metrics
+    assert m["identification"]["model"] == "track" and m["identification"]["trusted"]
+    t_c = m["first_contact_s"]
+    assert 0.0 < m["identification"]["time_trusted"] - t_c <= 0.3
+    assert m["tracking_start_s"] > t_c
+    assert m["force_error_peak_pct"] <= 2.0, m["force_error_peak_pct"]
+
+
+def test_fitted_identification_with_an_approach():
+    """A believed surface 2 mm off, met by an approach: model "auto" fits the offset from
+    the contact (measured 2.11 mm) and the force holds after its switch (measured
+    0.09 % peak over [4, 8] s)."""
+    d = _arm_case("ur5", 0.0, 8.0)
+    del d["surface"]["motion"]
+    n = np.array(d["surface"]["normal"])
+    d["belief"] = {"point": (np.array(d["surface"]["point"]) + 0.002 * n).tolist()}
+    d["task"] = dict(d["task"], approach=0.01)
+    m = Scenario.from_dict(d).run().metrics
+    ident = m["identification"]
+    assert ident["model"] == "auto" and ident["trusted"]
+    assert ident["surface_offset"] == pytest.approx(0.002, abs=2e-4)
+    assert m["force_error_peak_pct"] <= 1.0, m["force_error_peak_pct"]

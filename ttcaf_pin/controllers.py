@@ -366,11 +366,9 @@ class Controller(BaseController):
             if identifier is not None and identifier.active
             else None
         )
-        if self._law is not None and self._phase is not None:
-            raise ConfigurationError(
-                "online contact identification does not support an approach phase yet: "
-                'set identification.model = "none" or task.approach = 0'
-            )
+        # With an approach (a phased task) the identifier observes from the start (it
+        # takes samples in contact only) and shapes the reference from tracking on.
+        self._law_tracking = False
 
     # ------------------------------------------- the record, by its old names
     def _field(name: str, doc: str):  # noqa: N805 - a class-body helper
@@ -516,6 +514,7 @@ class Controller(BaseController):
         self._ready = True
         if self._law is not None:
             self._law.reset(t0, q, v)
+            self._law_tracking = False
 
     def _sample(self, q, v) -> tuple[np.ndarray, np.ndarray]:
         """``(q, v)`` as float arrays of the right size and finite, or :class:`InvalidSample`."""
@@ -612,10 +611,13 @@ class Controller(BaseController):
         else:
             q_d, v_d, a_d = self._phase(t, self._f_n_hat)
         law = self._law
-        if law is not None:  # (never with a phased task: refused at construction)
+        if law is not None:
             law.observe(t, terms, v, tau_in, rec.f_hat, f_measured)
             if self.force_loop is None:
-                q_d, v_d, a_d = law.reference(t, k, terms)
+                if self._phase is None:
+                    q_d, v_d, a_d = law.reference(t, k, terms)
+                elif self.task.tracking:  # after the approach
+                    q_d, v_d, a_d = self._law_after_approach(t, terms)
             elif law.ident.trusted:
                 self.force_loop.c0 = 1.0 / law.ident.slope(self.force_loop.delta_c)
         if self.force_loop is not None and (self._phase is None or self.task.tracking):
@@ -646,7 +648,8 @@ class Controller(BaseController):
         tau += terms.h
         tau += B @ r
         if self.feedforward:
-            f_ff = f_hat if law is None else law.feedforward(t, f_hat)
+            ff_law = law is not None and (self._phase is None or self._law_tracking)
+            f_ff = law.feedforward(t, f_hat) if ff_law else f_hat
             tau += f_ff @ terms.J
         if self._use_rho and (law is None or not law.replaces_rho):
             self._J = terms.J
@@ -674,6 +677,18 @@ class Controller(BaseController):
         return tau
 
     # ----------------------------------------------------------- pieces
+    def _law_after_approach(self, t: float, terms):
+        """The identified law's reference once an approach has handed over to tracking:
+        the tracking plan's sample and time (``t - t_track``), the law's penetration
+        command started where the ramp ended (no jump)."""
+        task, law = self.task, self._law
+        t_rel = t - task.t_track
+        k = min(max(int(t_rel * self._rate + 0.5), 0), self._last)
+        if not self._law_tracking:
+            law.start_tracking(t)
+            self._law_tracking = True
+        return law.reference(t, k, terms, t_rel)
+
     def _past_end(self, t: float, k: int) -> None:
         """Refuse a sample outside the joint reference (it used to be clamped silently)."""
         end = self._last * self.dt
@@ -1061,7 +1076,17 @@ class _IdentifiedLaw:
         if self.ident.trusted and not self.replaces_rho:
             self.replaces_rho = True
 
-    def reference(self, t: float, k: int, terms):
+    def start_tracking(self, t: float) -> None:
+        """Tracking begins at ``t`` after an approach: the penetration command starts at
+        the task's (the ramp's end), the integral and the correction from zero."""
+        d, dd, _ = self.task.penetration(t)
+        self.delta_c, self.delta_c_dot = d, dd
+        self.delta_i = 0.0
+        self.corr.reset()
+
+    def reference(self, t: float, k: int, terms, t_path: float | None = None):
+        """``(q_d, v_d, a_d)`` of sample ``k`` at ``t`` (``t_path``: the path's time, when
+        it is not ``t``: after an approach)."""
         ctrl, ident, task = self.ctrl, self.ident, self.task
         dt = ctrl.dt
         fo = task.force
@@ -1105,7 +1130,7 @@ class _IdentifiedLaw:
         ctrl.last.delta_c = delta_ref
         self.delta_c += dt * self.delta_c_dot
         self.delta_i += dt * di_dot
-        return self.corr.solve(k, t, delta_ref, rate, acc_t)
+        return self.corr.solve(k, t if t_path is None else t_path, delta_ref, rate, acc_t)
 
     def feedforward(self, t: float, f_hat: np.ndarray) -> np.ndarray:
         ident, n, out = self.ident, self.n, self._fh

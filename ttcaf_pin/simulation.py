@@ -902,7 +902,7 @@ def _finish(run, controller, plane, contact, config, name, window, wall) -> Resu
         log["f_d"] = np.array([task.desired_force(t) for t in ts])
         log["p_ref"] = np.array([task.point(t)[0] for t in ts])
     geo = plane.along(ts) if hasattr(plane, "along") else plane  # a moving surface: at t
-    if isinstance(plane, Plane):
+    if isinstance(plane, Plane) or isinstance(getattr(plane, "base", None), Plane):  # (moving)
         log["f_n"] = -(log["f"] @ n)
         log["f_hat_n"] = -(log["f_hat"] @ n)
         log["f_d_n"] = -(log["f_d"] @ n)
