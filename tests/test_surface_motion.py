@@ -252,3 +252,17 @@ def test_fitted_identification_with_an_approach():
     assert ident["model"] == "auto" and ident["trusted"]
     assert ident["surface_offset"] == pytest.approx(0.002, abs=2e-4)
     assert m["force_error_peak_pct"] <= 1.0, m["force_error_peak_pct"]
+
+
+def test_track_on_a_curved_surface_is_refused():
+    d = {k: (dict(v) if isinstance(v, dict) else v) for k, v in BASE.items()}
+    d["surface"] = {"shape": "sphere", "center": [0.45, 0.1, 0.05], "radius": 0.15,
+                    "motion": {"amplitude": [0.0, 0.0, 0.01], "frequency": 0.5}}  # fmt: skip
+    d["task"] = {"path": "circle", "center": [0.45, 0.1, 0.2], "radius": 0.03, "period": 2.0,
+                 "force": {"offset": 5.0}}  # fmt: skip
+    sc = Scenario.from_dict(d)
+    assert sc.identification_settings() == {"model": "none"}  # not the tracker by default
+    d["identification"] = {"model": "track"}
+    with pytest.raises(ScenarioError) as ei:
+        Scenario.from_dict(d).build()
+    assert ei.value.key == "identification.model"

@@ -263,8 +263,8 @@ KEY_DOCS: dict[str, str] = {
     "belief.exponent": "Believed Hunt-Crossley exponent.",
     "identification.model": '`"none"`, `"linear"` (stiffness and surface offset), '
     '`"hunt-crossley"` (a richer basis), `"auto"` (picked by fit) or `"track"` (the believed '
-    'law with the surface position tracked online: a moving surface); default `"track"` '
-    'on a moving surface, `"auto"` when a [belief] differs from the truth, else `"none"`.',
+    'law with the position of a plane tracked online: a moving plane); default `"track"` '
+    'on a moving plane, `"auto"` when a [belief] differs from the truth, else `"none"`.',
     "identification.bandwidth": 'With model = "track": bandwidth of the surface tracking '
     "filter [rad/s] (default 0.03 / T, 30 rad/s at 1 kHz).",
     "identification.source": 'Force signal the fit reads: `"momentum"` (default, its own '
@@ -1014,6 +1014,12 @@ class Scenario:
                 f"unknown identification model {name!r}; valid: {', '.join(IDENTIFIERS)}",
                 "identification.model",
             )
+        if name == "track" and self.surface.get("shape", "plane") != "plane":
+            raise self._err(
+                'model = "track" follows the position of a plane only (it measures along one '
+                "believed normal; on a curved surface the force would not hold)",
+                "identification.model",
+            )
         kw = {k: v for k, v in idt.items() if k != "model"}
         _kwargs_for(IDENTIFIERS[name], kw, "identification", self.file)
         try:
@@ -1024,7 +1030,7 @@ class Scenario:
     def identification_settings(self) -> dict:
         """The ``[identification]`` table in use.
 
-        Default (no table): ``model = "track"`` on a moving surface (``[surface.motion]``),
+        Default (no table): ``model = "track"`` on a moving plane (``[surface.motion]``),
         ``model = "auto"`` when the scenario has a ``[belief]``
         table and its controller uses a contact law (TTCAF, TTC, TTCA, SPR,
         TTCAF-fb): a scenario that says the controller is told something other
@@ -1035,7 +1041,8 @@ class Scenario:
         if self.identification is not None:
             return dict(self.identification)
         ctype = self.controller.get("type", "ttcaf")
-        if "motion" in self.surface and ctype in IDENTIFIED_CONTROLLERS:
+        flat = self.surface.get("shape", "plane") == "plane"
+        if "motion" in self.surface and flat and ctype in IDENTIFIED_CONTROLLERS:
             return {"model": "track"}  # the untold motion: track the surface (ttcaf_pin.tracking)
         if self.belief and ctype in IDENTIFIED_CONTROLLERS:
             return {"model": "auto"}
