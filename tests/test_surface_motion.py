@@ -238,6 +238,7 @@ def test_identification_runs_with_an_approach():
     assert m["force_error_peak_pct"] <= 2.0, m["force_error_peak_pct"]
 
 
+@pytest.mark.slow
 def test_fitted_identification_with_an_approach():
     """A believed surface 2 mm off, met by an approach: model "auto" fits the offset from
     the contact (measured 2.11 mm) and the force holds after its switch (measured
