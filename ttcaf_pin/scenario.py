@@ -35,6 +35,7 @@ from typing import Any
 import numpy as np
 
 from . import preflight, reach_hints
+from . import tracking as _tracking  # noqa: F401  (registers identification model "track")
 from .approach import ApproachReference
 from .calibration import CalibrationConfig, calibrate
 from .contact import CONTACT_MODELS, Friction, Plane, make_contact_model
@@ -66,6 +67,7 @@ from .registry import Registry, init_params, install_plugins, plugin_payload
 from .robot import load_robot
 from .simulation import ENGINES, INTEGRATORS, Result, SimulationConfig, plan_plant_step, simulate
 from .surfaces.keys import SURFACE_KEY_DOCS, SURFACE_KEYS, KeyedError, surface_from_table
+from .surfaces.motion import MOTION_KEY_DOCS, MOTION_KEYS
 
 try:  # Python >= 3.11
     import tomllib
@@ -224,6 +226,8 @@ SCHEMA: dict[str, dict[str, tuple]] = {
 
 # Surfaces and paths as families (issue 23): [surface] shape, [task] path, [task.force] times.
 SCHEMA["surface"].update(SURFACE_KEYS)
+SCHEMA["surface"]["motion"] = ("table", False, None)
+SCHEMA["surface.motion"] = dict(MOTION_KEYS)
 SCHEMA["surface"]["point"] = SCHEMA["surface"]["normal"] = (_VEC3, False, None)
 SCHEMA["task"].update(start=(_VEC3, False, None), end=(_VEC3, False, None),
                       period=(_NUM, False, _POS))  # fmt: skip
@@ -238,6 +242,7 @@ SCHEMA["task.force"].update(FORCE_KEYS)
 #: schema keys. Units in brackets.
 KEY_DOCS: dict[str, str] = {
     **SURFACE_KEY_DOCS,
+    **MOTION_KEY_DOCS,
     **PATH_KEY_DOCS,
     "name": "Run name (default: the file's stem); names the output.",
     "duration": "Simulated time [s].",
@@ -261,8 +266,11 @@ KEY_DOCS: dict[str, str] = {
     "belief.damping": "Believed damping [N s/m for kelvin-voigt, s/m for hunt-crossley].",
     "belief.exponent": "Believed Hunt-Crossley exponent.",
     "identification.model": '`"none"`, `"linear"` (stiffness and surface offset), '
-    '`"hunt-crossley"` (a richer basis) or `"auto"` (picked by fit); default `"auto"` '
-    'when a [belief] differs from the truth, else `"none"`.',
+    '`"hunt-crossley"` (a richer basis), `"auto"` (picked by fit) or `"track"` (the believed '
+    'law with the position of a plane tracked online: a moving plane); default `"track"` '
+    'on a moving plane, `"auto"` when a [belief] differs from the truth, else `"none"`.',
+    "identification.bandwidth": 'With model = "track": bandwidth of the surface tracking '
+    "filter [rad/s] (default 0.03 / T, 30 rad/s at 1 kHz).",
     "identification.source": 'Force signal the fit reads: `"momentum"` (default, its own '
     'low-gain observer), `"fuzzy"` (the controller\'s estimate) or `"sensor"`.',
     "identification.forgetting": "Forgetting factor per accepted sample (default 0.9995: about "
@@ -619,6 +627,7 @@ SCHEMA["identification"] = {
     "search_rate": (_NUM, False, _NONNEG),
     "law": (_STR, False, None),
     "auto_ratio": (_NUM, False, _POS),
+    "bandwidth": (_NUM, False, _POS),
 }
 # on a robot (issue 24): [hardware] and the tool offset (ttcaf_pin.hardware)
 SCHEMA[""]["hardware"] = ("table", False, None)
@@ -1023,6 +1032,12 @@ class Scenario:
                 f"unknown identification model {name!r}; valid: {', '.join(IDENTIFIERS)}",
                 "identification.model",
             )
+        if name == "track" and self.surface.get("shape", "plane") != "plane":
+            raise self._err(
+                'model = "track" follows the position of a plane only (it measures along one '
+                "believed normal; on a curved surface the force would not hold)",
+                "identification.model",
+            )
         kw = {k: v for k, v in idt.items() if k != "model"}
         _kwargs_for(IDENTIFIERS[name], kw, "identification", self.file)
         try:
@@ -1033,7 +1048,8 @@ class Scenario:
     def identification_settings(self) -> dict:
         """The ``[identification]`` table in use.
 
-        Default (no table): ``model = "auto"`` when the scenario has a ``[belief]``
+        Default (no table): ``model = "track"`` on a moving plane (``[surface.motion]``),
+        ``model = "auto"`` when the scenario has a ``[belief]``
         table and its controller uses a contact law (TTCAF, TTC, TTCA, SPR,
         TTCAF-fb): a scenario that says the controller is told something other
         than the truth gets the identification that corrects it. Otherwise
@@ -1043,6 +1059,9 @@ class Scenario:
         if self.identification is not None:
             return dict(self.identification)
         ctype = self.controller.get("type", "ttcaf")
+        flat = self.surface.get("shape", "plane") == "plane"
+        if "motion" in self.surface and flat and ctype in IDENTIFIED_CONTROLLERS:
+            return {"model": "track"}  # the untold motion: track the surface (ttcaf_pin.tracking)
         if self.belief and ctype in IDENTIFIED_CONTROLLERS:
             return {"model": "auto"}
         return {"model": "none"}
@@ -1069,6 +1088,26 @@ class Scenario:
             return make_contact_model(name, **params)
         except (ConfigurationError, TypeError) as exc:
             raise self._err(f"believed contact law: {exc}", "belief") from None
+
+    def _moving(self, surface, robot, q=None):
+        """The true surface of ``[surface.motion]`` (refused when the arm cannot follow it)."""
+        from .surfaces.motion import check_motion, motion_from_table, motion_limits
+
+        try:
+            moving = motion_from_table(surface, self.surface["motion"])
+            if self.simulation.get("engine", "pinocchio") != "pinocchio":
+                raise ConfigurationError(
+                    'surface.motion: a moving surface runs on engine = "pinocchio" only'
+                )
+            if q is not None:
+                check_motion(moving, *motion_limits(robot, q, moving))
+        except ConfigurationError as exc:
+            msg = str(exc)
+            key, _, rest = msg.partition(": ")
+            if not key.startswith("surface.motion"):
+                key, rest = "surface.motion", msg
+            raise self._err(rest, key) from None
+        return moving
 
     def _belief_plane(self, plane):
         b = self.belief
@@ -1122,12 +1161,15 @@ class Scenario:
         t = self.task
         try:
             path = path_from_table(t)
-            surface = surface_from_table(self.surface, self.resolve_path)
+            static = {k: v for k, v in self.surface.items() if k != "motion"}
+            surface = surface_from_table(static, self.resolve_path)
             surface = surface.with_nominal(path.position(0.0))
             force = force_from_table(t["force"])
         except KeyedError as exc:
             raise self._err(str(exc), exc.key) from None
-        plane = surface  # the truth the plant sees (a Plane, or any Surface)
+        # the truth the plant sees (a Plane, or any Surface; moving with [surface.motion],
+        # which the controller is not told: the task is built on the surface at rest)
+        plane = surface if "motion" not in self.surface else self._moving(surface, robot)
         contact = self._contact_model()
         belief = self._belief_model(contact)
         task = surface_task(self, surface, path, force, belief, robot)
@@ -1168,6 +1210,8 @@ class Scenario:
                     f"{t_plan / 60:.2g} min (rough)"
                 )
         q0, q_plan, R_target = self._start(robot, task)
+        if plane is not surface:  # a moving surface: can the arm follow it from there?
+            self._moving(surface, robot, q_plan)
         planned = ref_mode == "planned"
         bar = preflight.progress_bar(est.samples, "planning", progress) if planned else None
         try:
