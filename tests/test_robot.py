@@ -528,3 +528,20 @@ def test_stderr_capture_gives_back_what_others_wrote(capfd):
         raise RuntimeError("parse")
     assert cap["text"] == "Error: parse failed\n"
     assert "parse failed" not in capfd.readouterr().err  # reported as one error line instead
+
+
+@pytest.mark.parametrize("how", ["deepcopy", "pickle"])
+def test_a_copied_robot_computes_what_the_original_does(how):
+    """A copy's terms are views into its own data (they were left on the original's
+    copy of the buffers: h of a copied 2-link was off by 0.09)."""
+    import copy
+    import pickle
+
+    robot = load_robot("planar-2link")
+    other = copy.deepcopy(robot) if how == "deepcopy" else pickle.loads(pickle.dumps(robot))
+    rng = np.random.default_rng(3)
+    for _ in range(3):
+        q, v = rng.uniform(-1, 1, robot.nq), rng.uniform(-1, 1, robot.nv)
+        a, b = robot.compute(q, v), other.compute(q, v)
+        for name in ("M", "h", "Mdot", "J", "p", "pdot"):
+            np.testing.assert_allclose(getattr(b, name), getattr(a, name), rtol=0, atol=1e-12)

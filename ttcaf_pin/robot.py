@@ -309,6 +309,20 @@ class Robot:
         self._g = d.g
         self.terms = t
 
+    def __setstate__(self, state: dict) -> None:
+        """A copy or an unpickled robot binds its terms to its own ``data`` again.
+
+        ``M``, ``p``, ``R`` and the Coriolis and gravity buffers are views into
+        ``data`` (``J`` one of ``J6``); a copy gets a new ``data``, so without this its :meth:`compute`
+        would fill buffers nothing reads (``h`` of a copied 2-link was off by 0.09).
+        """
+        self.__dict__.update(state)
+        d, t = self.data, self.terms
+        oMf = d.oMf[self.frame_id]
+        t.M, t.p, t.R = d.M, oMf.translation, oMf.rotation
+        t.J = t.J6[:3]  # (a view: filling J6 fills J)
+        self._C, self._g = d.C, d.g
+
     # ------------------------------------------------------------------ joints
     def _setup_joint_maps(self) -> None:
         m = self.model
