@@ -313,8 +313,9 @@ class Robot:
         """A copy or an unpickled robot binds its terms to its own ``data`` again.
 
         ``M``, ``p``, ``R`` and the Coriolis and gravity buffers are views into
-        ``data`` (``J`` one of ``J6``); a copy gets a new ``data``, so without this its :meth:`compute`
-        would fill buffers nothing reads (``h`` of a copied 2-link was off by 0.09).
+        ``data`` (``J`` one of ``J6``); a copy gets a new ``data``, so without this
+        its :meth:`compute` would fill buffers nothing reads (``h`` of a copied
+        2-link was off by 0.09).
         """
         self.__dict__.update(state)
         d, t = self.data, self.terms
