@@ -22,6 +22,7 @@
 
 #include <Eigen/Cholesky>
 #include <Eigen/SVD>
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <string>
@@ -50,14 +51,215 @@ template <typename T> T get(const py::dict & d, const char * key) {
   return d[key].cast<T>();
 }
 
+// ------------------------------------------------------------------ surface
+// A closed triangle mesh touched from outside (ttcaf_pin.surfaces.Mesh, whose
+// native_spec() exports these arrays): the closest point among a cached candidate
+// set (exact: every triangle that can hold the closest point of any point within
+// `r` of the ball's center), by the projection onto each face's plane where it falls
+// inside the face, else the nearest point of its three edges; the sign from the
+// angle-weighted pseudo-normal of the feature the point lies on; with `smooth`, the
+// Phong normal (vertex normals interpolated by the barycentric coordinates).
+struct MeshSurface {
+  RowMat A, FN, MV, MW, E0, ED, VN, EN, cen;  // F x 3 (E0, ED, EN: 3F x 3), VN: V x 3
+  VectorXd EI, rad;                           // 3F, F
+  std::vector<long> faces;                    // F x 3 vertex indices
+  double r = 0.005;
+  bool smooth = false;
+  struct Ball {
+    Vector3d o;
+    std::vector<long> idx;
+  };
+  std::vector<Ball> balls;  // most recently used first, at most 4
+
+  void init(const py::dict & c) {
+    A = get<RowMat>(c, "A");
+    FN = get<RowMat>(c, "face_normals");
+    MV = get<RowMat>(c, "Mv");
+    MW = get<RowMat>(c, "Mw");
+    E0 = get<RowMat>(c, "E0");
+    ED = get<RowMat>(c, "ED");
+    EI = get<VectorXd>(c, "EI");
+    VN = get<RowMat>(c, "vertex_normals");
+    EN = get<RowMat>(c, "edge_normals");
+    cen = get<RowMat>(c, "centroids");
+    rad = get<VectorXd>(c, "radii");
+    faces = get<std::vector<long>>(c, "faces");
+    r = get<double>(c, "cache_radius");
+    smooth = get<bool>(c, "smooth");
+    balls.clear();
+  }
+  // closest point of face i to p: squared distance, point, barycentric coordinates
+  double face_closest(const Vector3d & p, long i, Vector3d & X, Vector3d & b) const {
+    const Vector3d w = p - A.row(i).transpose();
+    const double h = w.dot(FN.row(i).transpose());
+    const double bv = MV.row(i).dot(w.transpose()), bw = MW.row(i).dot(w.transpose());
+    double best = std::numeric_limits<double>::infinity();
+    if (bv >= 0.0 && bw >= 0.0 && bv + bw <= 1.0) {
+      best = h * h;
+      X = p - h * FN.row(i).transpose();
+      b = Vector3d(1.0 - bv - bw, bv, bw);
+    }
+    for (int e = 0; e < 3; ++e) {
+      const long j = 3 * i + e;
+      const Vector3d e0 = E0.row(j).transpose(), ed = ED.row(j).transpose();
+      double t = (p - e0).dot(ed) * EI[j];
+      t = t < 0.0 ? 0.0 : (t > 1.0 ? 1.0 : t);
+      const Vector3d Q = e0 + t * ed;
+      const double d2 = (Q - p).squaredNorm();
+      if (d2 < best) {
+        best = d2;
+        X = Q;
+        b.setZero();
+        b[e] = 1.0 - t;
+        b[(e + 1) % 3] = t;
+      }
+    }
+    return best;
+  }
+  const std::vector<long> & candidates(const Vector3d & p) {
+    const double r2 = r * r;
+    for (size_t k = 0; k < balls.size(); ++k) {
+      if ((p - balls[k].o).squaredNorm() <= r2) {
+        if (k) std::rotate(balls.begin(), balls.begin() + k, balls.begin() + k + 1);
+        return balls[0].idx;
+      }
+    }
+    const long F = A.rows();
+    VectorXd dc(F);
+    double ub = std::numeric_limits<double>::infinity();
+    for (long i = 0; i < F; ++i) {
+      dc[i] = (cen.row(i).transpose() - p).norm();
+      ub = std::min(ub, dc[i] + rad[i]);
+    }
+    std::vector<long> pre;
+    std::vector<double> d2s;
+    double d2min = std::numeric_limits<double>::infinity();
+    Vector3d X, b;
+    for (long i = 0; i < F; ++i) {
+      if (dc[i] - rad[i] <= ub + 2.0 * r) {
+        pre.push_back(i);
+        d2s.push_back(face_closest(p, i, X, b));
+        d2min = std::min(d2min, d2s.back());
+      }
+    }
+    const double lim = std::sqrt(d2min) + 2.0 * r;
+    Ball ball;
+    ball.o = p;
+    for (size_t k = 0; k < pre.size(); ++k)
+      if (d2s[k] <= lim * lim) ball.idx.push_back(pre[k]);
+    balls.insert(balls.begin(), std::move(ball));
+    if (balls.size() > 4) balls.resize(4);
+    return balls[0].idx;
+  }
+  // Surface.local: penetration (m) and unit outward normal at p
+  double local(const Vector3d & p, Vector3d & n) {
+    const std::vector<long> & idx = candidates(p);
+    double best = std::numeric_limits<double>::infinity();
+    long f = -1;
+    Vector3d X = p, b = Vector3d::Zero(), Xi, bi;
+    for (const long i : idx) {
+      const double d2 = face_closest(p, i, Xi, bi);
+      if (d2 < best) {
+        best = d2;
+        f = i;
+        X = Xi;
+        b = bi;
+      }
+    }
+    if (smooth) {
+      n = b[0] * VN.row(faces[3 * f]) + b[1] * VN.row(faces[3 * f + 1]) +
+          b[2] * VN.row(faces[3 * f + 2]);
+      n /= std::sqrt(n.dot(n));
+      return (X - p).dot(n);
+    }
+    const double dist = std::sqrt(best);
+    Vector3d pn;
+    int nz = 0, k0 = -1, kmax = 0;
+    for (int k = 0; k < 3; ++k) {
+      if (b[k] <= 1e-12) {
+        if (k0 < 0) k0 = k;
+        ++nz;
+      }
+      if (b[k] > b[kmax]) kmax = k;
+    }
+    if (nz == 0) {
+      pn = FN.row(f).transpose();
+    } else if (nz >= 2) {
+      pn = VN.row(faces[3 * f + kmax]).transpose();
+    } else {
+      pn = EN.row(3 * f + (k0 + 1) % 3).transpose();
+    }
+    const Vector3d w = p - X;
+    const double sign = w.dot(pn) >= 0.0 ? 1.0 : -1.0;
+    n = dist > 1e-12 ? Vector3d(sign * w / dist) : pn;
+    return -sign * dist;
+  }
+};
+
+// The plant's contact surface (Surface.native_spec() of ttcaf_pin): Surface.local's
+// penetration delta = -signed distance (m) and unit outward normal at a point.
+struct Surface {
+  int kind = 0;  // 0 plane, 1 sphere, 2 cylinder, 3 mesh
+  double pd = 0;  // plane: p0 . n
+  Vector3d n = Vector3d::Zero();  // plane normal; curved: the normal on the center/axis
+  Vector3d c = Vector3d::Zero(), u = Vector3d::Zero();  // center or axis point, axis
+  double radius = 0;
+  MeshSurface mesh;
+
+  void init(const py::dict & s) {
+    const std::string k = get<std::string>(s, "kind");
+    n = get<Vector3d>(s, "normal");
+    if (k == "plane") {
+      kind = 0;
+      pd = get<double>(s, "plane_d");
+    } else if (k == "sphere") {
+      kind = 1;
+      c = get<Vector3d>(s, "center");
+      radius = get<double>(s, "radius");
+    } else if (k == "cylinder") {
+      kind = 2;
+      c = get<Vector3d>(s, "point");
+      u = get<Vector3d>(s, "axis");
+      radius = get<double>(s, "radius");
+    } else if (k == "mesh") {
+      kind = 3;
+      mesh.init(s);
+    } else {
+      throw py::value_error("native: unknown surface kind " + k);
+    }
+  }
+  // delta (m); the normal in nl
+  double local(const Vector3d & p, Vector3d & nl) {
+    if (kind == 0) {
+      nl = n;
+      return pd - (p[0] * n[0] + p[1] * n[1] + p[2] * n[2]);
+    }
+    if (kind == 3) return mesh.local(p, nl);
+    double wx = p[0] - c[0], wy = p[1] - c[1], wz = p[2] - c[2];
+    if (kind == 2) {
+      const double s = wx * u[0] + wy * u[1] + wz * u[2];
+      wx = wx - s * u[0];
+      wy = wy - s * u[1];
+      wz = wz - s * u[2];
+    }
+    const double rho = std::sqrt(wx * wx + wy * wy + wz * wz);
+    if (rho < 1e-15) {
+      nl = n;
+      return radius;
+    }
+    const double s = 1.0 / rho;
+    nl = Vector3d(wx * s, wy * s, wz * s);
+    return radius - rho;
+  }
+};
+
 // ------------------------------------------------------------------ contact
 struct Contact {
   int kind = 0;  // 0 spring, 1 kelvin-voigt, 2 hunt-crossley
   double k = 0, b = 0, c15 = 0, expo = 1;
   bool friction = false;
   double mu = 0, visc = 0, inv_eps = 0;
-  double pd = 0;  // p0 . n
-  Vector3d n = Vector3d::Zero();
+  Surface surface;
 
   double normal_force(double delta, double ddot) const {
     if (kind == 0) return delta > 0.0 ? k * delta : 0.0;
@@ -66,9 +268,10 @@ struct Contact {
     return f > 0.0 ? f : 0.0;
   }
   // f (world, N), returns delta; ddot out
-  double force(const Vector3d & p, const Vector3d & pdot, Vector3d & f, double & ddot) const {
+  double force(const Vector3d & p, const Vector3d & pdot, Vector3d & f, double & ddot) {
+    Vector3d n;
+    const double delta = surface.local(p, n);
     const double nx = n[0], ny = n[1], nz = n[2];
-    const double delta = pd - (p[0] * nx + p[1] * ny + p[2] * nz);
     const double vn = pdot[0] * nx + pdot[1] * ny + pdot[2] * nz;
     ddot = -vn;
     f.setZero();
@@ -289,6 +492,7 @@ struct Sim {
   long last = 0;
   double f_off = 0, f_amp = 0, f_freq = 0;
   Vector3d n = Vector3d::Zero();  // task normal
+  RowMat normals;  // curved surface: the task's normal at each sample (samples x 3), else empty
   // law
   bool feedforward = false, use_rho = false, kd_identity = true, rho_bound_fe = true;
   Eigen::Matrix3d Kd = Eigen::Matrix3d::Identity();
@@ -381,6 +585,8 @@ struct Sim {
     f_amp = get<double>(c, "f_amplitude");
     f_freq = get<double>(c, "f_frequency");
     n = get<Vector3d>(c, "normal");
+    normals = RowMat();
+    if (c.contains("normals")) normals = get<RowMat>(c, "normals");
     limit = get<VectorXd>(c, "limit");
     finite_limit = limit.allFinite();
     min_limit = nv ? limit.minCoeff() : std::numeric_limits<double>::infinity();
@@ -457,8 +663,7 @@ struct Sim {
     ct.mu = get<double>(c, "mu");
     ct.visc = get<double>(c, "viscous");
     ct.inv_eps = get<double>(c, "inv_eps");
-    ct.pd = get<double>(c, "plane_d");
-    ct.n = get<Vector3d>(c, "normal");
+    ct.surface.init(get<py::dict>(c, "surface"));
     plant.jf = get<bool>(c, "joint_friction");
     if (plant.jf) {
       plant.jf_visc = get<VectorXd>(c, "jf_viscous");
@@ -688,6 +893,10 @@ struct Sim {
     } else {
       f_hat.setZero();
     }
+    if (normals.rows() > 0) {  // the force acts along the local normal at t (Controller.step)
+      const long kn = std::min<long>(std::max<long>(ks, 0), normals.rows() - 1);
+      n = normals.row(kn).transpose();
+    }
     B = 0.5 * Mdot;
     B += K;
     tau.noalias() = M * u;
@@ -856,6 +1065,12 @@ PYBIND11_MODULE(_ttcaf_pin_native, m) {
            [](Sim & s, const VectorXd & q, const VectorXd & v) {
              s.plant.contact_force(q, v);
              return py::make_tuple(Vector3d(s.plant.f), s.plant.delta, Vector3d(s.plant.p));
+           })
+      .def("surface_local",
+           [](Sim & s, const Vector3d & p) {
+             Vector3d nl;
+             const double d = s.plant.contact.surface.local(p, nl);
+             return py::make_tuple(d, nl);
            })
       .def("advance",
            [](Sim & s, VectorXd q, VectorXd v, const VectorXd & tau, double h, int n, bool rk4) {

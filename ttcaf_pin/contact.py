@@ -146,6 +146,10 @@ class Plane(Surface):
         p = np.asarray(p, dtype=float)
         return p + self.penetration(p) * self._normal
 
+    def native_spec(self) -> dict:
+        """``kind``, ``plane_d = p0 . n`` (m) and ``normal`` for the compiled plant."""
+        return {"kind": "plane", "plane_d": self._d, "normal": np.array(self._n)}
+
     # the Surface interface (ttcaf_pin.surfaces): a plane is its own tangent plane
     def local(self, x, y, z):
         nx, ny, nz = self._n

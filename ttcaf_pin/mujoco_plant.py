@@ -72,6 +72,7 @@ import pinocchio as pin
 
 from .contact import ContactModel, KelvinVoigt, Plane, Spring
 from .exceptions import ConfigurationError
+from .mujoco_surfaces import SurfaceGeom, check_surface, surface_geom
 from .robot import Robot
 from .simulation import BasePlant
 
@@ -217,8 +218,7 @@ def mjcf_from_model(
 
     for c in children.get(0, []):
         body(c, "    ")
-    n = plane.normal
-    p_plane = plane.point - (TOOL_RADIUS + plane_shift) * n
+    asset, geom = surface_geom(plane, TOOL_RADIUS, plane_shift)
     g = np.asarray(model.gravity.linear, dtype=float)
     contact = ""
     if pair is not None:
@@ -229,9 +229,9 @@ def mjcf_from_model(
         '  <compiler angle="radian" autolimits="true" boundmass="1e-8" boundinertia="1e-10"/>\n'
         f'  <option timestep="{timestep!r}" gravity="{_fmt(g)}" '
         f'integrator="{_MUJOCO_INTEGRATORS[integrator]}" cone="{cone}" impratio="{impratio!r}"/>\n'
-        "  <worldbody>\n"
-        f'    <geom name="surface" type="plane" size="0 0 1" pos="{_fmt(p_plane)}" '
-        f'zaxis="{_fmt(n)}" contype="0" conaffinity="0"/>\n'
+        + (f"  <asset>\n    {asset}\n  </asset>\n" if asset else "")
+        + "  <worldbody>\n"
+        + f"    {geom}\n"
         + "\n".join(lines)
         + "\n  </worldbody>\n"
         + contact
@@ -335,6 +335,7 @@ class MujocoPlant(BasePlant):
         self.plane = plane
         self.contact = contact
         self.mode = mode
+        check_surface(plane, TOOL_RADIUS)
         self._info: dict = {"engine": "mujoco", "mujoco_contact": mode, "mujoco": mj.__version__}
         pair, shift = None, 0.0
         if mode == "native":
@@ -388,10 +389,11 @@ class MujocoPlant(BasePlant):
         self._p = np.zeros(3)
         self._tau = np.zeros(m.nv)
         self._track = mode == "calibrated" and type(contact) not in (Spring, KelvinVoigt)
+        self._geom = SurfaceGeom(m, plane, TOOL_RADIUS)
+        self._shift = shift
         if self._track:  # a nonlinear law: re-linearised at every control sample
             self._scale = (1.0 - CALIBRATED_IMPEDANCE) * self._info["calibration"]["A"]
             self._delta_min = TRACK_FLOOR * self._info["calibration"]["delta_op"]
-            self._plane_gid = m.geom("surface").id
             self._info["calibration"]["tracked_from_delta"] = self._delta_min
         self.verify(check_configurations)
         if mode == "law":
@@ -532,8 +534,8 @@ class MujocoPlant(BasePlant):
     def info(self) -> dict:
         return self._info
 
-    def _relinearise(self, delta: float) -> None:
-        """Tangent of the law at ``max(delta, floor)``: solref and plane shift in place."""
+    def _relinearise(self, delta: float) -> float:
+        """Tangent of the law at ``max(delta, floor)``: solref in place; returns the shift."""
         c = self.contact
         dl = max(delta, self._delta_min)
         F = c.normal_force(dl, 0.0)
@@ -545,7 +547,7 @@ class MujocoPlant(BasePlant):
         m = self.m
         m.pair_solref[0, 0] = -K * self._scale
         m.pair_solref[0, 1] = -B * self._scale
-        m.geom_pos[self._plane_gid] = self.plane.point - (TOOL_RADIUS + shift) * self.plane.normal
+        return shift
 
     def contact_force(self, q, v):
         """``(f, delta, delta_dot, J)`` at ``(q, v)`` under the torque being held.
@@ -556,9 +558,12 @@ class MujocoPlant(BasePlant):
         """
         mj, m, d = self._mj, self.m, self.d
         self._set_state(q, v)
-        if self._track:
+        if self._track or self._geom.moves:
             mj.mj_kinematics(m, d)
-            self._relinearise(self.plane.penetration(d.site_xpos[self.site_id]))
+            p = d.site_xpos[self.site_id]
+            if self._track:
+                self._shift = self._relinearise(self.plane.penetration(p))
+            self._geom.place(m, p, self._shift)
         mj.mj_forward(m, d)
         p = d.site_xpos[self.site_id]
         self._p[:] = p
@@ -566,8 +571,8 @@ class MujocoPlant(BasePlant):
         J = self._jacp if self._identity else self._jacp[:, self._dadr][:, np.argsort(self._iv)]
         pdot = self._jacp @ d.qvel
         plane = self.plane
-        delta = plane.penetration(p)
-        ddot = plane.penetration_rate(pdot)
+        delta, nx, ny, nz = plane.local(float(p[0]), float(p[1]), float(p[2]))
+        ddot = -float(pdot @ np.array((nx, ny, nz)))  # along the local normal
         if self.mode == "law":
             f, delta, ddot = self.contact.force(plane, p, pdot)
             return f, delta, ddot, J.copy()

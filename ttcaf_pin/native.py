@@ -69,6 +69,7 @@ __all__ = [
     "choose_backend",
     "NativeLoop",
     "measurement_noise",
+    "surface_spec",
 ]
 
 #: Values of ``SimulationConfig.backend``.
@@ -147,9 +148,9 @@ def supports(controller: Any, plant: Any, contact: Any, config: Any) -> str | No
         return f"task {type(task).__name__} (an approach phase)"
     if type(task.force) is not ForceProfile or type(task.plane) is not Plane:
         return "a custom force profile or surface"
-    if getattr(task, "surface", None) is not None or type(plant.plane) is not Plane:
-        shape = getattr(getattr(task, "surface", None) or plant.plane, "name", "custom")
-        return f"surface {shape!r} (the compiled loop knows planes only)"
+    if surface_spec(plant.plane) is None:
+        shape = getattr(plant.plane, "name", "") or type(plant.plane).__name__
+        return f"surface {shape!r} (the compiled loop knows the built-in shapes only)"
     est = controller.estimator
     if type(est) not in _ESTIMATORS:
         return f"estimator {getattr(est, 'name', type(est).__name__)!r}"
@@ -209,6 +210,19 @@ def choose_backend(
     return "native", None
 
 
+def surface_spec(surface: Any) -> dict | None:
+    """The compiled form of the plant's surface (``Surface.native_spec()``), or ``None``.
+
+    Only the built-in shapes (:class:`~ttcaf_pin.contact.Plane`, ``Sphere``,
+    ``Cylinder``, ``Mesh``; not subclasses, which may change the geometry) have one.
+    """
+    from .surfaces import Cylinder, Mesh, Sphere
+
+    if type(surface) not in (Plane, Sphere, Cylinder, Mesh):
+        return None
+    return surface.native_spec()
+
+
 def _diag(a: np.ndarray) -> bool:
     return bool(np.count_nonzero(a - np.diag(np.diag(a))) == 0)
 
@@ -263,6 +277,8 @@ class NativeLoop:
             "loop": -1 if loop is None else _LOOPS[loop.kind],
             "estimator": _ESTIMATORS[type(est)],
         }
+        if getattr(task, "curved", False):  # the local normal of each sample (Controller.step)
+            cfg["normals"] = np.array([task.normal(k * dt) for k in range(n_samples)], dtype=float)
         if loop is not None:
             pen = np.array([task.penetration(k * dt)[:2] for k in range(n_samples)])
             cfg.update(
@@ -333,8 +349,7 @@ class NativeLoop:
                 "mu": 0.0 if fr is None else fr.mu,
                 "viscous": 0.0 if fr is None else fr.viscous,
                 "inv_eps": 0.0 if fr is None else 1.0 / fr.v_eps,
-                "plane_d": float(pl.point @ pl.normal),
-                "normal": np.asarray(pl.normal, dtype=float),
+                "surface": surface_spec(pl),
                 **self._joint_friction(plant.friction),
                 # the plant simulates the controller's own model: the first RK4 stage
                 # of a sample (same state, exact measurement) reuses the law's M and h
@@ -370,6 +385,10 @@ class NativeLoop:
     def contact_force(self, q, v) -> tuple[np.ndarray, float, np.ndarray]:
         """The plant's ``(f, delta, p)`` at ``(q, v)``."""
         return self._sim.contact_force(np.asarray(q, float), np.asarray(v, float))
+
+    def surface_local(self, p) -> tuple[float, np.ndarray]:
+        """The compiled plant surface's ``(delta, n)`` at ``p`` (as ``Surface.local``)."""
+        return self._sim.surface_local(np.asarray(p, float))
 
     def advance(self, q, v, tau, h: float, n: int, integrator: str):
         """``n`` plant steps of ``h`` seconds under ``tau``; returns ``(q, v)``."""

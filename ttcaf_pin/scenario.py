@@ -923,10 +923,6 @@ class Scenario:
         if engine not in ENGINES:
             raise self._err(f"unknown engine {engine!r}; valid: {', '.join(ENGINES)}",
                             "simulation.engine")  # fmt: skip
-        shape = self.surface.get("shape", "plane")
-        if engine == "mujoco" and shape != "plane":
-            raise self._err(f'engine = "mujoco" supports plane surfaces only yet, not {shape!r}; '
-                            'use engine = "pinocchio"', "simulation.engine")  # fmt: skip
         mode = s.get("mujoco_contact", "calibrated")
         for k in ("mujoco_solref", "mujoco_solimp", "mujoco_friction", "mujoco_condim"):
             if k in s and (engine != "mujoco" or mode != "native"):

@@ -121,6 +121,15 @@ class Surface(ABC):
     def normals(self, P: ArrayLike) -> np.ndarray:
         """:meth:`normal_at` of every row of ``P`` (N x 3), (N, 3)."""
 
+    # ------------------------------------------------------------ compiled path
+    def native_spec(self) -> dict | None:
+        """What the compiled plant (:mod:`ttcaf_pin.native`) needs to evaluate
+        :meth:`local` itself: a dict with ``"kind"`` and the shape's numbers, or
+        ``None`` when the shape has no compiled form (the run then takes the Python
+        path). Only the built-in shapes have one; a subclass that changes
+        :meth:`local` must not inherit it (the compiled loop checks the type)."""
+        return None
+
     # ------------------------------------------------------------ reports
     @abstractmethod
     def params(self) -> dict:

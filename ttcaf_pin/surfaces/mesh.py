@@ -348,6 +348,24 @@ class Mesh(Surface):
     def closest_points(self, P):
         return np.array([x for _, _, x in self._each(P)]).reshape(-1, 3)
 
+    def native_spec(self) -> dict:
+        """The arrays the compiled plant's mesh query reads (the same per-face forms
+        :meth:`local` uses): face point ``A``, ``face_normals``, barycentric maps
+        ``Mv``/``Mw``, edges ``E0``/``ED``/``EI`` (3 per face: AB, BC, CA),
+        ``vertex_normals``, ``edge_normals`` (3 per face), bounding ``centroids`` and
+        ``radii``, ``faces`` (flattened vertex indices), ``cache_radius`` (m), ``smooth``."""
+        c = np.ascontiguousarray
+        return {
+            "kind": "mesh",
+            "normal": np.array(self._nominal_normal, dtype=float),
+            "A": c(self._A), "face_normals": c(self._fn), "Mv": c(self._Mv), "Mw": c(self._Mw),
+            "E0": c(self._E0.reshape(-1, 3)), "ED": c(self._ED.reshape(-1, 3)),
+            "EI": c(self._EI.reshape(-1)), "vertex_normals": c(self._vn),
+            "edge_normals": c(self._en_face.reshape(-1, 3)), "centroids": c(self._centroid),
+            "radii": c(self._rad), "faces": self.faces.reshape(-1).tolist(),
+            "cache_radius": float(self.cache_radius), "smooth": self.smooth,
+        }  # fmt: skip
+
     @property
     def trimesh(self):
         """The transformed mesh as a ``trimesh.Trimesh`` (for drawing and checks)."""

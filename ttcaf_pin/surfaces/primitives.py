@@ -72,6 +72,12 @@ class Sphere(Surface):
     def closest_points(self, P):
         return self.center + self.radius * self.normals(P)
 
+    def native_spec(self) -> dict:
+        """``kind``, ``center`` (m), ``radius`` (m) and ``normal`` (the nominal one,
+        used at the center) for the compiled plant."""
+        return {"kind": "sphere", "center": np.array(self._c), "radius": float(self.radius),
+                "normal": np.array(self._nominal_normal, dtype=float)}  # fmt: skip
+
     def params(self) -> dict:
         out = {"center": self.center.tolist(), "radius": self.radius}
         if self._nominal_arg is not None:
@@ -142,6 +148,13 @@ class Cylinder(Surface):
     def closest_points(self, P):
         _, s = self._radial(P)
         return self.point_on_axis + s[:, None] * self.axis + self.radius * self.normals(P)
+
+    def native_spec(self) -> dict:
+        """``kind``, axis ``point`` (m), unit ``axis``, ``radius`` (m) and ``normal``
+        (the nominal one, used on the axis) for the compiled plant."""
+        return {"kind": "cylinder", "point": np.array(self._a), "axis": np.array(self._u),
+                "radius": float(self.radius),
+                "normal": np.array(self._nominal_normal, dtype=float)}  # fmt: skip
 
     def params(self) -> dict:
         out = {
