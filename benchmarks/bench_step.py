@@ -15,7 +15,8 @@ and the ratios over ``bare``, measured interleaved in the same process (ratios,
 not absolute times, are what compare across machines and loads). Cost growth
 with substeps (the Panda's closed loop with 1, 2, 4, 8 RK4 steps per period) and
 the paper preset's real-time factor on both paths (``simulate`` only, and the
-whole ``ttcaf-pin paper`` run with its pre-run check).
+whole ``ttcaf-pin paper`` run with its pre-run check); the compiled step on a
+sphere, cylinder and mesh over the plane (:func:`bench_surfaces`).
 
     python benchmarks/bench_step.py [--repeat 2000] [--markdown]
 """
@@ -132,6 +133,92 @@ def bench_arm(name: str, repeat: int, substeps: bool = False) -> dict:
     return res
 
 
+def bench_surfaces(name: str, repeat: int) -> dict:
+    """The compiled closed-loop step on a curved surface over the same step on the plane.
+
+    One arm, the plane case of :func:`_setup` (the tool pressing ~1 mm) and the same
+    task on a sphere of radius 0.2 m touching the plane at its point, on a cylinder
+    of that radius and on a closed mesh of that sphere (icosphere, 5120 facets,
+    ``smooth`` contact as in the generality cases): the plant's surface and the
+    controller's task (the path projected, the local normal per sample) both curved.
+    ``native_<shape>_ratio``: median per-round ratio to ``native_plane``, interleaved.
+    ``run_<shape>_ratio``: the same from whole compiled runs (``simulate``'s loop
+    wall time per plant step, 1 s of each generality case against the plane's
+    table case; the mesh's candidate cache is then rebuilt as the contact moves).
+    """
+    import trimesh
+
+    from ttcaf_pin.surfaces import Cylinder, Mesh, Sphere
+
+    robot, ctrl, plant, q, v = _setup(name)
+    task, traj = ctrl.task, ctrl.traj
+    R = 0.2
+    n = task.plane.normal
+    c = task.plane.point - R * n
+    t_dir = np.cross(n, [0.0, 1.0, 0.0]) if abs(n[1]) < 0.9 else np.cross(n, [1.0, 0.0, 0.0])
+    ico = trimesh.creation.icosphere(subdivisions=4, radius=R)
+    shapes = {
+        "sphere": Sphere(c, R),
+        "cylinder": Cylinder(c, t_dir, R),
+        "mesh": Mesh(vertices=np.asarray(ico.vertices) + c, faces=ico.faces, smooth=True),
+    }
+    fns = {}
+    for key, surf in {"plane": None, **shapes}.items():
+        if surf is None:
+            sim = native.NativeLoop(ctrl, plant, 200)._sim
+        else:
+            t = TaskReference(surf.tangent_plane(task.plane.point), task.path, task.force,
+                              task.belief, surface=surf)  # fmt: skip
+            tr = plan_joint_reference(robot, t, 0.2, 1000.0, traj.q[0], check_limits=False)
+            cs = make_controller("ttcaf", robot, t, tr, gains=ctrl.gains)
+            cs.reset(0.0, q, v)
+            sim = native.NativeLoop(cs, Plant(robot, surf, plant.contact), 200)._sim
+        fns[f"native_{key}"] = (lambda sim=sim: sim.repeat_closed_loop(q, v, 1e-3, 1, 20), 20)
+    out = {"nv": robot.nv}
+    out.update(_interleaved_us(fns, repeat))
+    out.update(_surface_runs(name))
+    return out
+
+
+def _surface_runs(name: str, rounds: int = 3) -> dict:
+    """Loop wall time per step of whole compiled runs of the generality cases (1 s each)."""
+    import os
+    import sys
+
+    sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "tests"))
+    from generality import case as plane_case
+    from surface_cases import case
+
+    from ttcaf_pin.scenario import Scenario
+
+    robot = load_robot(name)
+    plane = dict(plane_case(name, "table", "hunt-crossley", "momentum", robot=robot), duration=1.0)
+    builds = {"plane": Scenario.from_dict(plane)}
+    for shape in ("sphere", "cylinder", "mesh"):
+        builds[shape] = Scenario.from_dict(case(name, shape, "circle", 1.0))
+    built = {k: sc.build() for k, sc in builds.items()}
+    from ttcaf_pin.simulation import simulate
+
+    times: dict = {k: [] for k in built}
+    subs: dict = {}
+    for _ in range(rounds):
+        for k, b in built.items():
+            b["controller"].reset(0.0, b["q0"], np.zeros(b["robot"].nv))
+            res = simulate(b["robot"], b["plane"], b["contact"], b["controller"], b["config"],
+                           b["q0"])  # fmt: skip
+            assert res.metrics["backend"] == "native", res.metrics.get("backend_reason")
+            steps = round(b["config"].duration * b["config"].control_rate)  # control samples
+            # per plant step: the substeps differ with each case's contact and arm mass
+            times[k].append(res.metrics["wall_time_s"] / (steps * res.metrics["substeps"]))
+            subs[k] = res.metrics["substeps"]
+    t = {k: np.array(v) for k, v in times.items()}
+    out = {f"run_{k}_us_per_plant_step": float(np.median(v) * 1e6) for k, v in t.items()}
+    out.update({f"run_{k}_substeps": v for k, v in subs.items()})
+    for k in ("sphere", "cylinder", "mesh"):
+        out[f"run_{k}_ratio"] = float(np.median(t[k] / t["plane"]))
+    return out
+
+
 def paper_real_time_factor() -> dict:
     """The paper preset (20 s) on each available path: ``simulate``'s real-time
     factor, and the wall time of the whole run (build, pre-run check, simulate)."""
@@ -187,6 +274,7 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=2000)
     ap.add_argument("--arms", nargs="*", default=["planar-2link", "ur5", "panda"])
     ap.add_argument("--no-paper", action="store_true")
+    ap.add_argument("--no-surfaces", action="store_true", help="skip the curved-surface rows")
     ap.add_argument("--markdown", action="store_true", help="also print the README table")
     args = ap.parse_args()
     out = {
@@ -197,6 +285,8 @@ def main() -> None:
     }
     for name in args.arms:
         out["arms"][name] = bench_arm(name, args.repeat, substeps=name == args.arms[-1])
+    if native.available() and not args.no_surfaces:
+        out["surfaces"] = {a: bench_surfaces(a, args.repeat) for a in ("ur5", "panda")}
     if not args.no_paper:
         out.update(paper_real_time_factor())
     print(json.dumps(out, indent=2))

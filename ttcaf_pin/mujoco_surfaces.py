@@ -63,7 +63,7 @@ def _names(surface) -> tuple[str, str]:
     return getattr(surface, "name", "") or type(surface).__name__, type(surface).__name__
 
 
-def check_surface(surface, tool_radius: float) -> None:
+def check_surface(surface, tool_radius: float = 1e-3) -> None:
     """Refuse a surface MuJoCo cannot represent faithfully (:class:`ConfigurationError`)."""
     from .surfaces import Cylinder, Mesh, Sphere
 
@@ -144,8 +144,33 @@ class SurfaceGeom:
         self.gid = m.geom("surface").id
         self.moves = type(surface) is Mesh  # re-placed along n(p) at every sample
         if self.moves:
-            # MuJoCo re-centres a mesh on its own frame; keep the offset it gave the geom
-            self._pos0 = np.array(m.geom_pos[self.gid]) + (tool_radius * surface.normal)
+            self._pos0 = self._mesh_origin(m, surface)
+
+    def _mesh_origin(self, m, surface) -> np.ndarray:
+        """The geom position that puts MuJoCo's vertices on the surface's (MuJoCo
+        re-centres a mesh on its inertial frame and places the geom itself; it
+        stores vertices in single precision, ~1e-8 m here); checked vertex by vertex."""
+        import mujoco
+
+        g = self.gid
+        mid = int(m.geom_dataid[g])
+        va, nv = int(m.mesh_vertadr[mid]), int(m.mesh_vertnum[mid])
+        d = mujoco.MjData(m)
+        mujoco.mj_kinematics(m, d)
+        R = d.geom_xmat[g].reshape(3, 3)
+        local = np.asarray(m.mesh_vert[va : va + nv], dtype=float) @ R.T  # world axes
+        V = surface.vertices
+        pos = V.mean(axis=0) - local.mean(axis=0) if nv == len(V) else None
+        if pos is not None:
+            from scipy.spatial import cKDTree
+
+            gap = float(cKDTree(V).query(local + pos)[0].max())
+        if pos is None or gap > 1e-6 * max(1.0, float(np.abs(V).max())):  # float32
+            raise ConfigurationError(
+                'engine = "mujoco": MuJoCo changed the mesh surface\'s vertices when '
+                'compiling it (duplicate or unused vertices?); use engine = "pinocchio"'
+            )
+        return pos
 
     def place(self, m, p: np.ndarray, shift: float) -> None:
         """Set the geom so that MuJoCo's penetration near ``p`` is ``delta - shift``."""

@@ -3,8 +3,8 @@
 The extension computes, per control sample, what the Python reference computes
 (:class:`~ttcaf_pin.controllers.Controller.step` for the built-in laws and
 estimators, :class:`~ttcaf_pin.simulation.Plant` with its integrators and the
-built-in contact models, the effort clipping, the divergence checks and the log
-rows); everything it needs is read here from the Python objects after
+built-in contact models on the built-in surfaces, the effort clipping, the
+divergence checks and the log rows); everything it needs is read here from the Python objects after
 ``controller.reset`` (gains, derived estimator parameters, the sampled
 reference), so no tuning rule is duplicated in C++. Planning, metrics and the
 :class:`~ttcaf_pin.simulation.Result` stay in Python.
@@ -23,8 +23,9 @@ compiled loop when :func:`supports` says the run is covered, else the Python
 loop (``metrics.json`` records ``backend`` and ``backend_reason``);
 ``"native"`` requires it; ``"python"`` never uses it. What the compiled loop does
 not cover runs on the Python path: user plug-in controllers, estimators or
-contact models (any subclass), online identification, an approach phase, the
-controller's joint friction model (the plant's is covered), the
+contact models (any subclass), a surface other than the built-in plane, sphere,
+cylinder and mesh (``Surface.native_spec``; any subclass), online identification,
+an approach phase, the controller's joint friction model (the plant's is covered), the
 ``momentum-corrected`` estimator, the MuJoCo engine, a custom force profile, a
 streaming joint reference, a controller wrapped in a
 :class:`~ttcaf_pin.watchdog.Watchdog`.

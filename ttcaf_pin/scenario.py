@@ -1105,6 +1105,14 @@ class Scenario:
             force = force_from_table(t["force"])
         except KeyedError as exc:
             raise self._err(str(exc), exc.key) from None
+        if self.simulation.get("engine", "pinocchio") == "mujoco":  # before any planning
+            from .mujoco_surfaces import check_surface
+
+            try:
+                check_surface(surface)
+            except ConfigurationError as exc:
+                key = "surface.file" if "file" in self.surface else "surface.shape"
+                raise self._err(str(exc), key) from None
         plane = surface  # the truth the plant sees (a Plane, or any Surface)
         contact = self._contact_model()
         belief = self._belief_model(contact)
