@@ -26,6 +26,7 @@ from __future__ import annotations
 import argparse
 import json
 import time
+from dataclasses import replace
 
 import numpy as np
 import pinocchio as pin
@@ -180,7 +181,7 @@ def bench_surfaces(name: str, repeat: int) -> dict:
     return out
 
 
-def _surface_runs(name: str, rounds: int = 3) -> dict:
+def _surface_runs(name: str, rounds: int = 7) -> dict:
     """Loop wall time per step of whole compiled runs of the generality cases (1 s each)."""
     import os
     import sys
@@ -204,8 +205,8 @@ def _surface_runs(name: str, rounds: int = 3) -> dict:
     for _ in range(rounds):
         for k, b in built.items():
             b["controller"].reset(0.0, b["q0"], np.zeros(b["robot"].nv))
-            res = simulate(b["robot"], b["plane"], b["contact"], b["controller"], b["config"],
-                           b["q0"])  # fmt: skip
+            cfg = replace(b["config"], log_every=10)  # the metrics' Python pass stays short
+            res = simulate(b["robot"], b["plane"], b["contact"], b["controller"], cfg, b["q0"])
             assert res.metrics["backend"] == "native", res.metrics.get("backend_reason")
             steps = round(b["config"].duration * b["config"].control_rate)  # control samples
             # per plant step: the substeps differ with each case's contact and arm mass

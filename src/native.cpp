@@ -491,6 +491,8 @@ struct Sim {
   double dt = 1e-3, rate = 1e3;
   long last = 0;
   double f_off = 0, f_amp = 0, f_freq = 0;
+  VectorXd fd_tab, fdr_tab;  // a tabulated profile (piecewise linear): f_d, its rate per sample
+  long k_now = 0;            // the sample of the step being computed
   Vector3d n = Vector3d::Zero();  // task normal
   RowMat normals;  // curved surface: the task's normal at each sample (samples x 3), else empty
   // law
@@ -587,6 +589,11 @@ struct Sim {
     n = get<Vector3d>(c, "normal");
     normals = RowMat();
     if (c.contains("normals")) normals = get<RowMat>(c, "normals");
+    fd_tab = fdr_tab = VectorXd();
+    if (c.contains("fd_values")) {
+      fd_tab = get<VectorXd>(c, "fd_values");
+      fdr_tab = get<VectorXd>(c, "fd_rates");
+    }
     limit = get<VectorXd>(c, "limit");
     finite_limit = limit.allFinite();
     min_limit = nv ? limit.minCoeff() : std::numeric_limits<double>::infinity();
@@ -700,9 +707,11 @@ struct Sim {
   }
 
   double fd_value(double t) const {
+    if (fd_tab.size()) return fd_tab[std::min<long>(std::max<long>(k_now, 0), fd_tab.size() - 1)];
     return f_off + f_amp * std::sin(2.0 * M_PI * f_freq * t);
   }
   double fd_rate(double t) const {
+    if (fdr_tab.size()) return fdr_tab[std::min<long>(std::max<long>(k_now, 0), fdr_tab.size() - 1)];
     const double w = 2.0 * M_PI * f_freq;
     return f_amp * w * std::cos(w * t);
   }
@@ -860,6 +869,7 @@ struct Sim {
   // Controller.step for the built-in laws; k: sample index of t (for per-sample tables)
   const VectorXd & step(double t, long ks, const VectorXd & q, const VectorXd & v,
                         const Vector3d & fm) {
+    k_now = ks;
     if (computed) {
       computed = false;  // run() evaluated the terms at this (q, v) already
     } else {

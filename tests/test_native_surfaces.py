@@ -133,9 +133,22 @@ def test_controller_step_with_the_local_normal_matches_python(law):
     assert turned > 1e-3  # the local normal did turn away from the nominal one
 
 
-@pytest.mark.parametrize("shape", ["sphere", "cylinder", "mesh"])
+def _profiled(shape):
+    """The sphere case with a piecewise-linear force profile (a ramp, then a hold)."""
+    d = case("ur5", shape, "circle", 0.3)
+    f = d["task"]["force"]
+    peak = float(f.get("offset", 5.0)) + float(f.get("amplitude", 0.0))
+    d["task"]["force"] = {"times": [0.0, 0.15, 0.3], "values": [0.5 * peak, peak, peak]}
+    return Scenario.from_dict(d).build()
+
+
+@pytest.mark.parametrize("shape", ["sphere", "cylinder", "mesh", "sphere-piecewise"])
 def test_closed_loop_on_a_curved_surface_matches_python_sample_by_sample(shape):
-    b = _built(shape, "waypoints" if shape == "cylinder" else "circle")
+    if shape == "sphere-piecewise":
+        b = _profiled("sphere")
+        assert b["controller"].task.force.name == "piecewise-linear"
+    else:
+        b = _built(shape, "waypoints" if shape == "cylinder" else "circle")
     out = {}
     for backend in ("python", "native"):
         config = replace(b["config"], backend=backend)

@@ -26,7 +26,8 @@ not cover runs on the Python path: user plug-in controllers, estimators or
 contact models (any subclass), a surface other than the built-in plane, sphere,
 cylinder and mesh (``Surface.native_spec``; any subclass), online identification,
 an approach phase, the controller's joint friction model (the plant's is covered), the
-``momentum-corrected`` estimator, the MuJoCo engine, a custom force profile, a
+``momentum-corrected`` estimator, the MuJoCo engine, a force profile other than
+the sine and the piecewise-linear one (a callable), a
 streaming joint reference, a controller wrapped in a
 :class:`~ttcaf_pin.watchdog.Watchdog`.
 
@@ -58,6 +59,7 @@ from .controllers import (
 )
 from .estimators import FuzzyEstimator, MomentumObserver, NoEstimator, SensorEstimator
 from .exceptions import ConfigurationError, SimulationDiverged
+from .paths.force import PiecewiseLinearForce
 from .plant_model import JointFriction
 from .reference import ForceProfile, JointTrajectory, TaskReference
 
@@ -147,7 +149,10 @@ def supports(controller: Any, plant: Any, contact: Any, config: Any) -> str | No
     task = controller.task
     if type(task) is not TaskReference:
         return f"task {type(task).__name__} (an approach phase)"
-    if type(task.force) is not ForceProfile or type(task.plane) is not Plane:
+    if (
+        type(task.force) not in (ForceProfile, PiecewiseLinearForce)
+        or type(task.plane) is not Plane
+    ):
         return "a custom force profile or surface"
     if surface_spec(plant.plane) is None:
         shape = getattr(plant.plane, "name", "") or type(plant.plane).__name__
@@ -278,6 +283,10 @@ class NativeLoop:
             "loop": -1 if loop is None else _LOOPS[loop.kind],
             "estimator": _ESTIMATORS[type(est)],
         }
+        if type(task.force) is not ForceProfile:  # a tabulated profile: f_d and rate per sample
+            ts = [k * dt for k in range(n_samples)]
+            cfg["fd_values"] = np.array([task.force.value(t) for t in ts], dtype=float)
+            cfg["fd_rates"] = np.array([task.force.rate(t) for t in ts], dtype=float)
         if getattr(task, "curved", False):  # the local normal of each sample (Controller.step)
             cfg["normals"] = np.array([task.normal(k * dt) for k in range(n_samples)], dtype=float)
         if loop is not None:
