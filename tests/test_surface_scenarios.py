@@ -131,6 +131,10 @@ def test_surface_examples_run(name):
     m = res.metrics
     assert m["surface"]["shape"] in ("sphere", "mesh")
     assert np.isfinite(m["force_error_peak_pct"]) and m["force_error_peak_pct"] < 5.0
+    from ttcaf_pin import native
+
+    if native.available():  # shape and piecewise-linear profile: the compiled loop
+        assert m["backend"] == "native", m.get("backend_reason")
 
 
 def test_animation_draws_the_curved_surface():

@@ -2,7 +2,10 @@
 
 Sphere, cylinder and (slow) mesh surfaces with circle and waypoint paths on the
 UR5, the Panda and the xarm7 (:mod:`surface_cases`), momentum observer, every
-gain at its default: no divergence, peak force error <= 1 % in the second half.
+gain at its default: no divergence, peak force error <= 1 % in the second half,
+on the compiled loop when the extension is there (the planning stays in Python:
+a sphere or cylinder case takes ~15-30 s here, a mesh case ~45 s, most of it the
+projection of the path onto the 5120 facets).
 """
 
 from __future__ import annotations
@@ -13,11 +16,15 @@ import pytest
 from generality import run_case
 from surface_cases import ARMS, PATHS, case
 
+from ttcaf_pin import native
+
 DURATION = 3.0
 
 
 def _check(m):
     assert m["diverged"] is None, f"{m['name']} diverged at t = {m['diverged']}"
+    if native.available():  # the built-in shapes run on the compiled loop
+        assert m["backend"] == "native", m.get("backend_reason")
     assert math.isfinite(m["force_error_peak_pct"])
     assert m["force_error_peak_pct"] <= 1.0, (m["name"], m["force_error_peak_pct"])
     assert m["surface"]["shape"] in ("sphere", "cylinder", "mesh")
