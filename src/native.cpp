@@ -70,6 +70,12 @@ struct MeshSurface {
     std::vector<long> idx;
   };
   std::vector<Ball> balls;  // most recently used first, at most 4
+  // faces grouped by a coarse grid cell of their centroid, each group bounded by a
+  // sphere (center, radius over its faces' bounding spheres): a ball rebuild visits
+  // only the groups that can hold a candidate, with the same candidates as a full pass
+  std::vector<Vector3d> g_c;
+  std::vector<double> g_r;
+  std::vector<std::vector<long>> g_faces;
 
   void init(const py::dict & c) {
     A = get<RowMat>(c, "A");
@@ -87,6 +93,35 @@ struct MeshSurface {
     r = get<double>(c, "cache_radius");
     smooth = get<bool>(c, "smooth");
     balls.clear();
+    group();
+  }
+  void group() {
+    const long F = A.rows();
+    const Vector3d lo = cen.colwise().minCoeff().transpose(), hi = cen.colwise().maxCoeff().transpose();
+    // a closed surface fills ~pi cells^2 of the cells^3: ~16 faces a group
+    const int cells = std::max(1, static_cast<int>(std::sqrt(F / 50.0)));
+    const Vector3d size = (hi - lo) / cells + Vector3d::Constant(1e-12);
+    std::vector<std::vector<long>> by(cells * cells * cells);
+    for (long i = 0; i < F; ++i) {
+      int k[3];
+      for (int a = 0; a < 3; ++a)
+        k[a] = std::min(cells - 1, static_cast<int>((cen(i, a) - lo[a]) / size[a]));
+      by[(k[0] * cells + k[1]) * cells + k[2]].push_back(i);
+    }
+    g_c.clear();
+    g_r.clear();
+    g_faces.clear();
+    for (auto & fs : by) {
+      if (fs.empty()) continue;
+      Vector3d m = Vector3d::Zero();
+      for (const long i : fs) m += cen.row(i).transpose();
+      m /= static_cast<double>(fs.size());
+      double r_g = 0.0;
+      for (const long i : fs) r_g = std::max(r_g, (cen.row(i).transpose() - m).norm() + rad[i]);
+      g_c.push_back(m);
+      g_r.push_back(r_g * (1.0 + 1e-12) + 1e-15);
+      g_faces.push_back(std::move(fs));
+    }
   }
   // closest point of face i to p: squared distance, point, barycentric coordinates
   double face_closest(const Vector3d & p, long i, Vector3d & X, Vector3d & b) const {
@@ -124,19 +159,33 @@ struct MeshSurface {
         return balls[0].idx;
       }
     }
-    const long F = A.rows();
-    VectorXd dc(F);
+    // groups that can hold a face with dc - rad <= ub + 2 r (ub: the smallest dc + rad;
+    // a group's faces all have dc + rad <= |p - c_g| + r_g and dc - rad >= |p - c_g| - r_g)
+    const size_t G = g_c.size();
+    std::vector<double> gd(G);
+    double ub_g = std::numeric_limits<double>::infinity();
+    for (size_t g = 0; g < G; ++g) {
+      gd[g] = (g_c[g] - p).norm();
+      ub_g = std::min(ub_g, gd[g] + g_r[g]);
+    }
+    std::vector<long> near;
+    for (size_t g = 0; g < G; ++g)
+      if (gd[g] - g_r[g] <= ub_g + 2.0 * r)
+        near.insert(near.end(), g_faces[g].begin(), g_faces[g].end());
+    std::sort(near.begin(), near.end());
+    std::vector<double> dc(near.size());
     double ub = std::numeric_limits<double>::infinity();
-    for (long i = 0; i < F; ++i) {
-      dc[i] = (cen.row(i).transpose() - p).norm();
-      ub = std::min(ub, dc[i] + rad[i]);
+    for (size_t k = 0; k < near.size(); ++k) {
+      dc[k] = (cen.row(near[k]).transpose() - p).norm();
+      ub = std::min(ub, dc[k] + rad[near[k]]);
     }
     std::vector<long> pre;
     std::vector<double> d2s;
     double d2min = std::numeric_limits<double>::infinity();
     Vector3d X, b;
-    for (long i = 0; i < F; ++i) {
-      if (dc[i] - rad[i] <= ub + 2.0 * r) {
+    for (size_t k = 0; k < near.size(); ++k) {
+      const long i = near[k];
+      if (dc[k] - rad[i] <= ub + 2.0 * r) {
         pre.push_back(i);
         d2s.push_back(face_closest(p, i, X, b));
         d2min = std::min(d2min, d2s.back());
