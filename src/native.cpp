@@ -206,10 +206,15 @@ struct MeshSurface {
     double best = std::numeric_limits<double>::infinity();
     long f = -1;
     Vector3d X = p, b = Vector3d::Zero(), Xi, bi;
+    double best_d = std::numeric_limits<double>::infinity();
     for (const long i : idx) {
+      // every point of face i is at least |p - centroid| - radius away: skip it if that
+      // is already farther than the best (the same nearest face, fewer full tests)
+      if ((cen.row(i).transpose() - p).norm() - rad[i] > best_d) continue;
       const double d2 = face_closest(p, i, Xi, bi);
       if (d2 < best) {
         best = d2;
+        best_d = std::sqrt(d2);
         f = i;
         X = Xi;
         b = bi;
