@@ -3,8 +3,8 @@
 The extension computes, per control sample, what the Python reference computes
 (:class:`~ttcaf_pin.controllers.Controller.step` for the built-in laws and
 estimators, :class:`~ttcaf_pin.simulation.Plant` with its integrators and the
-built-in contact models, the effort clipping, the divergence checks and the log
-rows); everything it needs is read here from the Python objects after
+built-in contact models on the built-in surfaces, the effort clipping, the
+divergence checks and the log rows); everything it needs is read here from the Python objects after
 ``controller.reset`` (gains, derived estimator parameters, the sampled
 reference), so no tuning rule is duplicated in C++. Metrics and the
 :class:`~ttcaf_pin.simulation.Result` stay in Python; the joint reference's
@@ -25,9 +25,11 @@ compiled loop when :func:`supports` says the run is covered, else the Python
 loop (``metrics.json`` records ``backend`` and ``backend_reason``);
 ``"native"`` requires it; ``"python"`` never uses it. What the compiled loop does
 not cover runs on the Python path: user plug-in controllers, estimators or
-contact models (any subclass), online identification, an approach phase, the
-controller's joint friction model (the plant's is covered), the
-``momentum-corrected`` estimator, the MuJoCo engine, a custom force profile, a
+contact models (any subclass), a surface other than the built-in plane, sphere,
+cylinder and mesh (``Surface.native_spec``; any subclass), online identification,
+an approach phase, the controller's joint friction model (the plant's is covered), the
+``momentum-corrected`` estimator, the MuJoCo engine, a force profile other than
+the sine and the piecewise-linear one (a callable), a
 streaming joint reference, a controller wrapped in a
 :class:`~ttcaf_pin.watchdog.Watchdog`.
 
@@ -62,6 +64,7 @@ from .controllers import (
 )
 from .estimators import FuzzyEstimator, MomentumObserver, NoEstimator, SensorEstimator
 from .exceptions import ConfigurationError, SimulationDiverged
+from .paths.force import PiecewiseLinearForce
 from .plant_model import JointFriction
 from .reference import ForceProfile, JointTrajectory, TaskReference
 
@@ -76,6 +79,7 @@ __all__ = [
     "controller_config",
     "NativeLoop",
     "measurement_noise",
+    "surface_spec",
 ]
 
 #: Values of ``SimulationConfig.backend``.
@@ -150,10 +154,11 @@ def controller_supports(controller: Any) -> str | None:
     task = controller.task
     if type(task) is not TaskReference:
         return f"task {type(task).__name__} (an approach phase)"
-    if type(task.force) is not ForceProfile or type(task.plane) is not Plane:
+    if (
+        type(task.force) not in (ForceProfile, PiecewiseLinearForce)
+        or type(task.plane) is not Plane
+    ):
         return "a custom force profile or surface"
-    if getattr(task, "surface", None) is not None:
-        return f"surface {task.surface.name!r} (the compiled loop knows planes only)"
     est = controller.estimator
     if type(est) not in _ESTIMATORS:
         return f"estimator {getattr(est, 'name', type(est).__name__)!r}"
@@ -182,9 +187,9 @@ def supports(controller: Any, plant: Any, contact: Any, config: Any) -> str | No
         return f"engine {config.engine!r}"
     if getattr(config, "measurement", "exact") != "exact":
         return f"measurement = {config.measurement!r}"
-    if type(plant.plane) is not Plane:
-        shape = getattr(plant.plane, "name", "custom")
-        return f"surface {shape!r} (the compiled loop knows planes only)"
+    if surface_spec(plant.plane) is None:
+        shape = getattr(plant.plane, "name", "") or type(plant.plane).__name__
+        return f"surface {shape!r} (the compiled loop knows the built-in shapes only)"
     if plant.friction is not None and type(plant.friction) is not JointFriction:
         return f"plant joint friction {type(plant.friction).__name__}"
     if type(contact) not in _CONTACTS:
@@ -226,6 +231,19 @@ def choose_backend(
             )
         return "python", f"not covered by the compiled loop: {why}"
     return "native", None
+
+
+def surface_spec(surface: Any) -> dict | None:
+    """The compiled form of the plant's surface (``Surface.native_spec()``), or ``None``.
+
+    Only the built-in shapes (:class:`~ttcaf_pin.contact.Plane`, ``Sphere``,
+    ``Cylinder``, ``Mesh``; not subclasses, which may change the geometry) have one.
+    """
+    from .surfaces import Cylinder, Mesh, Sphere
+
+    if type(surface) not in (Plane, Sphere, Cylinder, Mesh):
+        return None
+    return surface.native_spec()
 
 
 def _diag(a: np.ndarray) -> bool:
@@ -285,6 +303,12 @@ class NativeLoop:
             "loop": -1 if loop is None else _LOOPS[loop.kind],
             "estimator": _ESTIMATORS[type(est)],
         }
+        if type(task.force) is not ForceProfile:  # a tabulated profile: f_d and rate per sample
+            ts = [k * dt for k in range(n_samples)]
+            cfg["fd_values"] = np.array([task.force.value(t) for t in ts], dtype=float)
+            cfg["fd_rates"] = np.array([task.force.rate(t) for t in ts], dtype=float)
+        if getattr(task, "curved", False):  # the local normal of each sample (Controller.step)
+            cfg["normals"] = np.array([task.normal(k * dt) for k in range(n_samples)], dtype=float)
         if loop is not None:
             # per sample of a simulate run; None: the caller gives task.penetration(t) per step
             pen = (
@@ -368,8 +392,7 @@ class NativeLoop:
                 "mu": 0.0 if fr is None else fr.mu,
                 "viscous": 0.0 if fr is None else fr.viscous,
                 "inv_eps": 0.0 if fr is None else 1.0 / fr.v_eps,
-                "plane_d": float(pl.point @ pl.normal),
-                "normal": np.asarray(pl.normal, dtype=float),
+                "surface": surface_spec(pl),
                 **self._joint_friction(plant.friction),
                 # the plant simulates the controller's own model: the first RK4 stage
                 # of a sample (same state, exact measurement) reuses the law's M and h
@@ -405,6 +428,10 @@ class NativeLoop:
     def contact_force(self, q, v) -> tuple[np.ndarray, float, np.ndarray]:
         """The plant's ``(f, delta, p)`` at ``(q, v)``."""
         return self._sim.contact_force(np.asarray(q, float), np.asarray(v, float))
+
+    def surface_local(self, p) -> tuple[float, np.ndarray]:
+        """The compiled plant surface's ``(delta, n)`` at ``p`` (as ``Surface.local``)."""
+        return self._sim.surface_local(np.asarray(p, float))
 
     def advance(self, q, v, tau, h: float, n: int, integrator: str):
         """``n`` plant steps of ``h`` seconds under ``tau``; returns ``(q, v)``."""

@@ -82,6 +82,8 @@ def reason(controller: Any) -> str | None:
         est = controller.estimator
         if why is None and isinstance(est, SensorEstimator) and est.noise_std > 0.0:
             why = "a sensor estimator with simulated noise"
+        if why is None and getattr(controller.task, "curved", False):
+            why = "a curved surface (the step's local normals are tabulated for simulate only)"
         if why is not None:
             why = f"not covered by the compiled step: {why}"
     if why is not None and backend == "native":

@@ -950,10 +950,6 @@ class Scenario:
         if engine not in ENGINES:
             raise self._err(f"unknown engine {engine!r}; valid: {', '.join(ENGINES)}",
                             "simulation.engine")  # fmt: skip
-        shape = self.surface.get("shape", "plane")
-        if engine == "mujoco" and shape != "plane":
-            raise self._err(f'engine = "mujoco" supports plane surfaces only yet, not {shape!r}; '
-                            'use engine = "pinocchio"', "simulation.engine")  # fmt: skip
         mode = s.get("mujoco_contact", "calibrated")
         for k in ("mujoco_solref", "mujoco_solimp", "mujoco_friction", "mujoco_condim"):
             if k in s and (engine != "mujoco" or mode != "native"):
@@ -1167,6 +1163,14 @@ class Scenario:
             force = force_from_table(t["force"])
         except KeyedError as exc:
             raise self._err(str(exc), exc.key) from None
+        if self.simulation.get("engine", "pinocchio") == "mujoco":  # before any planning
+            from .mujoco_surfaces import check_surface
+
+            try:
+                check_surface(surface)
+            except ConfigurationError as exc:
+                key = "surface.file" if "file" in self.surface else "surface.shape"
+                raise self._err(str(exc), key) from None
         # the truth the plant sees (a Plane, or any Surface; moving with [surface.motion],
         # which the controller is not told: the task is built on the surface at rest)
         plane = surface if "motion" not in self.surface else self._moving(surface, robot)
