@@ -25,6 +25,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+try:
+    import tomllib
+except ModuleNotFoundError:  # Python 3.10
+    import tomli as tomllib
+
 ROOT = Path(__file__).resolve().parents[1]
 SIM_PYTHON = os.environ.get("TTCAF_FRANKA_SIM_PYTHON")
 IN_CI = os.environ.get("CI", "").lower() == "true"
@@ -67,7 +72,11 @@ def fr3_urdf():
     return out.stdout.strip()
 
 
-FRAME, TOOL = "link8", [0.0, 0.0, 0.1]
+#: The shipped example: the table case runs it as it ships (its length, gains, limits),
+#: the other cases start from it; the scene's tool and table are the example's.
+EXAMPLE = ROOT / "examples" / "fr3_table.toml"
+_EX = tomllib.loads(EXAMPLE.read_text(encoding="utf-8"))
+FRAME, TOOL = _EX["robot"]["frame"], _EX["robot"]["tool_offset"]
 #: The surfaces' own contact laws (Kelvin-Voigt: N/m, N s/m; MuJoCo calibrated to them,
 #: tools/franka_sim_scene.py): a rubber pad on the table, stiffer than the controller's
 #: belief (a 5 kN/m spring), and a softer padded wall. The controller is told neither.
@@ -129,7 +138,8 @@ class Server:
 
 @pytest.fixture
 def table(tmp_path, fr3_urdf):
-    srv = Server(tmp_path, fr3_urdf, [0.45, 0.0, 0.25], [0.0, 0.0, 1.0], "table")
+    surface = _EX["surface"]  # the example's table
+    srv = Server(tmp_path, fr3_urdf, surface["point"], surface["normal"], "table")
     yield srv
     srv.kill()
 
@@ -141,56 +151,37 @@ def wall(tmp_path, fr3_urdf):
     srv.kill()
 
 
-#: The robot's controller: TTCAF with the TTC outer loop on its own estimate (the
-#: surface's stiffness is not known, so force feedback closes the gap the belief leaves),
-#: gains for a loop with 2-3 ms of delay and a torque-rate clamp (docs/robot.md).
-CONTROLLER = {"type": "ttcaf-fb", "kappa": 60.0, "lam": 20.0, "k_f": 30.0}
+def scenario(tmp: Path, urdf: str, **dotted) -> Path:
+    """``examples/fr3_table.toml`` for franka-sim on this host, ``dotted`` keys changed.
 
+    Only what is specific to franka-sim changes (the example's comments say the same).
+    """
+    import copy
 
-def scenario(tmp: Path, urdf: str, *, point, normal, start, end, duration=8.0,
-             approach_speed=0.005, controller=None, **hw) -> Path:  # fmt: skip
-    hw_lines = "\n".join(f"{k} = {v!r}" for k, v in hw.items())
-    ctl = {**CONTROLLER, **(controller or {})}
-    ctl_lines = "\n".join(f"{k} = {v!r}".replace("'", '"') for k, v in ctl.items())
-    text = f"""\
-name = "fr3"
-duration = {duration}
-[robot]
-urdf = "{urdf}"
-frame = "{FRAME}"
-tool_offset = {TOOL}
-armature = [0.1]
-[surface]
-point = {point}
-normal = {normal}
-[environment]
-model = "spring"
-stiffness = 5000.0
-[task]
-start = {start}
-end = {end}
-period = {duration}
-approach = 0.01
-approach_speed = {approach_speed}
-[task.force]
-offset = 8.0
-amplitude = 2.0
-frequency = 0.25
-[controller]
-{ctl_lines}
-[estimator]
-type = "momentum"
-gain = 100.0
-[hardware]
-backend = "franka"
-address = "127.0.0.1"
-timeout = 0.5
-command_delay = 2
-{hw_lines}
-"""
+    from ttcaf_pin.scenario import Scenario, set_dotted
+
+    d = copy.deepcopy(_EX)
+    sim = {
+        # the URDF the server simulates (the example names the user's fr3.urdf)
+        "robot.urdf": urdf,
+        # franka-sim listens on this host (the example: the robot's FCI address)
+        "hardware.address": "127.0.0.1",
+        # franka-sim's physics stalls ~0.1 s at times on a loaded host (its stream goes on,
+        # stale: they count towards the timeout); a robot's do not (the 50 ms default)
+        "hardware.timeout": 0.5,
+        # the command delay that fits franka-sim (a Franka's, the backend's default: 1)
+        "hardware.command_delay": 2,
+    }
+    for key, val in {**sim, **dotted}.items():
+        set_dotted(d, key, val)
     path = tmp / "fr3.toml"
-    path.write_text(text)
+    path.write_text(Scenario.from_dict(d).to_toml(), encoding="utf-8")
     return path
+
+
+def _shorter(duration: float) -> dict:
+    """A shorter run of the same task (the stop cases end it early anyway)."""
+    return {"duration": duration, "task.period": duration}
 
 
 def run_cli(toml: Path, out: Path, *, popen=False, animation=False):
@@ -270,17 +261,14 @@ def test_scene_contact_has_the_stated_stiffness_in_the_simulators_mujoco(case, t
 
 
 def test_force_limit_breach_stops_with_exit_4(table, tmp_path, fr3_urdf):
-    toml = scenario(tmp_path, fr3_urdf, point=[0.45, 0.0, 0.25], normal=[0.0, 0.0, 1.0],
-                    start=[0.45, -0.05, 0.25], end=[0.45, 0.05, 0.25], duration=4.0,
-                    force_limit=3.0)  # fmt: skip
+    toml = scenario(tmp_path, fr3_urdf, **_shorter(4.0), **{"hardware.force_limit": 3.0})
     r = run_cli(toml, tmp_path / "out")
     m, log = check_stopped(r.returncode, r.stderr, tmp_path / "out", "force limit")
     assert np.max(np.linalg.norm(log["f_hat"], axis=1)) <= 3.0 + 1e-9  # logged up to the breach
 
 
 def test_ctrl_c_stops_with_exit_4(table, tmp_path, fr3_urdf):
-    toml = scenario(tmp_path, fr3_urdf, point=[0.45, 0.0, 0.25], normal=[0.0, 0.0, 1.0],
-                    start=[0.45, -0.05, 0.25], end=[0.45, 0.05, 0.25], duration=6.0)  # fmt: skip
+    toml = scenario(tmp_path, fr3_urdf, **_shorter(6.0))
     p = run_cli(toml, tmp_path / "out", popen=True)
     wait_for_task(p, 0.3)
     p.send_signal(signal.SIGINT)
@@ -289,8 +277,7 @@ def test_ctrl_c_stops_with_exit_4(table, tmp_path, fr3_urdf):
 
 
 def test_killed_server_stops_with_exit_4(table, tmp_path, fr3_urdf):
-    toml = scenario(tmp_path, fr3_urdf, point=[0.45, 0.0, 0.25], normal=[0.0, 0.0, 1.0],
-                    start=[0.45, -0.05, 0.25], end=[0.45, 0.05, 0.25], duration=6.0)  # fmt: skip
+    toml = scenario(tmp_path, fr3_urdf, **_shorter(6.0))
     p = run_cli(toml, tmp_path / "out", popen=True)
     wait_for_task(p, 0.3)
     table.kill(signal.SIGKILL)
@@ -311,14 +298,13 @@ def true_force_error(server: Server, out: Path):
 
 @pytest.mark.parametrize("case", ["table", "wall"])
 def test_presses_at_f_d_within_5_percent(case, request, tmp_path, fr3_urdf):
-    if case == "table":
+    if case == "table":  # the shipped example at its shipped length
         srv = request.getfixturevalue("table")
-        kw = dict(point=[0.45, 0.0, 0.25], normal=[0.0, 0.0, 1.0], start=[0.45, -0.05, 0.25],
-                  end=[0.45, 0.05, 0.25])  # fmt: skip
-    else:
+        kw = {}
+    else:  # the example's task on a wall
         srv = request.getfixturevalue("wall")
-        kw = dict(point=[0.55, 0.0, 0.45], normal=[-1.0, 0.0, 0.0], start=[0.55, -0.05, 0.45],
-                  end=[0.55, 0.05, 0.45])  # fmt: skip
+        kw = {"surface.point": [0.55, 0.0, 0.45], "surface.normal": [-1.0, 0.0, 0.0],
+              "task.start": [0.55, -0.05, 0.45], "task.end": [0.55, 0.05, 0.45]}  # fmt: skip
     toml = scenario(tmp_path, fr3_urdf, **kw)
     # the table's run also writes the animation of the measured motion
     r = run_cli(toml, tmp_path / "out", animation=case == "table")

@@ -162,3 +162,27 @@ def test_a_repeated_state_at_rest_is_not_stale():
     assert not _stale(RobotSample(1e-3, q, z), RobotSample(0.0, q, z))
     assert _stale(RobotSample(1e-3, q, z + 0.1), RobotSample(0.0, q, z + 0.1))
     assert not _stale(RobotSample(1e-3, q + 1e-9, z + 0.1), RobotSample(0.0, q, z + 0.1))
+
+
+def test_shipped_fr3_example_with_a_missing_urdf_is_one_error_line_before_connecting(
+    tmp_path, monkeypatch, capsys
+):
+    """The example names the FR3's URDF next to it (the user puts it there): without the
+    file the run stops on one line naming robot.urdf and the file, before the robot is
+    contacted (exit 2, not a connection error)."""
+    import shutil
+    from pathlib import Path
+
+    from ttcaf_pin.cli import main
+
+    def connect(self):
+        raise AssertionError("connected to the robot before checking robot.urdf")
+
+    monkeypatch.setattr(BACKENDS["franka"], "connect", connect)
+    toml = tmp_path / "fr3_table.toml"
+    shutil.copy(Path(__file__).resolve().parents[1] / "examples" / "fr3_table.toml", toml)
+    assert main(["run", str(toml), "--out", str(tmp_path / "out"), "--quiet"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("error: key 'robot.urdf' in "), err
+    assert str(toml) in err[0] and str(tmp_path / "fr3.urdf") in err[0]
+    assert "not found" in err[0]

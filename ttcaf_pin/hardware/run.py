@@ -43,7 +43,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from ..exceptions import InvalidSample, TTCAFError
+from ..exceptions import InvalidSample, ScenarioError, TTCAFError
 from ..simulation import Result
 from ..watchdog import Watchdog
 from .backend import BACKENDS, RobotBackend
@@ -385,6 +385,16 @@ def _robot_urdf(sc, backend, out: Path):
     return sc.replace(**{"robot.urdf": str(path.resolve())})
 
 
+def _check_urdf_file(sc) -> None:
+    """Raise a :class:`ScenarioError` on ``robot.urdf`` when it names no file."""
+    if "urdf" not in sc.robot:
+        return
+    path = Path(sc.resolve_path(sc.robot["urdf"]))
+    if not path.is_file():
+        raise ScenarioError(f"URDF file not found: {path} (the arm's URDF, a path relative "
+                            "to the scenario file)", key="robot.urdf", file=sc.file)  # fmt: skip
+
+
 def _result(sc, b, loop: _Loop, stopped: RobotStopped | None, hw: dict) -> HardwareResult:
     robot, task = b["robot"], b["task"]
     n = loop.n
@@ -466,6 +476,7 @@ def run_on_hardware(sc, out, *, figures=True, animation=True, formats=("png",), 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     hw = {**HARDWARE_DEFAULTS, **sc.hardware}
+    _check_urdf_file(sc)  # before the robot is touched: bad input fails in seconds
     cls = BACKENDS[hw["backend"]]
     backend = cls(address=hw["address"])
     try:
