@@ -72,3 +72,27 @@ def test_check_cli_of_kinova_prints_x(tmp_path, capsys):
     assert main(["check", str(p)]) == 0
     first = capsys.readouterr().out.splitlines()[0]
     assert "approach axis (the frame's x)" in first
+
+
+def test_approach_figure_of_a_run_stopped_before_the_contact(tmp_path):
+    """A robot's run stopped early (force limit, Ctrl-C) has no first touch (NaN phase
+    times) and no true force: the figure failed on NaN axis limits, so the run ended in an
+    internal error instead of exit 4 with its log."""
+    from ttcaf_pin.plot_approach import approach_figure
+    from ttcaf_pin.scenario import Scenario
+
+    text = (ROOT / "examples" / "tilted_plane.toml").read_text()
+    text = text.replace("duration = 10.0", "duration = 0.3").replace(
+        "window = [4.0, 10.0]", "window = [0.1, 0.3]"
+    )
+    p = tmp_path / "tilted.toml"
+    p.write_text(text)
+    result = Scenario.from_toml(p).run()
+    for k in ("first_contact_s", "contact_detected_s", "tracking_start_s"):
+        result.metrics[k] = float("nan")
+    result.has_true_force = False
+    fig = approach_figure(result)
+    ax_z = fig.axes[2]
+    assert ax_z.get_xlim() == (float(result.t[0]), float(result.t[-1]))
+    assert "true $f$" not in [ln.get_label() for ln in ax_z.get_lines()]
+    assert np.all(np.isfinite(ax_z.get_ylim()))

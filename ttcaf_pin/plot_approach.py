@@ -39,20 +39,27 @@ def approach_figure(result) -> Figure:
     ax_h.plot(t, height, lw=1.2, label="contact point")
     ax_h.set_ylabel("height above the plane (mm)")
     ax_h.set_title("approach along the normal")
+    true_force = getattr(result, "has_true_force", True)  # a robot's log: the estimate only
     for ax in (ax_f, ax_z):
         ax.plot(t, result.f_d_n, "k--", lw=1, label="desired $f_d$")
-        ax.plot(t, result.f_n, lw=1.2, label="true $f$")
+        if true_force:
+            ax.plot(t, result.f_n, lw=1.2, label="true $f$")
         ax.plot(t, result.f_hat_n, lw=1, alpha=0.8, label=r"estimate $\hat f$")
         ax.set_ylabel("normal force (N)")
     ax_f.set_title(
         f"whole run: peak force error {m['force_error_peak_pct']:.2f} % "
         f"(window {m['window'][0]:.2f}-{m['window'][1]:.2f} s)"
     )
-    t0 = m["first_contact_s"] - 0.15
-    t1 = m["tracking_start_s"] + 0.4
+    # the zoom spans the phase times a run has (a robot's run has no true first touch; a
+    # run stopped early may not reach the contact): the whole run when it has none
+    seen = [x for x, _, _ in marks if np.isfinite(x)]
+    t0 = min(seen) - 0.15 if seen else float(t[0])
+    t1 = max(seen) + 0.4 if seen else float(t[-1])
     sel = (t >= t0) & (t <= t1)
-    ax_z.set_xlim(t0, t1)
-    top = max(float(np.max(result.f_n[sel])), float(np.max(result.f_hat_n[sel])), 1e-3)
+    if t1 > t0:
+        ax_z.set_xlim(t0, t1)
+    shown = [result.f_hat_n[sel]] + ([result.f_n[sel]] if true_force else [])
+    top = max([float(np.nanmax(f)) for f in shown if np.any(np.isfinite(f))] + [1e-3])
     ax_z.set_ylim(-0.05 * top, 1.15 * top)
     ax_z.set_title(
         f"impact: peak {m['impact_peak_force_N']:.2f} N (estimate "
