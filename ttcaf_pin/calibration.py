@@ -53,6 +53,7 @@ import pinocchio as pin
 from .contact import ContactModel, Plane
 from .exceptions import ConfigurationError, SimulationDiverged
 from .plant_model import FRICTION_V_EPS, JointFriction
+from .realdata.fit import identified_robot
 from .robot import Robot
 from .simulation import Plant
 
@@ -304,22 +305,8 @@ def calibrate(
     noisy = q_noise > 0 or v_noise > 0
     theta, theta0, n_in, stats, fit = identify(robot, log, cfg, dt, noisy)
     log.update(fit)
-    model = pin.Model(robot.model)
-    names = []
-    for j in range(1, model.njoints):
-        model.inertias[j] = pin.Inertia.FromDynamicParameters(theta[10 * (j - 1) : 10 * j])
-        names.append(model.names[j])
-    ident = Robot(
-        model,
-        robot.visual_model,
-        robot.collision_model,
-        robot.frame,
-        robot.name,
-        posture=robot.posture,
-        urdf_path=robot.urdf_path,
-        package_dirs=robot.package_dirs,
-        locked_joints=robot.locked_joints,
-    )
+    ident = identified_robot(robot, theta)
+    names = [ident.model.names[j] for j in range(1, ident.model.njoints)]
     fr = None
     info = {
         "phase": "before t = 0, free space, separate log",

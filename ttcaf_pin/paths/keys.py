@@ -9,7 +9,7 @@ piecewise-linear profile.
 from __future__ import annotations
 
 from ..exceptions import ConfigurationError, UnknownName
-from ..surfaces.keys import KeyedError, _key_of
+from ..surfaces.keys import KeyedError, _key_of, check_family_keys
 
 __all__ = ["TASK_KEYS", "FORCE_KEYS", "PATH_KEY_DOCS", "PATH_KEYS", "path_from_table",
            "force_from_table"]  # fmt: skip
@@ -61,17 +61,7 @@ def path_from_table(task: dict):
 
     name = task.get("path", "line")
     given = [k for k in task if k in _ALL_PATH_KEYS]
-    if name in PATH_KEYS:
-        req, opt = PATH_KEYS[name]
-        for k in req:
-            if k not in task:
-                raise KeyedError(f'missing required key for path = "{name}"', f"task.{k}")
-        extra = [k for k in given if k not in req + opt]
-        if extra:
-            raise KeyedError(
-                f'key not used by path = "{name}" (its keys: {", ".join(req + opt)})',
-                f"task.{extra[0]}",
-            )
+    check_family_keys(task, name, PATH_KEYS, given, "task", "path")
     kw = {k: task[k] for k in given}
     try:
         if name in PATHS or name in PATH_KEYS:

@@ -67,6 +67,29 @@ class KeyedError(ConfigurationError):
         self.key = key
 
 
+def check_family_keys(
+    table: dict, name: str, keys: dict, given: list[str], section: str, selector: str
+) -> None:
+    """Refuse a missing required key or a key of another member of a family.
+
+    ``keys``: member name -> ``(required, optional)`` key names; ``given``: the keys
+    of ``table`` that belong to the family; ``selector``: the key that names the
+    member (``"shape"``, ``"path"``). Raises :class:`KeyedError` naming the key.
+    """
+    if name not in keys:
+        return
+    req, opt = keys[name]
+    for k in req:
+        if k not in table:
+            raise KeyedError(f'missing required key for {selector} = "{name}"', f"{section}.{k}")
+    extra = [k for k in given if k not in req + opt]
+    if extra:
+        raise KeyedError(
+            f'key not used by {selector} = "{name}" (its keys: {", ".join(req + opt)})',
+            f"{section}.{extra[0]}",
+        )
+
+
 def _key_of(msg: str, section: str, keys) -> str:
     for k in keys:
         if k in msg:
@@ -85,17 +108,7 @@ def surface_from_table(table: dict, resolve: Callable[[str], str]):
 
     shape = table.get("shape", "plane")
     given = [k for k in table if k != "shape"]
-    if shape in SHAPE_KEYS:
-        req, opt = SHAPE_KEYS[shape]
-        for k in req:
-            if k not in table:
-                raise KeyedError(f'missing required key for shape = "{shape}"', f"surface.{k}")
-        extra = [k for k in given if k not in req + opt]
-        if extra:
-            raise KeyedError(
-                f'key not used by shape = "{shape}" (its keys: {", ".join(req + opt)})',
-                f"surface.{extra[0]}",
-            )
+    check_family_keys(table, shape, SHAPE_KEYS, given, "surface", "shape")
     kw = {k: table[k] for k in given}
     if shape == "plane":
         n = np.asarray(kw["normal"], dtype=float)
