@@ -13,12 +13,20 @@ from __future__ import annotations
 import math
 
 import pytest
-from generality import run_case
+from generality import run_case as _run_case
 from surface_cases import ARMS, PATHS, case
 
 from ttcaf_pin import native
 
 DURATION = 3.0
+#: Exact measurements: these cells check the geometry on the compiled loop, which does
+#: not cover the realistic measurement model yet (that runs the Python loop, several
+#: times slower); the plane grid (test_generality.py) runs with it on.
+MEASUREMENT = "exact"
+
+
+def run_case(d):
+    return _run_case(d, measurement=MEASUREMENT)
 
 
 def _check(m):
