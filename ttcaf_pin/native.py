@@ -44,12 +44,13 @@ would have used it prints one ``warning:`` line on stderr saying why.
 from __future__ import annotations
 
 import math
-import os
-import sys
 from typing import Any
 
 import numpy as np
 
+from .compiled import BACKENDS, ENV_VAR, available, unavailable_reason
+from .compiled import load as _load
+from .compiled import warn_once as _warn_once
 from .contact import Friction, HuntCrossley, KelvinVoigt, Plane, Spring
 from .controllers import (
     SPR,
@@ -82,62 +83,10 @@ __all__ = [
     "surface_spec",
 ]
 
-#: Values of ``SimulationConfig.backend``.
-BACKENDS = ("auto", "native", "python")
-#: ``TTCAF_PIN_NATIVE=0`` forces the Python path.
-ENV_VAR = "TTCAF_PIN_NATIVE"
-
 _BUILTIN_CONTROLLERS = (TTCAF, TTCA, TTC, SPR, NoForce, SensorFeedforward, TTCAFFeedback)
 _ESTIMATORS = {NoEstimator: 0, FuzzyEstimator: 1, MomentumObserver: 2, SensorEstimator: 3}
 _CONTACTS = {Spring: 0, KelvinVoigt: 1, HuntCrossley: 2}
 _LOOPS = {"spr": 0, "ttc": 1, "ttca": 2}
-
-_state: dict[str, Any] = {"loaded": False, "module": None, "reason": None, "warned": False}
-
-
-def _load():
-    if _state["loaded"]:
-        return _state["module"]
-    _state["loaded"] = True
-    if os.environ.get(ENV_VAR, "1").strip() == "0":
-        _state["reason"] = f"{ENV_VAR}=0"
-        return None
-    import pinocchio  # loads libpinocchio_default and boost.python before the extension
-
-    try:
-        import _ttcaf_pin_native as _native  # type: ignore[import-not-found]
-    except ImportError as exc:
-        _state["reason"] = f"_ttcaf_pin_native is not installed or does not load: {exc}"
-        return None
-    built = str(getattr(_native, "PINOCCHIO_VERSION", ""))
-    if built != pinocchio.__version__:
-        _state["reason"] = (
-            f"_ttcaf_pin_native was built against Pinocchio {built}, "
-            f"this process has {pinocchio.__version__}"
-        )
-        return None
-    _state["module"] = _native
-    return _native
-
-
-def available() -> bool:
-    """True when the compiled extension is loaded and usable in this process."""
-    return _load() is not None
-
-
-def unavailable_reason() -> str | None:
-    """Why the compiled extension is not used (``None`` when it is available)."""
-    _load()
-    return _state["reason"]
-
-
-def _warn_once() -> None:
-    if not _state["warned"]:
-        _state["warned"] = True
-        print(
-            f"warning: compiled hot path unavailable ({_state['reason']}); running the Python path",
-            file=sys.stderr,
-        )
 
 
 def controller_supports(controller: Any) -> str | None:

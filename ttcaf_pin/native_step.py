@@ -43,7 +43,7 @@ from typing import Any
 
 import numpy as np
 
-from . import native
+from . import compiled, native
 from .estimators import FuzzyEstimator, MomentumObserver, SensorEstimator
 from .exceptions import ConfigurationError
 
@@ -168,7 +168,7 @@ class NativeStep:
     """
 
     def __init__(self, controller: Any):
-        mod = native._load()
+        mod = compiled.load()
         if mod is None:
             raise ConfigurationError(f"compiled step unavailable: {native.unavailable_reason()}")
         c = controller

@@ -26,6 +26,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike
 
+from . import compiled
 from .contact import ContactModel, Plane
 from .estimators import TaskHints
 from .exceptions import ConfigurationError, ReferenceEnded, UnreachablePath
@@ -782,9 +783,7 @@ def _position_reachable(robot: Robot, p_target, seed=None) -> bool:
 
 def _compiled_planner(sol: _ReferenceSolver):
     """The compiled planner for ``sol``'s problem, or ``None`` (no extension)."""
-    from . import native
-
-    mod = native._load()
+    mod = compiled.load()
     if mod is None or not hasattr(mod, "ReferencePlanner"):
         return None
     if sol._follow is not None:  # a rotation that follows a curved surface: Python steps
@@ -804,10 +803,8 @@ def _use_compiled(sol: _ReferenceSolver, backend: str) -> None:
         )
     sol.compiled = _compiled_planner(sol) if backend != "python" else None
     if sol.compiled is None and backend == "native":
-        from . import native
-
         raise ConfigurationError(
-            f'planner backend "native" but {native.unavailable_reason() or "no ReferencePlanner"}'
+            f'planner backend "native" but {compiled.unavailable_reason() or "no ReferencePlanner"}'
         )
 
 
