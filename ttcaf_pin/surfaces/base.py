@@ -1,4 +1,4 @@
-"""The surface family: what every contact surface gives.
+"""The surface family: what every contact surface gives, and the plane.
 
 A :class:`Surface` is the environment's boundary, a closed set with an
 **outside** (the free side, where the robot is). For a point ``p`` (m, world):
@@ -21,6 +21,10 @@ Every surface also carries a **nominal tangent plane** (``point``, ``normal``,
 the class). Code written for a single plane (gain tuning, effective mass of
 the arm along the contact normal, a step-size estimate) reads that plane;
 ``penetration(p)`` is always the true local penetration.
+
+:class:`Plane` (a point and a unit outward normal) is the family's simplest
+member and the type of every nominal tangent plane (:meth:`Surface.tangent_plane`),
+so it lives here with the base class (``ttcaf_pin.contact.Plane`` is the same class).
 """
 
 from __future__ import annotations
@@ -32,14 +36,19 @@ from typing import ClassVar
 import numpy as np
 from numpy.typing import ArrayLike
 
-__all__ = ["Surface", "tangent_basis"]
+from ..exceptions import ConfigurationError
+from ..validate import vector3
+
+__all__ = ["Surface", "Plane", "tangent_basis", "unit_vector"]
+
+_NORMAL_TOL = 1e-6
 
 
 def tangent_basis(n: np.ndarray) -> np.ndarray:
     """(3 x 2) orthonormal basis ``t1, t2`` of the plane normal to unit ``n``, ``t1 x t2 = n``.
 
     ``t1`` starts from the world axis least aligned with ``n`` (the rule of
-    :class:`~ttcaf_pin.contact.Plane`).
+    :class:`Plane`).
     """
     a = np.zeros(3)
     a[int(np.argmin(np.abs(n)))] = 1.0
@@ -84,7 +93,7 @@ class Surface(ABC):
         return np.asarray(p, dtype=float) + d * np.array((nx, ny, nz))
 
     def project(self, p: ArrayLike) -> np.ndarray:
-        """Alias of :meth:`closest_point` (the name :class:`~ttcaf_pin.contact.Plane` uses)."""
+        """Alias of :meth:`closest_point` (the name :class:`Plane` uses)."""
         return self.closest_point(p)
 
     def penetration_rate(self, pdot: ArrayLike) -> float:
@@ -170,9 +179,7 @@ class Surface(ABC):
         return self._tangents
 
     def tangent_plane(self, p: ArrayLike):
-        """The :class:`~ttcaf_pin.contact.Plane` tangent at the closest point to ``p``."""
-        from ..contact import Plane
-
+        """The :class:`Plane` tangent at the closest point to ``p``."""
         return Plane(self.closest_point(p), self.normal_at(p))
 
     def with_nominal(self, p: ArrayLike) -> Surface:
@@ -197,13 +204,144 @@ class Surface(ABC):
         return f"{type(self).__name__}({args})"
 
 
-def _unit(owner: str, name: str, value) -> np.ndarray:
-    """A non-zero 3-vector, normalised."""
-    from ..exceptions import ConfigurationError
-    from ..validate import vector3
+def unit_vector(owner: str, name: str, value) -> np.ndarray:
+    """``value`` (a non-zero 3-vector) normalised; ``owner``, ``name``: for the error message.
 
+    Raises:
+        ConfigurationError: Not 3 finite numbers, or (near) zero.
+    """
     v = vector3(owner, name, value)
     nrm = float(np.linalg.norm(v))
     if not (nrm > 1e-12 and math.isfinite(nrm)):
         raise ConfigurationError(f"{owner}: {name} must be a non-zero vector, got {v.tolist()}")
     return v / nrm
+
+
+#: Old name of :func:`unit_vector` (``ttcaf_pin.paths.curves`` imports it until it moves).
+_unit = unit_vector
+
+
+# ----------------------------------------------------------------------- plane
+class Plane(Surface):
+    """A contact plane: a point ``p0`` (m) and a unit outward normal ``n``.
+
+    The normal points to the free side (towards the robot); a contact point
+    ``p`` is inside the environment when ``delta = (p0 - p) . n > 0``.
+
+    Args:
+        point: A point of the plane, world (3,), m.
+        normal: Unit outward normal, world (3,). Not normalised for you: a
+            normal whose norm differs from 1 by more than 1e-6 is an error
+            (it usually means a typo in a scenario).
+
+    Attributes:
+        point: ``p0`` (3,), read-only.
+        normal: ``n`` (3,), read-only.
+        tangents: (3 x 2) orthonormal basis of the plane, columns ``t1, t2``
+            with ``t1 x t2 = n`` (right-handed), read-only.
+
+    Raises:
+        ConfigurationError: Wrong size, non-finite values or a non-unit normal.
+    """
+
+    name = "plane"
+
+    def __init__(self, point: ArrayLike, normal: ArrayLike):
+        p0 = vector3("Plane", "point", point)
+        n = vector3("Plane", "normal", normal)
+        norm = float(np.linalg.norm(n))
+        if abs(norm - 1.0) > _NORMAL_TOL:
+            raise ConfigurationError(
+                f"Plane: normal must be a unit vector (| |n| - 1 | <= {_NORMAL_TOL:g}), "
+                f"got {n.tolist()} with norm {norm:.9g}"
+            )
+        # Tangent basis: start from the world axis least aligned with n.
+        a = np.zeros(3)
+        a[int(np.argmin(np.abs(n)))] = 1.0
+        t1 = np.cross(a, n)
+        t1 /= np.linalg.norm(t1)
+        t2 = np.cross(n, t1)
+        tangents = np.column_stack([t1, t2])
+        for arr in (p0, n, tangents):
+            arr.flags.writeable = False
+        self._point, self._normal, self._tangents = p0, n, tangents
+        # Plain floats for the hot path.
+        self._n = (float(n[0]), float(n[1]), float(n[2]))
+        self._d = float(p0 @ n)
+
+    @property
+    def point(self) -> np.ndarray:
+        """``p0`` (3,), m (read-only)."""
+        return self._point
+
+    @property
+    def normal(self) -> np.ndarray:
+        """Unit outward normal ``n`` (3,) (read-only)."""
+        return self._normal
+
+    @property
+    def tangents(self) -> np.ndarray:
+        """Orthonormal tangent basis (3 x 2), ``t1 x t2 = n`` (read-only)."""
+        return self._tangents
+
+    def penetration(self, p: ArrayLike) -> float:
+        """``delta = (p0 - p) . n`` (m): > 0 inside the environment."""
+        nx, ny, nz = self._n
+        return self._d - (float(p[0]) * nx + float(p[1]) * ny + float(p[2]) * nz)
+
+    def penetration_rate(self, pdot: ArrayLike) -> float:
+        """``delta_dot = -pdot . n`` (m/s): > 0 when moving into the environment."""
+        nx, ny, nz = self._n
+        return -(float(pdot[0]) * nx + float(pdot[1]) * ny + float(pdot[2]) * nz)
+
+    def tangential_velocity(self, pdot: ArrayLike) -> np.ndarray:
+        """Sliding velocity ``pdot - (pdot . n) n`` (3,), m/s."""
+        pdot = np.asarray(pdot, dtype=float)
+        return pdot - float(pdot @ self._normal) * self._normal
+
+    def project(self, p: ArrayLike) -> np.ndarray:
+        """Closest point of the plane to ``p`` (3,), m."""
+        p = np.asarray(p, dtype=float)
+        return p + self.penetration(p) * self._normal
+
+    def native_spec(self) -> dict:
+        """``kind``, ``plane_d = p0 . n`` (m) and ``normal`` for the compiled plant."""
+        return {"kind": "plane", "plane_d": self._d, "normal": np.array(self._n)}
+
+    # the Surface interface (ttcaf_pin.surfaces): a plane is its own tangent plane
+    def local(self, x, y, z):
+        nx, ny, nz = self._n
+        return self._d - (x * nx + y * ny + z * nz), nx, ny, nz
+
+    def signed_distances(self, P) -> np.ndarray:
+        return np.asarray(P, dtype=float).reshape(-1, 3) @ self._normal - self._d
+
+    def closest_points(self, P) -> np.ndarray:
+        P = np.asarray(P, dtype=float).reshape(-1, 3)
+        return P - self.signed_distances(P)[:, None] * self._normal
+
+    def normals(self, P) -> np.ndarray:
+        return np.tile(self._normal, (np.asarray(P).reshape(-1, 3).shape[0], 1))
+
+    def normal_at(self, p) -> np.ndarray:
+        return self._normal.copy()
+
+    def closest_point(self, p) -> np.ndarray:
+        return self.project(p)
+
+    def params(self) -> dict:
+        return {"point": self._point.tolist(), "normal": self._normal.tolist()}
+
+    def with_nominal(self, p) -> Plane:
+        return self
+
+    def __eq__(self, other) -> bool:
+        if not isinstance(other, Plane):
+            return NotImplemented
+        return bool(np.all(self._point == other._point) and np.all(self._normal == other._normal))
+
+    def __hash__(self) -> int:
+        return hash((tuple(self._point), self._n))
+
+    def __repr__(self) -> str:
+        return f"Plane(point={self._point.tolist()}, normal={self._normal.tolist()})"

@@ -13,8 +13,17 @@ from collections.abc import Callable
 import numpy as np
 
 from ..exceptions import ConfigurationError, UnknownName
+from .registry import SURFACES, make_surface
 
-__all__ = ["SURFACE_KEYS", "SURFACE_KEY_DOCS", "SHAPE_KEYS", "KeyedError", "surface_from_table"]
+__all__ = [
+    "SURFACE_KEYS",
+    "SURFACE_KEY_DOCS",
+    "SHAPE_KEYS",
+    "KeyedError",
+    "check_family_keys",
+    "key_of",
+    "surface_from_table",
+]
 
 #: Keys of ``[surface]`` (kind, required, constraint), merged into the scenario schema.
 SURFACE_KEYS = {
@@ -90,11 +99,17 @@ def check_family_keys(
         )
 
 
-def _key_of(msg: str, section: str, keys) -> str:
+def key_of(msg: str, section: str, keys) -> str:
+    """The ``section.key`` of the first of ``keys`` that the error message ``msg`` names
+    (``section.shape`` when it names none)."""
     for k in keys:
         if k in msg:
             return f"{section}.{k}"
     return f"{section}.shape"
+
+
+#: Old name of :func:`key_of` (``ttcaf_pin.paths.keys`` imports it until it moves).
+_key_of = key_of
 
 
 def surface_from_table(table: dict, resolve: Callable[[str], str]):
@@ -104,8 +119,6 @@ def surface_from_table(table: dict, resolve: Callable[[str], str]):
     Raises:
         KeyedError: Unknown shape, a key of another shape, a missing key, a bad value.
     """
-    from . import SURFACES, make_surface
-
     shape = table.get("shape", "plane")
     given = [k for k in table if k != "shape"]
     check_family_keys(table, shape, SHAPE_KEYS, given, "surface", "shape")
@@ -124,4 +137,4 @@ def surface_from_table(table: dict, resolve: Callable[[str], str]):
     except UnknownName as exc:
         raise KeyedError(str(exc), "surface.shape") from None
     except (ConfigurationError, TypeError) as exc:
-        raise KeyedError(str(exc), _key_of(str(exc), "surface", given)) from None
+        raise KeyedError(str(exc), key_of(str(exc), "surface", given)) from None

@@ -22,7 +22,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ..validate import positive, vector3
-from .base import Surface, _unit
+from .base import Surface, unit_vector
 
 __all__ = ["Sphere", "Cylinder"]
 
@@ -102,7 +102,7 @@ class Cylinder(Surface):
         self, point: ArrayLike, axis: ArrayLike, radius: float, nominal: ArrayLike | None = None
     ):
         self.point_on_axis = vector3("cylinder", "point", point)
-        self.axis = _unit("cylinder", "axis", axis)
+        self.axis = unit_vector("cylinder", "axis", axis)
         self.radius = positive("cylinder", "radius", radius)
         for a in (self.point_on_axis, self.axis):
             a.flags.writeable = False
