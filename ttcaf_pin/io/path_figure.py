@@ -33,14 +33,14 @@ def path_force_figure(result):
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_xlabel("t1 (mm)")
     ax.set_ylabel("t2 (mm)")
-    ax.setrun_title(f"contact trace on the {getattr(surf, 'name', 'surface')}", loc="left",
+    ax.set_title(f"contact trace on the {getattr(surf, 'name', 'surface')}", loc="left",
                  fontsize=10)  # fmt: skip
     ax2.plot(s, pct, color="0.6", lw=0.8)
     ax2.plot(np.where(sel, s, np.nan), np.where(sel, pct, np.nan), color="C3", lw=1.2)
     ax2.axhline(0.0, color="0.5", lw=0.6)
     ax2.set_xlabel("distance along the path (mm)")
     ax2.set_ylabel("force error (% of max f_d)")
-    ax2.setrun_title(f"peak {peak:.3g} % in the window", loc="left", fontsize=10)
+    ax2.set_title(f"peak {peak:.3g} % in the window", loc="left", fontsize=10)
     ax2.grid(True, alpha=0.3)
     fig.suptitle(f"{run_title(result)}: force error along the path")
     return fig
