@@ -19,6 +19,13 @@ Modules: :mod:`~ttcaf_pin.robot.model` (:class:`Robot`, :class:`RobotTerms`),
 
 from __future__ import annotations
 
+# the errors load_robot raises (the old module's namespace had them; tests import RobotNotFound)
+from ..exceptions import (  # noqa: F401
+    ConfigurationError,
+    FrameNotFound,
+    RobotNotFound,
+    URDFError,
+)
 from .catalogue import (
     BUNDLED_ROBOTS,
     ERD_POSTURES,
