@@ -1,5 +1,7 @@
-"""Desired-force profiles besides the sine (:class:`~ttcaf_pin.reference.ForceProfile`).
+"""Desired normal-force profiles ``f_d(t) >= 0`` (N, ``t`` in s).
 
+- :class:`ForceProfile`: the sine ``offset + amplitude sin(2 pi frequency t)``
+  (the paper's);
 - :class:`PiecewiseLinearForce`: ``f_d`` through ``(times[i], values[i])``,
   linear in between, held at the first / last value outside (N);
 - :class:`CallableForce`: any Python function ``f_d(t)`` (N); its rate and
@@ -14,13 +16,59 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike
 
 from ..exceptions import ConfigurationError
 
-__all__ = ["PiecewiseLinearForce", "CallableForce"]
+__all__ = ["ForceProfile", "PiecewiseLinearForce", "CallableForce"]
+
+
+@dataclass(frozen=True)
+class ForceProfile:
+    """Desired normal force ``f_d(t) = offset + amplitude sin(2 pi frequency t)`` (N).
+
+    The paper's comparison uses ``0.3 + 0.2 sin(2 pi t)``: ``frequency = 1`` Hz
+    (the paper also prints ``sin(pi t)``, i.e. 0.5 Hz; one option away).
+    """
+
+    offset: float
+    amplitude: float = 0.0
+    frequency: float = 0.0
+
+    def __post_init__(self):
+        for k in ("offset", "amplitude", "frequency"):
+            if not math.isfinite(getattr(self, k)):
+                raise ConfigurationError(f"force {k} must be finite, got {getattr(self, k)!r}")
+        if self.frequency < 0:
+            raise ConfigurationError(f"force frequency must be >= 0 Hz, got {self.frequency}")
+        if self.offset - abs(self.amplitude) < 0:
+            raise ConfigurationError(
+                f"desired force must stay >= 0 N (a contact cannot pull): offset {self.offset} "
+                f"< |amplitude| {abs(self.amplitude)}"
+            )
+
+    @property
+    def max(self) -> float:
+        return self.offset + abs(self.amplitude)
+
+    def value(self, t: float) -> float:
+        return self.offset + self.amplitude * math.sin(2.0 * math.pi * self.frequency * t)
+
+    def rate(self, t: float) -> float:
+        w = 2.0 * math.pi * self.frequency
+        return self.amplitude * w * math.cos(w * t)
+
+    def accel(self, t: float) -> float:
+        w = 2.0 * math.pi * self.frequency
+        return -self.amplitude * w * w * math.sin(w * t)
+
+    def values(self, ts: ArrayLike) -> np.ndarray:
+        """:meth:`value` at every time of ``ts`` (s) (N)."""
+        ts = np.asarray(ts, dtype=float)
+        return self.offset + self.amplitude * np.sin(2.0 * math.pi * self.frequency * ts)
 
 
 class PiecewiseLinearForce:

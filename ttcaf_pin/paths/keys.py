@@ -76,8 +76,7 @@ def path_from_table(task: dict):
 
 def force_from_table(fo: dict):
     """The force profile of a validated ``[task.force]`` table. Raises :class:`KeyedError`."""
-    from ..reference import ForceProfile
-    from .force import PiecewiseLinearForce
+    from .force import ForceProfile, PiecewiseLinearForce
 
     if "times" in fo or "values" in fo:
         for k in ("times", "values"):

@@ -1,6 +1,6 @@
 """The task reference on a curved surface: path points projected, force along the local normal.
 
-For a :class:`~ttcaf_pin.reference.TaskReference` whose ``surface`` is not a
+For a :class:`~ttcaf_pin.task.spec.TaskReference` whose ``surface`` is not a
 plane (the functions here are what its methods call):
 
     c(t) = closest_point(path(t)),   n(t) = smooth_normal_at(path(t))   (outward)
@@ -17,14 +17,27 @@ needed, so any :class:`~ttcaf_pin.surfaces.Surface` works).
 With ``orientation = "normal"`` the contact frame follows the local normal:
 ``R(t) = normal_rotation(R0, tool_axis, n(t))`` (the smallest rotation of the
 start rotation ``R0`` taking the tool axis onto ``-n(t)``), angular velocity
-and acceleration by central differences of ``log3``.
+and acceleration by central differences of ``log3`` (rad/s, rad/s^2).
+:func:`normal_rotation` is also the rotation a tool holds with
+``orientation = "normal"`` on a plane (:func:`~ttcaf_pin.task.ik.target_rotation`).
 """
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
-__all__ = ["H", "point", "points", "normal", "normals", "rotation", "check_path"]
+__all__ = [
+    "H",
+    "point",
+    "points",
+    "normal",
+    "normals",
+    "normal_rotation",
+    "rotation",
+    "check_path",
+]
 
 #: Time step (s) of the central differences.
 H = 1e-3
@@ -67,12 +80,40 @@ def points(task, ts) -> np.ndarray:
     return C - d[:, None] * N
 
 
+def normal_rotation(R_hint, tool_axis, normal) -> np.ndarray:
+    """The contact frame's rotation with its approach axis pointing into the surface.
+
+    ``R`` (world from frame) such that ``R tool_axis = -normal`` (the outward
+    normal points to the free side, the tool points the other way), chosen
+    nearest ``R_hint``: ``R = R_a R_hint`` with ``R_a`` the smallest rotation
+    taking ``R_hint tool_axis`` onto ``-normal`` (about their cross product).
+    That leaves the spin about the axis to the hint (the posture). Opposite
+    vectors (the hint points the tool straight out of the surface) turn by pi
+    about the hint's frame axis most orthogonal to the tool axis.
+    """
+    import pinocchio as pin
+
+    R_hint = np.asarray(R_hint, dtype=float)
+    a = R_hint @ (np.asarray(tool_axis, dtype=float) / np.linalg.norm(tool_axis))
+    b = -np.asarray(normal, dtype=float) / np.linalg.norm(normal)
+    c = float(a @ b)
+    axis = np.cross(a, b)
+    s = float(np.linalg.norm(axis))
+    if s < 1e-12:
+        if c > 0:
+            return R_hint.copy()
+        cols = R_hint.T @ a  # tool axis in the hint frame
+        k = int(np.argmin(np.abs(cols)))
+        axis = R_hint[:, k] - a * float(R_hint[:, k] @ a)
+        axis /= np.linalg.norm(axis)
+        return pin.AngleAxis(math.pi, axis).matrix() @ R_hint
+    return pin.AngleAxis(math.atan2(s, c), axis / s).matrix() @ R_hint
+
+
 def rotation(task, t: float, R0: np.ndarray, tool_axis: np.ndarray):
     """``(R, omega, alpha)``: the rotation following the normal at ``t``, its world
     angular velocity (rad/s) and acceleration (rad/s^2)."""
     import pinocchio as pin
-
-    from ..reference import normal_rotation
 
     def R(s):
         return normal_rotation(R0, tool_axis, normal(task, s))

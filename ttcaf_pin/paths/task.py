@@ -1,41 +1,7 @@
-"""The task reference of a scenario: the surface the controller believes, the path on it."""
+"""Old import path of :mod:`ttcaf_pin.task.build` (kept working)."""
 
-from __future__ import annotations
+import sys
 
-import numpy as np
+from ..task import build as _module
 
-__all__ = ["surface_task"]
-
-
-def surface_task(scenario, surface, path, force, belief, robot):
-    """The :class:`~ttcaf_pin.reference.TaskReference` of ``scenario``.
-
-    On a plane: today's reference (the believed plane of ``[belief]``). On a
-    curved surface: the path projected onto it; the frame's rotation follows
-    the local normal when ``task.orientation`` is ``"normal"`` (the default).
-
-    Raises:
-        ScenarioError: The projected path leaves the surface (key ``task.path``).
-    """
-    from ..contact import Plane
-    from ..reference import TaskReference
-    from . import projected
-
-    if isinstance(surface, Plane):
-        return TaskReference(plane=scenario._belief_plane(surface), path=path, force=force,
-                             belief=belief)  # fmt: skip
-    follow = None
-    if scenario.task.get("orientation", "normal") == "normal":
-        follow = np.asarray(robot.tool_axis, dtype=float)
-    task = TaskReference(
-        plane=Plane(surface.point, surface.normal),
-        path=path,
-        force=force,
-        belief=belief,
-        surface=surface,
-        follow_normal=follow,
-    )
-    why = projected.check_path(task, scenario.duration)
-    if why is not None:
-        raise scenario._err(why, "task.path")
-    return task
+sys.modules[__name__] = _module
