@@ -20,7 +20,7 @@ simulating it:
 
 With an approach (``task.approach``) each phase is linearised where it runs,
 with that phase's reference: the approach in free space, the force ramp and
-tracking on its own clock (:mod:`ttcaf_pin.check_phases`). Before any
+tracking on its own clock (:mod:`ttcaf_pin.sim.check_phases`). Before any
 linearisation a contact ringing above the sampling's Nyquist frequency
 (``omega_c T > pi``, ``omega_c = sqrt(k / Lambda_c)``) is refused from that
 frequency alone, naming ``environment.stiffness``.
@@ -257,7 +257,7 @@ class _Held(ForceEstimator):
 
 def _reference_at(ctrl: Controller, t: float):
     """``(q_d, v_d, a_d)`` the controller follows at ``t``: its planned trajectory, or the
-    reference of a phased task (:mod:`ttcaf_pin.check_phases`) in its current phase."""
+    reference of a phased task (:mod:`ttcaf_pin.sim.check_phases`) in its current phase."""
     if is_phased(ctrl.task):
         q, v, a = ctrl.task.joint_reference(t, 0.0)
         ctrl.task.reset()  # (a frozen view: back to its phase)
@@ -420,7 +420,8 @@ def _adapts_compliance(ctrl: Controller) -> bool:
 
 def _cases(ctrl: Controller, duration: float) -> list[tuple]:
     """``(controller, t on its clock, t on the run's clock, phase)`` of each point: the
-    path's points, or with an approach the points of each phase (:mod:`~ttcaf_pin.check_phases`)."""
+    path's points, or with an approach the points of each phase
+    (:mod:`~ttcaf_pin.sim.check_phases`)."""
     if not is_phased(ctrl.task):
         return [(ctrl, t, t, "") for t in _path_times(ctrl, duration)]
     views, t_track = frozen_phases(ctrl.task)

@@ -3,7 +3,7 @@
 ``omega_c = sqrt(k / Lambda_c)``: the contact's tangent stiffness ``k`` (N/m) on
 the arm's inertia along the normal ``Lambda_c`` (kg), in rad/s. Times the
 control period ``T`` it is the angle the contact's oscillation turns per
-sample: :mod:`ttcaf_pin.check` blames an unstable inner law on the contact
+sample: :mod:`ttcaf_pin.sim.check` blames an unstable inner law on the contact
 from ``omega_c T >= 1`` (:data:`CONTACT_OMEGA_T_MAX`), and refuses a contact
 from its frequency alone, before linearising anything, above the sampling's
 Nyquist frequency (:data:`CONTACT_OMEGA_T_NYQUIST`, :func:`contact_beyond_nyquist`).

@@ -6,7 +6,7 @@ approach line with no desired force, the force ramp in contact (the reference
 going from the detection depth to the tracking start's penetration, the
 desired force following the believed law), then tracking, the planned joint
 trajectory with the task's force on the clock ``t - t_track``. The check
-(:mod:`ttcaf_pin.check`) linearises each where it runs, with the controller
+(:mod:`ttcaf_pin.sim.check`) linearises each where it runs, with the controller
 seeing the reference of that phase:
 
 * **approach**: half-way in (``distance / 2`` off the believed surface), in

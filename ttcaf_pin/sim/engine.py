@@ -38,7 +38,7 @@ def make_plant(
     ``task`` (a :class:`~ttcaf_pin.reference.TaskReference`) gives MuJoCo's
     calibrated contact its operating point, the mean desired force; ``q0`` is
     added to MuJoCo's load check. ``model`` and ``friction``: the simulated
-    arm when it is not the URDF (see :class:`Plant`); MuJoCo takes the model,
+    arm when it is not the URDF (see :class:`~ttcaf_pin.sim.plant.Plant`); MuJoCo takes the model,
     not (yet) the joint friction.
     """
     if config.engine == "pinocchio":

@@ -72,9 +72,10 @@ def simulate(
         window: Metrics window ``(t0, t1)``; default ``[T/2, T]``.
         progress: Show a tqdm bar on a terminal for runs over about a second.
         plant_model: The simulated arm when it is not ``robot.model`` (see
-            :class:`Plant`); the controller never sees it.
-        friction: Joint friction of the simulated arm (see :class:`Plant`); auto
-            substeps also resolve its fastest decay (``h rate <= 1``).
+            :class:`~ttcaf_pin.sim.plant.Plant`); the controller never sees it.
+        friction: Joint friction of the simulated arm (see
+            :class:`~ttcaf_pin.sim.plant.Plant`); auto substeps also resolve its fastest
+            decay (``h rate <= 1``).
 
     Raises:
         UnstableStep: The plant step cannot be stable for this contact.
@@ -362,6 +363,7 @@ def _finish(run, controller, plane, contact, config, name, window, wall) -> Resu
 
 
 def _progress(total: int, enabled):
+    """A tqdm bar of ``total`` steps on a terminal (``enabled = "always"``: anywhere), or None."""
     if not enabled or (enabled != "always" and not sys.stderr.isatty()):
         return None
     try:

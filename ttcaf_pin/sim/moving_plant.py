@@ -1,6 +1,6 @@
 """The own plant against a moving surface (:class:`~ttcaf_pin.surfaces.motion.MovingSurface`).
 
-:class:`MovingPlant` is :class:`~ttcaf_pin.simulation.Plant` with a clock: the
+:class:`MovingPlant` is :class:`~ttcaf_pin.sim.plant.Plant` with a clock: the
 surface is evaluated at the time of every integration stage (RK4: ``t``,
 ``t + h/2``, ``t + h/2``, ``t + h``; semi-implicit Euler: ``t``), and the
 contact law reads the velocity relative to the surface, ``J v - o'(t)``. Its
@@ -19,7 +19,7 @@ __all__ = ["MovingPlant"]
 
 
 class MovingPlant(Plant):
-    """:class:`~ttcaf_pin.simulation.Plant` whose ``plane`` is a :class:`MovingSurface`."""
+    """:class:`~ttcaf_pin.sim.plant.Plant` whose ``plane`` is a :class:`MovingSurface`."""
 
     engine = "pinocchio"
 

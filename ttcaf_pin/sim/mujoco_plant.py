@@ -1,4 +1,4 @@
-"""MuJoCo as the plant: a second, independent engine behind :func:`~ttcaf_pin.simulation.simulate`.
+"""MuJoCo as the plant: a second, independent engine behind :func:`~ttcaf_pin.sim.loop.simulate`.
 
 ``[simulation] engine = "mujoco"`` replaces the library's own plant (Pinocchio
 ``aba`` plus the ideal contact law) by MuJoCo. The controller still sees only

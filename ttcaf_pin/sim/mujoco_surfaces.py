@@ -1,7 +1,7 @@
 """The contact surfaces as MuJoCo geoms (``[simulation] engine = "mujoco"``, issue 23).
 
 MuJoCo's penetration of the tool sphere (radius ``r`` = ``TOOL_RADIUS`` of
-:mod:`ttcaf_pin.mujoco_plant`) into a geom is the geom's distance to the sphere's
+:mod:`ttcaf_pin.sim.mujoco_plant`) into a geom is the geom's distance to the sphere's
 center minus ``r``. Each built-in surface becomes the geom whose penetration is
 the library's ``delta = -signed_distance(p)`` less a shift ``s`` (``0``, or the
 calibrated contact's re-linearisation offset), exactly:
