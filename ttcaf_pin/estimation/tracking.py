@@ -1,0 +1,190 @@
+"""Online tracking of a moving surface: the identifier ``[identification] model = "track"``.
+
+The contact law's *shape* is the belief ``F`` (N, of the penetration and its
+rate); the surface's *position* along the believed normal is a state tracked
+per control sample. With ``s(t)`` the penetration (m, from the believed plane)
+at which the true surface begins, the contact is
+
+    f_n = F(d - s, v - s'),
+
+``d``, ``v`` the measured penetration and rate from the believed plane. The
+controller then holds ``d_ref = s + F^-1(f_d)`` with the rate ``s'`` and the
+acceleration ``s''`` fed forward, and its model feed-forward is ``F(d - s, v - s')``.
+
+**Measurement.** An own momentum observer at ``K_O T = 0.5`` (the estimator's
+default pole): its response to the contact torque is exactly
+``r_k = a r_{k-1} + (1 - a) tau_avg``, ``a = 1 - K_O T``, ``tau_avg`` the mean
+contact torque over the last period, so ``tau_avg = (r_k - a r_{k-1}) / (1 - a)``
+is recovered without the observer's lag (noise is amplified by
+``(1 + |a|) / (1 - a) = 3``). Its normal force ``f = c^T tau_avg`` (``c^T = n^T
+(J J^T)^-1 J``) belongs to the middle of the period, where ``d`` and ``v`` are
+the means of the two samples; ``z`` solves ``F(d - z, v - s') = f`` (Newton).
+
+**Filter.** ``x = (s, s', s'')`` follows a constant-acceleration model; the
+innovation ``z - (s - s' T / 2)`` corrects it with the gains of a continuous
+observer whose three poles sit at ``-bandwidth``: ``(3 w, 3 w^2, w^3) T``. A
+sine of angular frequency ``W`` is tracked with a relative error of about
+``(W / w)^3``. Default ``w = 0.03 / T`` (30 rad/s at 1 kHz): a third of the
+inner loop's default ``kappa = 0.1 / T``, below which the arm follows the
+reference. Samples enter only in contact (``f`` above 5 % of the largest desired
+force); out of contact the state holds with ``s' = s'' = 0``. Trusted after
+``4 / (w T)`` samples of contact.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import ClassVar
+
+import numpy as np
+
+from ..validate import positive
+from .identification.base import ContactIdentifier, register_identifier
+from .identification.source import MatchedMomentumSource
+
+__all__ = ["SurfaceTracker"]
+
+
+@register_identifier
+class SurfaceTracker(ContactIdentifier):
+    """The believed law with the surface position tracked online (module docstring).
+
+    Args:
+        bandwidth: ``w`` (rad/s) of the tracking filter; default ``0.03 / T``.
+        **kw: The common settings of
+            :class:`~ttcaf_pin.estimation.identification.base.ContactIdentifier` (``k_i``,
+            ``time_constant``, ``feedforward``, ``law``, ``search_rate``; the fit's own
+            ``forgetting``, ``prior_weight``, ``trust_*`` are not used).
+    """
+
+    name: ClassVar[str] = "track"
+
+    def __init__(self, bandwidth: float | None = None, **kw):
+        super().__init__(**kw)
+        self.bandwidth_given = None if bandwidth is None else positive(
+            "identification", "bandwidth", bandwidth
+        )  # fmt: skip
+        self.bandwidth = math.nan
+
+    def params(self) -> dict:
+        out = super().params()
+        out["bandwidth"] = self.bandwidth if math.isfinite(self.bandwidth) else None
+        return out
+
+    def reset(self, robot, plane, belief, dt, hints) -> None:
+        self.robot, self.plane, self.belief, self.dt = robot, plane, belief, float(dt)
+        f_max = hints.f_max if hints is not None and hints.f_max > 0 else 1.0
+        self.fs = float(f_max)
+        self.threshold = 0.05 * self.fs
+        w = self.bandwidth_given if self.bandwidth_given is not None else 0.03 / self.dt
+        self.bandwidth = float(w)
+        wt = w * self.dt
+        self._l = (3.0 * wt, 3.0 * w * wt, w * w * wt)
+        self._src = MatchedMomentumSource(0.5 / self.dt)
+        self._src.reset(robot.nv, 1, self.dt)
+        self._a = self._src.a
+        self._r_prev = np.zeros(robot.nv)
+        self._tau = np.zeros(robot.nv)
+        self._c = np.zeros(robot.nv)
+        self._A = np.zeros((3, 3))
+        self.s = self.s_dot = self.s_dd = 0.0
+        self._d_prev = self._v_prev = None
+        self._held = 0
+        self._trust_after = int(math.ceil(4.0 / wt))
+        self.trusted, self.t_trusted = False, None
+        self.contact = False
+        self.lost_samples = 0
+        self.d_meas = self.v_meas = 0.0
+        self.y = 0.0
+        self.z = math.nan
+        self.search = 0.0
+        self.k_op = belief.stiffness(belief.penetration_for(0.5 * self.fs))
+        # the slope used below contact (a Hunt-Crossley law has none at 0)
+        self._k_floor = belief.stiffness(belief.penetration_for(self.threshold))
+
+    # ------------------------------------------------------------ what the controller feeds forward
+    @property
+    def surface_rate(self) -> float:
+        """``s'`` (m/s): the rate of the surface's penetration offset (0 before trust)."""
+        return self.s_dot if self.trusted else 0.0
+
+    @property
+    def surface_accel(self) -> float:
+        """``s''`` (m/s^2) (0 before trust)."""
+        return self.s_dd if self.trusted else 0.0
+
+    def move_prior(self, shift: float) -> None:
+        """A contact search moved the reference ``shift`` m in: start the offset there."""
+        self.search = float(shift)
+        if not self.trusted:
+            self.s = self.search
+
+    def update(self, t, terms, v, tau_prev, f_hat, f_measured) -> None:
+        plane, dt = self.plane, self.dt
+        n = plane.normal
+        d = plane.penetration(terms.p)
+        dv = plane.penetration_rate(terms.pdot)
+        self.d_meas, self.v_meas = d, dv
+        r = self._src.update(terms, v, tau_prev)
+        a = self._a
+        np.multiply(self._r_prev, -a, out=self._tau)
+        self._tau += r
+        self._tau /= 1.0 - a
+        self._r_prev[:] = r
+        J = terms.J
+        A = self._A
+        np.dot(J, J.T, out=A)
+        A.flat[::4] += 1e-9
+        np.dot(np.linalg.solve(A, n), J, out=self._c)
+        f = float(self._c @ self._tau)
+        self.y = f
+        d_mid = d if self._d_prev is None else 0.5 * (d + self._d_prev)
+        v_mid = dv if self._v_prev is None else 0.5 * (dv + self._v_prev)
+        self._d_prev, self._v_prev = d, dv
+        # predict
+        s, sd, sdd = self.s, self.s_dot, self.s_dd
+        s += dt * sd + 0.5 * dt * dt * sdd
+        sd += dt * sdd
+        contact = f > self.threshold
+        self.contact = contact
+        if not contact:
+            self._held = 0
+            self.lost_samples += 1
+            self.s, self.s_dot, self.s_dd = self.s, 0.0, 0.0
+            return
+        self._held += 1
+        self.lost_samples = 0
+        # the offset that explains f at the middle of the period (Newton on the belief)
+        b = self.belief
+        z = s - 0.5 * dt * sd
+        for _ in range(4):
+            pen = d_mid - z
+            k = b.stiffness(max(pen, 0.0))
+            if not k > 0.0:
+                break
+            step = (b.normal_force(pen, v_mid - sd) - f) / k
+            z += step
+            if abs(step) < 1e-12:
+                break
+        self.z = z
+        e = z - (s - 0.5 * dt * sd)
+        l1, l2, l3 = self._l
+        self.s, self.s_dot, self.s_dd = s + l1 * e, sd + l2 * e, sdd + l3 * e
+        if not self.trusted and self._held >= self._trust_after:
+            self.trusted, self.t_trusted = True, float(t)
+
+    def force(self, d, v=0.0):
+        return self.belief.normal_force(d - self.s, v - self.surface_rate)
+
+    def slope(self, d):
+        return max(self.belief.stiffness(max(d - self.s, 0.0)), self._k_floor)
+
+    def estimates(self) -> dict:
+        return {
+            "stiffness": self.k_op,
+            "surface_offset": self.s,
+            "exponent": math.nan,
+            "damping": math.nan,
+            "residual": math.nan,
+            "trusted": bool(self.trusted),
+        }
