@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from ttcaf_pin.contact import Plane, Spring
-from ttcaf_pin.estimators import (
+from ttcaf_pin.estimation import (
     ESTIMATORS,
     FuzzyEstimator,
     MomentumObserver,

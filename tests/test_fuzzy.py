@@ -8,8 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from ttcaf_pin.exceptions import ConfigurationError, UnknownName
-from ttcaf_pin.fuzzy import (
+from ttcaf_pin.estimation import (
     PAPER_DELTA_LABELS,
     PAPER_FORCE_LABELS,
     PAPER_RATE_LABELS,
@@ -21,6 +20,7 @@ from ttcaf_pin.fuzzy import (
     label_values_evenly,
     paper_fuzzy_system,
 )
+from ttcaf_pin.exceptions import ConfigurationError, UnknownName
 
 DELTA_MAX = 0.010  # m
 V_MAX = 0.020  # m/s

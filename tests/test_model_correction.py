@@ -8,7 +8,7 @@ import pytest
 
 from ttcaf_pin import load_robot
 from ttcaf_pin.contact import Plane
-from ttcaf_pin.estimators import make_estimator
+from ttcaf_pin.estimation import make_estimator
 from ttcaf_pin.plant_model import PlantError
 
 
