@@ -14,6 +14,7 @@ import sys
 import time
 from pathlib import Path
 
+from .console import out_dir, say
 from .exceptions import SimulationDiverged, TTCAFError
 
 __all__ = ["main", "guarded", "PAPER_FIGURES"]
@@ -37,18 +38,6 @@ class _Parser(argparse.ArgumentParser):
 
 class _UsageError(Exception):
     pass
-
-
-def _out_dir(path: str) -> Path:
-    """``--out``, checked before anything runs (pre-flight)."""
-    from .preflight import check_output_dir
-
-    return check_output_dir(path, "--out")
-
-
-def _say(args, msg: str) -> None:
-    if not getattr(args, "quiet", False):
-        print(msg, flush=True)
 
 
 def _progress(args):
@@ -187,8 +176,8 @@ def _print_summary(args, result, paper_key=None) -> None:
     paper = PAPER_FIGURES.get(paper_key or result.controller)
     if paper_key is None and result.name != "paper":
         paper = None  # the paper's figures belong to its preset, not to any scenario
-    _say(args, result.summary(warnings=False))  # the warnings go to stderr
-    _say(
+    say(args, result.summary(warnings=False))  # the warnings go to stderr
+    say(
         args,
         f"  peak force error {m['force_error_peak_pct']:.3g} %"
         + (f" (paper: {paper})" if paper else "")
@@ -197,7 +186,7 @@ def _print_summary(args, result, paper_key=None) -> None:
     idt = m.get("identification")
     if idt:  # online contact identification (issue 11)
         when = idt.get("time_trusted")
-        _say(
+        say(
             args,
             f"  identified ({idt['model']}, {idt.get('basis', '-')} basis, {idt.get('law')} law): "
             f"stiffness {idt['stiffness']:.4g} N/m, surface offset "
@@ -221,7 +210,7 @@ def cmd_check(args) -> int:
 def cmd_paper(args) -> int:
     from .scenario import paper_scenario
 
-    out = _out_dir(args.out)
+    out = out_dir(args.out)
     dotted = {}
     if args.control_rate is not None:
         dotted["simulation.control_rate"] = args.control_rate
@@ -242,7 +231,7 @@ def cmd_paper(args) -> int:
 
 def _report_files(args, out: Path, info: dict) -> None:
     figs = "" if getattr(args, "no_figures", False) else ", figures"
-    _say(args, f"wrote {out}/metrics.json, log.npz{figs}" + (
+    say(args, f"wrote {out}/metrics.json, log.npz{figs}" + (
         f", animation.html ({info['animation_bytes'] / 1e6:.2f} MB)"
         if info.get("animation_bytes") else ""))  # fmt: skip
 
@@ -250,7 +239,7 @@ def _report_files(args, out: Path, info: dict) -> None:
 def cmd_run(args) -> int:
     from .scenario import Scenario
 
-    out = _out_dir(args.out)
+    out = out_dir(args.out)
     sc = Scenario.from_toml(args.scenario)
     if args.engine:
         sc = sc.replace(**_engine_override(args))
@@ -270,20 +259,20 @@ def _run_hardware(sc, out: Path, args) -> int:
 
     figures = not getattr(args, "no_figures", False)
     result = run_on_hardware(
-        sc, out, figures=figures, animation=not args.no_animation, say=lambda m: _say(args, m)
+        sc, out, figures=figures, animation=not args.no_animation, say=lambda m: say(args, m)
     )
     _print_summary(args, result)
     loop = result.metrics["loop"]
-    _say(args, f"  loop {loop['rate_hz']:.0f} Hz, {loop['missed']} missed samples, step p50 "
+    say(args, f"  loop {loop['rate_hz']:.0f} Hz, {loop['missed']} missed samples, step p50 "
          f"{loop['step_us_p50']:.0f} us, p99 {loop['step_us_p99']:.0f} us")  # fmt: skip
     _report_files(args, out, {})
     return 0
 
 
 def cmd_compare(args) -> int:
-    from .compare import run_comparison
+    from .scenario.compare import run_comparison
 
-    out = _out_dir(args.out)
+    out = out_dir(args.out)
     t0 = time.perf_counter()
     warn = _Warnings()
     spec = args.scenario or "paper"
@@ -301,10 +290,10 @@ def cmd_compare(args) -> int:
         on_warning=lambda row, msg: warn(msg),  # the scenario's: once, not once per row
         on_note=_note,
     )
-    _say(args, report["table"])
+    say(args, report["table"])
     if report.get("animation_bytes"):
-        _say(args, f"animation.html (ttcaf row): {report['animation_bytes'] / 1e6:.2f} MB")
-    _say(
+        say(args, f"animation.html (ttcaf row): {report['animation_bytes'] / 1e6:.2f} MB")
+    say(
         args,
         f"wrote {out}/compare.json, compare.md"
         + ("" if args.no_figures else ", compare.png")
@@ -329,7 +318,7 @@ def _engine_override(args) -> dict:
 def cmd_sweep(args) -> int:
     from .sweep import run_sweep_cli
 
-    _out_dir(args.out)
+    out_dir(args.out)
     return run_sweep_cli(args)
 
 

@@ -12,6 +12,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ..console import out_dir, say
+
 __all__ = [
     "add_commands",
     "cmd_calibrate",
@@ -92,12 +94,11 @@ def _publish(out: Path, files: dict, figs: dict, metrics: dict) -> None:
 
 
 def cmd_calibrate(args) -> int:
-    from ..cli import _out_dir, _say
     from .fit import calibrate_log
     from .log import load_log, robot_grid
     from .store import save_calibration
 
-    out = _out_dir(args.out)
+    out = out_dir(args.out)
     robot = _robot(args)
     log = load_log(args.log, robot.nv)
     grid = robot_grid(log)
@@ -107,15 +108,15 @@ def cmd_calibrate(args) -> int:
     _publish(out, {"calibration.npz": lambda p: save_calibration(p, cal, robot)}, figs, m)
     e = cal.estimator
     st = grid.stats
-    _say(args, f"calibrated {robot.name} on {m['duration_s']:.3g} s ({st['repeated_rows']} "
-               f"repeated "
-               f"rows, {st['skipped_samples']} skipped samples): torque residual "
-               f"{m['torque_rms_total_Nm']:.3g} N m RMS "
-               f"(URDF {m['torque_rms_total_urdf_Nm']:.3g}), "
-               f"rank {m['rank']} of {m['parameters']}, payload change at {robot.frame!r} "
-               f"{m['payload_change_kg']:+.3g} kg; estimator: {e['velocity']} velocity, "
-               f"gain {e['gain']:.3g} 1/s")  # fmt: skip
-    _say(
+    say(args, f"calibrated {robot.name} on {m['duration_s']:.3g} s ({st['repeated_rows']} "
+              f"repeated "
+              f"rows, {st['skipped_samples']} skipped samples): torque residual "
+              f"{m['torque_rms_total_Nm']:.3g} N m RMS "
+              f"(URDF {m['torque_rms_total_urdf_Nm']:.3g}), "
+              f"rank {m['rank']} of {m['parameters']}, payload change at {robot.frame!r} "
+              f"{m['payload_change_kg']:+.3g} kg; estimator: {e['velocity']} velocity, "
+              f"gain {e['gain']:.3g} 1/s")  # fmt: skip
+    say(
         args,
         f"wrote {out}/calibration.npz, metrics.json"
         + ("" if args.no_figures else ", residuals.png"),
@@ -124,12 +125,11 @@ def cmd_calibrate(args) -> int:
 
 
 def cmd_estimate(args) -> int:
-    from ..cli import _out_dir, _say
     from .log import load_log, robot_grid
     from .replay import estimate_log
     from .store import load_calibration
 
-    out = _out_dir(args.out)
+    out = out_dir(args.out)
     robot = _robot(args)
     friction, defaults = None, None
     if args.calibration:
@@ -143,11 +143,11 @@ def cmd_estimate(args) -> int:
     figs = {} if args.no_figures else estimate_figures(arrays, m)
     _publish(out, {"estimate.npz": lambda p: np.savez(p, **arrays)}, figs, m)
     gain = m["tuning"].get("gain", float("nan"))
-    _say(args, f"{args.estimator} on {len(arrays['t'])} samples ({m['velocity']['velocity']} "
-               f"velocity, gain {gain:.3g} 1/s): force at {robot.frame!r} "
-               f"{m['force_rms_N']:.3g} N RMS, {m['force_peak_N']:.3g} N peak "
-               f"after {args.warmup:g} s")  # fmt: skip
-    _say(
+    say(args, f"{args.estimator} on {len(arrays['t'])} samples ({m['velocity']['velocity']} "
+              f"velocity, gain {gain:.3g} 1/s): force at {robot.frame!r} "
+              f"{m['force_rms_N']:.3g} N RMS, {m['force_peak_N']:.3g} N peak "
+              f"after {args.warmup:g} s")  # fmt: skip
+    say(
         args, f"wrote {out}/estimate.npz, metrics.json" + ("" if args.no_figures else ", force.png")
     )
     return 0

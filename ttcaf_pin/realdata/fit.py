@@ -3,7 +3,7 @@
     tau = Y(q, v, a) theta + F(v) phi
 
 ``Y`` is Pinocchio's joint torque regressor (10 inertial parameters per body,
-:mod:`ttcaf_pin.calibration`), ``F`` the friction basis of
+:mod:`ttcaf_pin.scenario.calibration`), ``F`` the friction basis of
 :class:`~ttcaf_pin.realdata.friction.LogFriction` (offset, viscous, two
 sigmoids per joint). The log is first put on the robot's grid
 (:func:`~ttcaf_pin.realdata.log.robot_grid`); ``q`` and ``tau`` go through the
@@ -48,7 +48,8 @@ import pinocchio as pin
 from ..robot import Robot
 from .friction import N_TERMS, LogFriction
 from .log import Grid, LogError
-from .signals import mass_samples, momentum_noise, observer_gain, pin_q, signal_stats, zero_phase
+from .regressor import filtered_signals, fit_rows, regressor, urdf_theta
+from .signals import mass_samples, momentum_noise, observer_gain, pin_q, signal_stats
 
 __all__ = ["LogCalibration", "calibrate_log", "identified_robot", "residual_stats"]
 
@@ -102,41 +103,6 @@ def identified_robot(robot: Robot, theta: np.ndarray) -> Robot:
         package_dirs=robot.package_dirs,
         locked_joints=robot.locked_joints,
     )
-
-
-def _theta0(robot: Robot) -> np.ndarray:
-    m = robot.model
-    return np.concatenate([m.inertias[j].toDynamicParameters() for j in range(1, m.njoints)])
-
-
-def _filtered(grid: Grid, f_fit: float):
-    qf = zero_phase(grid.q, f_fit, grid.T)
-    vf = np.gradient(qf, grid.T, axis=0)
-    af = np.gradient(vf, grid.T, axis=0)
-    return qf, vf, af, zero_phase(grid.tau, f_fit, grid.T)
-
-
-def _rows(grid: Grid, f_fit: float, max_rows: int) -> np.ndarray:
-    """Samples the fit uses: not filled, not next to a filled one, away from the filter's edges."""
-    near = np.convolve(grid.filled.astype(float), np.ones(5), "same") > 0
-    edge = int(min(len(grid) // 10, round(1.0 / (f_fit * grid.T))))
-    ks = np.arange(edge, len(grid) - edge)
-    ks = ks[~near[ks]]
-    return ks[:: max(1, ks.size // max_rows)]
-
-
-def _regressor(robot: Robot, qf, vf, af, ks, scales) -> np.ndarray:
-    m, d = robot.model, robot.model.createData()
-    nv = robot.nv
-    n_in = 10 * (m.njoints - 1)
-    Y = np.zeros((ks.size, nv, n_in + N_TERMS * nv))
-    idx = np.arange(nv)
-    for i, k in enumerate(ks):
-        Y[i, :, :n_in] = pin.computeJointTorqueRegressor(m, d, pin_q(robot, qf[k]), vf[k], af[k])
-    B = LogFriction.basis(vf[ks], scales)  # (N, nv, 4)
-    for c in range(N_TERMS):
-        Y[:, idx, n_in + N_TERMS * idx + c] = B[:, :, c]
-    return Y
 
 
 def _check_excitation(grid: Grid, vf: np.ndarray, path: str) -> None:
@@ -214,9 +180,9 @@ def _check_contact(robot, grid, qf, ks, res, path, inl) -> dict:
 
 def residual_stats(robot, grid, theta, friction, f_fit) -> np.ndarray:
     """Per joint RMS (N m) of filtered measured torque minus the model's, on the grid."""
-    qf, vf, af, tf = _filtered(grid, f_fit)
-    ks = _rows(grid, f_fit, MAX_FIT_SAMPLES)
-    Y = _regressor(robot, qf, vf, af, ks, friction.scales)
+    qf, vf, af, tf = filtered_signals(grid, f_fit)
+    ks = fit_rows(grid, f_fit, MAX_FIT_SAMPLES)
+    Y = regressor(robot, qf, vf, af, ks, friction.scales)
     x = np.concatenate([theta, friction.coeffs.reshape(-1)])
     return np.sqrt(np.mean((Y @ x - tf[ks]) ** 2, axis=0))
 
@@ -261,11 +227,11 @@ def _choose_cutoff(robot, grid, sig, scales, theta0, ridge, path):
     masses = mass_samples(robot, grid, vel["use"])
     scores = {}
     for fc in cands:
-        qf, vf, af, tf = _filtered(train, fc)
-        ks = _rows(train, fc, MAX_FIT_SAMPLES // 2)
+        qf, vf, af, tf = filtered_signals(train, fc)
+        ks = fit_rows(train, fc, MAX_FIT_SAMPLES // 2)
         if ks.size * nv < 2 * theta0.size:
             continue
-        Y3 = _regressor(robot, qf, vf, af, ks, scales)
+        Y3 = regressor(robot, qf, vf, af, ks, scales)
         th = _solve(Y3.reshape(-1, theta0.size), tf[ks].reshape(-1), theta0, ridge)[0]
         sm = np.sqrt(np.mean((Y3 @ th - tf[ks]) ** 2, axis=0))
         ident = identified_robot(robot, th[:n_in])
@@ -300,7 +266,7 @@ def calibrate_log(
         raise LogError(f"{path}: the log has {grid.nv} joints, the robot {nv}")
     sig = signal_stats(grid)
     f_fit = sig["fit_cutoff_hz"]
-    qf, vf, af, tf = _filtered(grid, f_fit)
+    qf, vf, af, tf = filtered_signals(grid, f_fit)
     _check_excitation(grid, vf, path)
     vel = sig["velocity"]
     # the friction's sigmoid scale from the velocity noise of the best causal source
@@ -309,15 +275,15 @@ def calibrate_log(
     scales = (s1, 10.0 * s1)
     n_in = 10 * (robot.model.njoints - 1)
     n_par = n_in + N_TERMS * nv
-    theta0 = np.concatenate([_theta0(robot), np.zeros(N_TERMS * nv)])
+    theta0 = np.concatenate([urdf_theta(robot), np.zeros(N_TERMS * nv)])
     f_fit, cv = _choose_cutoff(robot, grid, sig, scales, theta0, ridge, path)
-    qf, vf, af, tf = _filtered(grid, f_fit)
-    ks = _rows(grid, f_fit, MAX_FIT_SAMPLES)
+    qf, vf, af, tf = filtered_signals(grid, f_fit)
+    ks = fit_rows(grid, f_fit, MAX_FIT_SAMPLES)
     if ks.size * nv < 2 * n_par:
         raise LogError(
             f"{path}: too short to identify: {ks.size} usable samples for {n_par} parameters"
         )
-    Y3 = _regressor(robot, qf, vf, af, ks, scales)
+    Y3 = regressor(robot, qf, vf, af, ks, scales)
     Y = Y3.reshape(-1, n_par)
     y = tf[ks].reshape(-1)
     th, s, Vt, live, rank = _solve(Y, y, theta0, ridge)

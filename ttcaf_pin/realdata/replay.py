@@ -23,9 +23,9 @@ import numpy as np
 
 from ..estimators import make_estimator
 from ..robot import Robot
-from .fit import _filtered, _regressor, _rows, _theta0
 from .friction import N_TERMS, LogFriction
 from .log import Grid
+from .regressor import filtered_signals, fit_rows, regressor, urdf_theta
 from .signals import (
     VelocitySource,
     mass_samples,
@@ -52,12 +52,12 @@ def probe_defaults(robot: Robot, grid: Grid, friction: LogFriction | None = None
     g = _slice(grid, n)
     sig = signal_stats(g)
     f_fit = sig["fit_cutoff_hz"]
-    qf, vf, af, tf = _filtered(g, f_fit)
-    ks = _rows(g, f_fit, 2000)
+    qf, vf, af, tf = filtered_signals(g, f_fit)
+    ks = fit_rows(g, f_fit, 2000)
     nv = robot.nv
     fr = friction or LogFriction(np.zeros((nv, N_TERMS)), (1.0, 10.0))
-    Y = _regressor(robot, qf, vf, af, ks, fr.scales)
-    x = np.concatenate([_theta0(robot), fr.coeffs.reshape(-1)])
+    Y = regressor(robot, qf, vf, af, ks, fr.scales)
+    x = np.concatenate([urdf_theta(robot), fr.coeffs.reshape(-1)])
     sigma_model = np.sqrt(np.mean((Y @ x - tf[ks]) ** 2, axis=0))
     vel = sig["velocity"]
     best = None

@@ -19,9 +19,8 @@ MAX_VARIANTS = 10000
 def _preflight(variants: list, workers: int) -> str | None:
     """Memory of the largest variant (raises :class:`ResourceLimit`) and a rough
     time estimate of the sweep (returned when over a minute), on the base robot."""
-    from .. import preflight
     from ..robot import load_robot
-    from ..scenario import Scenario
+    from ..scenario import Scenario, preflight
 
     def size(v):
         sim = v.scenario.get("simulation", {})
