@@ -295,8 +295,11 @@ def test_divergence_is_reported_with_the_same_time_and_message():
 
 
 def test_backend_native_refuses_what_it_does_not_cover():
-    class MyLaw(TTCAF):
+    class MyLaw(TTCAF):  # a law of its own: it overrides the math (step)
         name = "my-ttcaf-native-test"
+
+        def step(self, t, q, v, f_measured=None, *, dt=None, tau_measured=None):
+            return super().step(t, q, v, f_measured, dt=dt, tau_measured=tau_measured)
 
     b = paper_scenario("ttcaf", duration=0.01).build()
     c = b["controller"]

@@ -9,8 +9,29 @@ clipped. The simulator logs the record and nothing else, so a user controller
 that implements this protocol runs everywhere a built-in one does (``simulate``,
 scenarios, comparisons, sweeps).
 
-The built-in laws (:class:`~ttcaf_pin.controllers.Controller` and its
-subclasses) implement it; :class:`~ttcaf_pin.watchdog.Watchdog` wraps any of them.
+The built-in laws (:class:`~ttcaf_pin.control.law.Controller` and its
+subclasses) implement it; :class:`~ttcaf_pin.control.watchdog.Watchdog` wraps any of them.
+
+What the simulator reads from a controller, beyond :meth:`~BaseController.reset`,
+:meth:`~BaseController.step` and :attr:`~BaseController.last`:
+
+* required: ``robot``, ``task`` (the task-space reference: the log's ``f_d`` and
+  ``p_ref``, the metrics window), ``traj`` (the joint reference: the position error's
+  reference), ``dt`` (checked against the control rate), ``name``;
+* optional, with defaults here: ``estimator`` (``None``: logged as ``"none"``),
+  ``identifier`` (an online contact identifier: its log and metrics),
+  ``identified_law`` (what the controller does with it; its ``mode`` goes to the
+  metrics), :meth:`~BaseController.params`, :meth:`~BaseController.tuning`,
+  :meth:`~BaseController.warnings`, ``step_backend`` (a built-in law's own choice of
+  the compiled step, set to ``"python"`` while the Python loop runs it);
+* the compiled loop's capabilities (:mod:`ttcaf_pin.sim.native`), looked up on the class:
+  :meth:`~BaseController.native_support` (``None`` when covered; the default says the
+  law is not a built-in one), then ``native_spec(n_samples)`` (the configuration the
+  extension reads after ``reset``), ``native_write_back(state)`` (the state it ends
+  with) and ``reference_ended(t, k)`` (raise for a sample past the reference). A
+  controller that implements ``native_support`` returning ``None`` must implement the
+  other three and be computed exactly by the extension's law (only
+  :class:`~ttcaf_pin.control.law.Controller` and subclasses that keep its math are).
 """
 
 from __future__ import annotations
@@ -105,6 +126,9 @@ class BaseController(ABC):
         traj: The joint reference (planned or streaming).
         dt: Control period (s).
         estimator: A force estimator, or ``None`` (logged as ``"none"``).
+        identifier: An online contact identifier, or ``None``.
+        identified_law: The law built on :attr:`identifier` (its ``mode``: ``"position"``,
+            ``"force"`` or ``"loop"``), or ``None``.
         last: The :class:`StepRecord` of the last :meth:`step`.
     """
 
@@ -113,6 +137,8 @@ class BaseController(ABC):
     default_estimator: ClassVar[str] = "none"
     estimator: Any = None
     identifier: Any = None
+    #: What the controller does with :attr:`identifier` (an object with ``mode``), or ``None``.
+    identified_law: Any = None
     last: StepRecord
 
     def __init__(self, robot: Any, task: Any, trajectory: Any):
@@ -164,3 +190,12 @@ class BaseController(ABC):
     def warnings(self) -> list[str]:
         """Warnings about the last run (the simulator adds them to the result)."""
         return []
+
+    # ------------------------------------------------ the compiled loop's capability
+    def native_support(self, per_step: bool = False) -> str | None:
+        """``None`` when the compiled loop computes this controller, else why not.
+
+        ``per_step``: for the robot loop's compiled step rather than ``simulate``'s loop.
+        Here: not covered (a law of your own runs on the Python path).
+        """
+        return f"controller {type(self).__name__} is not a built-in law"

@@ -1,0 +1,261 @@
+"""The identified law: what a controller does with an online contact identifier.
+
+:class:`IdentifiedLaw` turns the identified contact law ``F(d, v)`` (N of penetration d, m,
+and its rate, m/s) into the joint reference (through :class:`~.ik_corrector.NormalCorrection`)
+and the normal feed-forward; :class:`IdentifierLike` lists what it reads from an identifier
+(:class:`~ttcaf_pin.identification.ContactIdentifier` has all of it).
+"""
+
+from __future__ import annotations
+
+from typing import Any, Protocol
+
+import numpy as np
+
+from .gains import Gains
+from .ik_corrector import NormalCorrection
+from .stiff_contact import NormalForceGains, force_law_gains, normal_axis
+
+__all__ = ["IdentifiedLaw", "IdentifierLike", "force_signal_gain"]
+
+
+class IdentifierLike(Protocol):
+    """What :class:`IdentifiedLaw` reads from a contact identifier (penetrations in m from
+    the believed surface, forces in N, pressing positive)."""
+
+    name: str
+    #: ``"position"``, ``"force"`` or ``"auto"`` (chosen at reset).
+    law: str
+    #: ``"model"`` or ``"estimator"``: the feed-forward once trusted.
+    feedforward: str
+    gain: float  # its own source observer's bandwidth (1/s)
+    k_i: float  # integral gain on the force error (1/s)
+    time_constant: float  # blend and reference-following time constant (s)
+    search_rate: float  # contact search speed (m/s)
+    surface_rate: float  # a tracked surface's penetration rate (m/s)
+    surface_accel: float  # ... and acceleration (m/s^2)
+    trusted: bool
+    contact: bool
+    lost_samples: int
+    d_meas: float  # measured penetration (m) and rate (m/s) of the last update
+    v_meas: float
+    y: float  # the last source force (N)
+
+    def params(self) -> dict: ...
+    def reset(self, robot: Any, plane: Any, belief: Any, dt: float, hints: Any) -> None: ...
+    def update(self, t, terms, v, tau_prev, f_hat, f_measured) -> None: ...
+    def force(self, d: float, v: float = 0.0) -> float: ...
+    def slope(self, d: float) -> float: ...
+    def inverse(self, f: float, d0: float | None = None, v: float = 0.0) -> float: ...
+    def move_prior(self, shift: float) -> None: ...
+
+
+def force_signal_gain(estimator: Any, dt: float) -> float | None:
+    """The bandwidth (1/s) of the estimator's force signal when it is a first-order observer
+    of the contact force, else ``None`` (the identifier's own source is used then).
+
+    An estimator may say it itself (``estimator.force_signal_gain(dt)``); else the built-in
+    ones: the momentum observer's gain ``K_O``, a sensor ``0.5 / dt``.
+    """
+    own = getattr(estimator, "force_signal_gain", None)
+    if own is not None:
+        return own(dt)
+    name = getattr(estimator, "name", "")
+    if name == "sensor":
+        return 0.5 / dt
+    if name == "momentum":
+        return getattr(estimator, "gain", None)
+    return None
+
+
+class IdentifiedLaw:
+    """What a controller does with a :class:`~ttcaf_pin.identification.ContactIdentifier`.
+
+    *Position law* (soft contacts). Before trust: the belief's reference, moved
+    into the surface at ``search_rate`` while no force is seen. After trust: the
+    reference penetration ``delta_c`` follows ``F^-1(f_d(t))`` of the identified
+    law (first order, ``time_constant``, with the target's rate fed forward), plus
+    the integral ``delta_I' = k_i (f_d - F(d_meas, v_meas)) / F'(d_meas)``; the
+    normal feed-forward blends over ``time_constant`` from the estimator to the
+    identified law at the measured penetration and rate (a force signal without
+    the estimator's lag); ``rho r`` is off. The joint reference is shifted by
+    ``delta_c + delta_I - delta_d`` along the normal exactly
+    (:class:`~.ik_corrector.NormalCorrection`).
+
+    *Force law* (stiff contacts): the same reference (without ``delta_I``), and
+    along the normal the feed-forward ``f_d + k_i integral(f_d - f_hat)`` instead
+    of ``f_hat``, with :func:`~.stiff_contact.force_law_gains`. A position-based
+    reference alone cannot hold a stiff contact: its penetration (micrometres) is
+    below the tracking error, and cancelling a stiff contact by its estimate removes
+    the stiffness that keeps the loop stable.
+
+    With an outer force loop (``ttc``, ``ttca``, ``spr``: ``mode = "loop"``) the
+    identified law only sets the loop's compliance ``c0``.
+
+    Args:
+        ident: The identifier (:class:`IdentifierLike`).
+        robot, task, trajectory: The controller's arm, task and joint reference.
+        dt: Control period (s).
+        loop: The controller has an outer force loop.
+
+    Attributes:
+        mode: ``"position"``, ``"force"`` or ``"loop"`` (set at :meth:`reset`).
+        replaces_rho: The ``rho r`` term is off (force law, or trusted).
+        delta_ref: The reference penetration of the last :meth:`reference` (m), what
+            the step records as ``delta_c``.
+    """
+
+    #: :class:`~ttcaf_pin.protocol.StepRecord` fields the law fills (through the step).
+    RECORD_FIELDS = ("delta_c",)
+
+    def __init__(self, ident: Any, robot: Any, task: Any, trajectory: Any, dt: float, loop: bool):
+        self.ident = ident
+        self.robot, self.task, self.traj, self.dt = robot, task, trajectory, float(dt)
+        self.n = task.plane.normal
+        self.corr = NormalCorrection(robot, trajectory, self.n, task.path)
+        # the law is chosen at reset (it needs the start state); "loop" for TTC/TTCA/SPR
+        self.mode = "loop" if loop else ident.law
+        self.force_gains: NormalForceGains | None = None
+        self.replaces_rho = False
+        self.delta_ref = 0.0
+        self._fh = np.zeros(3)
+
+    def params(self) -> dict:
+        out = {"model": self.ident.name, **self.ident.params(), "law": self.mode}
+        if self.force_gains is not None:
+            g = self.force_gains
+            out.update(
+                force_k_i=g.k_i,
+                force_k_p=g.k_p,
+                Lambda_c=g.mass,
+                spectral_radius=g.spectral_radius,
+            )
+        return out
+
+    def reset(self, t0: float, q, v, *, gains: Gains, estimator: Any, loop: bool) -> None:
+        """Reset the identifier and choose the law at the start state ``(q, v)``."""
+        ident, task, dt = self.ident, self.task, self.dt
+        T = len(self.traj) * dt
+        hints = task.hints(T)
+        ident.reset(self.robot, task.plane, task.belief, dt, hints)
+        self.corr.reset()
+        d0, dd0, _ = task.penetration(t0)
+        self.delta_c, self.delta_c_dot = d0, dd0
+        self.delta_i = 0.0
+        self.w = 0.0
+        self.i_f = 0.0
+        self.search = 0.0
+        self._moved = 0.0
+        self._lost_limit = max(1, int(round(0.15 / dt)))
+        self._bound = 2.0 * max(hints.delta_max, 1e-6)
+        d_op = task.belief.penetration_for(0.5 * max(hints.f_max, 1e-9))
+        k_b = task.belief.stiffness(d_op)
+        mode = ident.law
+        self._obs_gain = force_signal_gain(estimator, dt)
+        if loop:
+            mode = "loop"  # TTC / TTCA / SPR: the identified law sets c0 only
+        elif mode == "auto":
+            _, _, s = normal_axis(self.robot, q, self.n, gains.K, gains.Lambda)
+            mode = "force" if k_b > 10.0 * s else "position"
+        self.mode = mode
+        if mode == "force":
+            K_O = self._obs_gain if self._obs_gain is not None else ident.gain
+            self.force_gains = force_law_gains(
+                self.robot, q, self.n, gains, k_b, task.belief.damping(d_op), K_O, dt
+            )
+        self.replaces_rho = mode == "force"
+
+    def observe(self, t, terms, v, tau_prev, f_hat, f_measured) -> None:
+        """The identifier's update at this sample (before the reference and the torque)."""
+        self.ident.update(t, terms, v, tau_prev, f_hat, f_measured)
+        if self.ident.trusted and not self.replaces_rho:
+            self.replaces_rho = True
+
+    def start_tracking(self, t: float) -> None:
+        """Tracking begins at ``t`` after an approach: the penetration command starts at
+        the task's (the ramp's end), the integral and the correction from zero."""
+        d, dd, _ = self.task.penetration(t)
+        self.delta_c, self.delta_c_dot = d, dd
+        self.delta_i = 0.0
+        self.corr.reset()
+
+    def loop_compliance(self, delta_c: float) -> float:
+        """The outer loop's compliance ``c0 = 1 / F'(delta_c)`` (m/N) of the identified law."""
+        return 1.0 / self.ident.slope(delta_c)
+
+    def reference(self, t: float, k: int, terms, t_path: float | None = None):
+        """``(q_d, v_d, a_d)`` of sample ``k`` at ``t`` (``t_path``: the path's time, when
+        it is not ``t``: after an approach); sets :attr:`delta_ref`."""
+        ident, task = self.ident, self.task
+        dt = self.dt
+        fo = task.force
+        fd, fd_dot, fd_dd = fo.value(t), fo.rate(t), fo.accel(t)
+        d_nom, dd_nom, ddd_nom = task.penetration(t)
+        tc = ident.time_constant
+        if ident.trusted:
+            # F(target) = f_d: target' = f_d' / F', target'' = (f_d'' - F'' target'^2) / F'
+            target = ident.inverse(fd, self.delta_c, self.delta_c_dot)
+            kt = ident.slope(target)
+            h = 1e-3 * abs(target) + 1e-9
+            k2 = (ident.slope(target + h) - ident.slope(target - h)) / (2.0 * h)
+            rate_t = fd_dot / kt
+            acc_t = (fd_dd - k2 * rate_t * rate_t) / kt
+            rate_t += ident.surface_rate  # a tracked moving surface (ttcaf_pin.tracking)
+            acc_t += ident.surface_accel
+        else:
+            if (
+                ident.search_rate > 0.0
+                and not ident.contact
+                and ident.lost_samples > self._lost_limit
+                and fd > 0.0
+            ):
+                self.search += dt * ident.search_rate
+            elif ident.contact and self.search != self._moved:
+                ident.move_prior(self.search)
+                self._moved = self.search
+            target = d_nom + self.search
+            rate_t, acc_t = dd_nom, ddd_nom
+        self.delta_c_dot = rate_t + (target - self.delta_c) / tc
+        di_dot = 0.0
+        if ident.trusted and self.mode == "position" and ident.k_i > 0.0 and ident.contact:
+            dm = ident.d_meas
+            e_f = fd - ident.force(dm, ident.v_meas)
+            di_dot = ident.k_i * e_f / ident.slope(dm)
+            nd = self.delta_i + dt * di_dot
+            if abs(nd) > self._bound:
+                di_dot = 0.0
+        delta_ref = self.delta_c + self.delta_i
+        rate = self.delta_c_dot + di_dot
+        self.delta_ref = delta_ref
+        self.delta_c += dt * self.delta_c_dot
+        self.delta_i += dt * di_dot
+        return self.corr.solve(k, t if t_path is None else t_path, delta_ref, rate, acc_t)
+
+    def feedforward(self, t: float, f_hat: np.ndarray) -> np.ndarray:
+        """The force (3, world, N) the law feeds forward in place of the estimate ``f_hat``."""
+        ident, n, out = self.ident, self.n, self._fh
+        f_hat_n = -float(f_hat @ n)
+        if self.mode == "force":
+            fd = self.task.force.value(t)
+            g = self.force_gains
+            sig = f_hat_n if self._obs_gain is not None else ident.y
+            if ident.trusted and ident.feedforward == "model":
+                # the identified law at the measured penetration: no observer lag
+                self.w += self.dt / ident.time_constant * (1.0 - self.w)
+                f_model = max(ident.force(ident.d_meas, ident.v_meas), 0.0)
+                sig = self.w * f_model + (1.0 - self.w) * sig
+            e = fd - sig
+            f_n = fd + g.k_p * e + self.i_f
+            self.i_f += self.dt * g.k_i * e
+            # tangential part of the estimate, normal part from the law
+            np.multiply(n, f_hat_n - f_n, out=out)
+            out += f_hat
+            return out
+        if not ident.trusted or ident.feedforward == "estimator" or self.mode == "loop":
+            return f_hat
+        self.w += self.dt / ident.time_constant * (1.0 - self.w)
+        f_model = max(ident.force(ident.d_meas, ident.v_meas), 0.0)
+        f_n = self.w * f_model + (1.0 - self.w) * f_hat_n
+        np.multiply(n, f_hat_n - f_n, out=out)
+        out += f_hat
+        return out

@@ -1,0 +1,78 @@
+"""What the compiled law reads from a controller: coverage and configuration, by capability.
+
+:meth:`Controller.native_support <ttcaf_pin.control.law.Controller.native_support>` and
+:meth:`~ttcaf_pin.control.law.Controller.native_spec` assemble their answers from each term's
+own export (:mod:`~.terms`), the estimator's (:mod:`~.native_estimators`) and the task's
+(here: the sampled joint reference, the force profile in N, the believed plane). The
+simulation loop (:mod:`ttcaf_pin.sim.native`) and the robot-loop step (:mod:`~.native_step`)
+only call the controller's methods.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from ..contact import Plane
+from ..paths.force import PiecewiseLinearForce
+from ..reference import ForceProfile, JointTrajectory, TaskReference
+from .terms import overridden
+
+__all__ = ["task_support", "task_spec"]
+
+
+def _sine(force: Any) -> bool:
+    """A :class:`~ttcaf_pin.reference.ForceProfile` whose ``value`` and ``rate`` are its own
+    (the compiled law computes the sine from ``offset``, ``amplitude``, ``frequency``)."""
+    return isinstance(force, ForceProfile) and not overridden(
+        force, ForceProfile, ("value", "rate")
+    )
+
+
+def task_support(task: Any, traj: Any, per_step: bool = False) -> str | None:
+    """``None`` when the compiled law covers this task and joint reference, else why not.
+
+    ``per_step``: for the robot loop's step, which is given a time between samples (the
+    tables of a ``simulate`` run, a tabulated force profile or a curved surface's normals
+    per sample, do not apply to it).
+    """
+    if type(traj) is not JointTrajectory:
+        return f"joint reference {type(traj).__name__} (streaming)"
+    if type(task) is not TaskReference:
+        return f"task {type(task).__name__} (an approach phase)"
+    force = task.force
+    if not (_sine(force) or type(force) is PiecewiseLinearForce) or type(task.plane) is not Plane:
+        return "a custom force profile or surface"
+    if per_step and getattr(task, "curved", False):
+        return "a curved surface (the step's local normals are tabulated for simulate only)"
+    if per_step and not _sine(force):
+        return "a tabulated force profile (f_d per sample is tabulated for simulate only)"
+    return None
+
+
+def task_spec(task: Any, traj: Any, dt: float, n_samples: int | None) -> dict:
+    """The sampled reference ``(Q, V, A, P)``, the force profile and the believed normal.
+
+    A profile other than the sine is tabulated at the ``n_samples`` samples of a ``simulate``
+    run (``f_d`` in N and its rate in N/s), so is a curved surface's local normal.
+    """
+    force = task.force
+    cfg: dict[str, Any] = {
+        "Q": traj.q,
+        "V": traj.v,
+        "A": traj.a,
+        "P": traj.p,
+        "dt": float(dt),
+        "f_offset": float(force.offset),
+        "f_amplitude": float(force.amplitude),
+        "f_frequency": float(force.frequency),
+        "normal": np.asarray(task.plane.normal, dtype=float),
+    }
+    if not _sine(force):  # a tabulated profile: f_d and rate per sample
+        ts = [k * dt for k in range(n_samples)]
+        cfg["fd_values"] = np.array([force.value(t) for t in ts], dtype=float)
+        cfg["fd_rates"] = np.array([force.rate(t) for t in ts], dtype=float)
+    if getattr(task, "curved", False):  # the local normal of each sample (Controller.step)
+        cfg["normals"] = np.array([task.normal(k * dt) for k in range(n_samples)], dtype=float)
+    return cfg

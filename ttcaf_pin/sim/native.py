@@ -1,0 +1,300 @@
+"""The compiled hot path (extension ``_ttcaf_pin_native``): ``simulate``'s closed loop in C++.
+
+The extension computes, per control sample, what the Python reference computes
+(:meth:`Controller.step <ttcaf_pin.control.law.Controller.step>` for the built-in laws and
+estimators, :class:`~ttcaf_pin.simulation.Plant` with its integrators and the
+built-in contact models on the built-in surfaces, the effort clipping, the
+divergence checks and the log rows). What the law needs it gets from the controller's
+public exports after ``controller.reset`` (:class:`~ttcaf_pin.protocol.BaseController`:
+``native_support()``, ``native_spec(n_samples)``, ``native_write_back(state)``,
+``reference_ended(t, k)``), what the plant needs from the plant, its contact model and its
+surface here; so no tuning rule is duplicated in C++, and this module knows no controller
+or estimator class. Metrics and the
+:class:`~ttcaf_pin.simulation.Result` stay in Python; the joint reference's
+sample loop has its own compiled planner in the same extension
+(:func:`~ttcaf_pin.reference.plan_joint_reference`, ``src/reference.cpp``).
+
+It takes fewer Pinocchio passes for the same values (``docs/performance.md``):
+``M`` and ``g`` read from the one ``computeCoriolisMatrix`` pass (its composite
+inertias and world Jacobian columns) instead of ``crba`` and
+``computeGeneralizedGravity``; the contact point's Jacobian from the same columns;
+the world-convention ``aba``; and, when the plant is the controller's own model
+and the measurement exact, the plant's first RK4 stage from the law's ``M`` and
+``h`` (a Cholesky solve). The tests compare all of it with the Python reference,
+per step, to 1e-12 relative.
+
+Backends (``[simulation] backend``, :data:`BACKENDS`): ``"auto"`` runs the
+compiled loop when :func:`supports` says the run is covered, else the Python
+loop (``metrics.json`` records ``backend`` and ``backend_reason``);
+``"native"`` requires it; ``"python"`` never uses it. What the compiled loop does
+not cover runs on the Python path: user plug-in controllers and estimators (a subclass
+of a built-in one that overrides its math: ``Controller.step``, a term's or the
+estimator's ``update``; one that changes only a rule or a parameter stays covered),
+contact models (any subclass), a surface other than the built-in plane, sphere,
+cylinder and mesh (``Surface.native_spec``; any subclass), online identification,
+an approach phase, the controller's joint friction model (the plant's is covered), the
+``momentum-corrected`` estimator, the MuJoCo engine, a force profile other than
+the sine and the piecewise-linear one (a callable), a
+streaming joint reference, a controller wrapped in a
+:class:`~ttcaf_pin.watchdog.Watchdog`.
+
+A robot loop's ``Controller.step`` runs the same compiled law and estimator one
+sample at a time (:mod:`ttcaf_pin.control.native_step`).
+
+The extension is optional: an install without a C++ compiler, or the environment
+variable ``TTCAF_PIN_NATIVE=0``, gives the Python path, and the first run that
+would have used it prints one ``warning:`` line on stderr saying why.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from ..compiled import BACKENDS, ENV_VAR, available, unavailable_reason
+from ..compiled import load as _load
+from ..compiled import warn_once as _warn_once
+from ..contact import Friction, HuntCrossley, KelvinVoigt, Plane, Spring
+from ..exceptions import ConfigurationError, SimulationDiverged
+from ..plant_model import JointFriction
+
+__all__ = [
+    "BACKENDS",
+    "ENV_VAR",
+    "available",
+    "unavailable_reason",
+    "supports",
+    "controller_supports",
+    "choose_backend",
+    "controller_config",
+    "NativeLoop",
+    "measurement_noise",
+    "surface_spec",
+]
+
+_CONTACTS = {Spring: 0, KelvinVoigt: 1, HuntCrossley: 2}
+
+
+def controller_supports(controller: Any, per_step: bool = False) -> str | None:
+    """``None`` when the compiled law and estimator cover ``controller``, else what not.
+
+    Asks the controller (``native_support``, a :class:`~ttcaf_pin.protocol.BaseController`
+    method; looked up on its class, so a wrapper that forwards attributes is not covered).
+    """
+    support = getattr(type(controller), "native_support", None)
+    if support is None:
+        return f"controller {type(controller).__name__} is not a built-in law"
+    return support(controller, per_step=per_step)
+
+
+def controller_config(controller: Any, n_samples: int | None) -> dict:
+    """What the compiled law and estimator read from a controller after ``reset``:
+    ``controller.native_spec(n_samples)`` (``n_samples``: the samples of a ``simulate``
+    run, ``None`` for the robot loop's per-step object)."""
+    return controller.native_spec(n_samples)
+
+
+def supports(controller: Any, plant: Any, contact: Any, config: Any) -> str | None:
+    """``None`` when the compiled loop covers this run, else what it does not cover."""
+    from ..simulation import Plant  # (the plant's module imports this one)
+
+    why = controller_supports(controller)
+    if why is not None:
+        return why
+    if config.engine != "pinocchio" or type(plant) is not Plant:
+        return f"engine {config.engine!r}"
+    if getattr(config, "measurement", "exact") != "exact":
+        return f"measurement = {config.measurement!r}"
+    if surface_spec(plant.plane) is None:
+        shape = getattr(plant.plane, "name", "") or type(plant.plane).__name__
+        return f"surface {shape!r} (the compiled loop knows the built-in shapes only)"
+    if plant.friction is not None and type(plant.friction) is not JointFriction:
+        return f"plant joint friction {type(plant.friction).__name__}"
+    if type(contact) not in _CONTACTS:
+        return f"contact model {getattr(contact, 'name', type(contact).__name__)!r}"
+    if contact.friction is not None and type(contact.friction) is not Friction:
+        return "a custom friction law"
+    if plant.contact is not contact:
+        return "a plant whose contact is not the run's"
+    return None
+
+
+def choose_backend(
+    requested: str, controller: Any, plant: Any, contact: Any, config: Any
+) -> tuple[str, str | None]:
+    """``(backend, reason)``: the backend a run uses and, when Python under ``auto``, why.
+
+    Raises:
+        ConfigurationError: ``requested`` is not one of :data:`BACKENDS`, or
+            ``"native"`` on a run the compiled loop does not cover (names what).
+    """
+    if requested not in BACKENDS:
+        raise ConfigurationError(
+            f"unknown simulation backend {requested!r}; valid: {', '.join(BACKENDS)}"
+        )
+    if requested == "python":
+        return "python", "backend = 'python'"
+    if not available():
+        if requested == "native":
+            raise ConfigurationError(
+                f'backend = "native" but {unavailable_reason()}; use backend = "auto" or "python"'
+            )
+        _warn_once()
+        return "python", str(unavailable_reason())
+    why = supports(controller, plant, contact, config)
+    if why is not None:
+        if requested == "native":
+            raise ConfigurationError(
+                f'backend = "native" does not support {why}; use backend = "auto" or "python"'
+            )
+        return "python", f"not covered by the compiled loop: {why}"
+    return "native", None
+
+
+def surface_spec(surface: Any) -> dict | None:
+    """The compiled form of the plant's surface (``Surface.native_spec()``), or ``None``.
+
+    Only the built-in shapes (:class:`~ttcaf_pin.contact.Plane`, ``Sphere``,
+    ``Cylinder``, ``Mesh``; not subclasses, which may change the geometry) have one.
+    """
+    from ..surfaces import Cylinder, Mesh, Sphere
+
+    if type(surface) not in (Plane, Sphere, Cylinder, Mesh):
+        return None
+    return surface.native_spec()
+
+
+class NativeLoop:
+    """The compiled controller + plant of one run, built after ``controller.reset``.
+
+    :meth:`step`, :meth:`contact_force` and :meth:`advance` expose single pieces
+    (the equivalence tests compare them with the Python objects per step);
+    :meth:`run` is the whole loop of :func:`~ttcaf_pin.simulation.simulate`.
+
+    Args:
+        controller: A covered controller after its ``reset`` (:func:`controller_supports`).
+        plant: The run's :class:`~ttcaf_pin.simulation.Plant`.
+        n_samples: Number of control samples of the run (for per-sample tables).
+    """
+
+    controller_config = staticmethod(controller_config)
+
+    def __init__(self, controller: Any, plant: Any, n_samples: int):
+        mod = _load()
+        if mod is None:
+            raise ConfigurationError(f"compiled hot path unavailable: {unavailable_reason()}")
+        self.controller, self.plant = controller, plant
+        self._sim = mod.Sim()
+        self._sim.init(controller.robot.model, controller.native_spec(n_samples))
+        robot = controller.robot
+        contact = plant.contact
+        fr = contact.friction
+        pl = plant.plane
+        self._sim.init_plant(
+            plant.model,
+            {
+                "frame_id": int(plant.fid),
+                "plain": bool(robot.all_plain),
+                "kind": _CONTACTS[type(contact)],
+                "k": float(contact.k),
+                "b": float(getattr(contact, "b", 0.0)),
+                "c15": 1.5 * float(getattr(contact, "c", 0.0)),
+                "exponent": float(getattr(contact, "n", 1.0)),
+                "friction": fr is not None,
+                "mu": 0.0 if fr is None else fr.mu,
+                "viscous": 0.0 if fr is None else fr.viscous,
+                "inv_eps": 0.0 if fr is None else 1.0 / fr.v_eps,
+                "surface": surface_spec(pl),
+                **self._joint_friction(plant.friction),
+                # the plant simulates the controller's own model: the first RK4 stage
+                # of a sample (same state, exact measurement) reuses the law's M and h
+                "share_terms": plant.model is robot.model and int(plant.fid) == robot.frame_id,
+            },
+        )
+
+    @staticmethod
+    def _joint_friction(fr) -> dict:
+        if fr is None:
+            return {"joint_friction": False}
+        return {
+            "joint_friction": True,
+            "jf_viscous": np.asarray(fr.viscous, dtype=float),
+            "jf_coulomb": np.asarray(fr.coulomb, dtype=float),
+            "jf_inv_eps": 1.0 / fr.v_eps,
+        }
+
+    # ------------------------------------------------------------ pieces
+    def step(self, k: int, q, v, f_measured) -> np.ndarray:
+        """The controller's torque at sample ``k`` (time ``k dt``): a new array."""
+        t = k * self.controller.dt
+        return self._sim.step(t, k, np.asarray(q, float), np.asarray(v, float), f_measured)
+
+    def outputs(self) -> dict:
+        """The controller's per-sample outputs and carried state after the last step."""
+        return self._sim.state()
+
+    def terms(self, q, v) -> tuple[np.ndarray, ...]:
+        """The controller's ``(M, h, Mdot, J, p, pdot)`` at ``(q, v)`` (fresh arrays)."""
+        return self._sim.terms(np.asarray(q, float), np.asarray(v, float))
+
+    def contact_force(self, q, v) -> tuple[np.ndarray, float, np.ndarray]:
+        """The plant's ``(f, delta, p)`` at ``(q, v)``."""
+        return self._sim.contact_force(np.asarray(q, float), np.asarray(v, float))
+
+    def surface_local(self, p) -> tuple[float, np.ndarray]:
+        """The compiled plant surface's ``(delta, n)`` at ``p`` (as ``Surface.local``)."""
+        return self._sim.surface_local(np.asarray(p, float))
+
+    def advance(self, q, v, tau, h: float, n: int, integrator: str):
+        """``n`` plant steps of ``h`` seconds under ``tau``; returns ``(q, v)``."""
+        return self._sim.advance(
+            np.asarray(q, float), np.asarray(v, float), np.asarray(tau, float), h, n,
+            integrator == "rk4",
+        )  # fmt: skip
+
+    # --------------------------------------------------------------- run
+    def run(self, q, v, n_steps, every, h, sub, integrator, max_speed, max_perr, noise, log):
+        """The loop of :func:`~ttcaf_pin.simulation.simulate`, writing ``log`` in place.
+
+        ``noise``: ``None`` or the measurement noise drawn upfront, one row per
+        sample, ``(q noise (nv), v noise (nv))``.
+
+        Raises:
+            SimulationDiverged: As the Python loop, with the same messages.
+        """
+        status, t, value, _rows = self._sim.run(
+            np.asarray(q, float), np.asarray(v, float), int(n_steps), int(every), float(h),
+            int(sub), integrator == "rk4", float(max_speed), float(max_perr), noise, log,
+        )  # fmt: skip
+        self._write_back()
+        if status == 1:
+            raise SimulationDiverged(
+                t, f"the contact point is {value:.3g} m from its reference (limit {max_perr:g} m)"
+            )
+        if status == 2:
+            raise SimulationDiverged(t, "the state became non-finite")
+        if status == 4:  # a sample outside the joint reference, as the Python path
+            self.controller.reference_ended(t, int(value))
+        if status == 3:
+            raise SimulationDiverged(
+                t, f"joint speed {value:.3g} rad/s exceeds {max_speed:g} rad/s"
+            )
+
+    def _write_back(self) -> None:
+        """Leave the Python objects as the Python loop would (last sample's outputs)."""
+        self.controller.native_write_back(self._sim.state())
+
+
+def measurement_noise(config, n_samples: int, nv: int) -> np.ndarray | None:
+    """The simulation's measurement noise drawn upfront (the Python loop's stream).
+
+    Row ``k``: ``(q noise (nv), v noise (nv))`` of sample ``k``, as the Python loop
+    draws them (``rng.normal(0, q_noise, nv)`` then ``rng.normal(0, v_noise, nv)``).
+    """
+    if not (config.q_noise > 0 or config.v_noise > 0):
+        return None
+    z = np.random.default_rng(config.seed).standard_normal((n_samples, 2 * nv))
+    z[:, :nv] *= config.q_noise
+    z[:, nv:] *= config.v_noise
+    return z
