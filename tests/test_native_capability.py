@@ -120,7 +120,7 @@ def test_a_subclass_with_its_own_gain_rule_steps_compiled(paper):
         assert float(np.linalg.norm(py.f_hat - nat.f_hat)) <= 1e-12 * max(
             float(np.linalg.norm(py.f_hat)), 1e-3
         )
-    assert nat._native is not None and type(nat._native).__name__ != "_Pending"
+    assert nat.compiled_step is not None and type(nat.compiled_step).__name__ != "_Pending"
 
 
 def test_a_user_estimator_falls_back_to_python_naming_it(paper):
@@ -156,7 +156,7 @@ def test_a_law_that_overrides_a_term_falls_back_naming_the_term(paper):
             return 0.0
 
     ctrl = _law(paper, TTCAF, gains=paper["controller"].gains)
-    ctrl.rho_r_term = NoRho(ctrl.gains, True, ctrl._rate)
+    ctrl.rho_r_term = NoRho(ctrl.gains, True, 1.0 / ctrl.dt)
     ctrl.reset(0.0, ctrl.traj.q[0], ctrl.traj.v[0])
     assert (
         ctrl.step_backend_reason

@@ -105,7 +105,9 @@ class Controller(BaseController):
     step_backend: str = "auto"
     #: Why :meth:`step` runs in Python (``None`` when compiled), set by :meth:`reset`.
     step_backend_reason: str | None = None
-    _native: Any = None  # the compiled step (native_step), or None
+    #: The compiled step (:mod:`~.native_step`, built at the first step after :meth:`reset`),
+    #: or ``None``: :meth:`step` runs the Python path.
+    compiled_step: Any = None
     model_torque_term: ModelTorque | None = None
 
     def __init__(
@@ -203,8 +205,8 @@ class Controller(BaseController):
         """A copy or a pickle rebuilds the compiled step at its first step (from the
         copied Python state, which owns it)."""
         state = self.__dict__.copy()
-        if state.get("_native") is not None:
-            state["_native"] = prepare(self)
+        if state.get("compiled_step") is not None:
+            state["compiled_step"] = prepare(self)
         return state
 
     # ------------------------------------------- the record, by its old names
@@ -388,7 +390,7 @@ class Controller(BaseController):
         if law is not None:
             law.reset(t0, q, v, gains=self.gains, estimator=est, loop=self.force_loop is not None)
             self._law_tracking = False
-        self._native = prepare(self)
+        self.compiled_step = prepare(self)
 
     def _sample(self, q, v) -> tuple[np.ndarray, np.ndarray]:
         """``(q, v)`` as float arrays of the right size and finite, or :class:`InvalidSample`."""
@@ -457,7 +459,7 @@ class Controller(BaseController):
         """
         if not self._ready:
             raise NotReady(f"{type(self).__name__}.step called before reset(t0, q, v)")
-        nat = self._native
+        nat = self.compiled_step
         if nat is not None and self.step_backend != "python":  # the compiled step
             return nat(self, t, q, v, f_measured, dt, tau_measured)
         q, v, tau_in = self._checked(q, v, dt, tau_measured)
@@ -665,5 +667,5 @@ class Controller(BaseController):
         d = dd = 0.0
         if self.loop_shift is not None:
             d, dd, _ = self.task.penetration(t)
-        own = self._native.__self__
+        own = self.compiled_step.__self__
         return own.step(self, float(t), q, v, f, np.asarray(tau_in, dtype=float), d, dd)

@@ -98,8 +98,8 @@ class _Pending:
     __slots__ = ()
 
     def __call__(self, ctrl, t, q, v, f_measured, dt, tau_measured):
-        ctrl._native = NativeStep(ctrl).call
-        return ctrl._native(ctrl, t, q, v, f_measured, dt, tau_measured)
+        ctrl.compiled_step = NativeStep(ctrl).call
+        return ctrl.compiled_step(ctrl, t, q, v, f_measured, dt, tau_measured)
 
 
 _PENDING = _Pending()
@@ -108,7 +108,7 @@ _PENDING = _Pending()
 def prepare(controller: Any) -> Any:
     """At ``reset``: what ``Controller.step`` dispatches to, or ``None`` (Python).
 
-    ``controller._native(controller, t, q, v, f_measured, dt, tau_measured)`` is
+    ``controller.compiled_step(controller, t, q, v, f_measured, dt, tau_measured)`` is
     the compiled step (built at its first call). Sets ``controller.step_backend_reason``.
 
     Raises:
