@@ -63,7 +63,7 @@ class StepRecord:
         v_d: Joint velocity reference (nv).
         delta_c: Reference penetration commanded by an outer force loop (m; 0 without one).
         saturated: The torque was clipped to the joints' effort limits.
-        held: The step did not run the law: a :class:`~ttcaf_pin.watchdog.Watchdog`
+        held: The step did not run the law: a :class:`~ttcaf_pin.control.watchdog.Watchdog`
             held the gravity torque instead (``reason`` says why).
         reason: Why the sample was held (``""`` when it was not).
     """
@@ -114,7 +114,7 @@ class BaseController(ABC):
     A subclass sets the class attribute ``name`` (its registry name),
     implements :meth:`reset` and :meth:`step`, and fills :attr:`last` in
     :meth:`step`. To be built from a scenario or by
-    :func:`~ttcaf_pin.controllers.make_controller`, its constructor takes
+    :func:`~ttcaf_pin.control.presets.make_controller`, its constructor takes
     ``(robot, task, trajectory)`` first; further keyword parameters become keys
     of the scenario's ``[controller]`` table. :meth:`__init__` here stores
     those three and the control period ``dt`` (s) of the trajectory, which

@@ -471,7 +471,7 @@ class Controller(BaseController):
             x = t * self._rate + 0.5  # the nearest sample (JointTrajectory.index)
             k = int(x)
             if k > self._last or x < 0.0:
-                self._past_end(t, k)
+                self.reference_ended(t, k)
             if self._sample_ref is None:
                 q_d, v_d, a_d = self._Q[k], self._V[k], self._A[k]
             else:

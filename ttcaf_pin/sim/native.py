@@ -36,7 +36,7 @@ an approach phase, the controller's joint friction model (the plant's is covered
 ``momentum-corrected`` estimator, the MuJoCo engine, a force profile other than
 the sine and the piecewise-linear one (a callable), a
 streaming joint reference, a controller wrapped in a
-:class:`~ttcaf_pin.watchdog.Watchdog`.
+:class:`~ttcaf_pin.control.watchdog.Watchdog`.
 
 A robot loop's ``Controller.step`` runs the same compiled law and estimator one
 sample at a time (:mod:`ttcaf_pin.control.native_step`).
