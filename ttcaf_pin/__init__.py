@@ -21,26 +21,26 @@ from .contact import (
     make_contact_model,
     register_contact_model,
 )
-from .controllers import (
+from .control.gains import Gains
+from .control.law import Controller
+from .control.presets import (
     CONTROLLERS,
-    Controller,
-    Gains,
     available_controllers,
     make_controller,
     register_controller,
 )
-from .estimators import (
+from .control.watchdog import Watchdog
+from .estimation.base import (
     ESTIMATORS,
     ForceEstimator,
-    FuzzyEstimator,
-    MomentumObserver,
-    NoEstimator,
-    SensorEstimator,
     TaskHints,
     available_estimators,
     make_estimator,
     register_estimator,
 )
+from .estimation.fuzzy import FuzzyEstimator
+from .estimation.momentum import MomentumObserver
+from .estimation.sensor import NoEstimator, SensorEstimator
 from .exceptions import (
     ConfigurationError,
     FrameNotFound,
@@ -57,22 +57,21 @@ from .exceptions import (
     UnstableStep,
     URDFError,
 )
+from .paths.force import ForceProfile
+from .paths.line import CosinePath
 from .protocol import BaseController, StepRecord
-from .reference import (
-    CosinePath,
-    ForceProfile,
-    JointTrajectory,
-    StreamingTrajectory,
-    TaskReference,
-    inverse_kinematics,
-    joint_reference,
-    plan_joint_reference,
-)
 from .registry import Registry
 from .robot import Robot, RobotTerms, available_robots, load_robot
 from .scenario import Scenario, load_scenario, paper_scenario
-from .simulation import Plant, Result, SimulationConfig, simulate
-from .watchdog import Watchdog
+from .sim.config import SimulationConfig
+from .sim.loop import simulate
+from .sim.plant import Plant
+from .sim.result import Result
+from .task.ik import inverse_kinematics
+from .task.planner import plan_joint_reference
+from .task.spec import TaskReference
+from .task.streaming import StreamingTrajectory, joint_reference
+from .task.trajectory import JointTrajectory
 
 #: The package version (the one place it is written; pyproject reads it).
 __version__ = "0.1.0"

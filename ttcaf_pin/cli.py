@@ -160,7 +160,7 @@ def _play_live(result, args) -> None:
     """Replay the run in a live Meshcat viewer (a local server on 127.0.0.1)."""
     import meshcat
 
-    from .recording import show_live
+    from .io.recording import show_live
 
     viewer = meshcat.Visualizer()
     print(f"live viewer: {viewer.url()}", flush=True)
@@ -443,7 +443,7 @@ def _dispatch(argv) -> int:
         raise _UsageError(f"--control-rate must be > 0 Hz, got {args.control_rate}")
     engine = getattr(args, "engine", None)
     if engine is not None:  # the option's error, not the scenario file's key
-        from .simulation import ENGINES
+        from .sim.config import ENGINES
 
         if engine not in ENGINES:
             raise _UsageError(f"--engine {engine!r} is not an engine; valid: {', '.join(ENGINES)}")

@@ -38,7 +38,7 @@ from __future__ import annotations
 
 # the errors and the surface family (the old module's namespace had them)
 from ..exceptions import ConfigurationError, UnknownName  # noqa: F401
-from ..integrators import INTEGRATORS
+from ..sim.integrators import INTEGRATORS
 from ..surfaces.base import Plane, Surface  # noqa: F401
 from ..surfaces.registry import SURFACES  # noqa: F401
 from .friction import Friction

@@ -15,8 +15,8 @@ from typing import ClassVar
 import numpy as np
 
 from ..exceptions import ConfigurationError, UnknownName
-from ..integrators import INTEGRATORS, oscillator_max_step
 from ..registry import init_params
+from ..sim.integrators import INTEGRATORS, oscillator_max_step
 from ..surfaces.base import Plane
 from ..validate import finite, positive
 from .friction import Friction, as_friction

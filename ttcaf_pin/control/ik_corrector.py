@@ -9,8 +9,8 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from ..reference import JointTrajectory
 from ..robot import Robot
+from ..task.trajectory import JointTrajectory
 
 __all__ = ["NormalCorrection"]
 

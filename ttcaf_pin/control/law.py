@@ -23,12 +23,13 @@ from typing import Any, ClassVar
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ..estimators import ForceEstimator, TaskHints, make_estimator
+from ..estimation.base import ForceEstimator, TaskHints, make_estimator
+from ..estimation.identification import ContactIdentifier, make_identifier
 from ..exceptions import ConfigurationError, InvalidSample, NotReady, ReferenceEnded
-from ..identification import ContactIdentifier, make_identifier
 from ..protocol import BaseController
-from ..reference import JointTrajectory, TaskReference
 from ..robot import Robot
+from ..task.spec import TaskReference
+from ..task.trajectory import JointTrajectory
 from .force_loop import ForceLoop
 from .gains import Gains, is_diagonal
 from .identified import IdentifiedLaw

@@ -16,7 +16,9 @@ from typing import Any
 
 import numpy as np
 
-from ..estimators import FuzzyEstimator, MomentumObserver, NoEstimator, SensorEstimator
+from ..estimation.fuzzy import FuzzyEstimator
+from ..estimation.momentum import MomentumObserver
+from ..estimation.sensor import NoEstimator, SensorEstimator
 from ..exceptions import ConfigurationError
 
 __all__ = [
@@ -154,9 +156,9 @@ def estimator_buffers(est: Any, nv: int) -> dict[str, np.ndarray]:
         out["phi"] = _buffer(est.phi, est.phi.shape, "estimator.phi")
     elif base is MomentumObserver:
         out.update(
-            p_hat=_buffer(est._p_hat, (nv,), "estimator p_hat"),
+            p_hat=_buffer(est.p_hat, (nv,), "estimator p_hat"),
             residual=_buffer(est.residual, (nv,), "estimator.residual"),
-            beta=_buffer(est._beta, (nv,), "estimator beta"),
+            beta=_buffer(est.beta, (nv,), "estimator beta"),
         )
     return out
 

@@ -15,8 +15,9 @@ from typing import Any
 import numpy as np
 
 from ..contact import Plane
-from ..paths.force import PiecewiseLinearForce
-from ..reference import ForceProfile, JointTrajectory, TaskReference
+from ..paths.force import ForceProfile, PiecewiseLinearForce
+from ..task.spec import TaskReference
+from ..task.trajectory import JointTrajectory
 from .terms import overridden
 
 __all__ = ["task_support", "task_spec"]

@@ -21,9 +21,10 @@ from __future__ import annotations
 from typing import Any, TypeVar
 
 from ..protocol import BaseController
-from ..reference import JointTrajectory, TaskReference
 from ..registry import Registry
 from ..robot import Robot
+from ..task.spec import TaskReference
+from ..task.trajectory import JointTrajectory
 from .law import Controller
 
 __all__ = [

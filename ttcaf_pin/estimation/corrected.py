@@ -42,7 +42,7 @@ from typing import ClassVar
 import numpy as np
 import pinocchio as pin
 
-from ..plant_model import FRICTION_V_EPS
+from ..sim.plant_model import FRICTION_V_EPS
 from ..validate import nonnegative, positive
 from .base import register_estimator
 from .momentum import MomentumObserver

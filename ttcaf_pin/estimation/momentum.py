@@ -128,6 +128,16 @@ class MomentumObserver(ForceEstimator):
         np.negative(self.f_hat, out=self.f_hat)
         return self.f_hat
 
+    @property
+    def p_hat(self) -> np.ndarray:
+        """The momentum estimate (kg m^2/s per joint; the compiled loop steps it in place)."""
+        return self._p_hat
+
+    @property
+    def beta(self) -> np.ndarray:
+        """The modelled torque h - Mdot v of the last sample (N m per joint; stepped in place)."""
+        return self._beta
+
     def get_state(self) -> np.ndarray:
         """``(p_hat_k, r_k, beta_k)`` (3 nv) after the last update."""
         return np.concatenate([self._p_hat, self.residual, self._beta])

@@ -43,9 +43,9 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
+from ..control.watchdog import Watchdog
 from ..exceptions import InvalidSample, ScenarioError, TTCAFError
-from ..simulation import Result
-from ..watchdog import Watchdog
+from ..sim.result import Result
 from .backend import BACKENDS, RobotBackend
 from .safety import RobotStopped, TorqueRateLimiter, check_limits
 

@@ -93,11 +93,11 @@ class Circle(Path):
     name: ClassVar[str] = "circle"
 
     def __init__(self, center, radius, axis=(0.0, 0.0, 1.0), period=8.0, ramp=None, start=None):
-        from ..surfaces.base import _unit, tangent_basis
+        from ..surfaces.base import tangent_basis, unit_vector
 
         self.center = vector3("circle", "center", center)
         self.radius = positive("circle", "radius", radius)
-        self.axis = _unit("circle", "axis", axis)
+        self.axis = unit_vector("circle", "axis", axis)
         self.period = positive("circle", "period", period)
         self.ramp = self.period / 4 if ramp is None else nonnegative("circle", "ramp", ramp)
         if start is None:

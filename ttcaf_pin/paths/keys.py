@@ -9,7 +9,7 @@ piecewise-linear profile.
 from __future__ import annotations
 
 from ..exceptions import ConfigurationError, UnknownName
-from ..surfaces.keys import KeyedError, _key_of, check_family_keys
+from ..surfaces.keys import KeyedError, check_family_keys, key_of
 
 __all__ = ["TASK_KEYS", "FORCE_KEYS", "PATH_KEY_DOCS", "PATH_KEYS", "path_from_table",
            "force_from_table"]  # fmt: skip
@@ -71,7 +71,7 @@ def path_from_table(task: dict):
         raise KeyedError(str(exc), "task.path") from None
     except (ConfigurationError, TypeError) as exc:
         key = "task.points" if "waypoints" in str(exc) and "points" in str(exc) else None
-        raise KeyedError(str(exc), key or _key_of(str(exc), "task", given)) from None
+        raise KeyedError(str(exc), key or key_of(str(exc), "task", given)) from None
 
 
 def force_from_table(fo: dict):

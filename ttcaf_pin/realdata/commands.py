@@ -81,8 +81,8 @@ def estimate_figures(arrays: dict, metrics: dict) -> dict:
 
 
 def _publish(out: Path, files: dict, figs: dict, metrics: dict) -> None:
-    from ..outputs import publish, staging
-    from ..plotting import save_figures
+    from ..io.outputs import publish, staging
+    from ..io.plotting import save_figures
 
     with staging(out) as stage:
         for name, writer in files.items():

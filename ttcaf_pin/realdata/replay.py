@@ -21,7 +21,7 @@ import math
 
 import numpy as np
 
-from ..estimators import make_estimator
+from ..estimation.base import make_estimator
 from ..robot import Robot
 from .friction import N_TERMS, LogFriction
 from .log import Grid

@@ -16,11 +16,11 @@ from typing import Any
 
 import numpy as np
 
-from .. import reach_hints
-from ..approach import ApproachReference
 from ..contact import ContactModel, Plane
-from ..controllers import CONTROLLERS, Gains, make_controller
-from ..estimators import make_estimator
+from ..control.gains import Gains
+from ..control.presets import CONTROLLERS, make_controller
+from ..estimation.base import make_estimator
+from ..estimation.identification import make_identifier
 from ..exceptions import (
     ConfigurationError,
     ResourceLimit,
@@ -29,15 +29,17 @@ from ..exceptions import (
     UnknownName,
     UnreachablePath,
 )
-from ..identification import make_identifier
 from ..paths.keys import force_from_table, path_from_table
-from ..paths.task import surface_task
-from ..plant_model import PlantError
-from ..reference import AUTO_PLANNED_SAMPLES, joint_reference, start_configuration, target_rotation
 from ..registry import init_params
 from ..robot import Robot, load_robot
-from ..simulation import SimulationConfig
+from ..sim.config import SimulationConfig
+from ..sim.plant_model import PlantError
 from ..surfaces.keys import KeyedError, surface_from_table
+from ..task import reach_hints
+from ..task.approach import ApproachReference
+from ..task.build import surface_task
+from ..task.ik import start_configuration, target_rotation
+from ..task.streaming import AUTO_PLANNED_SAMPLES, joint_reference
 from . import preflight
 from .schema import IDENTIFIED_CONTROLLERS
 from .validate import (
@@ -182,7 +184,7 @@ def build(sc, *, progress: bool = False, on_note=None) -> Built:
     except KeyedError as exc:
         raise scenario_error(sc, str(exc), exc.key) from None
     if sc.simulation.get("engine", "pinocchio") == "mujoco":  # before any planning
-        from ..mujoco_surfaces import check_surface
+        from ..sim.mujoco_surfaces import check_surface
 
         try:
             check_surface(surface)

@@ -52,10 +52,10 @@ import pinocchio as pin
 
 from ..contact import ContactModel, Plane
 from ..exceptions import ConfigurationError, SimulationDiverged
-from ..plant_model import FRICTION_V_EPS, JointFriction
 from ..realdata.fit import identified_robot
 from ..robot import Robot
-from ..simulation import Plant
+from ..sim.plant import Plant
+from ..sim.plant_model import FRICTION_V_EPS, JointFriction
 
 __all__ = ["CalibrationConfig", "Calibration", "calibrate", "excitation", "identify"]
 

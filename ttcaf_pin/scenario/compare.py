@@ -16,7 +16,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from ..controllers import default_estimator_of
+from ..control.presets import default_estimator_of
 from ..exceptions import SimulationDiverged, TTCAFError
 from .core import Scenario
 from .presets import load_scenario
@@ -241,9 +241,9 @@ def run_comparison(
     the returned ``failed`` maps those rows to their messages. When every row
     fails, the first row's error is raised.
     """
-    from ..outputs import publish, staging
-    from ..plotting import compare_figure, save_figures
-    from ..recording import record_animation
+    from ..io.outputs import publish, staging
+    from ..io.plotting import compare_figure, save_figures
+    from ..io.recording import record_animation
 
     scenario = spec if isinstance(spec, Scenario) else load_scenario(spec)
     results = run_rows(

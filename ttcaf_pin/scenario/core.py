@@ -12,7 +12,7 @@ import copy
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ..simulation import Result
+from ..sim.result import Result
 from . import build as _build
 from . import run as _run
 from . import validate as _validate

@@ -13,8 +13,8 @@ import os
 from collections.abc import Iterable
 
 from ..contact import CONTACT_MODELS
-from ..controllers import CONTROLLERS
-from ..estimators import ESTIMATORS
+from ..control.presets import CONTROLLERS
+from ..estimation.base import ESTIMATORS
 from ..exceptions import ScenarioError, TTCAFError
 from ..registry import Registry, extend_import_path, install_plugins, plugin_payload
 

@@ -251,7 +251,7 @@ def estimate_seconds(robot, samples: int, substeps: int = 1) -> tuple[float, flo
     calls per substep), measured on the UR5 and the paper's arm (22-27 and
     24-32 units); good to a factor of about two.
     """
-    from .. import native
+    from ..sim import native
 
     u = _unit_seconds(robot)
     plan = 0.8 if native.available() else 22.0

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import os
 
-from ..controllers import CONTROLLERS
-from ..estimators import PAPER_GAIN_RATIO
+from ..control.presets import CONTROLLERS
+from ..estimation.fuzzy import PAPER_GAIN_RATIO
 from .core import Scenario
 from .tomlio import set_dotted
 

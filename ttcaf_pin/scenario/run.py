@@ -10,9 +10,12 @@ simulation, and the merge of what each step found into the metrics.
 
 from __future__ import annotations
 
-from ..controllers import Controller, default_estimator_of
+from ..control.law import Controller
+from ..control.presets import default_estimator_of
 from ..exceptions import ConfigurationError, RunWarning
-from ..simulation import Result, plan_plant_step, simulate
+from ..sim.loop import simulate
+from ..sim.result import Result
+from ..sim.step_plan import plan_plant_step
 from . import preflight
 from .build import Built, build, build_controller, resolve_path
 from .calibration import Calibration, calibrate
@@ -31,7 +34,7 @@ def user_gains(sc) -> set[str]:
 def check_built(sc, built: Built, *, auto_lower: bool = True, inner: bool = True):
     """The pre-run check of :mod:`ttcaf_pin.check` on the objects of
     :func:`~ttcaf_pin.scenario.build.build`."""
-    from ..check import check_built as check_objects
+    from ..sim.check import check_built as check_objects
 
     return check_objects(
         built, sc.duration, user_set=user_gains(sc), auto_lower=auto_lower, inner=inner

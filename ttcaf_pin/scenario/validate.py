@@ -17,19 +17,19 @@ from typing import Any
 
 import numpy as np
 
-from .. import tracking as _tracking  # noqa: F401  (registers identification model "track")
 from ..contact import CONTACT_MODELS, Friction, make_contact_model
-from ..controllers import CONTROLLERS
-from ..estimators import ESTIMATORS
+from ..control.presets import CONTROLLERS
+from ..estimation.base import ESTIMATORS
+from ..estimation.identification import IDENTIFIERS, make_identifier
 from ..exceptions import ConfigurationError, ScenarioError, UnreachablePath, URDFError
-from ..identification import IDENTIFIERS, make_identifier
-from ..native import BACKENDS
 from ..paths.keys import force_from_table
-from ..plant_model import FRICTION_V_EPS, Payload, PlantError
-from ..reference import REFERENCE_MODES
 from ..registry import init_params
-from ..simulation import ENGINES, INTEGRATORS, SimulationConfig
+from ..sim.config import ENGINES, SimulationConfig
+from ..sim.native import BACKENDS
+from ..sim.plant_base import INTEGRATORS
+from ..sim.plant_model import FRICTION_V_EPS, Payload, PlantError
 from ..surfaces.keys import KeyedError
+from ..task.streaming import REFERENCE_MODES
 from .calibration import CalibrationConfig
 from .plugins import resolve_class
 from .schema import (

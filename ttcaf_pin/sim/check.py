@@ -62,14 +62,14 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
-from ..controllers import Controller, ForceLoop, Gains, make_controller
-from ..estimators import (
-    ForceEstimator,
-    FuzzyEstimator,
-    MomentumObserver,
-    SensorEstimator,
-    make_estimator,
-)
+from ..control.force_loop import ForceLoop
+from ..control.gains import Gains
+from ..control.law import Controller
+from ..control.presets import make_controller
+from ..estimation.base import ForceEstimator, make_estimator
+from ..estimation.fuzzy import FuzzyEstimator
+from ..estimation.momentum import MomentumObserver
+from ..estimation.sensor import SensorEstimator
 from ..exceptions import GainRefused
 from .check_contact import CONTACT_OMEGA_T_MAX, CONTACT_OMEGA_T_NYQUIST, contact_beyond_nyquist
 from .check_phases import frozen_phases, is_phased

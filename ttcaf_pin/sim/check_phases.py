@@ -35,7 +35,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..approach import ApproachReference
+from ..task.approach import ApproachReference
 
 __all__ = ["PhaseView", "is_phased", "nominal_detection", "frozen_phases"]
 

@@ -11,8 +11,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .. import native
 from ..exceptions import ConfigurationError
+from . import native
 from .plant_base import INTEGRATORS
 
 __all__ = ["SimulationConfig", "ENGINES"]

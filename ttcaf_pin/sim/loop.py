@@ -25,11 +25,12 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike
 
-from .. import native, native_step
 from ..contact import ContactModel, Plane
+from ..control import native_step
 from ..exceptions import ConfigurationError, SimulationDiverged
 from ..protocol import BaseController
 from ..robot import Robot
+from . import native
 from .config import SimulationConfig
 from .engine import make_plant
 from .metrics import identification_metrics, window_rms

@@ -71,8 +71,6 @@ def identified_law(controller):
     """The controller's identified contact law (its ``mode`` is the law in use), or ``None``.
 
     Read through the protocol's optional capability ``identified_law``
-    (:class:`~ttcaf_pin.protocol.BaseController`); ``_law`` is where the built-in
-    controllers kept it before that name was public.
+    (:class:`~ttcaf_pin.protocol.BaseController`).
     """
-    law = getattr(controller, "identified_law", None)
-    return getattr(controller, "_law", None) if law is None else law
+    return getattr(controller, "identified_law", None)

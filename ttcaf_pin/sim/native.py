@@ -57,7 +57,7 @@ from ..compiled import load as _load
 from ..compiled import warn_once as _warn_once
 from ..contact import Friction, HuntCrossley, KelvinVoigt, Plane, Spring
 from ..exceptions import ConfigurationError, SimulationDiverged
-from ..plant_model import JointFriction
+from .plant_model import JointFriction
 
 __all__ = [
     "BACKENDS",
@@ -97,7 +97,7 @@ def controller_config(controller: Any, n_samples: int | None) -> dict:
 
 def supports(controller: Any, plant: Any, contact: Any, config: Any) -> str | None:
     """``None`` when the compiled loop covers this run, else what it does not cover."""
-    from ..simulation import Plant  # (the plant's module imports this one)
+    from .plant import Plant
 
     why = controller_supports(controller)
     if why is not None:

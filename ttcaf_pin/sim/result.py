@@ -89,13 +89,13 @@ class Result:
 
     def plot(self) -> dict:
         """Paper-style figures (``matplotlib.figure.Figure`` objects, never shown)."""
-        from ..plotting import paper_figures
+        from ..io.plotting import paper_figures
 
         return paper_figures(self)
 
     def animation_html(self, fps: float = 30.0) -> str:
         """Self-contained Meshcat HTML replay of the run."""
-        from ..recording import record_animation
+        from ..io.recording import record_animation
 
         return record_animation(self, fps=fps)
 
@@ -119,8 +119,8 @@ class Result:
         (``metrics.json`` also holds ``animation_bytes``).
         Returns ``{"files": [...], "animation_bytes": int | None}``.
         """
-        from ..outputs import publish, staging
-        from ..plotting import save_figures
+        from ..io.outputs import publish, staging
+        from ..io.plotting import save_figures
 
         out = Path(out_dir)
         info = {"files": [], "animation_bytes": None}

@@ -8,7 +8,7 @@ import json
 import math
 from pathlib import Path
 
-from ..outputs import write_atomic
+from ..io.outputs import write_atomic
 
 __all__ = [
     "PLOT_METRIC",

@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from ..exceptions import ConfigurationError, RunWarning
-from ..outputs import write_atomic
+from ..io.outputs import write_atomic
 from .executors import make_executor, terminate_pool
 from .mainguard import GUARD_ADVICE, in_worker_bootstrap, unguarded_script
 from .report import SweepTable, build_table, write_outputs

@@ -11,7 +11,7 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ..controllers import default_estimator_of
+from ..control.presets import default_estimator_of
 from ..exceptions import ScenarioError
 
 __all__ = [

@@ -18,7 +18,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ..contact import ContactModel, Plane
-from ..estimators import TaskHints
+from ..estimation.base import TaskHints
 from ..paths import projected as proj
 from ..paths.base import Path
 from ..paths.force import ForceProfile
