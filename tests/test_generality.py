@@ -110,14 +110,14 @@ def test_generated_case_tracks_at_defaults(arm, plane, contact, estimator):
     assert m["force_error_peak_pct"] <= PEAK_WORST
     f_max = d["task"]["force"]["offset"] + d["task"]["force"]["amplitude"]
     if estimator == "momentum":
-        # Under the realistic measurement model the momentum observer, at the
-        # simulation's default gain (0.5/T), reads the velocity's noise and lag through
-        # M: 0.50-2.7 N RMS on the heavier arms (UR10 table 2.7 N). Its gain is not yet
-        # chosen from the noise in a simulated run (it is by `ttcaf-pin estimate` and
-        # `calibrate`); the tracking above holds. Measured, not asserted:
-        print(f"momentum estimate RMS error {m['force_estimate_rms_error']:.3g} N")
-    else:
-        assert m["force_estimate_rms_error"] <= EST_WORST * f_max
+        # Under the realistic measurement model the momentum observer's gain comes from
+        # the noise it measures on its first 2.5 s (ttcaf_pin.realdata.probe): at the
+        # sampled default 0.5/T it read the velocity's noise through M, 0.50-2.7 N RMS on
+        # the heavier arms (UR10 table 2.7 N); at the derived gain 0.09-0.23 N.
+        choice = m["tuning"]["estimator"]["gain_choice"]
+        assert choice["gain"] is not None, choice.get("reason")
+        assert m["tuning"]["estimator"]["gain"] == choice["gain"]
+    assert m["force_estimate_rms_error"] <= EST_WORST * f_max
 
 
 OBLIQUE_ARMS = [a for a in G.ARMS if a not in G.FEW_JOINTS]

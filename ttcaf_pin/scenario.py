@@ -1297,6 +1297,11 @@ class Scenario:
             estimator = make_estimator(etype, **est_params)
         except ConfigurationError as exc:
             raise self._err(str(exc), "estimator") from None
+        from .realdata.probe import probed_estimator  # the gain from the measured noise
+
+        estimator = probed_estimator(
+            estimator, self.simulation.get("measurement", "exact"), task, self.duration
+        )
         # a controller on the bare protocol may take neither an estimator nor gains
         law_kw = _law_kwargs(cls, estimator, gains, self.estimator.get("type"))
         if isinstance(law_kw, str):
