@@ -151,7 +151,9 @@ def test_no_private_name_imported_from_another_module():
     offenders = []
     for path in PKG.rglob("*.py"):
         for node in ast.walk(ast.parse(path.read_text())):
-            if isinstance(node, ast.ImportFrom) and (node.level or (node.module or "").startswith("ttcaf_pin")):
+            if isinstance(node, ast.ImportFrom) and (
+                node.level or (node.module or "").startswith("ttcaf_pin")
+            ):
                 for a in node.names:
                     if a.name.startswith("_") and not a.name.startswith("__"):
                         offenders.append(f"{path.relative_to(ROOT)}: {a.name}")

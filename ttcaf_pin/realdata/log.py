@@ -182,7 +182,7 @@ def load_log(path, nv: int | None = None) -> RobotLog:
     return RobotLog(t, arr["q"], arr["v"], arr["tau"], str(p))
 
 
-def _quantum(x: np.ndarray) -> float:
+def quantum(x: np.ndarray) -> float:
     """Median over columns of the smallest non-zero step between rows (0 if none)."""
     d = np.abs(np.diff(x, axis=0))
     qs = [float(c[c > 0].min()) for c in d.T if np.any(c > 0)]
@@ -231,7 +231,7 @@ def _steps(t, q, v, tau, T, shift=0):
     num = np.einsum("ij,ij->i", dq, vm)
     den = np.einsum("ij,ij->i", vm, vm) * T
     n_mot = np.divide(num, den, out=np.zeros_like(num), where=den > 0)
-    q_res = max(_quantum(q), 1e-12)
+    q_res = max(quantum(q), 1e-12)
     moving = np.sqrt(den * T) > MOVE_QUANTA * q_res
     trusted = moving & (np.abs(n_mot - np.round(n_mot)) < STEP_TOLERANCE) & (n_mot > 0.5)
     n_clock = np.maximum(1.0, np.round(dt / T))
@@ -276,8 +276,8 @@ def _grid(log, T, step, repeat, trusted, pos, shift):
         ],
         "stamp_delay_ms_p50": float(np.median(lat) * 1e3),
         "stamp_delay_ms_p99": float(np.percentile(lat, 99) * 1e3),
-        "q_quantum": _quantum(q),
-        "tau_quantum": _quantum(tau),
+        "q_quantum": quantum(q),
+        "tau_quantum": quantum(tau),
     }
     if not (math.isfinite(T) and T > 0):
         raise LogError(f"{log.path}: no sample period could be read from the stamps")

@@ -184,7 +184,7 @@ def _run_source(src: VelocitySource, grid: Grid) -> np.ndarray:
     return out
 
 
-def _lag(x: np.ndarray, ref: np.ndarray, use: np.ndarray, max_lag: int) -> tuple[float, float]:
+def best_lag(x: np.ndarray, ref: np.ndarray, use: np.ndarray, max_lag: int) -> tuple[float, float]:
     """Lag (samples, x(k) ~ ref(k - lag)) and error RMS at the best integer lag."""
     errs = []
     for L in range(max_lag + 1):
@@ -214,7 +214,7 @@ def velocity_stats(grid: Grid, f_cross: float, f_fit: float) -> dict:
     for mode in VELOCITY_SOURCES:
         src = VelocitySource(mode, grid.T, f_cross if mode == "filtered" else None)
         vel = _run_source(src, grid)
-        lag, _ = _lag(vel, ref, use, max_lag)
+        lag, _ = best_lag(vel, ref, use, max_lag)
         e = (vel - ref)[use]
         out[mode] = {
             "lag_ms": lag * grid.T * 1e3,

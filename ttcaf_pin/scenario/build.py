@@ -30,6 +30,7 @@ from ..exceptions import (
     UnreachablePath,
 )
 from ..paths.keys import force_from_table, path_from_table
+from ..realdata.probe import probed_estimator
 from ..registry import init_params
 from ..robot import Robot, load_robot
 from ..sim.config import SimulationConfig
@@ -319,6 +320,10 @@ def build_controller(sc, robot, task, traj, q0, model_robot=None, joint_friction
         estimator = make_estimator(etype, **est_params)
     except ConfigurationError as exc:
         raise scenario_error(sc, str(exc), "estimator") from None
+    # the momentum gain from the noise the controller measures (realistic signals)
+    estimator = probed_estimator(
+        estimator, sc.simulation.get("measurement", "exact"), task, sc.duration
+    )
     # a controller on the bare protocol may take neither an estimator nor gains
     law_kw = law_kwargs(cls, estimator, gains, sc.estimator.get("type"))
     if isinstance(law_kw, str):
