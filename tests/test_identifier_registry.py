@@ -147,3 +147,60 @@ def test_old_import_path_is_the_same_registry():
     assert identification.register_identifier is register_identifier
     assert identification.resolve_identifier is resolve_identifier
     assert tracking.SurfaceTracker is IDENTIFIERS["track"]
+
+
+def test_top_level_register_identifier_is_the_registry():
+    import ttcaf_pin as tp
+
+    assert tp.register_identifier is register_identifier and tp.IDENTIFIERS is IDENTIFIERS
+    assert "register_identifier" in tp.__all__
+
+
+def _identified_scenario(tmp_path, model: str) -> str:
+    from pathlib import Path
+
+    text = (
+        Path(__file__).resolve().parents[1] / "examples/identification/paper_k_x2.toml"
+    ).read_text()
+    text = text.replace('model = "auto"', f'model = "{model}"').replace(
+        "duration = 20.0", "duration = 0.2"
+    )
+    text = text.replace("window = [10.0, 20.0]", "window = [0.1, 0.2]")
+    path = tmp_path / "ident.toml"
+    path.write_text(text)
+    return str(path)
+
+
+def test_scenario_file_names_an_identifier_by_import_path(tmp_path, monkeypatch):
+    """A plug-in identifier next to the scenario file, named by import path in
+    ``[identification] model``: the run uses it (no PYTHONPATH needed)."""
+    from ttcaf_pin.scenario import load_scenario
+
+    (tmp_path / "ident_plugin_beside.py").write_text(
+        textwrap.dedent(
+            """
+            from ttcaf_pin.estimation.identification import AutoIdentifier
+
+            class Beside(AutoIdentifier):
+                name = "test-beside"
+            """
+        )
+    )
+    monkeypatch.chdir("/")
+    sc = load_scenario(_identified_scenario(tmp_path, "ident_plugin_beside:Beside"))
+    try:
+        r = sc.run()
+        assert r.metrics["identification"]["model"] == "test-beside"
+    finally:
+        sys.modules.pop("ident_plugin_beside", None)
+        IDENTIFIERS.pop("test-beside", None)
+
+
+def test_scenario_unknown_identifier_names_key_and_choices(tmp_path):
+    from ttcaf_pin.exceptions import ScenarioError
+    from ttcaf_pin.scenario import load_scenario
+
+    with pytest.raises(ScenarioError) as err:
+        load_scenario(_identified_scenario(tmp_path, "lineer"))
+    msg = str(err.value)
+    assert "identification.model" in msg and "did you mean 'linear'" in msg and "track" in msg

@@ -39,6 +39,13 @@ from .estimation.base import (
     register_estimator,
 )
 from .estimation.fuzzy import FuzzyEstimator
+from .estimation.identification import (
+    IDENTIFIERS,
+    ContactIdentifier,
+    available_identifiers,
+    make_identifier,
+    register_identifier,
+)
 from .estimation.momentum import MomentumObserver
 from .estimation.sensor import NoEstimator, SensorEstimator
 from .exceptions import (
@@ -131,6 +138,12 @@ __all__ = [
     "register_estimator",
     "available_estimators",
     "ESTIMATORS",
+    # contact identification
+    "ContactIdentifier",
+    "make_identifier",
+    "register_identifier",
+    "available_identifiers",
+    "IDENTIFIERS",
     "Registry",
     # errors
     "TTCAFError",

@@ -15,6 +15,7 @@ from collections.abc import Iterable
 from ..contact import CONTACT_MODELS
 from ..control.presets import CONTROLLERS
 from ..estimation.base import ESTIMATORS
+from ..estimation.identification import IDENTIFIERS
 from ..exceptions import ScenarioError, TTCAFError
 from ..registry import Registry, extend_import_path, install_plugins, plugin_payload
 
@@ -55,6 +56,7 @@ def plugin_names(d: dict) -> list[tuple[Registry, list[str]]]:
         (CONTROLLERS, [ctype]),
         (ESTIMATORS, [etype] if etype else []),
         (CONTACT_MODELS, [d.get("environment", {}).get("model", "spring")]),
+        (IDENTIFIERS, [d.get("identification", {}).get("model", "none")]),
     ]
 
 

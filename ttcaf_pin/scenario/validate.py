@@ -450,12 +450,8 @@ def check_identification(sc) -> None:
         belief_model(sc, contact_model(sc))
     idt = identification_settings(sc)
     name = idt.get("model", "none")
-    if name not in IDENTIFIERS:
-        raise scenario_error(
-            sc,
-            f"unknown identification model {name!r}; valid: {', '.join(IDENTIFIERS)}",
-            "identification.model",
-        )
+    # a registered name or a plug-in's import path ("module:Class"), like the other families
+    ident_cls = resolve_class(IDENTIFIERS, name, "identification.model", sc.file)
     if name == "track" and sc.surface.get("shape", "plane") != "plane":
         raise scenario_error(
             sc,
@@ -464,7 +460,7 @@ def check_identification(sc) -> None:
             "identification.model",
         )
     kw = {k: v for k, v in idt.items() if k != "model"}
-    kwargs_for(IDENTIFIERS[name], kw, "identification", sc.file)
+    kwargs_for(ident_cls, kw, "identification", sc.file)
     try:
         make_identifier(name, **kw)
     except ConfigurationError as exc:
