@@ -112,10 +112,12 @@ class Scenario:
         return Scenario.from_dict(d, file=self.file)
 
     # --------------------------------------------------------- validation
-    def _err(self, msg, key, cause: Exception | None = None):
+    def error(self, msg, key, cause: Exception | None = None):
         """A :class:`ScenarioError` naming ``key`` and the file
         (:func:`~ttcaf_pin.scenario.validate.scenario_error`)."""
         return _validate.scenario_error(self, msg, key, cause)
+
+    _err = error  # the former name (ttcaf_pin.paths.task calls it)
 
     def check(self) -> None:
         """Cheap checks of names and combinations (no robot loading)."""
@@ -162,9 +164,11 @@ class Scenario:
         """The controller (:func:`~ttcaf_pin.scenario.build.build_controller`)."""
         return _build.build_controller(self, robot, task, traj, q0, model_robot, joint_friction)
 
-    def _belief_plane(self, plane):
-        """The believed plane (:func:`~ttcaf_pin.scenario.build.belief_plane`)."""
+    def belief_plane(self, plane):
+        """The plane the controller is told (:func:`~ttcaf_pin.scenario.build.belief_plane`)."""
         return _build.belief_plane(self, plane)
+
+    _belief_plane = belief_plane  # the former name (ttcaf_pin.paths.task calls it)
 
     # ------------------------------------------------------------ running
     def user_gains(self) -> set[str]:
