@@ -28,7 +28,7 @@ def test_every_schema_key_has_a_description_and_none_is_stale():
     missing, stale = _hooks().missing_key_docs()
     assert not missing, (
         f"scenario keys without a description: {missing}; add one line each to KEY_DOCS "
-        "in ttcaf_pin/scenario.py (it feeds docs/scenario.md)"
+        "in ttcaf_pin/scenario/schema.py (it feeds docs/scenario.md)"
     )
     assert not stale, f"KEY_DOCS describes keys that are not in SCHEMA: {stale}"
 

@@ -56,10 +56,10 @@ def scenario_keys_markdown() -> str:
     missing, stale = missing_key_docs()
     if missing or stale:
         raise RuntimeError(
-            "ttcaf_pin/scenario.py KEY_DOCS is out of step with SCHEMA: "
+            "ttcaf_pin/scenario/schema.py KEY_DOCS is out of step with SCHEMA: "
             f"no description for {missing}; descriptions of no key: {stale}"
         )
-    open_sections = set(getattr(scenario, "_OPEN_SECTIONS", ()))
+    open_sections = set(scenario.OPEN_SECTIONS)
     out = []
     for section, table in scenario.SCHEMA.items():
         out.append(f"### `[{section}]`" if section else "### Top level")

@@ -59,4 +59,3 @@ __all__ = [
 ]
 
 #: The old name of :data:`OPEN_SECTIONS` (``tools/docs_hooks.py`` reads it).
-_OPEN_SECTIONS = OPEN_SECTIONS

@@ -117,7 +117,6 @@ class Scenario:
         (:func:`~ttcaf_pin.scenario.validate.scenario_error`)."""
         return _validate.scenario_error(self, msg, key, cause)
 
-    _err = error  # the former name (ttcaf_pin.paths.task calls it)
 
     def check(self) -> None:
         """Cheap checks of names and combinations (no robot loading)."""
@@ -168,7 +167,6 @@ class Scenario:
         """The plane the controller is told (:func:`~ttcaf_pin.scenario.build.belief_plane`)."""
         return _build.belief_plane(self, plane)
 
-    _belief_plane = belief_plane  # the former name (ttcaf_pin.paths.task calls it)
 
     # ------------------------------------------------------------ running
     def user_gains(self) -> set[str]:

@@ -22,7 +22,7 @@ def surface_task(scenario, surface, path, force, belief, robot):
         ScenarioError: The projected path leaves the surface (key ``task.path``).
     """
     if isinstance(surface, Plane):
-        return TaskReference(plane=scenario._belief_plane(surface), path=path, force=force,
+        return TaskReference(plane=scenario.belief_plane(surface), path=path, force=force,
                              belief=belief)  # fmt: skip
     follow = None
     if scenario.task.get("orientation", "normal") == "normal":
@@ -37,5 +37,5 @@ def surface_task(scenario, surface, path, force, belief, robot):
     )
     why = projected.check_path(task, scenario.duration)
     if why is not None:
-        raise scenario._err(why, "task.path")
+        raise scenario.error(why, "task.path")
     return task
