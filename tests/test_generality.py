@@ -113,7 +113,7 @@ def test_generated_case_tracks_at_defaults(arm, plane, contact, estimator):
         # Under the realistic measurement model the momentum observer's gain comes from
         # the noise it measures on its first 2.5 s (ttcaf_pin.realdata.probe): at the
         # sampled default 0.5/T it read the velocity's noise through M, 0.50-2.7 N RMS on
-        # the heavier arms (UR10 table 2.7 N); at the derived gain 0.09-0.23 N.
+        # the heavier arms (UR10 table 2.7 N); at the derived gain 0.02-0.23 N (whole grid).
         choice = m["tuning"]["estimator"]["gain_choice"]
         assert choice["gain"] is not None, choice.get("reason")
         assert m["tuning"]["estimator"]["gain"] == choice["gain"]
