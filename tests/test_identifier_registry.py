@@ -156,13 +156,13 @@ def test_top_level_register_identifier_is_the_registry():
     assert "register_identifier" in tp.__all__
 
 
-def _identified_scenario(tmp_path, model: str) -> str:
+def _identified_scenario(tmp_path, model: str, extra: str = "") -> str:
     from pathlib import Path
 
     text = (
         Path(__file__).resolve().parents[1] / "examples/identification/paper_k_x2.toml"
     ).read_text()
-    text = text.replace('model = "auto"', f'model = "{model}"').replace(
+    text = text.replace('model = "auto"', f'model = "{model}"{extra}').replace(
         "duration = 20.0", "duration = 0.2"
     )
     text = text.replace("window = [10.0, 20.0]", "window = [0.1, 0.2]")
@@ -183,11 +183,17 @@ def test_scenario_file_names_an_identifier_by_import_path(tmp_path, monkeypatch)
 
             class Beside(AutoIdentifier):
                 name = "test-beside"
+
+                def __init__(self, margin: float = 0.0, **kw):
+                    super().__init__(**kw)
+                    self.margin = margin
             """
         )
     )
     monkeypatch.chdir("/")
-    sc = load_scenario(_identified_scenario(tmp_path, "ident_plugin_beside:Beside"))
+    sc = load_scenario(
+        _identified_scenario(tmp_path, "ident_plugin_beside:Beside", "\nmargin = 0.5")
+    )
     try:
         r = sc.run()
         assert r.metrics["identification"]["model"] == "test-beside"

@@ -58,4 +58,3 @@ __all__ = [
     "IDENTIFIED_CONTROLLERS",
 ]
 
-#: The old name of :data:`OPEN_SECTIONS` (``tools/docs_hooks.py`` reads it).

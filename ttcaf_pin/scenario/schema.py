@@ -384,8 +384,9 @@ KEY_DOCS: dict[str, str] = {
 }
 
 #: Sections whose keys beyond :data:`SCHEMA` are parameters of the class they
-#: name (``environment.model``, ``estimator.type``, ``controller.type``).
-OPEN_SECTIONS = ("environment", "estimator", "controller")
+#: name (``environment.model``, ``estimator.type``, ``controller.type``,
+#: ``identification.model``).
+OPEN_SECTIONS = ("environment", "estimator", "controller", "identification")
 
 #: Controller constructor parameters a scenario file cannot set directly
 #: (they are built from other keys and sections).
