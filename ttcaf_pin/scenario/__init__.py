@@ -57,4 +57,3 @@ __all__ = [
     "OPEN_SECTIONS",
     "IDENTIFIED_CONTROLLERS",
 ]
-

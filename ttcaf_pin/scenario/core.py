@@ -117,7 +117,6 @@ class Scenario:
         (:func:`~ttcaf_pin.scenario.validate.scenario_error`)."""
         return _validate.scenario_error(self, msg, key, cause)
 
-
     def check(self) -> None:
         """Cheap checks of names and combinations (no robot loading)."""
         _validate.check_scenario(self)
@@ -166,7 +165,6 @@ class Scenario:
     def belief_plane(self, plane):
         """The plane the controller is told (:func:`~ttcaf_pin.scenario.build.belief_plane`)."""
         return _build.belief_plane(self, plane)
-
 
     # ------------------------------------------------------------ running
     def user_gains(self) -> set[str]:
