@@ -71,6 +71,7 @@ from .registry import Registry
 from .robot import Robot, RobotTerms, available_robots, load_robot
 from .scenario import Scenario, load_scenario, paper_scenario
 from .sim.config import SimulationConfig
+from .sim.engine import ENGINES, Engine, register_engine
 from .sim.loop import simulate
 from .sim.plant import Plant
 from .sim.result import Result
@@ -97,6 +98,10 @@ __all__ = [
     "SimulationConfig",
     "Plant",
     "Result",
+    # plant engines
+    "Engine",
+    "register_engine",
+    "ENGINES",
     # references
     "CosinePath",
     "ForceProfile",

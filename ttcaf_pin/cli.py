@@ -349,7 +349,8 @@ def build_parser() -> argparse.ArgumentParser:
         )
         s.add_argument("--live", action="store_true", help="also replay in a live Meshcat viewer")
         s.add_argument("--engine", default=None,
-                       help="plant engine: pinocchio | mujoco (default: scenario)")  # fmt: skip
+                       help="plant engine: pinocchio | mujoco | module:Class "
+                            "(default: scenario)")  # fmt: skip
 
     s = sub.add_parser("paper", help="reproduce the paper's simulation on the bundled arm")
     s.add_argument("--controller", default="ttcaf", help="ttcaf | no-force | sensor | spr | ...")
@@ -445,7 +446,7 @@ def _dispatch(argv) -> int:
     if engine is not None:  # the option's error, not the scenario file's key
         from .sim.config import ENGINES
 
-        if engine not in ENGINES:
+        if engine not in ENGINES and ":" not in engine:  # an import path: resolved with the file
             raise _UsageError(f"--engine {engine!r} is not an engine; valid: {', '.join(ENGINES)}")
     return args.func(args)
 

@@ -10,7 +10,7 @@ the warnings of a run (:mod:`~ttcaf_pin.sim.run_warnings`).
 """
 
 from .sim.config import ENGINES, SimulationConfig
-from .sim.engine import make_plant
+from .sim.engine import Engine, make_plant, register_engine
 from .sim.loop import simulate
 from .sim.metrics import compute_metrics, identification_metrics
 from .sim.plant import Plant
@@ -32,6 +32,8 @@ __all__ = [
     "identification_metrics",
     "INTEGRATORS",
     "ENGINES",
+    "Engine",
+    "register_engine",
     "tracking_warnings",
     "WARN_PEAK_PCT",
     "WARN_ESTIMATE_PCT",

@@ -34,6 +34,7 @@ from ..realdata.probe import probed_estimator
 from ..registry import init_params
 from ..robot import Robot, load_robot
 from ..sim.config import SimulationConfig
+from ..sim.engine import moving_surface_refusal
 from ..sim.plant_model import PlantError
 from ..surfaces.keys import KeyedError, surface_from_table
 from ..task import reach_hints
@@ -47,6 +48,7 @@ from .validate import (
     belief_model,
     contact_model,
     controller_params,
+    engine_class,
     engine_kwargs,
     identification_settings,
     plant_error,
@@ -184,14 +186,11 @@ def build(sc, *, progress: bool = False, on_note=None) -> Built:
         force = force_from_table(t["force"])
     except KeyedError as exc:
         raise scenario_error(sc, str(exc), exc.key) from None
-    if sc.simulation.get("engine", "pinocchio") == "mujoco":  # before any planning
-        from ..sim.mujoco_surfaces import check_surface
-
-        try:
-            check_surface(surface)
-        except ConfigurationError as exc:
-            key = "surface.file" if "file" in sc.surface else "surface.shape"
-            raise scenario_error(sc, str(exc), key) from None
+    try:  # the engine's own refusals (MuJoCo: a surface it has no geom for), before planning
+        engine_class(sc)().check_surface(surface)
+    except ConfigurationError as exc:
+        key = "surface.file" if "file" in sc.surface else "surface.shape"
+        raise scenario_error(sc, str(exc), key) from None
     # the truth the plant sees (a Plane, or any Surface; moving with [surface.motion],
     # which the controller is not told: the task is built on the surface at rest)
     plane = surface if "motion" not in sc.surface else moving_surface(sc, surface, robot)
@@ -476,10 +475,9 @@ def moving_surface(sc, surface, robot, q=None):
 
     try:
         moving = motion_from_table(surface, sc.surface["motion"])
-        if sc.simulation.get("engine", "pinocchio") != "pinocchio":
-            raise ConfigurationError(
-                'surface.motion: a moving surface runs on engine = "pinocchio" only'
-            )
+        if not engine_class(sc).moving_surfaces:
+            engine = sc.simulation.get("engine", "pinocchio")
+            raise ConfigurationError(f"surface.motion: {moving_surface_refusal(engine)}")
         if q is not None:
             check_motion(moving, *motion_limits(robot, q, moving))
     except ConfigurationError as exc:

@@ -1,8 +1,8 @@
 """Plug-ins of a scenario: classes named by registered name or import path, and worker processes.
 
-A scenario names its controller, estimator and contact model by a registered
-name or by an import path ``"package.module:Class"`` (:func:`resolve_class`
-puts the scenario file's folder on ``sys.path`` first). User classes
+A scenario names its controller, estimator, contact model, identifier and plant
+engine by a registered name or by an import path ``"package.module:Class"``
+(:func:`resolve_class` puts the scenario file's folder on ``sys.path`` first). User classes
 registered in the parent process reach sweep workers through
 :func:`plugins_for` and :func:`install_plugins_in_worker`.
 """
@@ -18,6 +18,7 @@ from ..estimation.base import ESTIMATORS
 from ..estimation.identification import IDENTIFIERS
 from ..exceptions import ScenarioError, TTCAFError
 from ..registry import Registry, extend_import_path, install_plugins, plugin_payload
+from ..sim.engine import ENGINES
 
 __all__ = [
     "REGISTRIES",
@@ -28,7 +29,9 @@ __all__ = [
 ]
 
 #: The pluggable families, by registry kind.
-REGISTRIES: dict[str, Registry] = {r.kind: r for r in (CONTROLLERS, ESTIMATORS, CONTACT_MODELS)}
+REGISTRIES: dict[str, Registry] = {
+    r.kind: r for r in (CONTROLLERS, ESTIMATORS, CONTACT_MODELS, IDENTIFIERS, ENGINES)
+}
 
 
 def resolve_class(registry: Registry, name: str, key: str, file: str | None) -> type:
@@ -47,7 +50,8 @@ def resolve_class(registry: Registry, name: str, key: str, file: str | None) -> 
 
 
 def plugin_names(d: dict) -> list[tuple[Registry, list[str]]]:
-    """The class names a scenario dict uses, per registry (controller, estimator, contact)."""
+    """The class names a scenario dict uses, per registry (controller, estimator, contact,
+    identifier, engine)."""
     ctype = d.get("controller", {}).get("type", "ttcaf")
     etype = d.get("estimator", {}).get("type")
     if etype is None and ctype in CONTROLLERS:
@@ -57,6 +61,7 @@ def plugin_names(d: dict) -> list[tuple[Registry, list[str]]]:
         (ESTIMATORS, [etype] if etype else []),
         (CONTACT_MODELS, [d.get("environment", {}).get("model", "spring")]),
         (IDENTIFIERS, [d.get("identification", {}).get("model", "none")]),
+        (ENGINES, [d.get("simulation", {}).get("engine", "pinocchio")]),
     ]
 
 

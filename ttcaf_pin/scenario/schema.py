@@ -232,7 +232,10 @@ _KEYS: dict[str, dict[str, tuple]] = {
                   "run (default true; see `ttcaf-pin check`)."),
         # the plant engine (issue 13): MuJoCo instead of the library's own plant
         "engine": (STR, False, None, 'Plant engine: `"pinocchio"` (default, the library\'s own '
-                   'plant) or `"mujoco"` (extra `ttcaf-pin[mujoco]`; see the MuJoCo page).'),
+                   'plant), `"mujoco"` (extra `ttcaf-pin[mujoco]`; see the MuJoCo page), a '
+                   'name registered with `register_engine`, or an import path '
+                   '`"package.module:Class"` of an `Engine` subclass (the file\'s folder is '
+                   'on the import path).'),
         "mujoco_contact": (STR, False, None, 'MuJoCo\'s contact: `"calibrated"` (default: soft '
                            'contact matched to the contact law), `"native"` (the `mujoco_*` '
                            'keys) or `"law"` (the contact law applied as a force).'),

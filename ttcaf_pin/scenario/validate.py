@@ -24,7 +24,8 @@ from ..estimation.identification import IDENTIFIERS, make_identifier
 from ..exceptions import ConfigurationError, ScenarioError, UnreachablePath, URDFError
 from ..paths.keys import force_from_table
 from ..registry import init_params
-from ..sim.config import ENGINES, SimulationConfig
+from ..sim.config import SimulationConfig
+from ..sim.engine import ENGINES, Engine, MujocoEngine
 from ..sim.native import BACKENDS
 from ..sim.plant_base import INTEGRATORS
 from ..sim.plant_model import FRICTION_V_EPS, Payload, PlantError
@@ -61,6 +62,7 @@ __all__ = [
     "calibration_config",
     "controller_params",
     "check_engine",
+    "engine_class",
     "engine_kwargs",
     "contact_model",
     "check_identification",
@@ -362,13 +364,11 @@ def check_engine(sc) -> None:
     """The plant engine and its ``mujoco_*`` keys (``[simulation]``)."""
     s = sc.simulation
     engine = s.get("engine", "pinocchio")
-    if engine not in ENGINES:
-        raise scenario_error(
-            sc, f"unknown engine {engine!r}; valid: {', '.join(ENGINES)}", "simulation.engine"
-        )
+    # a registered name or a plug-in's import path ("module:Class"), like the other families
+    uses_mujoco = issubclass(engine_class(sc), MujocoEngine)
     mode = s.get("mujoco_contact", "calibrated")
     for k in ("mujoco_solref", "mujoco_solimp", "mujoco_friction", "mujoco_condim"):
-        if k in s and (engine != "mujoco" or mode != "native"):
+        if k in s and (not uses_mujoco or mode != "native"):
             raise scenario_error(
                 sc,
                 'is used only with engine = "mujoco" and mujoco_contact = "native" '
@@ -380,6 +380,17 @@ def check_engine(sc) -> None:
     except ConfigurationError as exc:
         key = next((k for k in s if k.startswith("mujoco_") and k in str(exc)), "engine")
         raise scenario_error(sc, str(exc), f"simulation.{key}") from None
+
+
+def engine_class(sc) -> type[Engine]:
+    """The :class:`~ttcaf_pin.sim.engine.Engine` class ``[simulation] engine`` names (a
+    registered name or an import path, the scenario file's folder on the import path)."""
+    engine = sc.simulation.get("engine", "pinocchio")
+    if not (isinstance(engine, str) and ":" in engine) and engine not in ENGINES:
+        raise scenario_error(
+            sc, f"unknown engine {engine!r}; valid: {', '.join(ENGINES)}", "simulation.engine"
+        )
+    return resolve_class(ENGINES, engine, "simulation.engine", sc.file)
 
 
 def engine_kwargs(sc) -> dict:

@@ -13,12 +13,10 @@ import numpy as np
 
 from ..exceptions import ConfigurationError
 from . import native
+from .engine import ENGINES, resolve_engine
 from .plant_base import INTEGRATORS
 
 __all__ = ["SimulationConfig", "ENGINES"]
-
-#: Plant engines of :attr:`SimulationConfig.engine`.
-ENGINES = ("pinocchio", "mujoco")
 
 
 @dataclass
@@ -45,7 +43,10 @@ class SimulationConfig:
         log_every: Keep every ``log_every``-th control sample in the log (1: all).
             The loop still runs every sample; the metrics are computed on the
             kept samples. Long runs use it to bound the log's memory.
-        engine: The plant, one of :data:`ENGINES`.
+        engine: The plant engine: a name registered in
+            :data:`~ttcaf_pin.sim.engine.ENGINES` (``"pinocchio"``, ``"mujoco"`` or a
+            user engine of :func:`~ttcaf_pin.sim.engine.register_engine`) or an import
+            path ``"package.module:Class"`` of an :class:`~ttcaf_pin.sim.engine.Engine`.
         mujoco_contact: MuJoCo's contact (``engine = "mujoco"``): ``"calibrated"``
             (soft contact matched to the contact law), ``"native"`` (the
             ``mujoco_*`` parameters below) or ``"law"`` (the contact law applied
@@ -116,8 +117,7 @@ class SimulationConfig:
             )
 
     def _check_engine(self) -> None:
-        if self.engine not in ENGINES:
-            raise ConfigurationError(f"unknown engine {self.engine!r}; valid: {', '.join(ENGINES)}")
+        resolve_engine(self.engine)  # a registered name or an import path
         contacts = ("calibrated", "native", "law")
         if self.mujoco_contact not in contacts:
             raise ConfigurationError(

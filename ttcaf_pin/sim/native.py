@@ -33,7 +33,8 @@ estimator's ``update``; one that changes only a rule or a parameter stays covere
 contact models (any subclass), a surface other than the built-in plane, sphere,
 cylinder and mesh (``Surface.native_spec``; any subclass), online identification,
 an approach phase, the controller's joint friction model (the plant's is covered), the
-``momentum-corrected`` estimator, the MuJoCo engine, a force profile other than
+``momentum-corrected`` estimator, an engine other than the built-in
+``pinocchio`` one (MuJoCo, a user engine), a force profile other than
 the sine and the piecewise-linear one (a callable), a
 streaming joint reference, a controller wrapped in a
 :class:`~ttcaf_pin.control.watchdog.Watchdog`.
@@ -102,7 +103,7 @@ def supports(controller: Any, plant: Any, contact: Any, config: Any) -> str | No
     why = controller_supports(controller)
     if why is not None:
         return why
-    if config.engine != "pinocchio" or type(plant) is not Plant:
+    if not _builtin_pinocchio(config.engine) or type(plant) is not Plant:
         return f"engine {config.engine!r}"
     if getattr(config, "measurement", "exact") != "exact":
         return f"measurement = {config.measurement!r}"
@@ -118,6 +119,17 @@ def supports(controller: Any, plant: Any, contact: Any, config: Any) -> str | No
     if plant.contact is not contact:
         return "a plant whose contact is not the run's"
     return None
+
+
+def _builtin_pinocchio(engine: Any) -> bool:
+    """Whether ``engine`` names the built-in pinocchio engine (not a user engine, not one
+    registered under its name with ``replace=True``)."""
+    from .engine import ENGINES, PinocchioEngine
+
+    try:
+        return ENGINES[engine] is PinocchioEngine
+    except Exception:  # noqa: BLE001 - an unknown name or import path: not the built-in
+        return False
 
 
 def choose_backend(
