@@ -186,8 +186,9 @@ def build(sc, *, progress: bool = False, on_note=None) -> Built:
         force = force_from_table(t["force"])
     except KeyedError as exc:
         raise scenario_error(sc, str(exc), exc.key) from None
+    engine = engine_class(sc)()  # (a ScenarioError of its own on an unknown engine)
     try:  # the engine's own refusals (MuJoCo: a surface it has no geom for), before planning
-        engine_class(sc)().check_surface(surface)
+        engine.check_surface(surface)
     except ConfigurationError as exc:
         key = "surface.file" if "file" in sc.surface else "surface.shape"
         raise scenario_error(sc, str(exc), key) from None
