@@ -1131,18 +1131,22 @@ struct Sim {
 
 
 // ---------------------------------------------------- the robot loop's step
-// Controller.step from Python on the compiled path (ttcaf_pin/native_step.py): one
-// Sim's law and estimator, stepped one sample at a time at the caller's t. The Python
-// objects stay the state's owners: before each step the carried state is read from
-// them (the estimator's arrays, its flags, the force loop, the rho r term's previous
-// force error) and after it written back, with the StepRecord, so Python reads, a
-// set_state or interleaved Python steps see and change the same state.
+// Controller.step from Python on the compiled path (ttcaf_pin/control/native_step.py):
+// one Sim's law and estimator, stepped one sample at a time at the caller's t. The
+// Python objects stay the state's owners: before each step the carried state is read
+// from them and after it written back, with the StepRecord, so Python reads, a
+// set_state or interleaved Python steps see and change the same state. Only public,
+// documented attributes are read or written: the estimator's arrays (given in `bufs`,
+// native_estimators.estimator_buffers) and its `started` flag (MomentumObserver,
+// SensorEstimator), the ForceLoop's delta_c, u, c_hat, the LoopShift's f_n, the
+// RhoTerm's dfd_prev, and the controller's last, tau_prev, r.
 struct OwnStep {
   Sim sim;
   int est = 0;
   bool use_rho = false, has_loop = false;
-  py::object estimator, floop;  // the controller's estimator and ForceLoop (no cycle:
-                                // the Controller itself is passed to each call)
+  // the controller's estimator, ForceLoop, RhoTerm and LoopShift (no cycle: the
+  // Controller itself is passed to each call)
+  py::object estimator, floop, rho_term, loop_shift;
   py::object slow;         // native_step._slow(ctrl, t, q, v, f, dt, tau_m): the checks
   py::object penetration;  // task.penetration (with a force loop)
   double dt_ctrl = 0.0;
@@ -1150,7 +1154,7 @@ struct OwnStep {
   py::array_t<double> f_hat, phi, p_hat, residual, beta, e, edot, q_d, v_d, r;
   VectorXd qb, vb;
   py::str s_last, s_tau, s_f_hat, s_e, s_edot, s_q_d, s_v_d, s_r, s_tau_prev, s_sat, s_dc;
-  py::str s_first, s_started, s_dfd, s_f_n, s_delta_c, s_u, s_c_hat;
+  py::str s_started, s_dfd, s_f_n, s_delta_c, s_u, s_c_hat;
 
   static py::array_t<double> arr(const py::dict & b, const char * key) {
     return get<py::array_t<double, py::array::c_style>>(b, key);
@@ -1158,7 +1162,8 @@ struct OwnStep {
   static double * ptr(py::array_t<double> & a) { return a.mutable_data(); }
 
   void init(py::handle model, py::dict cfg, py::object estimator_, py::object floop_,
-            py::dict bufs, py::object slow_, py::object penetration_) {
+            py::object rho_term_, py::object loop_shift_, py::dict bufs, py::object slow_,
+            py::object penetration_) {
     sim.init(model, cfg);
     sim.pen_at_t = true;
     est = sim.est;
@@ -1166,6 +1171,12 @@ struct OwnStep {
     has_loop = sim.loop >= 0;
     estimator = estimator_;
     floop = floop_;
+    rho_term = rho_term_;
+    loop_shift = loop_shift_;
+    if (use_rho && rho_term.is_none())
+      throw py::value_error("native step: a rho term is configured but none is given");
+    if (has_loop && (floop.is_none() || loop_shift.is_none()))
+      throw py::value_error("native step: a force loop is configured but no loop is given");
     slow = slow_;
     penetration = penetration_;
     dt_ctrl = sim.dt;
@@ -1200,29 +1211,28 @@ struct OwnStep {
     s_tau_prev = py::str("tau_prev");
     s_sat = py::str("saturated");
     s_dc = py::str("delta_c");
-    s_first = py::str("_first");
-    s_started = py::str("_started");
-    s_dfd = py::str("_dfd_prev");
-    s_f_n = py::str("_loop_f_n");
+    s_started = py::str("started");
+    s_dfd = py::str("dfd_prev");
+    s_f_n = py::str("f_n");
     s_delta_c = py::str("delta_c");
     s_u = py::str("u");
     s_c_hat = py::str("c_hat");
   }
 
-  void load(const py::object & ctrl, const CRef & tau_in) {
+  void load(const CRef & tau_in) {
     if (est == 1) {
       std::copy_n(phi.data(), sim.phi.size(), sim.phi.data());
     } else if (est == 2) {
       std::copy_n(p_hat.data(), sim.nv, sim.p_hat.data());
       std::copy_n(residual.data(), sim.nv, sim.res.data());
       std::copy_n(beta.data(), sim.nv, sim.beta.data());
-      sim.first = estimator.attr(s_first).cast<bool>();
+      sim.first = !estimator.attr(s_started).cast<bool>();
     } else if (est == 3) {
       std::copy_n(f_hat.data(), 3, sim.f_hat.data());
       sim.started = estimator.attr(s_started).cast<bool>();
     }
     if (use_rho) {
-      py::object prev = ctrl.attr(s_dfd);
+      py::object prev = rho_term.attr(s_dfd);
       sim.dfd_set = !prev.is_none();
       if (sim.dfd_set) {
         auto tup = prev.cast<py::tuple>();
@@ -1233,14 +1243,14 @@ struct OwnStep {
       sim.loop_delta_c = floop.attr(s_delta_c).cast<double>();
       sim.loop_u = floop.attr(s_u).cast<double>();
       sim.c_hat = floop.attr(s_c_hat).cast<double>();
-      py::object fn = ctrl.attr(s_f_n);
+      py::object fn = loop_shift.attr(s_f_n);
       sim.loop_f_n_set = !fn.is_none();
       if (sim.loop_f_n_set) sim.loop_f_n = fn.cast<double>();
     }
     sim.tau_prev = tau_in;  // the momentum observer's input: the last command or measured
   }
 
-  void store(const py::object & ctrl) {
+  void store() {
     std::copy_n(sim.f_hat.data(), 3, ptr(f_hat));
     if (est == 1) {
       std::copy_n(sim.phi.data(), sim.phi.size(), ptr(phi));
@@ -1248,17 +1258,17 @@ struct OwnStep {
       std::copy_n(sim.p_hat.data(), sim.nv, ptr(p_hat));
       std::copy_n(sim.res.data(), sim.nv, ptr(residual));
       std::copy_n(sim.beta.data(), sim.nv, ptr(beta));
-      estimator.attr(s_first) = py::bool_(sim.first);
+      estimator.attr(s_started) = py::bool_(!sim.first);
     } else if (est == 3) {
       estimator.attr(s_started) = py::bool_(sim.started);
     }
     if (use_rho && sim.dfd_set)
-      ctrl.attr(s_dfd) = py::make_tuple(sim.dfd_prev[0], sim.dfd_prev[1], sim.dfd_prev[2]);
+      rho_term.attr(s_dfd) = py::make_tuple(sim.dfd_prev[0], sim.dfd_prev[1], sim.dfd_prev[2]);
     if (has_loop) {
       floop.attr(s_delta_c) = py::float_(sim.loop_delta_c);
       floop.attr(s_u) = py::float_(sim.loop_u);
       floop.attr(s_c_hat) = py::float_(sim.c_hat);
-      ctrl.attr(s_f_n) = py::float_(sim.loop_f_n);
+      loop_shift.attr(s_f_n) = py::float_(sim.loop_f_n);
     }
     std::copy_n(sim.e.data(), sim.nv, ptr(e));
     std::copy_n(sim.edot.data(), sim.nv, ptr(edot));
@@ -1272,7 +1282,7 @@ struct OwnStep {
   // as last.tau and tau_prev.
   py::object core(const py::object & ctrl, double t, const Vector3d & fm, const CRef & tau_in,
                   double dn, double ddn) {
-    load(ctrl, tau_in);
+    load(tau_in);
     sim.pen_d = dn;
     sim.pen_dd = ddn;
     const VectorXd * tau = nullptr;
@@ -1281,7 +1291,7 @@ struct OwnStep {
     } catch (const RefEnded & end) {
       throw py::index_error("t = " + std::to_string(end.t) + " s is outside the joint reference");
     }
-    store(ctrl);
+    store();
     py::array_t<double> out(sim.nv);
     std::copy_n(tau->data(), sim.nv, out.mutable_data());
     py::object rec = ctrl.attr(s_last);

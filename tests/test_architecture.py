@@ -162,6 +162,70 @@ def test_no_private_name_imported_from_another_module():
     assert not offenders, offenders
 
 
+#: An attribute named by a string in the extension's C++ source: ``x.attr("name")``,
+#: ``py::str("name")`` (interned once, then ``x.attr(s)``), ``getattr``/``hasattr``/
+#: ``setattr`` and ``PyObject_GetAttrString``-style calls.
+_CPP_ATTR = re.compile(
+    r'(?:\.attr|py::str|(?:get|has|set)attr|PyObject_\w*AttrString)\s*\((?:[^()"]*,\s*)?"([^"]*)"'
+)
+
+
+def _cpp_private_attrs(text: str) -> list[str]:
+    """The underscore (not dunder) names ``text`` uses as attribute names."""
+    return [
+        m.group(1)
+        for m in _CPP_ATTR.finditer(text)
+        if m.group(1).startswith("_") and not m.group(1).startswith("__")
+    ]
+
+
+def test_the_extension_checker_finds_a_private_attribute():
+    src = 'a = est.attr("_first"); s = py::str("_started"); py::getattr(c, "_x"); m.attr("__doc__")'
+    assert _cpp_private_attrs(src) == ["_first", "_started", "_x"]
+    assert _cpp_private_attrs('s = py::str("started"); o.attr("dfd_prev")') == []
+
+
+def test_the_extension_reads_no_private_attribute():
+    """The compiled core reads and writes only public, documented state (each term and
+    estimator exports what it needs): no underscore attribute named in src/*.cpp."""
+    offenders = [
+        f"{p.relative_to(ROOT)}: {name}"
+        for p in sorted((ROOT / "src").glob("*.cpp"))
+        for name in _cpp_private_attrs(p.read_text())
+    ]
+    assert not offenders, offenders
+
+
+#: The Python side of the compiled paths: what it hands the extension is public state.
+COMPILED_PATH = ("control/native_step.py", "control/native_estimators.py",
+                 "control/native_spec.py", "sim/native.py")  # fmt: skip
+
+
+def test_the_compiled_path_reads_no_private_attribute_of_another_object():
+    """``other._name`` or ``getattr(other, "_name")`` in the modules that feed the extension."""
+    offenders = []
+    for rel in COMPILED_PATH:
+        path = PKG / rel
+        for node in ast.walk(ast.parse(path.read_text())):
+            name = None
+            if isinstance(node, ast.Attribute) and not (
+                isinstance(node.value, ast.Name) and node.value.id in ("self", "cls")
+            ):
+                name = node.attr
+            elif (
+                isinstance(node, ast.Call)
+                and isinstance(node.func, ast.Name)
+                and node.func.id in ("getattr", "hasattr", "setattr")
+                and len(node.args) > 1
+                and isinstance(node.args[1], ast.Constant)
+                and isinstance(node.args[1].value, str)
+            ):
+                name = node.args[1].value
+            if name and name.startswith("_") and not name.startswith("__"):
+                offenders.append(f"{rel}:{node.lineno}: {name}")
+    assert not offenders, offenders
+
+
 def _is_shim(path: pathlib.Path) -> bool:
     head = path.read_text()[:400]
     return "Old import path" in head

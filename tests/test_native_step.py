@@ -92,6 +92,14 @@ def _compare(py, nat, what):
     _close(py.r, nat.r, f"r {what}", np.abs(rec.v_d) + lam * np.abs(rec.q_d))
     _close(py.tau_prev, nat.tau_prev, f"tau_prev {what}")
     worst = max(worst, _close(py.get_state(), nat.get_state(), f"state {what}"))
+    # carried state outside get_state, by the public names the extension writes
+    started = getattr(py.estimator, "started", None)
+    assert started == getattr(nat.estimator, "started", None), what
+    a, b = py.rho_r_term.dfd_prev, nat.rho_r_term.dfd_prev
+    assert (a is None) == (b is None), what
+    if a is not None:
+        # f_d - f_hat: the round-off of f_hat, relative to it as above
+        _close(a, b, f"dfd_prev {what}", np.abs(rec.f_hat) + abs(py.task.force.max), 0.05)
     return worst
 
 

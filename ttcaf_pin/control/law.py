@@ -230,26 +230,6 @@ class Controller(BaseController):
     saturated = _field("saturated", "The last torque was clipped: ``last.saturated``.")
     del _field
 
-    # --------------------------------- carried state, by the compiled step's names
-    @property
-    def _dfd_prev(self):
-        """The ``rho r`` term's previous force error (the extension reads and writes it)."""
-        return self.rho_r_term.dfd_prev
-
-    @_dfd_prev.setter
-    def _dfd_prev(self, value) -> None:
-        self.rho_r_term.dfd_prev = value
-
-    @property
-    def _loop_f_n(self):
-        """The outer loop's next force input (N; the extension reads and writes it)."""
-        return None if self.loop_shift is None else self.loop_shift.f_n
-
-    @_loop_f_n.setter
-    def _loop_f_n(self, value) -> None:
-        if self.loop_shift is not None:
-            self.loop_shift.f_n = value
-
     @property
     def _law(self) -> IdentifiedLaw | None:
         """Old name of :attr:`identified_law`."""
@@ -293,7 +273,7 @@ class Controller(BaseController):
         parts = [self.tau_prev.copy()]
         if self.force_loop is not None:
             fl = self.force_loop
-            f_n = self._loop_f_n
+            f_n = self.loop_shift.f_n
             if f_n is None:  # before the first step the loop takes f_n = f_d
                 f_n = self.task.force.value(0.0)
             parts.append(np.array([fl.delta_c, fl.c_hat, f_n]))
@@ -309,7 +289,7 @@ class Controller(BaseController):
         if self.force_loop is not None:
             fl = self.force_loop
             fl.delta_c, fl.c_hat = float(x[i]), float(x[i + 1])
-            self._loop_f_n = float(x[i + 2])
+            self.loop_shift.f_n = float(x[i + 2])
             i += 3
         self.estimator.set_state(x[i:])
 

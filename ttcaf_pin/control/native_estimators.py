@@ -5,8 +5,11 @@ An estimator has their compiled form when it is an instance of one of those clas
 keeps its :meth:`update` (the math: a subclass that only changes a tuning rule, ``reset``, or
 its parameters keeps the compiled path); anything else runs in Python, with a reason that
 names the estimator. This module is the one place that knows the built-in estimators'
-carried state (the arrays the compiled step reads and writes in place, the flags ``_first``
-and ``_started`` the extension reads and writes on the estimator object).
+carried state: the arrays the compiled step reads and writes in place
+(:func:`estimator_buffers`) and the public flag ``started`` of
+:class:`~ttcaf_pin.estimation.momentum.MomentumObserver` and
+:class:`~ttcaf_pin.estimation.sensor.SensorEstimator` (``False`` from ``reset`` until the
+first update), which the extension reads and writes on the estimator object.
 """
 
 from __future__ import annotations

@@ -22,9 +22,10 @@ phase, a streaming reference, the controller's joint friction model,
 force profile other than the sine (both tabulated per sample for ``simulate`` only).
 
 State: the Python objects stay its owners. Each compiled step reads the carried
-state from them (the estimator's ``phi`` / ``residual`` and observer arrays, its
-flags, the force loop's ``delta_c``, ``u``, ``c_hat``, the ``rho r`` term's
-previous force error) and writes it back with the
+state from their public attributes (the estimator's arrays of
+:func:`~.native_estimators.estimator_buffers` and its ``started`` flag, the force
+loop's ``delta_c``, ``u``, ``c_hat``, the :class:`~.terms.LoopShift`'s ``f_n``, the
+:class:`~.terms.RhoTerm`'s ``dfd_prev``) and writes it back with the
 :class:`~ttcaf_pin.protocol.StepRecord` (``controller.last``: ``tau``,
 ``f_hat``, ``e``, ``edot``, ``q_d``, ``v_d``, ``delta_c``, ``saturated``),
 ``controller.tau_prev`` and ``controller.r``. So what a user reads after a step,
@@ -129,11 +130,14 @@ class NativeStep:
     estimator and the force loop, not the controller (no reference cycle).
 
     What it reads from the controller: ``native_spec(None)`` (the configuration),
-    ``robot``, ``estimator`` (its arrays, written in place), ``force_loop`` and
-    ``task.penetration`` (with a loop), and the class's ``native_checked_step`` (the
-    checked entry of a sample the extension does not take as it is). The extension
-    reads and writes the controller's ``last``, ``tau_prev``, ``r``, ``_dfd_prev`` and
-    ``_loop_f_n`` at each step.
+    ``robot``, ``estimator`` (its arrays, written in place), ``rho_r_term``,
+    ``force_loop``, ``loop_shift`` and ``task.penetration`` (with a loop), and the
+    class's ``native_checked_step`` (the checked entry of a sample the extension does
+    not take as it is). At each step the extension reads and writes only public
+    attributes: the controller's ``last``, ``tau_prev`` and ``r``, the estimator's
+    ``started`` (momentum observer, sensor), ``rho_r_term.dfd_prev``, the force loop's
+    ``delta_c``, ``u``, ``c_hat`` and ``loop_shift.f_n`` (tests/test_architecture.py
+    checks that the extension names no underscore attribute).
     """
 
     def __init__(self, controller: Any):
@@ -154,6 +158,8 @@ class NativeStep:
             c.native_spec(None),
             est,
             loop,
+            c.rho_r_term,
+            c.loop_shift,
             bufs,
             type(c).native_checked_step,
             None if loop is None else c.task.penetration,

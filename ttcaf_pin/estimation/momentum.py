@@ -59,6 +59,13 @@ class MomentumObserver(ForceEstimator):
         damping: ``lambda^2`` of the damped pseudo-inverse (>= 0), in units of
             ``J J^T`` (m^2 for revolute joints); small, it only regularises
             directions the arm cannot push in.
+
+    Attributes:
+        residual: ``r_k`` (nv, N m per joint) of the last update.
+        started: ``False`` from :meth:`reset` until the first :meth:`update` (which
+            then initialises ``p_hat = M v``, ``r = 0`` instead of stepping), ``True``
+            after it or a :meth:`set_state`. Carried state: the compiled step reads and
+            writes it.
     """
 
     name: ClassVar[str] = "momentum"
@@ -75,6 +82,7 @@ class MomentumObserver(ForceEstimator):
             )
         self.damping = nonnegative(own, "damping", damping)
         self.residual = np.zeros(0)
+        self.started = False
 
     def reset(self, robot, plane, dt, q, v, hints=None) -> None:
         super().reset(robot, plane, dt, q, v, hints)
@@ -94,14 +102,14 @@ class MomentumObserver(ForceEstimator):
         self._tmp = np.zeros(nv)
         self._Jr = np.zeros(3)
         self._A = np.zeros((3, 3))
-        self._first = True
+        self.started = False
 
     def update(self, t, terms, v, r, tau_prev, f_measured):
         p_hat, res, beta, tmp = self._p_hat, self.residual, self._beta, self._tmp
-        if self._first:
+        if not self.started:
             np.dot(terms.M, v, out=p_hat)
             res[:] = 0.0
-            self._first = False
+            self.started = True
         else:
             # p_hat_k = p_hat_{k-1} + T (tau_{k-1} - beta_{k-1} + r_{k-1})
             np.subtract(tau_prev, beta, out=tmp)
@@ -148,7 +156,7 @@ class MomentumObserver(ForceEstimator):
         self._p_hat[:] = x[:nv]
         self.residual[:] = x[nv : 2 * nv]
         self._beta[:] = x[2 * nv :]
-        self._first = False
+        self.started = True
 
     def params(self) -> dict:
         gain = self.gain if math.isfinite(self.gain) else None

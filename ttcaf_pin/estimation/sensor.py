@@ -38,6 +38,11 @@ class SensorEstimator(ForceEstimator):
 
     Raises (at :meth:`update`):
         ConfigurationError: No measurement given (``f_measured`` is ``None``).
+
+    Attributes:
+        started: ``False`` from :meth:`reset` until the first :meth:`update` (whose
+            value the filter then starts at), ``True`` after it or a :meth:`set_state`
+            with a low-pass on. Carried state: the compiled step reads and writes it.
     """
 
     name: ClassVar[str] = "sensor"
@@ -60,7 +65,7 @@ class SensorEstimator(ForceEstimator):
         self.seed = int(seed)
         self._rng = np.random.default_rng(self.seed)
         self._a = 0.0
-        self._started = False
+        self.started = False
         self._u = np.zeros(3)
 
     def reset(self, robot, plane, dt, q, v, hints=None) -> None:
@@ -69,7 +74,7 @@ class SensorEstimator(ForceEstimator):
         self._a = (
             0.0 if self.cutoff_hz is None else math.exp(-2.0 * math.pi * self.cutoff_hz * self.dt)
         )
-        self._started = False
+        self.started = False
 
     def update(self, t, terms, v, r, tau_prev, f_measured):
         if f_measured is None:
@@ -81,9 +86,9 @@ class SensorEstimator(ForceEstimator):
         np.add(f_measured, self.bias, out=u)
         if self.noise_std > 0.0:
             u += self._rng.normal(0.0, self.noise_std, 3)
-        if not self._started or self._a == 0.0:
+        if not self.started or self._a == 0.0:
             self.f_hat[:] = u
-            self._started = True
+            self.started = True
         else:
             a = self._a
             self.f_hat *= a
@@ -97,7 +102,7 @@ class SensorEstimator(ForceEstimator):
     def set_state(self, x) -> None:
         if self._a > 0.0:
             self.f_hat[:] = x
-            self._started = True
+            self.started = True
 
     def params(self) -> dict:
         return {
