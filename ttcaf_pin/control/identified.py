@@ -232,8 +232,13 @@ class IdentifiedLaw:
         return self.corr.solve(k, t if t_path is None else t_path, delta_ref, rate, acc_t)
 
     def feedforward(self, t: float, f_hat: np.ndarray) -> np.ndarray:
-        """The force (3, world, N) the law feeds forward in place of the estimate ``f_hat``."""
-        ident, n, out = self.ident, self.n, self._fh
+        """The force (3, world, N) the law feeds forward in place of the estimate ``f_hat``:
+        its normal part replaced along the believed normal, or along the identifier's
+        ``force_normal`` when it estimates one (an unknown surface)."""
+        ident, out = self.ident, self._fh
+        n = getattr(ident, "force_normal", None)  # an unknown surface's estimated normal
+        if n is None:
+            n = self.n
         f_hat_n = -float(f_hat @ n)
         if self.mode == "force":
             fd = self.task.force.value(t)

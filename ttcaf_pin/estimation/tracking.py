@@ -29,6 +29,15 @@ inner loop's default ``kappa = 0.1 / T``, below which the arm follows the
 reference. Samples enter only in contact (``f`` above 5 % of the largest desired
 force); out of contact the state holds with ``s' = s'' = 0``. Trusted after
 ``4 / (w T)`` samples of contact.
+
+**An unknown surface** (``estimate_normal``, set by ``[belief] shape = "unknown"``): the
+normal is estimated online from the controller's force estimate and the contact point's
+velocity (:class:`~ttcaf_pin.estimation.surface_normal.SurfaceNormalEstimator`), and the
+measured force is the projection on that estimate, ``c^T = n_e^T (J J^T)^-1 J``: the true
+normal force, without the friction and the tilt the believed normal would mix in. The
+position ``s`` stays along the believed normal, the reference's direction.
+:attr:`force_normal` is the estimate (``None`` without it): the law's normal feed-forward
+acts along it.
 """
 
 from __future__ import annotations
@@ -41,6 +50,7 @@ import numpy as np
 from ..validate import positive
 from .identification.base import ContactIdentifier, register_identifier
 from .identification.source import MatchedMomentumSource
+from .surface_normal import SurfaceNormalEstimator
 
 __all__ = ["SurfaceTracker"]
 
@@ -58,9 +68,15 @@ class SurfaceTracker(ContactIdentifier):
     """
 
     name: ClassVar[str] = "track"
+    #: The estimated normal the force is measured along, or ``None`` (the believed one).
+    force_normal: np.ndarray | None = None
+    normal_estimator: SurfaceNormalEstimator | None = None
 
-    def __init__(self, bandwidth: float | None = None, **kw):
+    def __init__(self, bandwidth: float | None = None, estimate_normal: bool = False, **kw):
         super().__init__(**kw)
+        self.estimate_normal = bool(estimate_normal)
+        if self.estimate_normal:  # the estimate's components, logged
+            self.LOG_FIELDS = (*type(self).LOG_FIELDS, "normal_x", "normal_y", "normal_z")
         self.bandwidth_given = None if bandwidth is None else positive(
             "identification", "bandwidth", bandwidth
         )  # fmt: skip
@@ -69,6 +85,8 @@ class SurfaceTracker(ContactIdentifier):
     def params(self) -> dict:
         out = super().params()
         out["bandwidth"] = self.bandwidth if math.isfinite(self.bandwidth) else None
+        if self.estimate_normal:
+            out["estimate_normal"] = True
         return out
 
     def reset(self, robot, plane, belief, dt, hints) -> None:
@@ -101,6 +119,11 @@ class SurfaceTracker(ContactIdentifier):
         self.k_op = belief.stiffness(belief.penetration_for(0.5 * self.fs))
         # the slope used below contact (a Hunt-Crossley law has none at 0)
         self._k_floor = belief.stiffness(belief.penetration_for(self.threshold))
+        if self.estimate_normal:
+            self.normal_estimator = SurfaceNormalEstimator(
+                plane.normal, self.dt, f_min=0.2 * self.fs
+            )
+            self.force_normal = self.normal_estimator.normal
 
     # ------------------------------------------------------------ what the controller feeds forward
     @property
@@ -135,6 +158,10 @@ class SurfaceTracker(ContactIdentifier):
         A = self._A
         np.dot(J, J.T, out=A)
         A.flat[::4] += 1e-9
+        est = self.normal_estimator
+        if est is not None:  # the force along the estimated normal
+            est.update(f_hat, terms.pdot)
+            self.force_normal = n = est.normal
         np.dot(np.linalg.solve(A, n), J, out=self._c)
         f = float(self._c @ self._tau)
         self.y = f
@@ -180,7 +207,7 @@ class SurfaceTracker(ContactIdentifier):
         return max(self.belief.stiffness(max(d - self.s, 0.0)), self._k_floor)
 
     def estimates(self) -> dict:
-        return {
+        out = {
             "stiffness": self.k_op,
             "surface_offset": self.s,
             "exponent": math.nan,
@@ -188,3 +215,7 @@ class SurfaceTracker(ContactIdentifier):
             "residual": math.nan,
             "trusted": bool(self.trusted),
         }
+        if self.estimate_normal:
+            n = self.plane.normal if self.force_normal is None else self.force_normal
+            out.update(normal_x=n[0], normal_y=n[1], normal_z=n[2])
+        return out

@@ -51,6 +51,7 @@ from .validate import (
     identification_settings,
     plant_error,
     scenario_error,
+    unknown_surface,
 )
 
 __all__ = [
@@ -408,7 +409,7 @@ def start_state(sc, robot, task):
 def approach_reference(sc, robot, task, traj, q0):
     """The task reference the controller follows and the initial state."""
     t = sc.task
-    dist = t.get("approach", 0.0)
+    dist = t.get("approach", 0.02 if unknown_surface(sc) else 0.0)
     if dist <= 0.0:
         return task, q0
     kw = {
@@ -491,9 +492,28 @@ def moving_surface(sc, surface, robot, q=None):
     return moving
 
 
-def belief_plane(sc, plane):
-    """The plane the controller is told: ``belief.point`` / ``belief.normal`` over ``plane``."""
+def belief_plane(sc, plane, robot=None, start=None):
+    """The plane the controller is told: ``belief.point`` / ``belief.normal`` over ``plane``.
+
+    With ``belief.shape = "unknown"`` the truth is not used: the initial guess is the
+    plane through ``belief.point`` (default ``start``, the path start) of normal
+    ``belief.normal`` (default minus the tool axis of ``robot`` at its start pose:
+    ``robot.q0``, else ``robot.seed``, else the robot's posture).
+    """
     b = sc.belief
+    if unknown_surface(sc):
+        if "normal" in b:
+            n = np.asarray(b["normal"], dtype=float)
+        else:
+            r = sc.robot
+            q = (
+                robot.q_from_angles(r["q0"] if "q0" in r else r["seed"])
+                if {"q0", "seed"} & set(r)
+                else robot.posture
+            )
+            n = -(robot.frame_pose(q).rotation @ robot.tool_axis)
+        point = b["point"] if "point" in b else start
+        return Plane(point, n / np.linalg.norm(n))
     if "point" not in b and "normal" not in b:
         return plane
     if sc.surface.get("shape", "plane") != "plane":

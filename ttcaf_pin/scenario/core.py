@@ -162,9 +162,10 @@ class Scenario:
         """The controller (:func:`~ttcaf_pin.scenario.build.build_controller`)."""
         return _build.build_controller(self, robot, task, traj, q0, model_robot, joint_friction)
 
-    def belief_plane(self, plane):
-        """The plane the controller is told (:func:`~ttcaf_pin.scenario.build.belief_plane`)."""
-        return _build.belief_plane(self, plane)
+    def belief_plane(self, plane, robot=None, start=None):
+        """The plane the controller is told (:func:`~ttcaf_pin.scenario.build.belief_plane`;
+        ``robot`` and the path ``start`` give an unknown surface's initial guess)."""
+        return _build.belief_plane(self, plane, robot, start)
 
     # ------------------------------------------------------------ running
     def user_gains(self) -> set[str]:

@@ -10,6 +10,8 @@ simulation, and the merge of what each step found into the metrics.
 
 from __future__ import annotations
 
+import dataclasses
+
 from ..control.law import Controller
 from ..control.presets import default_estimator_of
 from ..exceptions import ConfigurationError, RunWarning
@@ -19,7 +21,12 @@ from ..sim.step_plan import plan_plant_step
 from . import preflight
 from .build import Built, build, build_controller, resolve_path
 from .calibration import Calibration, calibrate
-from .validate import calibration_config, identification_settings, scenario_error
+from .validate import (
+    calibration_config,
+    identification_settings,
+    scenario_error,
+    unknown_surface,
+)
 
 __all__ = ["user_gains", "check_built", "preflight_warnings", "run", "run_calibration"]
 
@@ -36,9 +43,14 @@ def check_built(sc, built: Built, *, auto_lower: bool = True, inner: bool = True
     :func:`~ttcaf_pin.scenario.build.build`."""
     from ..sim.check import check_built as check_objects
 
-    return check_objects(
-        built, sc.duration, user_set=user_gains(sc), auto_lower=auto_lower, inner=inner
+    view = built
+    if unknown_surface(sc):  # the check sees the surface where it is first believed
+        view = dataclasses.replace(built, plane=built.task.plane)
+    report = check_objects(
+        view, sc.duration, user_set=user_gains(sc), auto_lower=auto_lower, inner=inner
     )
+    built.controller = view.controller  # (a lowered default gain)
+    return report
 
 
 def preflight_warnings(sc, b: Built, on_note=None) -> list[str]:

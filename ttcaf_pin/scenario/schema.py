@@ -298,6 +298,13 @@ _KEYS: dict[str, dict[str, tuple]] = {
     # keeps its meaning, a linear belief, and cannot be combined with belief.model), and
     # the online identification of the contact law
     "belief": {
+        "shape": (STR, False, None, '`"plane"` (default: the plane of `point` and `normal`) or '
+                  '`"unknown"`: the controller is not told the surface; it approaches along '
+                  "the tool axis (`task.approach`, default 0.02 m), estimates the normal and "
+                  "the surface position online from the contact and follows them (`point` / "
+                  "`normal` are then the initial guess; default the path start and minus the "
+                  "tool axis at the start pose). A plane truth, the pinocchio engine and "
+                  "`ttcaf` only."),
         "point": (VEC3, False, None, "Believed surface point [m], world axes."),
         "normal": (VEC3, False, None, "Believed outward normal; any non-zero vector, normalised."),
         "model": (STR, False, None, "Believed contact law (a registered contact model name)."),

@@ -66,6 +66,8 @@ __all__ = [
     "check_identification",
     "identification_settings",
     "belief_model",
+    "unknown_surface",
+    "check_unknown_surface",
 ]
 
 
@@ -448,6 +450,7 @@ def check_identification(sc) -> None:
         if "normal" in b and np.linalg.norm(np.asarray(b["normal"])) < 1e-12:
             raise scenario_error(sc, "the believed normal must not be zero", "belief.normal")
         belief_model(sc, contact_model(sc))
+    check_unknown_surface(sc)
     idt = identification_settings(sc)
     name = idt.get("model", "none")
     # a registered name or a plug-in's import path ("module:Class"), like the other families
@@ -467,6 +470,39 @@ def check_identification(sc) -> None:
         raise scenario_error(sc, str(exc), "identification") from None
 
 
+def unknown_surface(sc) -> bool:
+    """``[belief] shape = "unknown"``: the controller is not told the surface."""
+    return sc.belief.get("shape", "plane") == "unknown"
+
+
+def check_unknown_surface(sc) -> None:
+    """``belief.shape``: its value, and the combinations an unknown surface supports
+    (one-line refusals naming the key)."""
+    shape = sc.belief.get("shape", "plane")
+    if shape not in ("plane", "unknown"):
+        raise scenario_error(
+            sc, f'shape must be "plane" or "unknown", got {shape!r}', "belief.shape"
+        )
+    if shape == "plane":
+        return
+    why = None
+    if sc.surface.get("shape", "plane") != "plane" or "file" in sc.surface:
+        why = "a plane truth [surface] only (the normal is estimated as one vector)"
+    elif "motion" in sc.surface:
+        why = "a surface at rest only (not with [surface.motion])"
+    elif sc.simulation.get("engine", "pinocchio") != "pinocchio":
+        why = 'engine = "pinocchio" only'
+    elif sc.controller.get("type", "ttcaf") != "ttcaf" or "loop" in sc.controller:
+        why = 'controller type = "ttcaf" without an outer loop only'
+    elif sc.identification is not None and sc.identification.get("model", "track") != "track":
+        key = "identification.model"
+        raise scenario_error(sc, 'an unknown surface is followed by model = "track" only', key)
+    elif "approach" in sc.task and not sc.task["approach"] > 0:
+        raise scenario_error(sc, "an unknown surface needs an approach (> 0 m)", "task.approach")
+    if why is not None:
+        raise scenario_error(sc, f'shape = "unknown" runs on {why}', "belief.shape")
+
+
 def identification_settings(sc) -> dict:
     """The ``[identification]`` table in use.
 
@@ -478,6 +514,10 @@ def identification_settings(sc) -> dict:
     ``"none"``: the paper preset and every scenario without a belief run the
     paper's law unchanged.
     """
+    if unknown_surface(sc):  # the surface's position tracked, its normal estimated
+        out = dict(sc.identification) if sc.identification is not None else {"model": "track"}
+        out.setdefault("estimate_normal", True)
+        return out
     if sc.identification is not None:
         return dict(sc.identification)
     ctype = sc.controller.get("type", "ttcaf")

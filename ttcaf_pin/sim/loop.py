@@ -33,7 +33,7 @@ from ..robot import Robot
 from . import native
 from .config import SimulationConfig
 from .engine import make_plant
-from .metrics import identification_metrics, window_rms
+from .metrics import identification_metrics, normal_metrics, window_rms
 from .plant_base import BasePlant
 from .result import Result
 from .run_warnings import controller_warnings, tracking_warnings
@@ -343,6 +343,11 @@ def _finish(run, controller, plane, contact, config, name, window, wall) -> Resu
     if run.id_rec is not None:
         log.update(run.id_log)
         extra["identification"] = identification_metrics(controller, run.id_log)
+        normal = normal_metrics(n, log, window)  # an unknown surface (belief.shape)
+        if normal is not None:
+            extra["surface"] = {**extra["surface"], **normal}
+            # f_d is asked along the surface's normal, whatever the initial guess's tilt
+            log["f_d_n"] = -(log["f_d"] @ task.plane.normal)
     if run.phased:
         extra.update(more)
     result = Result(

@@ -9,7 +9,13 @@ import math
 
 import numpy as np
 
-__all__ = ["compute_metrics", "identification_metrics", "identified_law", "window_rms"]
+__all__ = [
+    "compute_metrics",
+    "identification_metrics",
+    "identified_law",
+    "normal_metrics",
+    "window_rms",
+]
 
 
 def compute_metrics(t, f_n, f_d_n, f, f_hat, p, p_ref, window) -> dict:
@@ -74,3 +80,23 @@ def identified_law(controller):
     (:class:`~ttcaf_pin.protocol.BaseController`).
     """
     return getattr(controller, "identified_law", None)
+
+
+def normal_metrics(normal, log: dict, window) -> dict | None:
+    """An unknown surface's estimated normal against the true plane's ``normal``: the
+    final estimate and ``normal_error_deg`` (degrees) ``final`` and ``rms`` over ``window``;
+    ``None`` when the run did not estimate one (no ``id_normal_*`` columns)."""
+    if "id_normal_x" not in log:
+        return None
+    N = np.stack([log[f"id_normal_{c}"] for c in "xyz"], axis=1)
+    n = np.asarray(normal, dtype=float)
+    c = (N @ n) / (np.linalg.norm(N, axis=1) * np.linalg.norm(n))
+    err = np.degrees(np.arccos(np.clip(c, -1.0, 1.0)))
+    return {
+        "belief": "unknown",
+        "normal_estimate": N[-1].tolist(),
+        "normal_error_deg": {
+            "final": float(err[-1]),
+            "rms": window_rms(log["t"], err[:, None], window),
+        },
+    }

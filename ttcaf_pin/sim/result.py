@@ -31,7 +31,8 @@ class Result:
     With online identification also ``id_stiffness`` (N/m), ``id_surface_offset``
     (m, from the believed plane), ``id_exponent``, ``id_damping`` (N s/m),
     ``id_residual`` (N), ``id_trusted`` (bool) and ``delta_c`` (the reference
-    penetration, m), in :attr:`ID_KEYS`; ``metrics["identification"]`` holds the
+    penetration, m), and for an unknown surface ``id_normal_x``, ``_y``, ``_z`` (its
+    estimated normal), in :attr:`ID_KEYS`; ``metrics["identification"]`` holds the
     final estimates and ``time_trusted`` (s).
     """
 
@@ -42,7 +43,7 @@ class Result:
 
     ID_KEYS = (
         "id_stiffness", "id_surface_offset", "id_exponent", "id_damping", "id_residual",
-        "id_trusted", "delta_c", "id_force",
+        "id_trusted", "delta_c", "id_force", "id_normal_x", "id_normal_y", "id_normal_z",
     )  # fmt: skip
 
     def __init__(self, name, robot, plane, controller, estimator, log, config, window, extra):

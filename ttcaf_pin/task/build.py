@@ -22,8 +22,8 @@ def surface_task(scenario, surface, path, force, belief, robot):
         ScenarioError: The projected path leaves the surface (key ``task.path``).
     """
     if isinstance(surface, Plane):
-        return TaskReference(plane=scenario.belief_plane(surface), path=path, force=force,
-                             belief=belief)  # fmt: skip
+        plane = scenario.belief_plane(surface, robot, path.position(0.0))
+        return TaskReference(plane=plane, path=path, force=force, belief=belief)
     follow = None
     if scenario.task.get("orientation", "normal") == "normal":
         follow = np.asarray(robot.tool_axis, dtype=float)
