@@ -111,3 +111,13 @@ def test_unsupported_combinations_name_the_key(more, key):
         Scenario.from_dict(untold_plane("ur5", **more)).build()
     assert ei.value.key == key, (ei.value.key, str(ei.value))
     assert "\n" not in str(ei.value)
+
+
+def test_example_runs_at_target():
+    """examples/unknown_plane.toml (the UR5 case above) as shipped."""
+    from pathlib import Path
+
+    sc = Scenario.from_toml(Path(__file__).parents[1] / "examples" / "unknown_plane.toml")
+    m = sc.run().metrics
+    assert m["force_error_peak_pct"] <= 2.0 and m["surface"]["normal_error_deg"]["final"] <= 1.0
+    assert m["force_error_peak_pct"] <= 1.5 * MEASURED_PEAK_PCT["ur5"] + 0.1

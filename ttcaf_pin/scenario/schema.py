@@ -354,6 +354,9 @@ _KEYS: dict[str, dict[str, tuple]] = {
                        "its residual is below this fraction of the affine fit's (default 0.8)."),
         "bandwidth": (NUM, False, POS, 'With model = "track": bandwidth of the surface '
                       "tracking filter [rad/s] (default 0.03 / T, 30 rad/s at 1 kHz)."),
+        "estimate_normal": (BOOL, False, None, 'With model = "track": measure the force along '
+                            "a normal estimated online from the contact (default true with "
+                            '`belief.shape = "unknown"`, else false).'),
     },
     # on a robot (issue 24, ttcaf_pin.hardware)
     "hardware": {
