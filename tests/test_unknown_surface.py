@@ -121,3 +121,16 @@ def test_example_runs_at_target():
     m = sc.run().metrics
     assert m["force_error_peak_pct"] <= 2.0 and m["surface"]["normal_error_deg"]["final"] <= 1.0
     assert m["force_error_peak_pct"] <= 1.5 * MEASURED_PEAK_PCT["ur5"] + 0.1
+
+
+def test_shape_plane_alone_changes_nothing():
+    from ttcaf_pin.scenario.validate import identification_settings
+
+    d = untold_plane("ur5", mu=0.0)
+    d["belief"] = {"shape": "plane"}
+    assert identification_settings(Scenario.from_dict(d)) == {"model": "none"}
+    d["belief"] = {"shape": "unknown"}
+    assert identification_settings(Scenario.from_dict(d)) == {
+        "model": "track",
+        "estimate_normal": True,
+    }

@@ -492,6 +492,8 @@ def check_unknown_surface(sc) -> None:
         why = "a surface at rest only (not with [surface.motion])"
     elif sc.simulation.get("engine", "pinocchio") != "pinocchio":
         why = 'engine = "pinocchio" only'
+    elif sc.hardware:
+        why = "the simulator only (not with [hardware])"
     elif sc.controller.get("type", "ttcaf") != "ttcaf" or "loop" in sc.controller:
         why = 'controller type = "ttcaf" without an outer loop only'
     elif sc.identification is not None and sc.identification.get("model", "track") != "track":
@@ -524,7 +526,8 @@ def identification_settings(sc) -> dict:
     flat = sc.surface.get("shape", "plane") == "plane"
     if "motion" in sc.surface and flat and ctype in IDENTIFIED_CONTROLLERS:
         return {"model": "track"}  # the untold motion: track the surface (ttcaf_pin.tracking)
-    if sc.belief and ctype in IDENTIFIED_CONTROLLERS:
+    told = [k for k in sc.belief if k != "shape"]  # (shape = "plane" alone tells nothing)
+    if told and ctype in IDENTIFIED_CONTROLLERS:
         return {"model": "auto"}
     return {"model": "none"}
 
