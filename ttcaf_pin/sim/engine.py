@@ -65,11 +65,11 @@ class Engine(ABC):
         surface: Plane,
         contact: ContactModel,
         config: Any,
-        task=None,
-        q0=None,
+        task: Any = None,
+        q0: Any = None,
         *,
         model: pin.Model | None = None,
-        friction=None,
+        friction: Any = None,
     ) -> BasePlant:
         """The plant of one run.
 
