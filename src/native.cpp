@@ -531,6 +531,8 @@ struct RefEnded {
 };
 
 // ------------------------------------------------------------------ the run
+#include "identification.hpp"
+
 struct Sim {
   // controller's model and terms
   pin::Model model;
@@ -603,6 +605,10 @@ struct Sim {
   bool has_plant = false;
   bool share_terms = false;  // the plant simulates the controller's own model and frame
   bool computed = false;     // compute() already ran at the state of the next step()
+  // online contact identification (identification.hpp): the identifier and its law's
+  // outer-loop form (the identified law sets the force loop's compliance c0 once trusted)
+  bool ident_on = false, id_replaces_rho = false;
+  Identifier ident;
 
   void init(py::handle ctrl_model, py::dict c) {
     model = model_from(ctrl_model);
@@ -717,6 +723,12 @@ struct Sim {
     u = tau;
     q_d = Q.row(0).transpose();
     v_d = V.row(0).transpose();
+    ident_on = c.contains("identifier");
+    if (ident_on) {
+      ident.init(get<py::dict>(c, "identifier"));
+      id_replaces_rho = get<bool>(c, "id_replaces_rho");
+      f_hat = get<Vector3d>(c, "id_f_hat");  // the last estimate, the identifier's input
+    }
   }
 
   void init_plant(py::handle plant_model, py::dict c) {
@@ -946,6 +958,11 @@ struct Sim {
     if (k > last || x < 0.0) throw RefEnded{t, k};  // as Controller._past_end: no clamp
     q_d = Q.row(k).transpose();
     v_d = V.row(k).transpose();
+    if (ident_on) {  // IdentifiedLaw.observe, then (with a force loop) its compliance
+      ident.update(t, M, Mdot, h, J, p, pdot, v, tau_prev, f_hat, fm);
+      if (ident.trusted && !id_replaces_rho) id_replaces_rho = true;
+      if (loop >= 0 && ident.trusted) c0 = 1.0 / ident.slope(loop_delta_c);
+    }
     if (loop >= 0) shifted_reference(t, ks, q_d, v_d);
     if (plain) {
       e = q_d - q;
@@ -980,7 +997,7 @@ struct Sim {
     tau += h;
     tau.noalias() += B * r;
     if (feedforward) tau.noalias() += J.transpose() * f_hat;
-    if (use_rho) {
+    if (use_rho && !(ident_on && id_replaces_rho)) {
       const double rho = rho_r(t);
       if (rho != 0.0) tau += rho * r;
     }
@@ -1001,7 +1018,7 @@ struct Sim {
   // 1 position error, 2 non-finite state, 3 joint speed.
   py::tuple run(VectorXd q, VectorXd v, long n_steps, long every, double hstep, int sub,
                 bool rk4, double max_speed, double max_perr, py::object noise_obj,
-                py::dict log) {
+                py::dict log, py::object id_log_obj) {
     if (!has_plant) throw std::runtime_error("native: no plant");
     auto L_q = log["q"].cast<py::array_t<double, py::array::c_style>>();
     auto L_v = log["v"].cast<py::array_t<double, py::array::c_style>>();
@@ -1026,6 +1043,23 @@ struct Sim {
     const bool lim_finite = (limit.array().abs() < std::numeric_limits<double>::infinity()).any();
     const double lim_min = nv ? limit.minCoeff() : std::numeric_limits<double>::infinity();
     VectorXd qm(nq), vm(nv), tq(nv), dq(nv), tau_c(nv);
+    // the identifier's recorder (ContactIdentifier.recorder): its estimates every
+    // record_every rows and at the last one (held in between), id_force every row
+    const bool id_rec = ident_on && !id_log_obj.is_none();
+    std::vector<double *> L_id;
+    bool * L_idt = nullptr;
+    long id_rows = 0;
+    if (id_rec) {
+      py::dict il = id_log_obj.cast<py::dict>();
+      for (const char * key : {"id_stiffness", "id_surface_offset", "id_exponent", "id_damping",
+                               "id_residual", "id_force", "delta_c"}) {
+        auto arr = il[key].cast<py::array_t<double, py::array::c_style>>();
+        L_id.push_back(arr.mutable_data());
+        id_rows = arr.size();
+      }
+      L_idt = il["id_trusted"].cast<py::array_t<bool, py::array::c_style>>().mutable_data();
+    }
+    bool id_est_trusted = false;
     long j = 0;
     for (long k = 0; k <= n_steps; ++k) {
       const double t = k * dt;
@@ -1087,6 +1121,17 @@ struct Sim {
         Eigen::Map<Vector3d>(pp + j * 3) = pk;
         pdl[j] = dk;
         psat[j] = sat;
+        if (id_rec) {
+          if (j % ident.record_every == 0 || j == id_rows - 1 || !ident.have_est) {
+            ident.estimates(ident.est);
+            id_est_trusted = ident.trusted;
+            ident.have_est = true;
+          }
+          for (int i = 0; i < 5; ++i) L_id[i][j] = ident.est[i];
+          L_idt[j] = id_est_trusted;
+          if (ident.trusted) L_id[5][j] = std::max(ident.force(ident.d_meas, ident.v_meas), 0.0);
+          L_id[6][j] = delta_c;
+        }
         ++j;
       }
       if (k == n_steps) break;
@@ -1114,7 +1159,12 @@ struct Sim {
     d["v_d"] = v_d;
     d["saturated"] = saturated;
     d["delta_c"] = delta_c;
+    if (ident_on) {
+      d["identifier"] = ident.state();
+      d["id_replaces_rho"] = id_replaces_rho;
+    }
     if (loop >= 0) {
+      d["c0"] = c0;
       d["loop_delta_c"] = loop_delta_c;
       d["loop_u"] = loop_u;
       d["c_hat"] = c_hat;

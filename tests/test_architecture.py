@@ -190,7 +190,7 @@ def test_the_extension_reads_no_private_attribute():
     estimator exports what it needs): no underscore attribute named in src/*.cpp."""
     offenders = [
         f"{p.relative_to(ROOT)}: {name}"
-        for p in sorted((ROOT / "src").glob("*.cpp"))
+        for p in sorted([*(ROOT / "src").glob("*.cpp"), *(ROOT / "src").glob("*.hpp")])
         for name in _cpp_private_attrs(p.read_text())
     ]
     assert not offenders, offenders
@@ -198,7 +198,8 @@ def test_the_extension_reads_no_private_attribute():
 
 #: The Python side of the compiled paths: what it hands the extension is public state.
 COMPILED_PATH = ("control/native_step.py", "control/native_estimators.py",
-                 "control/native_spec.py", "sim/native.py")  # fmt: skip
+                 "control/native_spec.py", "sim/native.py",
+                 "estimation/identification/native_form.py")  # fmt: skip
 
 
 def test_the_compiled_path_reads_no_private_attribute_of_another_object():

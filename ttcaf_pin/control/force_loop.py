@@ -101,5 +101,7 @@ class ForceLoop:
         }
 
     def native_write_back(self, state: dict) -> None:
-        """Take the state the compiled loop ends with (``loop_delta_c``, ``loop_u``, ``c_hat``)."""
+        """Take the state the compiled loop ends with (``loop_delta_c``, ``loop_u``, ``c_hat``,
+        and ``c0``, which an identified law sets)."""
         self.delta_c, self.u, self.c_hat = state["loop_delta_c"], state["loop_u"], state["c_hat"]
+        self.c0 = state.get("c0", self.c0)

@@ -165,6 +165,41 @@ class IdentifiedLaw:
             )
         self.replaces_rho = mode == "force"
 
+    # ------------------------------------------------------------ compiled form
+    #: The methods whose math the compiled loop reproduces (``loop`` mode).
+    COMPILED_METHODS = ("observe", "loop_compliance", "feedforward")
+
+    def native_support(self, per_step: bool = False) -> str | None:
+        """``None`` when the compiled loop computes this law (after :meth:`reset`), else why
+        not: the outer-loop form (``mode = "loop"``: the identifier sets the loop's
+        compliance) of ``simulate`` is compiled, with a compiled identifier."""
+        if per_step:
+            return "online contact identification (the robot loop's compiled step)"
+        bad = [m for m in self.COMPILED_METHODS
+               if getattr(type(self), m) is not getattr(IdentifiedLaw, m)]  # fmt: skip
+        if bad:
+            return f"identified law {type(self).__name__} overrides {', '.join(bad)}"
+        if self.mode != "loop":
+            return (
+                f"the identified {self.mode} law (its normal IK correction of the reference "
+                "runs in Python)"
+            )
+        return self.ident.native_support()
+
+    def native_spec(self, f_hat: np.ndarray) -> dict:
+        """The compiled loop's entries: the identifier's (``identifier``), whether ``rho r``
+        is off already, and ``f_hat`` the controller's last estimate (the first input)."""
+        return {
+            "identifier": self.ident.native_spec(),
+            "id_replaces_rho": bool(self.replaces_rho),
+            "id_f_hat": np.array(f_hat, dtype=float).reshape(3),
+        }
+
+    def native_write_back(self, state: dict) -> None:
+        """Take the state the compiled loop ends with (its identifier's, ``rho r`` off)."""
+        self.replaces_rho = bool(state["id_replaces_rho"])
+        self.ident.native_write_back(state["identifier"])
+
     def observe(self, t, terms, v, tau_prev, f_hat, f_measured) -> None:
         """The identifier's update at this sample (before the reference and the torque)."""
         self.ident.update(t, terms, v, tau_prev, f_hat, f_measured)

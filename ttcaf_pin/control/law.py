@@ -570,7 +570,9 @@ class Controller(BaseController):
             return self.friction_term.native_support()
         law = self.identified_law
         if law is not None:
-            return "online contact identification"
+            why = law.native_support(per_step)
+            if why is not None:
+                return why
         why = task_support(self.task, self.traj, per_step)
         if why is not None:
             return why
@@ -615,6 +617,8 @@ class Controller(BaseController):
         else:
             cfg.update(self.loop_shift.native_spec(self.task, self.dt, n_samples))
         cfg.update(estimator_spec(self.estimator, n_samples))
+        if self.identified_law is not None:
+            cfg.update(self.identified_law.native_spec(self.last.f_hat))
         return cfg
 
     def native_write_back(self, state: dict) -> None:
@@ -629,6 +633,8 @@ class Controller(BaseController):
         self.f_hat = self.estimator.f_hat
         if self.force_loop is not None:
             self.force_loop.native_write_back(s)
+        if self.identified_law is not None:
+            self.identified_law.native_write_back(s)
 
     def native_checked_step(self, t, q, v, f_measured, dt, tau_measured) -> np.ndarray:
         """The compiled step of a sample the extension's entry does not take as it is: the

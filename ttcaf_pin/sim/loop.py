@@ -281,7 +281,7 @@ def _run_native(run: _Run, config: SimulationConfig) -> None:
     try:
         run.native_loop.run(
             run.q, run.v, n, run.every, run.step.h, run.step.substeps, config.integrator,
-            run.max_speed, config.max_position_error, noise, run.log,
+            run.max_speed, config.max_position_error, noise, run.log, run.id_log,
         )  # fmt: skip
     finally:
         np.seterr(**old_err)

@@ -266,18 +266,22 @@ class NativeLoop:
         )  # fmt: skip
 
     # --------------------------------------------------------------- run
-    def run(self, q, v, n_steps, every, h, sub, integrator, max_speed, max_perr, noise, log):
+    def run(
+        self, q, v, n_steps, every, h, sub, integrator, max_speed, max_perr, noise, log,
+        id_log=None,
+    ):  # fmt: skip
         """The loop of :func:`~ttcaf_pin.simulation.simulate`, writing ``log`` in place.
 
         ``noise``: ``None`` or the measurement noise drawn upfront, one row per
-        sample, ``(q noise (nv), v noise (nv))``.
+        sample, ``(q noise (nv), v noise (nv))``. ``id_log``: the identifier's recorder
+        arrays (``ContactIdentifier.recorder`` and ``delta_c``), filled in place too.
 
         Raises:
             SimulationDiverged: As the Python loop, with the same messages.
         """
         status, t, value, _rows = self._sim.run(
             np.asarray(q, float), np.asarray(v, float), int(n_steps), int(every), float(h),
-            int(sub), integrator == "rk4", float(max_speed), float(max_perr), noise, log,
+            int(sub), integrator == "rk4", float(max_speed), float(max_perr), noise, log, id_log,
         )  # fmt: skip
         self._write_back()
         if status == 1:

@@ -203,15 +203,33 @@ class ContactIdentifier(ABC):
 
     # Logging: preallocated arrays, one row per sample.
     LOG_FIELDS = ("stiffness", "surface_offset", "exponent", "damping", "residual", "trusted")
+    #: Rows between two evaluations of :meth:`estimates` by :meth:`recorder`.
+    RECORD_EVERY: ClassVar[int] = 10
 
-    def recorder(self, n: int, every: int = 10):
+    def native_support(self) -> str | None:
+        """``None`` when the compiled loop computes this identifier (after :meth:`reset`),
+        else why not (naming it). Only the built-in fits have a compiled form
+        (:mod:`~.native_form`)."""
+        return f"identifier {self.name!r} ({type(self).__name__}) has no compiled form"
+
+    def native_spec(self) -> dict:
+        """What the compiled loop reads (after :meth:`reset`; see :meth:`native_support`)."""
+        raise ConfigurationError(f"the compiled loop does not cover {self.native_support()}")
+
+    def native_write_back(self, state: dict) -> None:
+        """Take the state the compiled loop ends with (``native_spec``'s carried part)."""
+        raise ConfigurationError(f"the compiled loop does not cover {self.native_support()}")
+
+    def recorder(self, n: int, every: int | None = None):
         """``(arrays, record)``: ``record(k)`` stores :meth:`estimates` into row ``k``,
         and ``id_force`` (N, NaN until trusted): the identified law's normal force at
         the measured penetration and rate, every sample.
 
         The estimates are evaluated every ``every`` samples and at the last one
-        (held in between): logging stays off the control's cost.
+        (held in between): logging stays off the control's cost (``every`` defaults to
+        :attr:`RECORD_EVERY`).
         """
+        every = self.RECORD_EVERY if every is None else int(every)
         arrays = {f"id_{k}": np.full(n, np.nan) for k in self.LOG_FIELDS}
         arrays["id_trusted"] = np.zeros(n, dtype=bool)
         arrays["id_force"] = np.full(n, np.nan)  # every sample: the estimate the law uses

@@ -18,6 +18,7 @@ from ...validate import positive
 from .base import ContactIdentifier, register_identifier
 from .bases import BASES
 from .least_squares import RecursiveLeastSquares
+from .native_form import BASIS_KINDS, BELIEFS, SOURCE_KINDS, overrides
 from .source import MatchedMomentumSource
 
 __all__ = [
@@ -404,6 +405,101 @@ class BasisIdentifier(ContactIdentifier):
 
     def basis_in_use(self) -> str:
         return self.bases[self.fits.index(self.current)]
+
+    # ------------------------------------------------------------ compiled form
+    def native_support(self) -> str | None:
+        """``None`` when the compiled loop computes this fit (:mod:`~.native_form`): a
+        subclass that keeps the math, the built-in bases and a built-in believed law (after
+        :meth:`reset`); else why not, naming it."""
+        label = f"identifier {self.name!r} ({type(self).__name__})"
+        bad = overrides(self, BasisIdentifier)
+        if bad:
+            return f"{label} overrides {', '.join(bad)}"
+        if self._BASES is not BASES or any(b not in BASIS_KINDS for b in self.bases):
+            return f"{label} fits the bases {', '.join(self.bases)}"
+        belief = getattr(self, "belief", None)
+        if type(belief) not in BELIEFS or not belief.k > 0.0:
+            return f"{label} with the believed contact law {type(belief).__name__}"
+        return None
+
+    def native_spec(self) -> dict:
+        """Settings and carried state for the compiled loop (after :meth:`reset`)."""
+        why = self.native_support()
+        if why is not None:
+            raise ConfigurationError(f"the compiled loop does not cover {why}")
+        fits = []
+        for name, fit in zip(self.bases, self.fits):
+            fits.append({"kind": BASIS_KINDS[name], "trusted": bool(fit.trusted),
+                         **fit.rls.native_state()})  # fmt: skip
+        if self.trusted:
+            pre = dict.fromkeys(("stiffness", "surface_offset", "exponent", "damping"), math.nan)
+        else:  # the belief's: constant while the search does not move
+            pre = self.estimates()
+        lo, hi = self.stiffness_bounds
+        return {
+            "source": SOURCE_KINDS[self.source],
+            "gain": float(self.gain),
+            "dt": float(self.dt),
+            "time_constant": float(self.time_constant),
+            "trust_tolerance": float(self.trust_tolerance),
+            "outlier_sigma": float(self.outlier_sigma),
+            "auto_ratio": float(self.auto_ratio),
+            "bound_lo": float(lo),
+            "bound_hi": float(hi),
+            "trust_samples": int(self.trust_samples),
+            "memory": int(self._memory),
+            "record_every": int(self.RECORD_EVERY),
+            "fs": float(self.fs),
+            "ds": float(self.ds),
+            "vs": float(self.vs),
+            "k_belief": float(self.k_belief),
+            "search": float(self.search),
+            "threshold": float(self.threshold),
+            "plane_d": float(self.plane.native_spec()["plane_d"]),
+            "normal": np.asarray(self.plane.normal, dtype=float),
+            "d_op0": float(self.belief.penetration_for(0.5 * self.fs) + self.search),
+            **{
+                f"pre_{k}": float(pre[k])
+                for k in ("stiffness", "surface_offset", "exponent", "damping")
+            },  # fmt: skip
+            "fits": fits,
+            "current": self.fits.index(self.current),
+            "previous": -1 if self._previous is None else self.fits.index(self._previous),
+            "blend": float(self._beta),
+            "trusted": bool(self.trusted),
+            "contact": bool(self.contact),
+            "t_trusted": self.t_trusted,
+            "held": int(self._held),
+            "lost_samples": int(self.lost_samples),
+            "count": int(self._count),
+            "d_lo": float(self.d_lo),
+            "d_hi": float(self.d_hi),
+            "surface": float(self._surface),
+            "y": float(self.y),
+            "d_meas": float(self.d_meas),
+            "v_meas": float(self.v_meas),
+            "ring_g": np.array(self._ring_g, dtype=float),
+            "ring_y": np.array(self._ring_y, dtype=float),
+            "ring_d": np.array(self._ring_d, dtype=float),
+            **self._src.native_state(),
+        }
+
+    def native_write_back(self, s: dict) -> None:
+        """Leave the identifier as the Python loop would (the compiled loop's state)."""
+        for fit, f in zip(self.fits, s["fits"]):
+            fit.trusted = bool(f["trusted"])
+            fit.rls.native_write_back(f)
+        self.current = self.fits[int(s["current"])]
+        self._previous = None if s["previous"] < 0 else self.fits[int(s["previous"])]
+        self._beta = s["blend"]
+        self.trusted, self.contact = bool(s["trusted"]), bool(s["contact"])
+        self.t_trusted = s["t_trusted"]
+        self._held, self.lost_samples, self._count = s["held"], s["lost_samples"], s["count"]
+        self.d_lo, self.d_hi, self._surface = s["d_lo"], s["d_hi"], s["surface"]
+        self.y, self.d_meas, self.v_meas = s["y"], s["d_meas"], s["v_meas"]
+        self._ring_g[:], self._ring_y[:], self._ring_d[:] = s["ring_g"], s["ring_y"], s["ring_d"]
+        self.switches.extend((float(t), self.bases[int(i)]) for t, i in s["switches"])
+        self._src.native_write_back(s)
 
 
 @register_identifier

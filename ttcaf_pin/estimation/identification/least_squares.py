@@ -70,6 +70,28 @@ class RecursiveLeastSquares:
         self.s2 = max(res, 0.0) / self._neff
         self.last_error = e
 
+    def native_state(self) -> dict:
+        """The carried state, for the compiled loop (``src/identification.hpp``)."""
+        return {
+            "A": np.array(self.A, dtype=float),
+            "b": np.array(self.b, dtype=float),
+            "theta": np.array(self.theta, dtype=float),
+            "theta0": np.array(self.theta0, dtype=float),
+            "forgetting": float(self.lam),
+            "prior_weight": float(self.w),
+            "s2": float(self.s2),
+            "syy": float(self._syy),
+            "neff": float(self._neff),
+            "n": int(self.n),
+        }
+
+    def native_write_back(self, s: dict) -> None:
+        """Take the state the compiled loop ends with (:meth:`native_state`'s keys)."""
+        self.A[:], self.b[:], self.theta = s["A"], s["b"], np.array(s["theta"], dtype=float)
+        self.s2, self._syy, self._neff, self.n = s["s2"], s["syy"], s["neff"], int(s["n"])
+        if "last_error" in s:
+            self.last_error = s["last_error"]
+
     def shift_prior(self, theta0_new) -> None:
         """Move the prior to ``theta0_new`` (its weight is unchanged)."""
         theta0_new = np.asarray(theta0_new, dtype=float)

@@ -80,6 +80,23 @@ class MatchedMomentumSource:
         beta[:] = beta_new
         return r
 
+    def native_state(self) -> dict:
+        """The carried state, for the compiled loop (``src/identification.hpp``)."""
+        return {
+            "src_a": float(self.a),
+            "src_r": np.array(self.r, dtype=float),
+            "src_p_hat": np.array(self._p_hat, dtype=float),
+            "src_beta": np.array(self._beta, dtype=float),
+            "src_G": np.array(self.G, dtype=float),
+            "src_u_prev": np.array(self._u_prev, dtype=float),
+            "src_first": bool(self._first),
+        }
+
+    def native_write_back(self, s: dict) -> None:
+        """Take the state the compiled loop ends with (:meth:`native_state`'s keys)."""
+        self.r[:], self._p_hat[:], self._beta[:] = s["src_r"], s["src_p_hat"], s["src_beta"]
+        self.G[:], self._u_prev[:], self._first = s["src_G"], s["src_u_prev"], bool(s["src_first"])
+
     def filter(self, u: np.ndarray) -> np.ndarray:
         """Matched filter of the joint-space regressor ``u`` (nv x p); returns ``G_k``."""
         G = self.G

@@ -1,0 +1,546 @@
+// Online contact identification, compiled (included by native.cpp inside its namespace).
+//
+// The built-in identifiers of ttcaf_pin/estimation/identification/fit.py (BasisIdentifier:
+// "linear", "hunt-crossley", "auto"): the identifier's own momentum observer and its
+// matched filter (source.py), the exponentially weighted least squares with its ridge prior
+// (least_squares.py), the contact gate, the delayed candidate rows, the outlier gate, the
+// trust test, the choice of the basis in use with its blend, the clamped polynomial law,
+// its inverse and the estimates the recorder logs. Same operations in the same order as
+// the Python reference (dot products summed left to right, as numpy's BLAS does for these
+// short vectors); the state comes from BasisIdentifier.native_spec() and goes back through
+// BasisIdentifier.native_write_back(state).
+
+struct IdRLS {
+  int p = 0;
+  MatrixXd A;
+  VectorXd b, theta, theta0;
+  double lam = 1, w = 0, s2 = 0, syy = 0, neff = 0, last_error = 0;
+  long n = 0;
+  bool has_error = false;
+
+  static double dot(const double * a, const double * c, int m) {
+    double s = 0.0;
+    for (int i = 0; i < m; ++i) s += a[i] * c[i];
+    return s;
+  }
+  double error(const double * g, double y) const { return y - dot(g, theta.data(), p); }
+  bool solve(const MatrixXd & M, const VectorXd & rhs, VectorXd & out) const {
+    Eigen::PartialPivLU<MatrixXd> lu(M);
+    const MatrixXd & U = lu.matrixLU();
+    for (int i = 0; i < U.rows(); ++i)
+      if (U(i, i) == 0.0) return false;  // numpy.linalg.solve raises: keep the last
+    out = lu.solve(rhs);
+    return true;
+  }
+  void add(const double * g, double y) {
+    const double e = error(g, y);
+    A *= lam;
+    b *= lam;
+    if (w > 0.0 && lam < 1.0) {
+      const double c = (1.0 - lam) * w;
+      A.diagonal().array() += c;
+      b += c * theta0;
+    }
+    for (int i = 0; i < p; ++i)
+      for (int j = 0; j < p; ++j) A(i, j) += g[i] * g[j];
+    for (int i = 0; i < p; ++i) b[i] += g[i] * y;
+    syy = lam * syy + (1.0 - lam) * w * dot(theta0.data(), theta0.data(), p) + y * y;
+    neff = lam * neff + 1.0;
+    n += 1;
+    VectorXd th(p);
+    if (solve(A, b, th)) theta = th;
+    const double res = syy - dot(b.data(), theta.data(), p);
+    s2 = std::max(res, 0.0) / neff;
+    last_error = e;
+    has_error = true;
+  }
+  double prediction_std(const double * g) const {
+    VectorXd gv = Eigen::Map<const VectorXd>(g, p), x(p);
+    if (!solve(A, gv, x)) throw py::value_error("native identification: singular matrix");
+    return std::sqrt(std::max(s2, 0.0) * std::max(dot(g, x.data(), p), 0.0));
+  }
+};
+
+struct IdFit {
+  int kind = 0;  // 0 linear [1, d, v], 1 hunt-crossley [1, d, d^2, d^3, v, d v]
+  int p = 3;
+  bool trusted = false, polynomial = false;
+  IdRLS rls;
+  double phi[6], dphi[6];
+
+  const double * basis(double d, double v) {
+    phi[0] = 1.0;
+    phi[1] = d;
+    if (kind == 0) {
+      phi[2] = v;
+    } else {
+      phi[2] = d * d;
+      phi[3] = d * d * d;
+      phi[4] = v;
+      phi[5] = d * v;
+    }
+    return phi;
+  }
+  const double * dd(double d, double v) {
+    phi[0] = 0.0;
+    phi[1] = 1.0;
+    if (kind == 0) {
+      phi[2] = 0.0;
+    } else {
+      phi[2] = 2.0 * d;
+      phi[3] = 3.0 * d * d;
+      phi[4] = 0.0;
+      phi[5] = v;
+    }
+    return phi;
+  }
+  const double * dv(double d, double) {
+    for (int i = 0; i < p; ++i) phi[i] = 0.0;
+    if (kind == 0) {
+      phi[2] = 1.0;
+    } else {
+      phi[4] = 1.0;
+      phi[5] = d;
+    }
+    return phi;
+  }
+};
+
+struct Identifier {
+  // settings
+  int source = 0;  // 0 momentum, 1 fuzzy (the controller's last estimate), 2 sensor
+  double gain = 20, dt = 1e-3, time_constant = 0.3, trust_tolerance = 0.005;
+  double outlier_sigma = 5, auto_ratio = 0.8, bound_lo = 0.1, bound_hi = 10;
+  long trust_samples = 1000, memory = 1, record_every = 10;
+  double fs = 1, ds = 1, vs = 1, k_belief = 1, search = 0, threshold = 0;
+  double plane_d = 0;
+  Vector3d n = Vector3d::Zero();
+  double d_op0 = 0;  // belief.penetration_for(0.5 f_s) + search: the operating point's start
+  // the estimates before trust (the belief's, constant while the search does not move)
+  double pre_k = 0, pre_off = 0, pre_expo = 0, pre_b = 0;
+  // state
+  std::vector<IdFit> fits;
+  int current = 0, previous = -1;
+  double beta_blend = 1.0;
+  bool trusted = false, contact = false, has_t_trusted = false;
+  double t_trusted = 0;
+  long held = 0, lost = 0, count = 0;
+  double d_lo = 0, d_hi = 0, surf = 0, y = 0, d_meas = 0, v_meas = 0;
+  RowMat ring_g;
+  VectorXd ring_y, ring_d;
+  std::vector<double> sw_t;
+  std::vector<int> sw_fit;
+  // the source observer
+  double a = 0;
+  VectorXd r, p_hat, s_beta, s_tmp;
+  MatrixXd G, u_prev, u;
+  bool s_first = true;
+  VectorXd c, gn;
+  // the recorder's held estimates
+  bool have_est = false;
+  double est[5] = {0, 0, 0, 0, 0};
+
+  void init(const py::dict & s) {
+    source = get<int>(s, "source");
+    gain = get<double>(s, "gain");
+    dt = get<double>(s, "dt");
+    time_constant = get<double>(s, "time_constant");
+    trust_tolerance = get<double>(s, "trust_tolerance");
+    outlier_sigma = get<double>(s, "outlier_sigma");
+    auto_ratio = get<double>(s, "auto_ratio");
+    bound_lo = get<double>(s, "bound_lo");
+    bound_hi = get<double>(s, "bound_hi");
+    trust_samples = get<long>(s, "trust_samples");
+    memory = get<long>(s, "memory");
+    record_every = get<long>(s, "record_every");
+    fs = get<double>(s, "fs");
+    ds = get<double>(s, "ds");
+    vs = get<double>(s, "vs");
+    k_belief = get<double>(s, "k_belief");
+    search = get<double>(s, "search");
+    threshold = get<double>(s, "threshold");
+    plane_d = get<double>(s, "plane_d");
+    n = get<Vector3d>(s, "normal");
+    d_op0 = get<double>(s, "d_op0");
+    pre_k = get<double>(s, "pre_stiffness");
+    pre_off = get<double>(s, "pre_surface_offset");
+    pre_expo = get<double>(s, "pre_exponent");
+    pre_b = get<double>(s, "pre_damping");
+    auto fl = get<py::list>(s, "fits");
+    fits.clear();
+    for (auto item : fl) {
+      py::dict f = item.cast<py::dict>();
+      IdFit fit;
+      fit.kind = get<int>(f, "kind");
+      fit.p = fit.kind == 0 ? 3 : 6;
+      fit.polynomial = fit.p > 3;
+      fit.trusted = get<bool>(f, "trusted");
+      IdRLS & q = fit.rls;
+      q.p = fit.p;
+      q.A = get<MatrixXd>(f, "A");
+      q.b = get<VectorXd>(f, "b");
+      q.theta = get<VectorXd>(f, "theta");
+      q.theta0 = get<VectorXd>(f, "theta0");
+      q.lam = get<double>(f, "forgetting");
+      q.w = get<double>(f, "prior_weight");
+      q.s2 = get<double>(f, "s2");
+      q.syy = get<double>(f, "syy");
+      q.neff = get<double>(f, "neff");
+      q.n = get<long>(f, "n");
+      q.has_error = false;
+      fits.push_back(fit);
+    }
+    current = get<int>(s, "current");
+    previous = get<int>(s, "previous");
+    beta_blend = get<double>(s, "blend");
+    trusted = get<bool>(s, "trusted");
+    contact = get<bool>(s, "contact");
+    has_t_trusted = !s["t_trusted"].is_none();
+    t_trusted = has_t_trusted ? get<double>(s, "t_trusted") : 0.0;
+    held = get<long>(s, "held");
+    lost = get<long>(s, "lost_samples");
+    count = get<long>(s, "count");
+    d_lo = get<double>(s, "d_lo");
+    d_hi = get<double>(s, "d_hi");
+    surf = get<double>(s, "surface");
+    y = get<double>(s, "y");
+    d_meas = get<double>(s, "d_meas");
+    v_meas = get<double>(s, "v_meas");
+    ring_g = get<RowMat>(s, "ring_g");
+    ring_y = get<VectorXd>(s, "ring_y");
+    ring_d = get<VectorXd>(s, "ring_d");
+    sw_t.clear();
+    sw_fit.clear();
+    a = get<double>(s, "src_a");
+    r = get<VectorXd>(s, "src_r");
+    p_hat = get<VectorXd>(s, "src_p_hat");
+    s_beta = get<VectorXd>(s, "src_beta");
+    G = get<MatrixXd>(s, "src_G");
+    u_prev = get<MatrixXd>(s, "src_u_prev");
+    s_first = get<bool>(s, "src_first");
+    const long nv = r.size();
+    s_tmp = VectorXd::Zero(nv);
+    u = MatrixXd::Zero(nv, G.cols());
+    c = VectorXd::Zero(nv);
+    gn = VectorXd::Zero(nv);
+    have_est = false;
+  }
+
+  py::dict state() const {
+    py::dict s;
+    py::list fl;
+    for (const IdFit & f : fits) {
+      py::dict d;
+      d["trusted"] = f.trusted;
+      d["A"] = f.rls.A;
+      d["b"] = f.rls.b;
+      d["theta"] = f.rls.theta;
+      d["s2"] = f.rls.s2;
+      d["syy"] = f.rls.syy;
+      d["neff"] = f.rls.neff;
+      d["n"] = f.rls.n;
+      if (f.rls.has_error) d["last_error"] = f.rls.last_error;
+      fl.append(d);
+    }
+    s["fits"] = fl;
+    s["current"] = current;
+    s["previous"] = previous;
+    s["blend"] = beta_blend;
+    s["trusted"] = trusted;
+    s["contact"] = contact;
+    s["t_trusted"] = has_t_trusted ? py::object(py::float_(t_trusted)) : py::object(py::none());
+    s["held"] = held;
+    s["lost_samples"] = lost;
+    s["count"] = count;
+    s["d_lo"] = d_lo;
+    s["d_hi"] = d_hi;
+    s["surface"] = surf;
+    s["y"] = y;
+    s["d_meas"] = d_meas;
+    s["v_meas"] = v_meas;
+    s["ring_g"] = MatrixXd(ring_g);
+    s["ring_y"] = ring_y;
+    s["ring_d"] = ring_d;
+    py::list sw;
+    for (size_t i = 0; i < sw_t.size(); ++i) sw.append(py::make_tuple(sw_t[i], sw_fit[i]));
+    s["switches"] = sw;
+    s["src_r"] = r;
+    s["src_p_hat"] = p_hat;
+    s["src_beta"] = s_beta;
+    s["src_G"] = G;
+    s["src_u_prev"] = u_prev;
+    s["src_first"] = s_first;
+    return s;
+  }
+
+  // ------------------------------------------------------------ the law
+  double clamped(const IdFit & f, double d, double & rest) const {
+    rest = 0.0;
+    if (f.polynomial && d_hi > d_lo) {
+      if (d > d_hi) {
+        rest = d - d_hi;
+        return d_hi;
+      }
+      if (d < d_lo) {
+        rest = d - d_lo;
+        return d_lo;
+      }
+    }
+    return d;
+  }
+  double fit_slope(IdFit & f, double d) {
+    double rest;
+    const double de = clamped(f, d, rest);
+    const double * dphi = f.dd(de / ds, 0.0);
+    return IdRLS::dot(f.rls.theta.data(), dphi, f.p) * fs / ds;
+  }
+  double fit_force(IdFit & f, double d, double v) {
+    double rest;
+    const double de = clamped(f, d, rest);
+    const double * phi = f.basis(de / ds, v / vs);
+    double out = IdRLS::dot(f.rls.theta.data(), phi, f.p) * fs;
+    if (rest != 0.0) out += rest * fit_slope(f, de);
+    return out;
+  }
+  double fit_damping(IdFit & f, double d) {
+    double rest;
+    const double de = clamped(f, d, rest);
+    const double * dphi = f.dv(de / ds, 0.0);
+    return IdRLS::dot(f.rls.theta.data(), dphi, f.p) * fs / vs;
+  }
+  // the law in use once trusted (before trust the built-in beliefs give F(d, 0) > 0 iff
+  // d > search: the only use of the belief in the compiled step)
+  double force(double d, double v) {
+    double f = fit_force(fits[current], d, v);
+    if (previous >= 0)
+      f = beta_blend * f + (1.0 - beta_blend) * fit_force(fits[previous], d, v);
+    return f;
+  }
+  double slope(double d) {
+    double k = fit_slope(fits[current], d);
+    if (previous >= 0) k = beta_blend * k + (1.0 - beta_blend) * fit_slope(fits[previous], d);
+    return std::min(std::max(k, bound_lo * k_belief), bound_hi * k_belief);
+  }
+  double inverse(double f, double d0, double v) {
+    double d = d0;
+    for (int i = 0; i < 8; ++i) {
+      const double k = slope(d);
+      const double step = (f - force(d, v)) / k;
+      d += step;
+      if (std::abs(step) < 1e-13) break;
+    }
+    return d;
+  }
+  double surface_of(IdFit & f, double d) {
+    for (int i = 0; i < 20; ++i) {
+      const double k = fit_slope(f, d);
+      if (!(k > 0)) break;
+      const double step = -fit_force(f, d, 0.0) / k;
+      d += step;
+      if (std::abs(step) < 1e-12) break;
+    }
+    return d;
+  }
+  const double * regressor(IdFit & f, double d, double v) { return f.basis(d / ds, v / vs); }
+
+  // ------------------------------------------------------------ trust
+  void check_trust(double t) {
+    for (IdFit & f : fits) {
+      if (f.trusted || f.rls.n < trust_samples) continue;
+      bool ok = true;
+      for (double d : {d_lo, d_hi}) {
+        const double k = fit_slope(f, d);
+        if (!(k > 0.0)) {
+          ok = false;
+          break;
+        }
+        double g[6];
+        const double * phi = regressor(f, d, 0.0);
+        for (int i = 0; i < f.p; ++i) g[i] = phi[i];
+        if (f.rls.prediction_std(g) * fs > trust_tolerance * fs) {
+          ok = false;
+          break;
+        }
+      }
+      if (ok) {
+        const double k = fit_slope(f, 0.5 * (d_lo + d_hi));
+        ok = bound_lo * k_belief <= k && k <= bound_hi * k_belief;
+      }
+      f.trusted = ok;
+    }
+    int best = fits[current].trusted ? current : -1;
+    for (int i = 0; i < (int)fits.size(); ++i) {
+      const IdFit & f = fits[i];
+      if (!f.trusted || i == best) continue;
+      if (best < 0) {
+        best = i;
+      } else if (f.rls.s2 < (auto_ratio * auto_ratio) * fits[best].rls.s2 && f.p > fits[best].p) {
+        best = i;
+      }
+    }
+    if (best >= 0) {
+      if (trusted && best != current) {
+        previous = current;
+        beta_blend = 0.0;
+        sw_t.push_back(t);
+        sw_fit.push_back(best);
+      }
+      current = best;
+      if (!trusted) {
+        trusted = true;
+        has_t_trusted = true;
+        t_trusted = t;
+        sw_t.push_back(t);
+        sw_fit.push_back(best);
+      }
+    }
+  }
+
+  // ------------------------------------------------------------ sample
+  void update(double t, const MatrixXd & M, const MatrixXd & Mdot, const VectorXd & h,
+              const MatrixXd & J, const Vector3d & p, const Vector3d & pdot, const VectorXd & v,
+              const VectorXd & tau_prev, const Vector3d & f_hat, const Vector3d & fm) {
+    const double d = plane_d - (p[0] * n[0] + p[1] * n[1] + p[2] * n[2]);
+    const double dv = -(pdot[0] * n[0] + pdot[1] * n[1] + pdot[2] * n[2]);
+    d_meas = d;
+    v_meas = dv;
+    const long nv = v.size();
+    if (source == 0) {
+      // MatchedMomentumSource.update
+      s_tmp.noalias() = Mdot * v;
+      VectorXd beta_new = h - s_tmp;
+      if (s_first) {
+        p_hat.noalias() = M * v;
+        r.setZero();
+        s_first = false;
+      } else {
+        s_tmp = tau_prev;
+        s_tmp -= 0.5 * (s_beta + beta_new);
+        s_tmp += r;
+        s_tmp *= dt;
+        p_hat += s_tmp;
+        s_tmp.noalias() = M * v;
+        r = s_tmp - p_hat;
+        r *= gain;
+      }
+      s_beta = beta_new;
+      Eigen::Matrix3d A3 = J * J.transpose();
+      A3.diagonal().array() += 1e-9;
+      const Vector3d w = A3.partialPivLu().solve(n);
+      c.noalias() = J.transpose() * w;  // c^T = n^T (J J^T)^-1 J
+      y = IdRLS::dot(c.data(), r.data(), (int)nv);
+    } else if (source == 2) {
+      y = -(fm[0] * n[0] + fm[1] * n[1] + fm[2] * n[2]);
+    } else {
+      y = -(f_hat[0] * n[0] + f_hat[1] * n[1] + f_hat[2] * n[2]);
+    }
+    if (previous >= 0) {
+      beta_blend += dt / time_constant;
+      if (beta_blend >= 1.0) previous = -1;
+    }
+    bool in_contact;
+    if (trusted) {
+      in_contact = d > surf;
+    } else {
+      in_contact = y > threshold && d - search > 0.0;
+    }
+    contact = in_contact;
+    if (in_contact) {
+      held += 1;
+      lost = 0;
+    } else {
+      held = 0;
+      lost += 1;
+    }
+    if (source == 0) {
+      gn.noalias() = J.transpose() * n;
+      u.setZero();
+      if (in_contact) {
+        int col = 0;
+        for (IdFit & f : fits) {
+          const double * phi = regressor(f, d, dv);
+          for (long i = 0; i < nv; ++i)
+            for (int j = 0; j < f.p; ++j) u(i, col + j) = gn[i] * phi[j];
+          col += f.p;
+        }
+      }
+      // MatchedMomentumSource.filter
+      G *= a;
+      G += (0.5 * (1.0 - a)) * (u_prev + u);
+      u_prev = u;
+    }
+    if (!(in_contact && held >= memory)) return;
+    const long ring = ring_y.size();
+    const long slot = count % ring;
+    count += 1;
+    int col = 0;
+    for (IdFit & f : fits) {
+      if (source == 0) {
+        for (int j = 0; j < f.p; ++j) {
+          double s = 0.0;
+          for (long i = 0; i < nv; ++i) s += c[i] * G(i, col + j);
+          ring_g(slot, col + j) = s;
+        }
+      } else {
+        const double * phi = regressor(f, d, dv);
+        for (int j = 0; j < f.p; ++j) ring_g(slot, col + j) = phi[j];
+      }
+      col += f.p;
+    }
+    ring_y[slot] = y;
+    ring_d[slot] = d;
+    const long lag = ring - 1;
+    if (held < memory + lag) return;
+    const long old = (count - 1 - lag) % ring;
+    const double yo = ring_y[old], dold = ring_d[old];
+    col = 0;
+    for (IdFit & f : fits) {
+      double g[6];
+      for (int j = 0; j < f.p; ++j) g[j] = ring_g(old, col + j);
+      col += f.p;
+      const double ys = yo / fs;
+      IdRLS & q = f.rls;
+      if (f.trusted && q.n > 10) {
+        const double e = q.error(g, ys);
+        if (e * e > (outlier_sigma * outlier_sigma) * q.s2) continue;
+      }
+      q.add(g, ys);
+    }
+    d_lo = std::min(d_lo, dold);
+    d_hi = std::max(d_hi, dold);
+    check_trust(t);
+    if (trusted) {
+      double s0 = std::isfinite(surf) ? surf : (std::isfinite(d_lo) ? d_lo : 0.0);
+      surf = surface_of(fits[current], s0);
+    }
+  }
+
+  // ------------------------------------------------------------ the recorder
+  // ContactIdentifier.estimates() (stiffness, surface_offset, exponent, damping, residual)
+  void estimates(double * out) {
+    IdFit & f = fits[current];
+    double k, off, expo, b;
+    if (trusted) {
+      const double d = inverse(0.5 * fs, d_op0, 0.0);
+      k = fit_slope(f, d);
+      const double fo = fit_force(f, d, 0.0);
+      b = fit_damping(f, d);
+      const double hh = 0.01 * ds;
+      const double k2 = (fit_slope(f, d + hh) - fit_slope(f, d - hh)) / (2.0 * hh);
+      const double nan = std::numeric_limits<double>::quiet_NaN();
+      const double ratio = k > 0 ? fo * k2 / (k * k) : nan;
+      expo = ratio < 1.0 ? 1.0 / (1.0 - ratio) : nan;
+      off = (k > 0 && std::isfinite(expo)) ? d - expo * fo / k : nan;
+    } else {
+      k = pre_k;
+      off = pre_off;
+      expo = pre_expo;
+      b = pre_b;
+    }
+    out[0] = k;
+    out[1] = off;
+    out[2] = expo;
+    out[3] = b;
+    out[4] = f.rls.n ? std::sqrt(f.rls.s2) * fs : std::numeric_limits<double>::quiet_NaN();
+  }
+};
