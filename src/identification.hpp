@@ -106,6 +106,28 @@ struct IdFit {
   }
 };
 
+// The believed contact law of the identifier (the built-in Spring, KelvinVoigt,
+// HuntCrossley of ttcaf_pin/contact/laws.py): the estimates before trust
+struct IdBelief {
+  int kind = 0;  // 0 spring, 1 kelvin-voigt, 2 hunt-crossley
+  double k = 0, b = 0, expo = 1, c15 = 0;
+  double normal_force(double delta, double ddot) const {
+    if (kind == 0) return delta > 0.0 ? k * delta : 0.0;
+    if (delta <= 0.0) return 0.0;
+    const double f = kind == 1 ? k * delta + b * ddot : k * std::pow(delta, expo) * (1.0 + c15 * ddot);
+    return f > 0.0 ? f : 0.0;
+  }
+  double stiffness(double delta) const {
+    if (kind != 2 || expo == 1.0) return k;
+    return expo * k * std::pow(std::max(delta, 0.0), expo - 1.0);
+  }
+  double damping(double delta) const {
+    if (kind == 0) return 0.0;
+    if (kind == 1) return b;
+    return c15 * k * std::pow(std::max(delta, 0.0), expo);
+  }
+};
+
 struct Identifier {
   // settings
   int source = 0;  // 0 momentum, 1 fuzzy (the controller's last estimate), 2 sensor
@@ -115,9 +137,8 @@ struct Identifier {
   double fs = 1, ds = 1, vs = 1, k_belief = 1, search = 0, threshold = 0;
   double plane_d = 0;
   Vector3d n = Vector3d::Zero();
-  double d_op0 = 0;  // belief.penetration_for(0.5 f_s) + search: the operating point's start
-  // the estimates before trust (the belief's, constant while the search does not move)
-  double pre_k = 0, pre_off = 0, pre_expo = 0, pre_b = 0;
+  double pen_op = 0;  // belief.penetration_for(0.5 f_s): the operating point's start
+  IdBelief belief;
   // state
   std::vector<IdFit> fits;
   int current = 0, previous = -1;
@@ -161,11 +182,12 @@ struct Identifier {
     threshold = get<double>(s, "threshold");
     plane_d = get<double>(s, "plane_d");
     n = get<Vector3d>(s, "normal");
-    d_op0 = get<double>(s, "d_op0");
-    pre_k = get<double>(s, "pre_stiffness");
-    pre_off = get<double>(s, "pre_surface_offset");
-    pre_expo = get<double>(s, "pre_exponent");
-    pre_b = get<double>(s, "pre_damping");
+    pen_op = get<double>(s, "pen_op");
+    belief.kind = get<int>(s, "belief_kind");
+    belief.k = get<double>(s, "belief_k");
+    belief.b = get<double>(s, "belief_b");
+    belief.expo = get<double>(s, "belief_exponent");
+    belief.c15 = get<double>(s, "belief_c15");
     auto fl = get<py::list>(s, "fits");
     fits.clear();
     for (auto item : fl) {
@@ -235,6 +257,7 @@ struct Identifier {
       d["A"] = f.rls.A;
       d["b"] = f.rls.b;
       d["theta"] = f.rls.theta;
+      d["theta0"] = f.rls.theta0;
       d["s2"] = f.rls.s2;
       d["syy"] = f.rls.syy;
       d["neff"] = f.rls.neff;
@@ -243,6 +266,7 @@ struct Identifier {
       fl.append(d);
     }
     s["fits"] = fl;
+    s["search"] = search;
     s["current"] = current;
     s["previous"] = previous;
     s["blend"] = beta_blend;
@@ -308,8 +332,8 @@ struct Identifier {
     const double * dphi = f.dv(de / ds, 0.0);
     return IdRLS::dot(f.rls.theta.data(), dphi, f.p) * fs / vs;
   }
-  // the law in use once trusted (before trust the built-in beliefs give F(d, 0) > 0 iff
-  // d > search: the only use of the belief in the compiled step)
+  // the law in use once trusted (before trust the controller reads the belief's only
+  // through the contact gate and the estimates)
   double force(double d, double v) {
     double f = fit_force(fits[current], d, v);
     if (previous >= 0)
@@ -442,7 +466,7 @@ struct Identifier {
     if (trusted) {
       in_contact = d > surf;
     } else {
-      in_contact = y > threshold && d - search > 0.0;
+      in_contact = y > threshold && belief.normal_force(d - search, 0.0) > 0.0;
     }
     contact = in_contact;
     if (in_contact) {
@@ -519,28 +543,148 @@ struct Identifier {
   // ContactIdentifier.estimates() (stiffness, surface_offset, exponent, damping, residual)
   void estimates(double * out) {
     IdFit & f = fits[current];
-    double k, off, expo, b;
+    const double nan = std::numeric_limits<double>::quiet_NaN();
+    const double hh = 0.01 * ds;
+    double d, k, fo, b, k2;
     if (trusted) {
-      const double d = inverse(0.5 * fs, d_op0, 0.0);
+      d = inverse(0.5 * fs, pen_op + search, 0.0);
       k = fit_slope(f, d);
-      const double fo = fit_force(f, d, 0.0);
+      fo = fit_force(f, d, 0.0);
       b = fit_damping(f, d);
-      const double hh = 0.01 * ds;
-      const double k2 = (fit_slope(f, d + hh) - fit_slope(f, d - hh)) / (2.0 * hh);
-      const double nan = std::numeric_limits<double>::quiet_NaN();
-      const double ratio = k > 0 ? fo * k2 / (k * k) : nan;
-      expo = ratio < 1.0 ? 1.0 / (1.0 - ratio) : nan;
-      off = (k > 0 && std::isfinite(expo)) ? d - expo * fo / k : nan;
+      k2 = (fit_slope(f, d + hh) - fit_slope(f, d - hh)) / (2.0 * hh);
     } else {
-      k = pre_k;
-      off = pre_off;
-      expo = pre_expo;
-      b = pre_b;
+      d = pen_op + search;
+      const double x = d - search;
+      k = belief.stiffness(x);
+      fo = belief.normal_force(x, 0.0);
+      b = belief.damping(x);
+      k2 = (belief.stiffness(x + hh) - belief.stiffness(std::max(x - hh, 0.0))) / (2.0 * hh);
     }
+    const double ratio = k > 0 ? fo * k2 / (k * k) : nan;
+    const double expo = ratio < 1.0 ? 1.0 / (1.0 - ratio) : nan;
     out[0] = k;
-    out[1] = off;
+    out[1] = (k > 0 && std::isfinite(expo)) ? d - expo * fo / k : nan;
     out[2] = expo;
     out[3] = b;
-    out[4] = f.rls.n ? std::sqrt(f.rls.s2) * fs : std::numeric_limits<double>::quiet_NaN();
+    out[4] = f.rls.n ? std::sqrt(f.rls.s2) * fs : nan;
+  }
+};
+
+// The prior of each fit moved with the contact search (BasisIdentifier.move_prior):
+// the least-squares fit of the belief over the task's grid, the basis shifted by `shift`
+inline void id_move_prior(Identifier & id, const VectorXd & grid_d, const VectorXd & grid_v,
+                          const VectorXd & grid_y, double shift) {
+  id.search = shift;
+  for (IdFit & f : id.fits) {
+    MatrixXd Gm(grid_d.size() * grid_v.size(), f.p);
+    long row = 0;
+    for (long i = 0; i < grid_d.size(); ++i)
+      for (long j = 0; j < grid_v.size(); ++j) {
+        const double * phi = f.basis((grid_d[i] + shift) / id.ds, grid_v[j] / id.vs);
+        for (int c = 0; c < f.p; ++c) Gm(row, c) = phi[c];
+        ++row;
+      }
+    const VectorXd th0 = Gm.completeOrthogonalDecomposition().solve(grid_y);
+    IdRLS & q = f.rls;  // RecursiveLeastSquares.shift_prior
+    q.b += q.w * (th0 - q.theta0);
+    q.syy += q.w * (IdRLS::dot(th0.data(), th0.data(), q.p) -
+                    IdRLS::dot(q.theta0.data(), q.theta0.data(), q.p));
+    q.theta0 = th0;
+    VectorXd th(q.p);
+    if (!q.solve(q.A, q.b, th)) throw py::value_error("native identification: singular matrix");
+    q.theta = th;
+  }
+}
+
+// NormalCorrection (ttcaf_pin/control/ik_corrector.py): the planned joint reference moved
+// exactly along the believed normal, Newton steps on its own Data
+struct NormalCorr {
+  pin::Data data;
+  pin::FrameIndex fid = 0;
+  int dim = 3;
+  bool plain = true;
+  VectorXd dq;
+  Vector3d n = Vector3d::Zero();
+
+  void init(const pin::Model & model, int frame, bool plain_, const Vector3d & normal,
+            const VectorXd & dq0) {
+    data = pin::Data(model);
+    fid = static_cast<pin::FrameIndex>(frame);
+    dim = model.nv >= 6 ? 6 : 3;
+    plain = plain_;
+    n = normal;
+    dq = dq0;
+  }
+  void integ(const pin::Model & m, const VectorXd & q, const VectorXd & v, VectorXd & out) const {
+    if (plain) {
+      out = q + v;
+    } else {
+      VectorXd o(m.nq);
+      pin::integrate(m, q, v, o);
+      out = o;
+    }
+  }
+  static VectorXd pinv_apply(const MatrixXd & J, const VectorXd & x) {
+    if (J.cols() <= J.rows()) {
+      MatrixXd A = J.transpose() * J;
+      A.diagonal().array() += 1e-12;
+      return A.partialPivLu().solve(J.transpose() * x);
+    }
+    MatrixXd A = J * J.transpose();
+    A.diagonal().array() += 1e-12;
+    return J.transpose() * A.partialPivLu().solve(x);
+  }
+  MatrixXd jacobian(const pin::Model & m, const VectorXd & q) {
+    pin::Data::Matrix6x J6 = pin::Data::Matrix6x::Zero(6, m.nv);
+    pin::computeFrameJacobian(m, data, q, fid, pin::LOCAL_WORLD_ALIGNED, J6);
+    return J6.topRows(dim);
+  }
+  // (q, v, a) of sample k with the contact point at path(t) - n depth
+  void solve(const pin::Model & m, const VectorXd & Qk, const VectorXd & Vk, const VectorXd & Ak,
+             const Vector3d & path_p, const Vector3d & path_v, const Vector3d & path_a,
+             double depth, double rate, double acc, VectorXd & q, VectorXd & v, VectorXd & a) {
+    VectorXd xd = VectorXd::Zero(dim), xdd = VectorXd::Zero(dim), err(dim);
+    Eigen::Matrix3d R_ref;
+    if (dim == 6) {
+      pin::forwardKinematics(m, data, Qk, Vk, Ak);
+      pin::updateFramePlacement(m, data, fid);
+      R_ref = data.oMf[fid].rotation();
+      xd.tail<3>() = pin::getFrameVelocity(m, data, fid, pin::LOCAL_WORLD_ALIGNED).angular();
+      xdd.tail<3>() =
+          pin::getFrameClassicalAcceleration(m, data, fid, pin::LOCAL_WORLD_ALIGNED).angular();
+    }
+    const Vector3d target = path_p - n * depth;
+    integ(m, Qk, dq, q);
+    for (int it = 0; it < 2; ++it) {
+      pin::framesForwardKinematics(m, data, q);
+      const pin::SE3 & oMf = data.oMf[fid];
+      err.head<3>() = target - oMf.translation();
+      if (dim == 6) {
+        const Eigen::Matrix3d Rerr = R_ref * oMf.rotation().transpose();
+        err.tail<3>() = pin::log3(Rerr);
+      }
+      if (err.dot(err) < 1e-26) break;
+      const MatrixXd J = jacobian(m, q);
+      VectorXd qn(m.nq);
+      integ(m, q, pinv_apply(J, err), qn);
+      q = qn;
+    }
+    const MatrixXd J = jacobian(m, q);
+    xd.head<3>() = path_v - n * rate;
+    xdd.head<3>() = path_a - n * acc;
+    v = Vk + pinv_apply(J, xd - J * Vk);
+    pin::forwardKinematics(m, data, q, v, VectorXd::Zero(m.nv));
+    const pin::Motion bias =
+        pin::getFrameClassicalAcceleration(m, data, fid, pin::LOCAL_WORLD_ALIGNED);
+    VectorXd bv(dim);
+    bv.head<3>() = bias.linear();
+    if (dim == 6) bv.tail<3>() = bias.angular();
+    a = Ak + pinv_apply(J, xdd - bv - J * Ak);
+    if (plain) {
+      dq = q - Qk;
+    } else {
+      VectorXd qq = Qk;
+      pin::difference(m, qq, q, dq);
+    }
   }
 };

@@ -11,6 +11,7 @@
 #include <pinocchio/algorithm/frames.hpp>
 #include <pinocchio/algorithm/jacobian.hpp>
 #include <pinocchio/algorithm/joint-configuration.hpp>
+#include <pinocchio/algorithm/kinematics.hpp>
 #include <pinocchio/algorithm/rnea.hpp>
 
 #include <boost/python.hpp>
@@ -609,6 +610,17 @@ struct Sim {
   // outer-loop form (the identified law sets the force loop's compliance c0 once trusted)
   bool ident_on = false, id_replaces_rho = false;
   Identifier ident;
+  // IdentifiedLaw's position (1) and force (2) laws (0: the outer-loop form): its
+  // reference penetration, integral, contact search, feed-forward blend, force-law PI
+  int id_mode = 0;
+  NormalCorr corr;
+  RowMat id_path, id_task;  // per sample: path (p, v, a); (f_d, rate, accel, d, d', d'')
+  VectorXd grid_d, grid_v, grid_y;  // the prior's grid (BasisIdentifier.move_prior)
+  double L_dc = 0, L_dcdot = 0, L_di = 0, L_w = 0, L_if = 0, L_search = 0, L_moved = 0;
+  double L_bound = 0, L_kp = 0, L_ki = 0, id_k_i = 0, id_search_rate = 0, delta_ref = 0;
+  long L_lost_limit = 1;
+  bool id_sig_fhat = true, id_ff_model = true;
+  VectorXd a_d;
 
   void init(py::handle ctrl_model, py::dict c) {
     model = model_from(ctrl_model);
@@ -728,6 +740,33 @@ struct Sim {
       ident.init(get<py::dict>(c, "identifier"));
       id_replaces_rho = get<bool>(c, "id_replaces_rho");
       f_hat = get<Vector3d>(c, "id_f_hat");  // the last estimate, the identifier's input
+      id_mode = get<int>(c, "id_mode");
+      if (id_mode > 0) {
+        py::dict l = get<py::dict>(c, "id_law");
+        corr.init(model, get<int>(c, "frame_id"), plain, get<Vector3d>(l, "normal"),
+                  get<VectorXd>(l, "corr_dq"));
+        id_path = get<RowMat>(l, "path");
+        id_task = get<RowMat>(l, "task");
+        grid_d = get<VectorXd>(l, "grid_d");
+        grid_v = get<VectorXd>(l, "grid_v");
+        grid_y = get<VectorXd>(l, "grid_y");
+        L_dc = get<double>(l, "delta_c");
+        L_dcdot = get<double>(l, "delta_c_dot");
+        L_di = get<double>(l, "delta_i");
+        L_w = get<double>(l, "w");
+        L_if = get<double>(l, "i_f");
+        L_search = get<double>(l, "search");
+        L_moved = get<double>(l, "moved");
+        L_bound = get<double>(l, "bound");
+        L_lost_limit = get<long>(l, "lost_limit");
+        L_kp = get<double>(l, "force_k_p");
+        L_ki = get<double>(l, "force_k_i");
+        id_k_i = get<double>(l, "k_i");
+        id_search_rate = get<double>(l, "search_rate");
+        id_sig_fhat = get<bool>(l, "signal_is_estimate");
+        id_ff_model = get<bool>(l, "feedforward_model");
+        a_d = VectorXd::Zero(nv);
+      }
     }
   }
 
@@ -944,6 +983,83 @@ struct Sim {
     vd = vd + col * (loop_u - ddn);
   }
 
+  // IdentifiedLaw.reference (position / force law): sample k of the plan, ks of the tables
+  void identified_reference(long k, long ks) {
+    const long kt = std::min<long>(std::max<long>(ks, 0), id_task.rows() - 1);
+    const double fd = id_task(kt, 0), fd_dot = id_task(kt, 1), fd_dd = id_task(kt, 2);
+    const double d_nom = id_task(kt, 3), dd_nom = id_task(kt, 4), ddd_nom = id_task(kt, 5);
+    const double tc = ident.time_constant;
+    double target, rate_t, acc_t;
+    if (ident.trusted) {
+      target = ident.inverse(fd, L_dc, L_dcdot);
+      const double kk = ident.slope(target);
+      const double hh = 1e-3 * std::abs(target) + 1e-9;
+      const double k2 = (ident.slope(target + hh) - ident.slope(target - hh)) / (2.0 * hh);
+      rate_t = fd_dot / kk;
+      acc_t = (fd_dd - k2 * rate_t * rate_t) / kk;
+      rate_t += 0.0;  // a BasisIdentifier's surface_rate and surface_accel
+      acc_t += 0.0;
+    } else {
+      if (id_search_rate > 0.0 && !ident.contact && ident.lost > L_lost_limit && fd > 0.0) {
+        L_search += dt * id_search_rate;
+      } else if (ident.contact && L_search != L_moved) {
+        id_move_prior(ident, grid_d, grid_v, grid_y, L_search);
+        L_moved = L_search;
+      }
+      target = d_nom + L_search;
+      rate_t = dd_nom;
+      acc_t = ddd_nom;
+    }
+    L_dcdot = rate_t + (target - L_dc) / tc;
+    double di_dot = 0.0;
+    if (ident.trusted && id_mode == 1 && id_k_i > 0.0 && ident.contact) {
+      const double dm = ident.d_meas;
+      const double e_f = fd - ident.force(dm, ident.v_meas);
+      di_dot = id_k_i * e_f / ident.slope(dm);
+      const double nd = L_di + dt * di_dot;
+      if (std::abs(nd) > L_bound) di_dot = 0.0;
+    }
+    delta_ref = L_dc + L_di;
+    const double rate_ = L_dcdot + di_dot;
+    L_dc += dt * L_dcdot;
+    L_di += dt * di_dot;
+    const long kp = std::min<long>(std::max<long>(ks, 0), id_path.rows() - 1);
+    const Vector3d pp = id_path.row(kp).segment<3>(0).transpose();
+    const Vector3d pv = id_path.row(kp).segment<3>(3).transpose();
+    const Vector3d pa = id_path.row(kp).segment<3>(6).transpose();
+    corr.solve(model, Q.row(k).transpose(), V.row(k).transpose(), A.row(k).transpose(), pp, pv,
+               pa, delta_ref, rate_, acc_t, q_d, v_d, a_d);
+  }
+
+  // IdentifiedLaw.feedforward: the force fed forward in place of the estimate
+  Vector3d identified_feedforward(long ks) {
+    const Vector3d & nn = corr.n;
+    const double f_hat_n = -(f_hat[0] * nn[0] + f_hat[1] * nn[1] + f_hat[2] * nn[2]);
+    const double tc = ident.time_constant;
+    double f_n;
+    if (id_mode == 2) {
+      const long kt = std::min<long>(std::max<long>(ks, 0), id_task.rows() - 1);
+      const double fd = id_task(kt, 0);
+      double sig = id_sig_fhat ? f_hat_n : ident.y;
+      if (ident.trusted && id_ff_model) {
+        L_w += dt / tc * (1.0 - L_w);
+        const double f_model = std::max(ident.force(ident.d_meas, ident.v_meas), 0.0);
+        sig = L_w * f_model + (1.0 - L_w) * sig;
+      }
+      const double e_ = fd - sig;
+      f_n = fd + L_kp * e_ + L_if;
+      L_if += dt * L_ki * e_;
+    } else {
+      if (!ident.trusted || !id_ff_model) return f_hat;
+      L_w += dt / tc * (1.0 - L_w);
+      const double f_model = std::max(ident.force(ident.d_meas, ident.v_meas), 0.0);
+      f_n = L_w * f_model + (1.0 - L_w) * f_hat_n;
+    }
+    Vector3d out = nn * (f_hat_n - f_n);
+    out += f_hat;
+    return out;
+  }
+
   // Controller.step for the built-in laws; k: sample index of t (for per-sample tables)
   const VectorXd & step(double t, long ks, const VectorXd & q, const VectorXd & v,
                         const Vector3d & fm) {
@@ -958,10 +1074,17 @@ struct Sim {
     if (k > last || x < 0.0) throw RefEnded{t, k};  // as Controller._past_end: no clamp
     q_d = Q.row(k).transpose();
     v_d = V.row(k).transpose();
+    bool law_ref = false;  // the identified law's reference (q_d, v_d, a_d)
     if (ident_on) {  // IdentifiedLaw.observe, then (with a force loop) its compliance
       ident.update(t, M, Mdot, h, J, p, pdot, v, tau_prev, f_hat, fm);
       if (ident.trusted && !id_replaces_rho) id_replaces_rho = true;
-      if (loop >= 0 && ident.trusted) c0 = 1.0 / ident.slope(loop_delta_c);
+      if (loop >= 0) {
+        if (ident.trusted) c0 = 1.0 / ident.slope(loop_delta_c);
+      } else if (id_mode > 0) {
+        identified_reference(k, ks);
+        delta_c = delta_ref;
+        law_ref = true;
+      }
     }
     if (loop >= 0) shifted_reference(t, ks, q_d, v_d);
     if (plain) {
@@ -973,10 +1096,18 @@ struct Sim {
     edot = v_d - v;
     if (lam_diag) {
       r = edot + lam_d.cwiseProduct(e);
-      u = A.row(k).transpose() + lam_d.cwiseProduct(edot);
+      if (law_ref) {
+        u = a_d + lam_d.cwiseProduct(edot);
+      } else {
+        u = A.row(k).transpose() + lam_d.cwiseProduct(edot);
+      }
     } else {
       r = edot + Lam * e;
-      u = A.row(k).transpose() + Lam * edot;
+      if (law_ref) {
+        u = a_d + Lam * edot;
+      } else {
+        u = A.row(k).transpose() + Lam * edot;
+      }
     }
     if (est == 1) {
       fuzzy_update();
@@ -996,7 +1127,14 @@ struct Sim {
     tau.noalias() = M * u;
     tau += h;
     tau.noalias() += B * r;
-    if (feedforward) tau.noalias() += J.transpose() * f_hat;
+    if (feedforward) {
+      if (law_ref) {
+        const Vector3d ffv = identified_feedforward(ks);
+        tau.noalias() += J.transpose() * ffv;
+      } else {
+        tau.noalias() += J.transpose() * f_hat;
+      }
+    }
     if (use_rho && !(ident_on && id_replaces_rho)) {
       const double rho = rho_r(t);
       if (rho != 0.0) tau += rho * r;
@@ -1162,6 +1300,19 @@ struct Sim {
     if (ident_on) {
       d["identifier"] = ident.state();
       d["id_replaces_rho"] = id_replaces_rho;
+      if (id_mode > 0) {
+        py::dict l;
+        l["delta_c"] = L_dc;
+        l["delta_c_dot"] = L_dcdot;
+        l["delta_i"] = L_di;
+        l["w"] = L_w;
+        l["i_f"] = L_if;
+        l["search"] = L_search;
+        l["moved"] = L_moved;
+        l["delta_ref"] = delta_ref;
+        l["corr_dq"] = corr.dq;
+        d["id_law"] = l;
+      }
     }
     if (loop >= 0) {
       d["c0"] = c0;

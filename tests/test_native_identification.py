@@ -1,10 +1,13 @@
 """Online contact identification on the compiled loop (src/identification.hpp).
 
-The built-in identifiers (``linear``, ``hunt-crossley``, ``auto``) with the identified law's
-outer-loop form (TTC / TTCA / SPR: the identified law sets the force loop's compliance)
-run compiled; the compiled loop agrees with the Python loop sample by sample, and leaves
-the identifier (estimates, trust, switches, its least squares) and the recorder's log as
-the Python loop does.
+The built-in identifiers (``linear``, ``hunt-crossley``, ``auto``) with the identified law
+(position law with its normal IK correction and contact search, stiff-contact force law,
+and the outer-loop form of TTC / TTCA / SPR, where it sets the force loop's compliance) run
+compiled in ``simulate``; the compiled loop agrees with the Python loop sample by sample,
+and leaves the identifier (estimates, trust, switches, its least squares) and the
+recorder's log as the Python loop does. (The paper preset's TTCAF with the momentum
+observer is compared on TTCA: its impact transient amplifies round-off to 1e-4 by 0.2 s
+with or without identification.)
 """
 
 from __future__ import annotations
@@ -121,37 +124,37 @@ def test_paper_identification_matches_python_sample_by_sample():
     assert ident.trusted
 
 
+UR5_BELIEF = {"belief.stiffness": 2e4, "belief.model": "kelvin-voigt", "belief.damping": 40.0}
+
+
 @pytest.mark.parametrize(
     ("toml", "duration", "over"),
     [
+        # the examples as they are: TTCAF, the identified position law
         ("paper_k_x2.toml", 2.5, {}),  # believed stiffness half the true one
-        (
-            "ur5_stiff_1e4.toml",
-            2.2,
-            {"belief.stiffness": 2e4, "belief.model": "kelvin-voigt", "belief.damping": 40.0},
-        ),  # fmt: skip
+        ("ur5_stiff_1e4.toml", 2.2, {}),
+        # the outer-loop form (TTCA) with a belief that differs, on the UR5
+        ("ur5_stiff_1e4.toml", 2.2, {"controller.type": "ttca", **UR5_BELIEF}),
+        # the stiff-contact force law (feed-forward of f_d, PI on the force error)
+        ("paper_stiff_1e4.toml", 2.2, {"identification.law": "force"}),
+        # the wall further than believed: the contact search moves the prior, then trust
+        ("paper_wall_further.toml", 7.0, {}),
+        # a Hunt-Crossley truth: the auto fit switches basis
+        ("paper_hunt_crossley.toml", 2.2, {}),
     ],
+    ids=["paper_k_x2", "ur5_position", "ur5_ttca", "force_law", "search", "hunt_crossley"],
 )
 def test_identification_with_a_differing_belief_matches_python(toml, duration, over):
     sc = Scenario.from_toml(ROOT / "examples" / "identification" / toml)
-    sc = sc.replace(
-        duration=duration, window=[0.0, duration], **{"controller.type": "ttca", **over}
-    )
+    sc = sc.replace(duration=duration, window=[0.0, duration], **over)
     py, nat = _run_both(sc)
     f_s = float(np.max(np.abs(py.f_d_n)))
     _same(py, nat, f_s)
 
 
 def test_what_the_compiled_identification_does_not_cover_names_itself():
-    """The position / force laws (the normal IK correction) and a fit of one's own run in
+    """A fit of one's own, the moving-surface tracker and the robot loop's step run in
     Python, with a reason naming them."""
-    r = (
-        paper_scenario(**{**IDENT, "controller.type": "ttcaf"})
-        .replace(duration=0.01)
-        .run(check=False)
-    )
-    assert r.metrics["backend"] == "python"
-    assert "position law" in r.metrics["backend_reason"]
 
     class MyFit(LinearIdentifier):
         name = "my-fit-native-test"
@@ -161,8 +164,17 @@ def test_what_the_compiled_identification_does_not_cover_names_itself():
 
     b = paper_scenario(**IDENT).replace(duration=0.01).build()
     ctrl = b["controller"]
+    ctrl.reset(0.0, b["q0"], np.zeros(ctrl.robot.nv))
+    assert native.controller_supports(ctrl) is None
+    assert "robot loop" in native.controller_supports(ctrl, per_step=True)
     ctrl.identifier = ctrl.identified_law.ident = MyFit()
     ctrl.reset(0.0, b["q0"], np.zeros(ctrl.robot.nv))
     why = native.controller_supports(ctrl)
     assert "MyFit" in why and "overrides force" in why
-    assert "robot loop" in native.controller_supports(ctrl, per_step=True)
+    r = (
+        paper_scenario(**{**IDENT, "identification": {"model": "track"}})
+        .replace(duration=0.01)
+        .run(check=False)
+    )
+    assert r.metrics["backend"] == "python"
+    assert "'track'" in r.metrics["backend_reason"]

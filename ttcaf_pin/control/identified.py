@@ -167,38 +167,89 @@ class IdentifiedLaw:
 
     # ------------------------------------------------------------ compiled form
     #: The methods whose math the compiled loop reproduces (``loop`` mode).
-    COMPILED_METHODS = ("observe", "loop_compliance", "feedforward")
+    COMPILED_METHODS = ("observe", "loop_compliance", "feedforward", "reference")
 
     def native_support(self, per_step: bool = False) -> str | None:
         """``None`` when the compiled loop computes this law (after :meth:`reset`), else why
-        not: the outer-loop form (``mode = "loop"``: the identifier sets the loop's
-        compliance) of ``simulate`` is compiled, with a compiled identifier."""
+        not: ``simulate``'s position, force and outer-loop forms are compiled, with a
+        compiled identifier (the reference's tables are per sample of a run: the robot
+        loop's step runs the law in Python)."""
         if per_step:
             return "online contact identification (the robot loop's compiled step)"
         bad = [m for m in self.COMPILED_METHODS
                if getattr(type(self), m) is not getattr(IdentifiedLaw, m)]  # fmt: skip
         if bad:
             return f"identified law {type(self).__name__} overrides {', '.join(bad)}"
-        if self.mode != "loop":
-            return (
-                f"the identified {self.mode} law (its normal IK correction of the reference "
-                "runs in Python)"
-            )
-        return self.ident.native_support()
+        if type(self.corr) is not NormalCorrection:
+            return f"the reference correction {type(self.corr).__name__}"
+        ident = self.ident
+        if ident.surface_rate != 0.0 or ident.surface_accel != 0.0:
+            return f"identifier {ident.name!r}: a moving surface's rate"
+        return ident.native_support()
 
-    def native_spec(self, f_hat: np.ndarray) -> dict:
-        """The compiled loop's entries: the identifier's (``identifier``), whether ``rho r``
-        is off already, and ``f_hat`` the controller's last estimate (the first input)."""
-        return {
+    def native_spec(self, f_hat: np.ndarray, n_samples: int) -> dict:
+        """The compiled loop's entries: the identifier's (``identifier``), the law's form
+        (``id_mode``: 0 the outer loop's, 1 position, 2 force) and state, ``rho r`` off
+        already, ``f_hat`` the controller's last estimate (the identifier's first input);
+        the position and force laws with their tables per sample of the run (the force
+        profile and the task's penetration, the path) and the prior's grid."""
+        cfg: dict = {
             "identifier": self.ident.native_spec(),
             "id_replaces_rho": bool(self.replaces_rho),
             "id_f_hat": np.array(f_hat, dtype=float).reshape(3),
+            "id_mode": {"loop": 0, "position": 1, "force": 2}[self.mode],
         }
+        if self.mode == "loop":
+            return cfg
+        ident, task, dt = self.ident, self.task, self.dt
+        fo, path = task.force, self.corr.path
+        tab = np.empty((n_samples, 6))
+        P = np.empty((n_samples, 9))
+        for k in range(n_samples):
+            t = k * dt
+            tab[k, :3] = fo.value(t), fo.rate(t), fo.accel(t)
+            tab[k, 3:] = task.penetration(t)
+            P[k, :3], P[k, 3:6], P[k, 6:] = path.position(t), path.velocity(t), path.acceleration(t)
+        g = self.force_gains
+        cfg["id_law"] = {
+            "normal": np.asarray(self.n, dtype=float),
+            "corr_dq": np.array(self.corr.dq, dtype=float),
+            "path": P,
+            "task": tab,
+            **ident.native_prior_grid(),
+            "delta_c": float(self.delta_c),
+            "delta_c_dot": float(self.delta_c_dot),
+            "delta_i": float(self.delta_i),
+            "w": float(self.w),
+            "i_f": float(self.i_f),
+            "search": float(self.search),
+            "moved": float(self._moved),
+            "bound": float(self._bound),
+            "lost_limit": int(self._lost_limit),
+            "force_k_p": 0.0 if g is None else float(g.k_p),
+            "force_k_i": 0.0 if g is None else float(g.k_i),
+            "k_i": float(ident.k_i),
+            "search_rate": float(ident.search_rate),
+            "signal_is_estimate": self._obs_gain is not None,
+            "feedforward_model": ident.feedforward == "model",
+        }
+        return cfg
 
     def native_write_back(self, state: dict) -> None:
-        """Take the state the compiled loop ends with (its identifier's, ``rho r`` off)."""
+        """Take the state the compiled loop ends with (its identifier's, ``rho r`` off, the
+        position and force laws' state)."""
         self.replaces_rho = bool(state["id_replaces_rho"])
         self.ident.native_write_back(state["identifier"])
+        s = state.get("id_law")
+        if s is not None:
+            self.delta_c, self.delta_c_dot, self.delta_i = (
+                s["delta_c"],
+                s["delta_c_dot"],
+                s["delta_i"],
+            )
+            self.w, self.i_f, self.search, self._moved = s["w"], s["i_f"], s["search"], s["moved"]
+            self.delta_ref = s["delta_ref"]
+            self.corr.dq[:] = s["corr_dq"]
 
     def observe(self, t, terms, v, tau_prev, f_hat, f_measured) -> None:
         """The identifier's update at this sample (before the reference and the torque)."""

@@ -618,7 +618,7 @@ class Controller(BaseController):
             cfg.update(self.loop_shift.native_spec(self.task, self.dt, n_samples))
         cfg.update(estimator_spec(self.estimator, n_samples))
         if self.identified_law is not None:
-            cfg.update(self.identified_law.native_spec(self.last.f_hat))
+            cfg.update(self.identified_law.native_spec(self.last.f_hat, n_samples))
         return cfg
 
     def native_write_back(self, state: dict) -> None:

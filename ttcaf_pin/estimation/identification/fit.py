@@ -431,10 +431,6 @@ class BasisIdentifier(ContactIdentifier):
         for name, fit in zip(self.bases, self.fits):
             fits.append({"kind": BASIS_KINDS[name], "trusted": bool(fit.trusted),
                          **fit.rls.native_state()})  # fmt: skip
-        if self.trusted:
-            pre = dict.fromkeys(("stiffness", "surface_offset", "exponent", "damping"), math.nan)
-        else:  # the belief's: constant while the search does not move
-            pre = self.estimates()
         lo, hi = self.stiffness_bounds
         return {
             "source": SOURCE_KINDS[self.source],
@@ -457,11 +453,8 @@ class BasisIdentifier(ContactIdentifier):
             "threshold": float(self.threshold),
             "plane_d": float(self.plane.native_spec()["plane_d"]),
             "normal": np.asarray(self.plane.normal, dtype=float),
-            "d_op0": float(self.belief.penetration_for(0.5 * self.fs) + self.search),
-            **{
-                f"pre_{k}": float(pre[k])
-                for k in ("stiffness", "surface_offset", "exponent", "damping")
-            },  # fmt: skip
+            "pen_op": float(self.belief.penetration_for(0.5 * self.fs)),
+            **self._native_belief(),
             "fits": fits,
             "current": self.fits.index(self.current),
             "previous": -1 if self._previous is None else self.fits.index(self._previous),
@@ -484,11 +477,30 @@ class BasisIdentifier(ContactIdentifier):
             **self._src.native_state(),
         }
 
+    def _native_belief(self) -> dict:
+        b = self.belief
+        return {
+            "belief_kind": BELIEFS.index(type(b)),
+            "belief_k": float(b.k),
+            "belief_b": float(getattr(b, "b", 0.0)),
+            "belief_exponent": float(getattr(b, "n", 1.0)),
+            "belief_c15": 1.5 * float(getattr(b, "c", 0.0)),
+        }
+
+    def native_prior_grid(self) -> dict:
+        """The grid of the prior's fit (:meth:`move_prior`): penetrations ``grid_d`` (m),
+        rates ``grid_v`` (m/s) and the belief's scaled forces ``grid_y`` (row-major)."""
+        dd = np.linspace(0.25, 1.5, 11) * self.ds
+        vv = np.linspace(-1.0, 1.0, 5) * self.vs
+        ys = [self.belief.normal_force(d, v) / self.fs for d in dd for v in vv]
+        return {"grid_d": dd, "grid_v": vv, "grid_y": np.array(ys, dtype=float)}
+
     def native_write_back(self, s: dict) -> None:
         """Leave the identifier as the Python loop would (the compiled loop's state)."""
         for fit, f in zip(self.fits, s["fits"]):
             fit.trusted = bool(f["trusted"])
             fit.rls.native_write_back(f)
+        self.search = s["search"]
         self.current = self.fits[int(s["current"])]
         self._previous = None if s["previous"] < 0 else self.fits[int(s["previous"])]
         self._beta = s["blend"]

@@ -88,6 +88,7 @@ class RecursiveLeastSquares:
     def native_write_back(self, s: dict) -> None:
         """Take the state the compiled loop ends with (:meth:`native_state`'s keys)."""
         self.A[:], self.b[:], self.theta = s["A"], s["b"], np.array(s["theta"], dtype=float)
+        self.theta0 = np.array(s["theta0"], dtype=float)
         self.s2, self._syy, self._neff, self.n = s["s2"], s["syy"], s["neff"], int(s["n"])
         if "last_error" in s:
             self.last_error = s["last_error"]

@@ -36,6 +36,7 @@ COMPILED_METHODS = (
     "_force",
     "_slope",
     "_damping",
+    "_prior",
 )
 #: The compiled loop's code of each basis.
 BASIS_KINDS = {"linear": 0, "hunt-crossley": 1}
