@@ -8,10 +8,12 @@ and the normal feed-forward; :class:`IdentifierLike` lists what it reads from an
 
 from __future__ import annotations
 
+import math
 from typing import Any, Protocol
 
 import numpy as np
 
+from ..paths.force import ForceProfile
 from .gains import Gains
 from .ik_corrector import NormalCorrection
 from .stiff_contact import NormalForceGains, force_law_gains, normal_axis
@@ -204,12 +206,19 @@ class IdentifiedLaw:
         ident, task, dt = self.ident, self.task, self.dt
         fo, path = task.force, self.corr.path
         tab = np.empty((n_samples, 6))
-        P = np.empty((n_samples, 9))
-        for k in range(n_samples):
-            t = k * dt
-            tab[k, :3] = fo.value(t), fo.rate(t), fo.accel(t)
-            tab[k, 3:] = task.penetration(t)
-            P[k, :3], P[k, 3:6], P[k, 6:] = path.position(t), path.velocity(t), path.acceleration(t)
+        ts = np.arange(n_samples) * dt
+        if type(fo) is ForceProfile:  # the sine in one array pass (as penetration_samples)
+            wf = 2.0 * math.pi * fo.frequency
+            s, c = np.sin(wf * ts), np.cos(wf * ts)
+            tab[:, 0] = fo.offset + fo.amplitude * s
+            tab[:, 1] = fo.amplitude * wf * c
+            tab[:, 2] = -fo.amplitude * wf * wf * s
+        else:
+            tab[:, :3] = [(fo.value(t), fo.rate(t), fo.accel(t)) for t in ts.tolist()]
+        for j, col in enumerate(task.penetration_samples(ts)):
+            tab[:, 3 + j] = col
+        P = np.array([(*path.position(t), *path.velocity(t), *path.acceleration(t))
+                      for t in ts.tolist()], dtype=float).reshape(n_samples, 9)  # fmt: skip
         g = self.force_gains
         cfg["id_law"] = {
             "normal": np.asarray(self.n, dtype=float),
