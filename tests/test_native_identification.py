@@ -141,8 +141,18 @@ UR5_BELIEF = {"belief.stiffness": 2e4, "belief.model": "kelvin-voigt", "belief.d
         ("paper_wall_further.toml", 7.0, {}),
         # a Hunt-Crossley truth: the auto fit switches basis
         ("paper_hunt_crossley.toml", 2.2, {}),
+        # the fit on the measured force (a sensor)
+        ("paper_k_x2.toml", 1.5, {"identification.source": "sensor", "estimator.type": "sensor"}),
     ],
-    ids=["paper_k_x2", "ur5_position", "ur5_ttca", "force_law", "search", "hunt_crossley"],
+    ids=[
+        "paper_k_x2",
+        "ur5_position",
+        "ur5_ttca",
+        "force_law",
+        "search",
+        "hunt_crossley",
+        "sensor_source",
+    ],  # fmt: skip
 )
 def test_identification_with_a_differing_belief_matches_python(toml, duration, over):
     sc = Scenario.from_toml(ROOT / "examples" / "identification" / toml)

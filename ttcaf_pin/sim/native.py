@@ -31,8 +31,10 @@ not cover runs on the Python path: user plug-in controllers and estimators (a su
 of a built-in one that overrides its math: ``Controller.step``, a term's or the
 estimator's ``update``; one that changes only a rule or a parameter stays covered),
 contact models (any subclass), a surface other than the built-in plane, sphere,
-cylinder and mesh (``Surface.native_spec``; any subclass), online identification,
-an approach phase, the controller's joint friction model (the plant's is covered), the
+cylinder and mesh (``Surface.native_spec``; any subclass), an identifier other than
+the built-in fits (the moving-surface tracker, a plug-in; the built-in ``linear``,
+``hunt-crossley``, ``auto`` and the identified law are compiled), an approach phase,
+the controller's joint friction model (the plant's is covered), the
 ``momentum-corrected`` estimator, an engine other than the built-in
 ``pinocchio`` one (MuJoCo, a user engine), a force profile other than
 the sine and the piecewise-linear one (a callable), a
