@@ -31,8 +31,10 @@ not cover runs on the Python path: user plug-in controllers and estimators (a su
 of a built-in one that overrides its math: ``Controller.step``, a term's or the
 estimator's ``update``; one that changes only a rule or a parameter stays covered),
 contact models (any subclass), a surface other than the built-in plane, sphere,
-cylinder and mesh (``Surface.native_spec``; any subclass), online identification,
-an approach phase, the controller's joint friction model (the plant's is covered), the
+cylinder and mesh (``Surface.native_spec``; any subclass), an identifier other than
+the built-in fits (the moving-surface tracker, a plug-in; the built-in ``linear``,
+``hunt-crossley``, ``auto`` and the identified law are compiled), an approach phase,
+the controller's joint friction model (the plant's is covered), the
 ``momentum-corrected`` estimator, an engine other than the built-in
 ``pinocchio`` one (MuJoCo, a user engine), a force profile other than
 the sine and the piecewise-linear one (a callable), a
@@ -266,18 +268,22 @@ class NativeLoop:
         )  # fmt: skip
 
     # --------------------------------------------------------------- run
-    def run(self, q, v, n_steps, every, h, sub, integrator, max_speed, max_perr, noise, log):
+    def run(
+        self, q, v, n_steps, every, h, sub, integrator, max_speed, max_perr, noise, log,
+        id_log=None,
+    ):  # fmt: skip
         """The loop of :func:`~ttcaf_pin.simulation.simulate`, writing ``log`` in place.
 
         ``noise``: ``None`` or the measurement noise drawn upfront, one row per
-        sample, ``(q noise (nv), v noise (nv))``.
+        sample, ``(q noise (nv), v noise (nv))``. ``id_log``: the identifier's recorder
+        arrays (``ContactIdentifier.recorder`` and ``delta_c``), filled in place too.
 
         Raises:
             SimulationDiverged: As the Python loop, with the same messages.
         """
         status, t, value, _rows = self._sim.run(
             np.asarray(q, float), np.asarray(v, float), int(n_steps), int(every), float(h),
-            int(sub), integrator == "rk4", float(max_speed), float(max_perr), noise, log,
+            int(sub), integrator == "rk4", float(max_speed), float(max_perr), noise, log, id_log,
         )  # fmt: skip
         self._write_back()
         if status == 1:
