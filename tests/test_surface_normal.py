@@ -66,3 +66,27 @@ def test_at_rest_the_prior_and_force_direction_only():
 def test_refuses_a_zero_guess():
     with pytest.raises(ConfigurationError, match="non-zero"):
         SurfaceNormalEstimator([0.0, 0.0, 0.0], 1e-3)
+
+
+def test_the_sign_follows_the_guess_not_the_previous_estimate():
+    """An intermediate estimate near 90 degrees (a push sideways at rest) must not leave
+    the estimate flipped: the arm came in along -n0, the outward normal faces n0."""
+    n = _tilted(7.0)
+    est = SurfaceNormalEstimator([0.0, 0.0, 1.0], 1e-3, rest_weight=1.0)
+    for _ in range(200):  # a force almost along x: the estimate passes near 90 degrees
+        est.update(np.array([-5.0, 0.0, -0.2]), np.zeros(3))
+    assert est.angle_to([1.0, 0.0, 0.0]) < 10.0
+    for f, v in _slide(n, mu=0.3, seconds=4.0):
+        est.update(f, v)
+    assert est.normal @ [0.0, 0.0, 1.0] > 0.0 and est.angle_to(n) < 0.5
+
+
+def test_a_motion_along_the_normal_is_no_sliding():
+    """The approach, the ramp, a rebound: mostly along the normal, with the small
+    tangent part the guess's tilt gives it; it must not enter the motion constraint."""
+    n = _tilted(7.0)
+    est = SurfaceNormalEstimator([0.0, 0.0, 1.0], 1e-3)
+    v = -0.03 * n + 0.006 * np.array([1.0, 0.0, 0.0])  # 6 mm/s tangent to the guess
+    for _ in range(500):
+        est.update(-5.0 * n, v)
+    assert est.sliding == 0 and est.angle_to([0.0, 0.0, 1.0]) < 1e-9  # nothing learnt

@@ -1,8 +1,8 @@
 """An unknown surface (``[belief] shape = "unknown"``): a plane the controller is not told.
 
 The truth is a plane tilted 10 degrees along the path (it rises 3.5 cm over the 20 cm
-stroke); the controller starts from a horizontal guess through the path start (minus the
-tool axis at the posture), approaches along the tool axis, estimates the normal from the
+stroke); the controller starts from a horizontal guess through the path start (the
+world's up), approaches along it, estimates the normal from the
 momentum observer's force and the contact velocity, tracks the surface's position along
 the guess and presses along the estimate. Measured at defaults (kelvin-voigt 2e4 N/m,
 30 N s/m, f_d = 5 + 2 sin(pi t) N, 10 s, window 5-10 s), Coulomb friction 0.3:
@@ -10,9 +10,9 @@ the guess and presses along the estimate. Measured at defaults (kelvin-voigt 2e4
 =======  ================  =====================  ====================
 arm      peak force error  normal error, final    normal error, RMS
 =======  ================  =====================  ====================
-ur5      0.71 %            0.046 deg              0.060 deg
-panda    0.36 %            0.044 deg              0.059 deg
-xarm7    1.28 %            0.051 deg              0.060 deg
+ur5      0.13 %            0.026 deg              0.021 deg
+panda    0.26 %            0.023 deg              0.020 deg
+xarm7    1.28 %            0.023 deg              0.021 deg
 =======  ================  =====================  ====================
 
 Target (the issue): <= 2 % peak force error and <= 1 degree of normal error.
@@ -35,7 +35,7 @@ CASES = {  # start on the truth plane, horizontal path direction
     "xarm7": ([0.35, 0.0, 0.22], [1.0, 0.0, 0.0]),
 }
 #: Measured (above), with the tolerance a change must stay within.
-MEASURED_PEAK_PCT = {"ur5": 0.71, "panda": 0.36, "xarm7": 1.28}
+MEASURED_PEAK_PCT = {"ur5": 0.13, "panda": 0.26, "xarm7": 1.28}
 
 
 def untold_plane(robot: str, mu: float = 0.3, **more) -> dict:
@@ -78,20 +78,44 @@ def test_untold_tilted_plane_is_found_and_followed(robot):
     assert err["final"] <= 1.0 and err["rms"] <= 1.0, err
     # what was measured (module docstring), with a margin
     assert m["force_error_peak_pct"] <= 1.5 * MEASURED_PEAK_PCT[robot] + 0.1
-    assert err["rms"] <= 0.15, err
-    assert m["tracking_start_s"] < 2.0 and not m["warnings"], m["warnings"]
+    assert err["rms"] <= 0.05, err
+    assert not m["warnings"], m["warnings"]
+    # the whole approach at the contact speed (it cannot slow down for a surface it does
+    # not know), then the ramp: tracking starts within distance / speed + 1 s
+    a = m["approach"]
+    assert m["tracking_start_s"] < a["distance_m"] / a["contact_speed_m_s"] + 1.0
+    assert abs(m["surface_found_m"]) < 1e-3  # the truth passes through the path start
     # the controller was not told: it started from the horizontal guess
     assert np.allclose(res.metrics["approach"]["distance_m"], 0.02)
     assert m["backend"] == "python" and "identification" in m["backend_reason"]
     assert m["identification"]["model"] == "track"
 
 
-def test_the_initial_guess_is_minus_the_tool_axis():
+def test_the_initial_guess_is_the_world_up_or_minus_the_tool_axis_at_q0():
     b = Scenario.from_dict(untold_plane("ur5")).build()
     n = b.task.plane.normal
-    assert math.degrees(math.acos(n @ [0.0, 0.0, 1.0])) < 1.0  # the UR5's tool points down
+    assert np.allclose(n, [0.0, 0.0, 1.0])  # against gravity: a surface under the tool
     assert np.allclose(b.task.plane.point, CASES["ur5"][0])
     assert b.task.distance == pytest.approx(0.02)
+    assert b.task.search == pytest.approx(0.02)  # task.contact_search: the approach distance
+    # a start pose the file gives: minus the tool axis there
+    q0 = [0.0, -1.2, 1.5, -1.9, -1.5708, 0.3]
+    d = untold_plane("ur5")
+    d["robot"]["q0"] = q0
+    sc = Scenario.from_dict(d)
+    from ttcaf_pin.robot import load_robot
+
+    robot = load_robot("ur5")
+    want = -(robot.frame_pose(robot.q_from_angles(q0)).rotation @ robot.tool_axis)
+    assert np.allclose(sc.belief_plane(None, robot, np.zeros(3)).normal, want)
+
+
+def test_contact_search_is_for_an_unknown_surface_only():
+    d = untold_plane("ur5", task={"contact_search": 0.01})
+    d["belief"] = {"shape": "plane"}
+    with pytest.raises(ScenarioError) as ei:
+        Scenario.from_dict(d).build()
+    assert ei.value.key == "task.contact_search"
 
 
 @pytest.mark.parametrize(

@@ -175,6 +175,11 @@ class IdentifiedLaw:
         """Tracking begins at ``t`` after an approach: the penetration command starts at
         the task's (the ramp's end), the integral and the correction from zero."""
         d, dd, _ = self.task.penetration(t)
+        shift = float(getattr(self.task, "shift", 0.0))
+        if shift != 0.0:  # an unknown surface found off the guess: track from there
+            d += shift
+            self.search = self._moved = shift
+            self.ident.move_prior(shift)
         self.delta_c, self.delta_c_dot = d, dd
         self.delta_i = 0.0
         self.corr.reset()

@@ -35,7 +35,14 @@ normal is estimated online from the controller's force estimate and the contact 
 velocity (:class:`~ttcaf_pin.estimation.surface_normal.SurfaceNormalEstimator`), and the
 measured force is the projection on that estimate, ``c^T = n_e^T (J J^T)^-1 J``: the true
 normal force, without the friction and the tilt the believed normal would mix in. The
-position ``s`` stays along the believed normal, the reference's direction.
+position ``s`` stays along the believed normal, the reference's direction. The velocity
+the estimator is given is that of the surface point under the tool, ``v + (d' - s') n_b``
+(``n_b`` the believed normal, ``d'`` the measured penetration rate from the believed
+plane, ``s'`` the tracked surface rate): the tool's velocity ``v`` less its motion into
+or out of the surface, which is no sliding. Without it the penetration rate (a soft
+contact's ``f_d' / k``, the approach, the ramp) enters the motion constraint
+``n . v = 0`` and the friction correction as a tilt: ``atan(delta' / |v_t|)``, tens of
+degrees where the stroke turns.
 :attr:`force_normal` is the estimate (``None`` without it): the law's normal feed-forward
 acts along it.
 """
@@ -105,6 +112,7 @@ class SurfaceTracker(ContactIdentifier):
         self._tau = np.zeros(robot.nv)
         self._c = np.zeros(robot.nv)
         self._A = np.zeros((3, 3))
+        self._vs = np.zeros(3)
         self.s = self.s_dot = self.s_dd = 0.0
         self._d_prev = self._v_prev = None
         self._held = 0
@@ -120,8 +128,11 @@ class SurfaceTracker(ContactIdentifier):
         # the slope used below contact (a Hunt-Crossley law has none at 0)
         self._k_floor = belief.stiffness(belief.penetration_for(self.threshold))
         if self.estimate_normal:
+            # what the penetration-rate correction may leave in the velocity: the
+            # task's largest penetration rate (the reference's)
+            v_err = hints.delta_dot_max if hints is not None else 0.0
             self.normal_estimator = SurfaceNormalEstimator(
-                plane.normal, self.dt, f_min=0.2 * self.fs
+                plane.normal, self.dt, f_min=0.2 * self.fs, v_error=v_err
             )
             self.force_normal = self.normal_estimator.normal
 
@@ -160,7 +171,12 @@ class SurfaceTracker(ContactIdentifier):
         A.flat[::4] += 1e-9
         est = self.normal_estimator
         if est is not None:  # the force along the estimated normal
-            est.update(f_hat, terms.pdot)
+            # the velocity of the surface point under the tool: the tool's, less its
+            # motion along the guessed normal relative to the tracked surface (the
+            # penetration rate dv - s', which is no sliding; module docstring)
+            np.multiply(n, dv - self.s_dot, out=self._vs)
+            self._vs += terms.pdot
+            est.update(f_hat, self._vs)
             self.force_normal = n = est.normal
         np.dot(np.linalg.solve(A, n), J, out=self._c)
         f = float(self._c @ self._tau)

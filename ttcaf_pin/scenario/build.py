@@ -418,6 +418,8 @@ def approach_reference(sc, robot, task, traj, q0):
         "threshold": t.get("contact_threshold"),
         "ramp_time": t.get("ramp_time", 0.5),
     }
+    if unknown_surface(sc):  # the guess is no surface: search past it, anchor on the contact
+        kw["search"] = t.get("contact_search", dist)
     try:
         ref = ApproachReference(robot, task, traj, dist, **kw)
     except ConfigurationError as exc:
@@ -497,21 +499,23 @@ def belief_plane(sc, plane, robot=None, start=None):
 
     With ``belief.shape = "unknown"`` the truth is not used: the initial guess is the
     plane through ``belief.point`` (default ``start``, the path start) of normal
-    ``belief.normal`` (default minus the tool axis of ``robot`` at its start pose:
-    ``robot.q0``, else ``robot.seed``, else the robot's posture).
+    ``belief.normal``; by default minus the tool axis of ``robot`` at the start pose the
+    file gives (``robot.q0``), else the world's up (against gravity: a surface under the
+    tool; minus the tool axis at the posture without gravity). Neither the default
+    posture nor an IK ``robot.seed`` is a pose at the surface: the tool may point
+    anywhere there (the Kinova's is horizontal at its posture).
     """
     b = sc.belief
     if unknown_surface(sc):
+        r = sc.robot
+        g = np.asarray(robot.model.gravity.linear, dtype=float)
         if "normal" in b:
             n = np.asarray(b["normal"], dtype=float)
-        else:
-            r = sc.robot
-            q = (
-                robot.q_from_angles(r["q0"] if "q0" in r else r["seed"])
-                if {"q0", "seed"} & set(r)
-                else robot.posture
-            )
+        elif "q0" in r or not np.linalg.norm(g) > 0.0:
+            q = robot.q_from_angles(r["q0"]) if "q0" in r else robot.posture
             n = -(robot.frame_pose(q).rotation @ robot.tool_axis)
+        else:
+            n = -g
         point = b["point"] if "point" in b else start
         return Plane(point, n / np.linalg.norm(n))
     if "point" not in b and "normal" not in b:

@@ -152,6 +152,10 @@ _KEYS: dict[str, dict[str, tuple]] = {
                               "[N] (default 0.2 f_d(0))."),
         "ramp_time": (NUM, False, POS, "Longest duration of the force ramp after contact [s] "
                       "(default 0.5)."),
+        "contact_search": (NUM, False, POS, "An unknown surface (`belief.shape = \"unknown\"`): "
+                           "how far past the guessed plane the approach keeps creeping in "
+                           "for a contact [m] (default the approach distance); none found: "
+                           "a warning, the ramp starts there."),
         # the path family (issue 23)
         **_family(TASK_KEYS, PATH_KEY_DOCS, "task"),
         # how the joint reference is computed (issue 14): one of reference.REFERENCE_MODES

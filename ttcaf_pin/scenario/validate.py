@@ -484,6 +484,12 @@ def check_unknown_surface(sc) -> None:
             sc, f'shape must be "plane" or "unknown", got {shape!r}', "belief.shape"
         )
     if shape == "plane":
+        if "contact_search" in sc.task:
+            raise scenario_error(
+                sc,
+                'contact_search is for an unknown surface ([belief] shape = "unknown") only',
+                "task.contact_search",
+            )
         return
     why = None
     if sc.surface.get("shape", "plane") != "plane" or "file" in sc.surface:

@@ -18,6 +18,22 @@ Without it a run starts on the surface, already at the desired force. With
 If the creep reaches ``overrun`` past the believed start penetration without a
 detection, the ramp starts there (the result says so in its warnings).
 
+**An unknown surface** (``search``, set by ``[belief] shape = "unknown"``): the believed
+plane is only a guess; the surface may be anywhere from the start (``d`` off the guess)
+to ``search`` (m) past it. The approach then
+
+- cannot slow down before a surface it does not know: it comes in at the contact speed
+  all along (``speed = contact_speed``, default the impact rule below without the
+  ``delta_d(0) / 0.1 s`` term, which assumed the reference would go on to the believed
+  start penetration);
+- creeps on to ``search`` past the guessed plane (not ``overrun``);
+- on detection re-anchors on the contact: the surface is taken where the believed law
+  gives the threshold force, ``s_c = s - F^-1(threshold)`` (``s`` the reference depth at
+  detection), and the ramp reaches ``s_c + delta_d(0)`` (not the guess's
+  ``delta_d(0)``); :attr:`~ApproachReference.shift` is ``s_c``, where the controller's
+  tracking starts (the surface tracker's position prior). Without a detection the
+  ramp starts at the end of the search, with a warning naming ``task.contact_search``.
+
 Default rules (derived from the arm and the task, not tuned on one case):
 
 - ``speed = min(0.05 m/s, d / 0.5 s)``, speed-up and slow-down 0.2 s each;
@@ -107,10 +123,14 @@ class ApproachReference:
         contact_speed: Speed at the believed surface (m/s); default derived (module doc).
         threshold: Estimated normal force that means contact (N); default ``0.2 f_d(0)``.
         ramp_time: Duration of the force ramp (s); default 0.5.
+        search: An unknown surface: creep this far past the believed plane (m, > 0) and
+            re-anchor on the detected contact (module docstring); ``None``: the
+            believed plane is the surface.
 
     Attributes (after a run): ``t_contact`` (detection time, s), ``t_track``
     (tracking start, s), ``detected`` (``False`` when the creep ran out),
-    ``phase`` (current phase name), ``p_ref`` (current reference point).
+    ``phase`` (current phase name), ``p_ref`` (current reference point), ``shift``
+    (the detected surface's depth below the believed plane, m; 0 unless ``search``).
     """
 
     def __init__(
@@ -124,7 +144,11 @@ class ApproachReference:
         contact_speed: float | None = None,
         threshold: float | None = None,
         ramp_time: float = 0.5,
+        search: float | None = None,
     ):
+        if search is not None and not (math.isfinite(search) and search > 0):
+            raise ConfigurationError(f"contact_search must be > 0, got {search!r}")
+        self.search = None if search is None else float(search)
         for name, val in (("approach", distance), ("approach ramp_time", ramp_time)):
             if not (math.isfinite(val) and val > 0):
                 raise ConfigurationError(f"{name} must be > 0, got {val!r}")
@@ -143,10 +167,12 @@ class ApproachReference:
         if contact_speed is None:
             k_b = float(task.belief.stiffness(max(self.s0, 1e-9)))
             v_c = 0.5 * f0 / math.sqrt(max(k_b, 1e-12) * self.lambda_n) if f0 > 0 else self.speed
-            if self.s0 > 0:
+            if self.s0 > 0 and self.search is None:
                 v_c = min(v_c, self.s0 / 0.1)
             contact_speed = min(self.speed, max(v_c, 2e-4))
         self.contact_speed = float(contact_speed)
+        if self.search is not None and speed is None:  # no slow-down before an unknown surface
+            self.speed = self.contact_speed
         self.threshold = float(threshold) if threshold is not None else 0.2 * f0
         self.ramp_time = float(ramp_time)
         for name, val in (
@@ -157,7 +183,8 @@ class ApproachReference:
             if not (math.isfinite(val) and val > 0):
                 raise ConfigurationError(f"{name} must be > 0, got {val!r}")
         self.margin = min(0.5 * self.distance, max(5e-4, 4.0 * self.s0))
-        self.overrun = 2.0 * self.s0 + 2e-3
+        self.overrun = 2.0 * self.s0 + 2e-3 if self.search is None else self.search - self.s0
+        self.shift = 0.0
         self._profile()
         self._line()
         self.reset()
@@ -216,6 +243,8 @@ class ApproachReference:
         q0 = self.traj.q[0]
         R = robot.frame_pose(q0).rotation if dim == 6 else None
         s_min, s_max = -self.distance - 1e-3, self.s0 + self.overrun + 1e-3
+        if self.search is not None:  # the ramp re-anchored at the end of the search
+            s_max += max(self.s0, 0.0)
         ds = min(5e-4, self.distance / 50.0)
         j_lo = int(math.floor((s_min - self.s0) / ds))
         j_hi = int(math.ceil((s_max - self.s0) / ds))
@@ -269,6 +298,7 @@ class ApproachReference:
         self.detected = False
         self._ramp = None
         self._ramp_T = self.ramp_time
+        self.shift = 0.0
         self.p_ref = self.path.position(0.0) - self._n * self._S[0]
 
     @property
@@ -310,7 +340,11 @@ class ApproachReference:
             if f_n_hat > self.threshold or ran_out:
                 s, sd, sdd = self.depth(t)
                 self.detected = not ran_out
-                gap = self.s0 - s
+                target = self.s0
+                if self.search is not None:  # re-anchored on the contact (module docstring)
+                    self.shift = s - float(self.belief.penetration_for(self.threshold))
+                    target += self.shift
+                gap = target - s
                 T = self.ramp_time
                 if gap > 0 and sd > 0:  # no overshoot: about a constant deceleration
                     T = min(T, max(2.0 * gap / sd, 0.02))
@@ -318,7 +352,7 @@ class ApproachReference:
                     T = min(T, 0.1)
                 self.t_contact = t
                 self.t_track = t + T
-                self._ramp = _quintic(s, sd, sdd, self.s0, T)
+                self._ramp = _quintic(s, sd, sdd, target, T)
                 self._ramp_T = T
                 self.phase = "ramp"
         if self.phase == "ramp" and t >= self.t_track - 1e-12:
@@ -341,6 +375,7 @@ class ApproachReference:
         if t < self.t_contact:
             return 0.0, 0.0, 0.0
         s, sd, sdd = self.depth(t)
+        s -= self.shift
         if s <= 0.0:
             return 0.0, 0.0, 0.0
         b = self.belief
@@ -381,7 +416,14 @@ class ApproachReference:
                 w0 = self.t_track
             else:
                 warnings.append("tracking never started: no metrics window")
-        if not self.detected and math.isfinite(self.t_contact):
+        if not self.detected and math.isfinite(self.t_contact) and self.search is not None:
+            warnings.append(
+                f"no contact detected within {self.search * 1e3:.3g} mm past the guessed plane "
+                f"(estimated normal force never above {self.threshold:.3g} N; the search "
+                f"distance is task.contact_search): the force ramp started at "
+                f"{self.t_contact:.3f} s in free space"
+            )
+        elif not self.detected and math.isfinite(self.t_contact):
             warnings.append(
                 f"no contact detected during the approach (estimated normal force never above "
                 f"{self.threshold:.3g} N): the force ramp started at {self.t_contact:.3f} s anyway"
@@ -408,4 +450,7 @@ class ApproachReference:
             else math.nan,
             "tracking_start_force_N": self.f0,
         }
+        if self.search is not None:  # an unknown surface: where the contact was found
+            out["approach"]["search_m"] = self.search
+            out["surface_found_m"] = self.shift if self.detected else math.nan
         return (w0, w1), out, warnings
