@@ -8,7 +8,13 @@ alone at the end (the soak: about 3 minutes).
 from __future__ import annotations
 
 #: Files whose tests take the longest in all (from ``--durations``), longest first.
-LONG_FILES = ("test_soak.py", "test_mujoco.py", "test_generality.py", "test_identification.py")
+LONG_FILES = (
+    "test_soak.py",
+    "test_unknown_surface_grid.py",
+    "test_mujoco.py",
+    "test_generality.py",
+    "test_identification.py",
+)
 
 
 def pytest_collection_modifyitems(session, config, items):

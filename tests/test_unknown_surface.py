@@ -87,7 +87,9 @@ def test_untold_tilted_plane_is_found_and_followed(robot):
     assert abs(m["surface_found_m"]) < 1e-3  # the truth passes through the path start
     # the controller was not told: it started from the horizontal guess
     assert np.allclose(res.metrics["approach"]["distance_m"], 0.02)
-    assert m["backend"] == "python" and "identification" in m["backend_reason"]
+    assert (
+        m["backend"] == "python" and "'track'" in m["backend_reason"]
+    )  # the tracker: no compiled form
     assert m["identification"]["model"] == "track"
 
 
