@@ -329,15 +329,19 @@ class EffortLimit:
         self.limit = limit
         self.active = bool(np.all(np.isfinite(limit)))
         self.min_limit = float(np.min(limit)) if limit.size else math.inf
+        # Per-step constants: the limits as floats, and the lower bound of the clip.
+        self._limits = [float(x) for x in limit]
+        self._neg_limit = -limit
 
     def clip(self, tau: np.ndarray, rec) -> None:
         """Clip ``tau`` in place; sets ``rec.saturated`` (when :attr:`active`)."""
         if self.active:
-            # Fast path: below the smallest limit nothing can saturate.
-            peak = float(np.abs(tau).max())
-            sat = peak > self.min_limit and bool(np.any(np.abs(tau) > self.limit))
-            if sat:
-                np.clip(tau, -self.limit, self.limit, out=tau)
+            # The comparisons on plain floats (a few numpy calls on an nv-vector cost
+            # more); fast path: below the smallest limit nothing can saturate.
+            mags = [abs(x) for x in tau.tolist()]
+            sat = max(mags) > self.min_limit and any(map(float.__gt__, mags, self._limits))
+            if sat:  # np.clip's min(max(tau, -limit), limit) without its wrapper
+                np.minimum(np.maximum(tau, self._neg_limit, out=tau), self.limit, out=tau)
             rec.saturated = sat
 
     def native_support(self) -> str | None:

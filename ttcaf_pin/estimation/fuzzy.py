@@ -265,6 +265,8 @@ class FuzzyEstimator(ForceEstimator):
         self._factored = not self.tangential and sys_.full_2d_grid and self.phi.flags.c_contiguous
         if self._factored:  # phi[0] seen as the (n_delta x n_delta_dot) rule grid
             self._Phi = self.phi[0].reshape(len(sys_.inputs[0].centers), -1)
+            self._b = self._Bt[0]  # B's one column, and as floats
+            self._b_f = tuple(float(x) for x in self._b)
         self.projection = self.bounds
         if self.projection is None:
             self.projection = self._derive_bounds(hints, dmax)
@@ -274,6 +276,7 @@ class FuzzyEstimator(ForceEstimator):
             big = max(abs(lo), abs(hi))
             self._lo = np.array([lo] + [-big] * (m - 1)).reshape(m, 1)
             self._hi = np.array([hi] + [big] * (m - 1)).reshape(m, 1)
+            self._lo_f, self._hi_f = float(lo), float(hi)  # the normal component's
 
     def _derive_bounds(self, hints, dmax) -> tuple[float, float] | None:
         """``+-bound_ratio * F`` (N, see the class doc), or ``None`` (no projection)."""
@@ -344,12 +347,14 @@ class FuzzyEstimator(ForceEstimator):
             a, b = self.system.memberships((delta, plane.penetration_rate(terms.pdot)))
             Phi = self._Phi
             fn = float(a @ (Phi @ b))
-            np.multiply(self._Bt[0], fn, out=self.f_hat)
-            s = self._step * float(self._Bt[0] @ (terms.J @ r))
+            f_hat = self.f_hat
+            b0, b1, b2 = self._b_f  # f_hat = B fn, on plain floats (3 numbers)
+            f_hat[0], f_hat[1], f_hat[2] = b0 * fn, b1 * fn, b2 * fn
+            s = self._step * float(self._b @ (terms.J @ r))
             Phi += np.multiply.outer(a * s, b)
-            if self.projection is not None:
-                np.clip(self.phi, self._lo, self._hi, out=self.phi)
-            return self.f_hat
+            if self.projection is not None:  # np.clip without its wrapper (one component)
+                np.minimum(np.maximum(Phi, self._lo_f, out=Phi), self._hi_f, out=Phi)
+            return f_hat
         x = self._x
         x[0] = delta
         x[1] = plane.penetration_rate(terms.pdot)
@@ -376,8 +381,8 @@ class FuzzyEstimator(ForceEstimator):
             self._s *= self._step
             zeta *= self._s[:, None]
             self.phi += zeta
-        if self.projection is not None:
-            np.clip(self.phi, self._lo, self._hi, out=self.phi)
+        if self.projection is not None:  # np.clip without its wrapper
+            np.minimum(np.maximum(self.phi, self._lo, out=self.phi), self._hi, out=self.phi)
         return self.f_hat
 
     def get_state(self) -> np.ndarray:

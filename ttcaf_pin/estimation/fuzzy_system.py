@@ -224,6 +224,8 @@ class FuzzySystem:
         self._two = self.n_inputs == 2
         self._c_lists = [[float(c) for c in inp.centers] for inp in self.inputs]
         self._w_lists = [[1.0 / float(sg) for sg in inp.sigmas] for inp in self.inputs]
+        # (centre, 1 / sigma) pairs per input, for memberships (no zip per call)
+        self._cw = [list(zip(cs, ws)) for cs, ws in zip(self._c_lists, self._w_lists)]
 
     @property
     def full_2d_grid(self) -> bool:
@@ -277,13 +279,14 @@ class FuzzySystem:
         safety as :meth:`basis`.
         """
         out = []
-        for xi, cs, ws in zip(x, self._c_lists, self._w_lists):
+        exp, array = math.exp, np.array
+        for xi, cw in zip(x, self._cw):
             xi = float(xi)
-            d = [((xi - c) * w) ** 2 for c, w in zip(cs, ws)]
+            d = [((xi - c) * w) ** 2 for c, w in cw]
             m = min(d)
-            e = [math.exp(m - di) for di in d]
+            e = [exp(m - di) for di in d]
             tot = sum(e)
-            out.append(np.array([ei / tot for ei in e]))
+            out.append(array([ei / tot for ei in e]))
         return out
 
     def basis_many(self, X) -> np.ndarray:
