@@ -534,6 +534,8 @@ struct RefEnded {
 // ------------------------------------------------------------------ the run
 #include "identification.hpp"
 
+#include "approach.hpp"
+
 struct Sim {
   // controller's model and terms
   pin::Model model;
@@ -621,6 +623,9 @@ struct Sim {
   long L_lost_limit = 1;
   bool id_sig_fhat = true, id_ff_model = true;
   VectorXd a_d;
+  // an approach phase in front of tracking (approach.hpp): its own joint reference, the
+  // desired force of its phases
+  Approach appr;
 
   void init(py::handle ctrl_model, py::dict c) {
     model = model_from(ctrl_model);
@@ -735,6 +740,11 @@ struct Sim {
     u = tau;
     q_d = Q.row(0).transpose();
     v_d = V.row(0).transpose();
+    appr = Approach();
+    if (c.contains("approach")) {
+      appr.init(get<py::dict>(c, "approach"), Q.rows());
+      a_d = VectorXd::Zero(nv);
+    }
     ident_on = c.contains("identifier");
     if (ident_on) {
       ident.init(get<py::dict>(c, "identifier"));
@@ -768,6 +778,8 @@ struct Sim {
         a_d = VectorXd::Zero(nv);
       }
     }
+    if (appr.on && (ident_on || loop >= 0))
+      throw py::value_error("native: an approach with identification or a force loop");
   }
 
   void init_plant(py::handle plant_model, py::dict c) {
@@ -820,10 +832,20 @@ struct Sim {
   }
 
   double fd_value(double t) const {
+    if (appr.on) {
+      double f, rt;
+      appr.force(t, f_off, f_amp, f_freq, f, rt);
+      return f;
+    }
     if (fd_tab.size()) return fd_tab[std::min<long>(std::max<long>(k_now, 0), fd_tab.size() - 1)];
     return f_off + f_amp * std::sin(2.0 * M_PI * f_freq * t);
   }
   double fd_rate(double t) const {
+    if (appr.on) {
+      double f, rt;
+      appr.force(t, f_off, f_amp, f_freq, f, rt);
+      return rt;
+    }
     if (fdr_tab.size()) return fdr_tab[std::min<long>(std::max<long>(k_now, 0), fdr_tab.size() - 1)];
     const double w = 2.0 * M_PI * f_freq;
     return f_amp * w * std::cos(w * t);
@@ -1069,12 +1091,18 @@ struct Sim {
     } else {
       compute(q, v);
     }
-    const double x = t * rate + 0.5;  // the nearest sample (JointTrajectory.index)
-    const long k = static_cast<long>(x);
-    if (k > last || x < 0.0) throw RefEnded{t, k};  // as Controller._past_end: no clamp
-    q_d = Q.row(k).transpose();
-    v_d = V.row(k).transpose();
-    bool law_ref = false;  // the identified law's reference (q_d, v_d, a_d)
+    bool law_ref = false;  // the identified law's or the approach's (q_d, v_d, a_d)
+    long k = 0;
+    if (appr.on) {  // ApproachReference.joint_reference (no reference end: it clamps)
+      appr.reference(t, model, plain, Q, V, A, P, q_d, v_d, a_d);
+      law_ref = true;
+    } else {
+      const double x = t * rate + 0.5;  // the nearest sample (JointTrajectory.index)
+      k = static_cast<long>(x);
+      if (k > last || x < 0.0) throw RefEnded{t, k};  // as Controller._past_end: no clamp
+      q_d = Q.row(k).transpose();
+      v_d = V.row(k).transpose();
+    }
     if (ident_on) {  // IdentifiedLaw.observe, then (with a force loop) its compliance
       ident.update(t, M, Mdot, h, J, p, pdot, v, tau_prev, f_hat, fm);
       if (ident.trusted && !id_replaces_rho) id_replaces_rho = true;
@@ -1127,8 +1155,9 @@ struct Sim {
     tau.noalias() = M * u;
     tau += h;
     tau.noalias() += B * r;
+    if (appr.on) appr.f_n_hat = -f_hat.dot(n);  // the phase switch's input, next sample
     if (feedforward) {
-      if (law_ref) {
+      if (law_ref && !appr.on) {
         const Vector3d ffv = identified_feedforward(ks);
         tau.noalias() += J.transpose() * ffv;
       } else {
@@ -1217,7 +1246,9 @@ struct Sim {
       const Vector3d fk = plant.f, pk = plant.p;
       const double dk = plant.delta;
       if (k % 10 == 0) {
-        Vector3d d = pk - P.row(std::min(k, (long)P.rows() - 1)).transpose();
+        // with an approach: its reference point of the previous sample (task.p_ref)
+        Vector3d d = pk - (appr.on ? appr.p_ref
+                                   : Vector3d(P.row(std::min(k, (long)P.rows() - 1)).transpose()));
         const double pe_ = std::sqrt(d.dot(d));
         if (pe_ > max_perr) return py::make_tuple(1, t, pe_, j);
       }
@@ -1297,6 +1328,7 @@ struct Sim {
     d["v_d"] = v_d;
     d["saturated"] = saturated;
     d["delta_c"] = delta_c;
+    if (appr.on) d["approach"] = appr.state();
     if (ident_on) {
       d["identifier"] = ident.state();
       d["id_replaces_rho"] = id_replaces_rho;

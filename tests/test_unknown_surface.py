@@ -82,7 +82,7 @@ def test_untold_tilted_plane_is_found_and_followed(robot):
     assert m["tracking_start_s"] < 2.0 and not m["warnings"], m["warnings"]
     # the controller was not told: it started from the horizontal guess
     assert np.allclose(res.metrics["approach"]["distance_m"], 0.02)
-    assert m["backend"] == "python" and "identification" in m["backend_reason"]
+    assert m["backend"] == "python" and "identifier 'track'" in m["backend_reason"]
     assert m["identification"]["model"] == "track"
 
 

@@ -573,7 +573,8 @@ class Controller(BaseController):
             why = law.native_support(per_step)
             if why is not None:
                 return why
-        why = task_support(self.task, self.traj, per_step)
+        why = task_support(self.task, self.traj, per_step, loop=self.loop_shift is not None,
+                           identified=law is not None)  # fmt: skip
         if why is not None:
             return why
         why = estimator_support(self.estimator, per_step)
@@ -611,6 +612,8 @@ class Controller(BaseController):
         cfg.update(self.rho_r_term.native_spec())
         cfg.update(self.feedforward_term.native_spec())
         cfg.update(task_spec(self.task, self.traj, self.dt, n_samples))
+        if self._phase is not None:  # the phase switch's input: the last normal estimate
+            cfg["approach"]["f_n_hat"] = self._f_n_hat
         cfg.update(self.effort_limit.native_spec())
         if self.loop_shift is None:
             cfg["loop"] = -1
@@ -635,6 +638,9 @@ class Controller(BaseController):
             self.force_loop.native_write_back(s)
         if self.identified_law is not None:
             self.identified_law.native_write_back(s)
+        if self._phase is not None:  # the approach's state machine
+            self.task.native_write_back(s["approach"])
+            self._f_n_hat = float(s["approach"]["f_n_hat"])
 
     def native_checked_step(self, t, q, v, f_measured, dt, tau_measured) -> np.ndarray:
         """The compiled step of a sample the extension's entry does not take as it is: the

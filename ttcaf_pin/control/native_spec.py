@@ -31,15 +31,38 @@ def _sine(force: Any) -> bool:
     )
 
 
-def task_support(task: Any, traj: Any, per_step: bool = False) -> str | None:
+def _phased(task: Any) -> bool:
+    """A task with an approach phase in front of tracking (it hands out the joint
+    reference itself: :class:`~ttcaf_pin.task.approach.ApproachReference`)."""
+    return getattr(task, "joint_reference", None) is not None
+
+
+def task_support(
+    task: Any, traj: Any, per_step: bool = False, *, loop: bool = False, identified: bool = False
+) -> str | None:
     """``None`` when the compiled law covers this task and joint reference, else why not.
 
     ``per_step``: for the robot loop's step, which is given a time between samples (the
     tables of a ``simulate`` run, a tabulated force profile or a curved surface's normals
-    per sample, do not apply to it).
+    per sample, do not apply to it). ``loop``, ``identified``: the controller has an outer
+    force loop, an active identifier (with an approach phase, neither is compiled).
     """
     if type(traj) is not JointTrajectory:
         return f"joint reference {type(traj).__name__} (streaming)"
+    if _phased(task):
+        support = getattr(type(task), "native_support", None)
+        why = None if support is None else support(task)
+        if support is None or why is not None:
+            return why or f"task {type(task).__name__} (an approach phase)"
+        if per_step:
+            return "an approach phase (its state machine is compiled for simulate only)"
+        if loop:
+            return "an approach phase with an outer force loop"
+        if identified:
+            return "an approach phase with online identification"
+        task = task.track
+        if not _sine(task.force):
+            return "an approach phase with a force profile other than the sine"
     if type(task) is not TaskReference:
         return f"task {type(task).__name__} (an approach phase)"
     force = task.force
@@ -53,11 +76,16 @@ def task_support(task: Any, traj: Any, per_step: bool = False) -> str | None:
 
 
 def task_spec(task: Any, traj: Any, dt: float, n_samples: int | None) -> dict:
-    """The sampled reference ``(Q, V, A, P)``, the force profile and the believed normal.
+    """The sampled reference ``(Q, V, A, P)``, the force profile and the believed normal;
+    with an approach phase, its state machine's export (``approach``: its ``native_spec()``)
+    and the tracking plan's force profile.
 
     A profile other than the sine is tabulated at the ``n_samples`` samples of a ``simulate``
     run (``f_d`` in N and its rate in N/s), so is a curved surface's local normal.
     """
+    approach = task.native_spec() if _phased(task) else None
+    if approach is not None:  # the tracking plan's own force profile, its clock in C++
+        task = task.track
     force = task.force
     cfg: dict[str, Any] = {
         "Q": traj.q,
@@ -74,6 +102,8 @@ def task_spec(task: Any, traj: Any, dt: float, n_samples: int | None) -> dict:
         ts = [k * dt for k in range(n_samples)]
         cfg["fd_values"] = np.array([force.value(t) for t in ts], dtype=float)
         cfg["fd_rates"] = np.array([force.rate(t) for t in ts], dtype=float)
+    if approach is not None:
+        cfg["approach"] = approach
     if getattr(task, "curved", False):  # the local normal of each sample (Controller.step)
         cfg["normals"] = np.array([task.normal(k * dt) for k in range(n_samples)], dtype=float)
     return cfg

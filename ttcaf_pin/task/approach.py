@@ -52,6 +52,7 @@ import math
 import numpy as np
 import pinocchio as pin
 
+from ..contact import HuntCrossley, KelvinVoigt, Spring
 from ..exceptions import ConfigurationError, UnreachablePath
 from ..robot import Robot
 from .ik import inverse_kinematics
@@ -364,6 +365,66 @@ class ApproachReference:
 
     def hints(self, duration: float, samples: int = 2001):
         return self.track.hints(duration, samples)
+
+    # ------------------------------------------------------- compiled form
+    #: The believed contact laws the compiled ramp force computes (exact types).
+    NATIVE_BELIEFS = {Spring: 0, KelvinVoigt: 1, HuntCrossley: 2}
+
+    def native_support(self) -> str | None:
+        """``None`` when ``simulate``'s compiled loop runs this state machine, else why not
+        (a subclass, a belief other than the built-in spring, Kelvin-Voigt and Hunt-Crossley
+        laws; the tracking task itself is checked by the controller)."""
+        if type(self) is not ApproachReference or type(self.force) is not PhasedForce:
+            return f"task {type(self).__name__} (a subclass of the approach phase)"
+        if type(self.belief) not in self.NATIVE_BELIEFS:
+            return f"an approach phase with the belief {type(self.belief).__name__}"
+        return None
+
+    def native_spec(self) -> dict:
+        """What the compiled state machine reads after :meth:`reset`: the approach profile
+        per sample, the approach line's joint samples, the rules' values, the belief and the
+        current state (phase, detection, ramp, reference point)."""
+        b = self.belief
+        ramp = np.zeros(6) if self._ramp is None else np.array(self._ramp, dtype=float)
+        return {
+            "S": np.asarray(self._S, dtype=float),
+            "Sd": np.asarray(self._Sd, dtype=float),
+            "Sdd": np.asarray(self._Sdd, dtype=float),
+            "line_q": self._Q,
+            "line_dq": self._dQ,
+            "line_ddq": self._ddQ,
+            "ds": float(self._ds),
+            "s_lo": float(self._s_lo),
+            "s0": self.s0,
+            "dt": float(self.dt),
+            "threshold": self.threshold,
+            "ramp_time": self.ramp_time,
+            "p0": np.asarray(self.path.position(0.0), dtype=float),
+            "normal": np.asarray(self._n, dtype=float),
+            "belief_kind": self.NATIVE_BELIEFS[type(b)],
+            "belief_k": float(b.k),
+            "belief_b": float(getattr(b, "b", 0.0)),
+            "belief_c15": 1.5 * float(getattr(b, "c", 0.0)),
+            "belief_exponent": float(getattr(b, "n", 1.0)),
+            "phase": PHASES.index(self.phase),
+            "t_contact": float(self.t_contact),
+            "t_track": float(self.t_track),
+            "detected": bool(self.detected),
+            "ramp": ramp,
+            "ramp_T": float(self._ramp_T),
+            "p_ref": np.asarray(self.p_ref, dtype=float),
+        }
+
+    def native_write_back(self, state: dict) -> None:
+        """Leave the state machine as the Python loop would after its last sample
+        (``state``: the compiled loop's ``approach`` entry)."""
+        self.phase = PHASES[int(state["phase"])]
+        self.t_contact, self.t_track = float(state["t_contact"]), float(state["t_track"])
+        self.detected = bool(state["detected"])
+        if math.isfinite(self.t_contact):
+            self._ramp = tuple(float(x) for x in state["ramp"])
+        self._ramp_T = float(state["ramp_T"])
+        self.p_ref = np.array(state["p_ref"], dtype=float)
 
     # ------------------------------------------------------------- results
     def phase_metrics(self, log: dict, window) -> tuple[tuple[float, float], dict, list[str]]:
