@@ -626,6 +626,22 @@ struct Sim {
   // an approach phase in front of tracking (approach.hpp): its own joint reference, the
   // desired force of its phases
   Approach appr;
+  // a Watchdog around the law (ttcaf_pin/control/watchdog.py): on a sample it refuses
+  // (reason 0 invalid sample, 2 refused by the controller: past the reference's end, 3 a
+  // non-finite torque) the gravity torque g(q) (hold 0) or the last valid torque (hold 1);
+  // the next step's estimator input is the held torque (its tau_measured)
+  bool wd_on = false, wd_use_meas = false, wd_have_last = false;
+  int wd_hold = 0;
+  double wd_timeout = std::numeric_limits<double>::infinity();
+  long wd_holds = 0, wd_consecutive = 0;
+  std::vector<int> wd_order;  // the reasons in the order they first came (Counter's)
+  long wd_count[4] = {0, 0, 0, 0};
+  VectorXd wd_tau_meas, wd_tau_last, wd_q_last;
+  bool wd_last_held = false;  // the last sample's record is the held one
+  int wd_last_reason = 0;
+  pin::Data wd_data;
+
+  const VectorXd & tau_input() const { return wd_use_meas ? wd_tau_meas : tau_prev; }
 
   void init(py::handle ctrl_model, py::dict c) {
     model = model_from(ctrl_model);
@@ -777,6 +793,20 @@ struct Sim {
         id_ff_model = get<bool>(l, "feedforward_model");
         a_d = VectorXd::Zero(nv);
       }
+    }
+    wd_on = c.contains("watchdog");
+    if (wd_on) {
+      py::dict w = get<py::dict>(c, "watchdog");
+      wd_hold = get<int>(w, "hold");
+      wd_timeout = get<double>(w, "timeout");
+      wd_q_last = get<VectorXd>(w, "q_last");
+      wd_have_last = get<bool>(w, "have_last");
+      wd_tau_last = wd_have_last ? get<VectorXd>(w, "tau_last") : VectorXd::Zero(nv);
+      wd_data = pin::Data(model);
+      wd_holds = wd_consecutive = 0;
+      wd_order.clear();
+      for (long & x : wd_count) x = 0;
+      wd_use_meas = wd_last_held = false;
     }
     if (appr.on && (ident_on || loop >= 0))
       throw py::value_error("native: an approach with identification or a force loop");
@@ -1104,7 +1134,7 @@ struct Sim {
       v_d = V.row(k).transpose();
     }
     if (ident_on) {  // IdentifiedLaw.observe, then (with a force loop) its compliance
-      ident.update(t, M, Mdot, h, J, p, pdot, v, tau_prev, f_hat, fm);
+      ident.update(t, M, Mdot, h, J, p, pdot, v, tau_input(), f_hat, fm);
       if (ident.trusted && !id_replaces_rho) id_replaces_rho = true;
       if (loop >= 0) {
         if (ident.trusted) c0 = 1.0 / ident.slope(loop_delta_c);
@@ -1140,7 +1170,7 @@ struct Sim {
     if (est == 1) {
       fuzzy_update();
     } else if (est == 2) {
-      momentum_update(v, tau_prev);
+      momentum_update(v, tau_input());
     } else if (est == 3) {
       sensor_update(ks, fm);
     } else {
@@ -1265,12 +1295,46 @@ struct Sim {
         qc = &qm;
         vc = &vm;
       }
-      try {
-        tau_c = step(t, k, *qc, *vc, fk);
-      } catch (const RefEnded & end) {
-        return py::make_tuple(4, end.t, static_cast<double>(end.k), j);
+      int held = -1;  // Watchdog.step: the reason of a held sample
+      if (wd_on && !(std::isfinite(qc->dot(*qc)) && std::isfinite(vc->dot(*vc)))) {
+        held = 0;
+        computed = false;
+      } else {
+        try {
+          tau_c = step(t, k, *qc, *vc, fk);
+        } catch (const RefEnded & end) {
+          if (!wd_on) return py::make_tuple(4, end.t, static_cast<double>(end.k), j);
+          held = 2;
+        }
+        if (held < 0 && wd_on && !std::isfinite(tau_c.dot(tau_c))) held = 3;
       }
       bool sat = saturated;
+      if (held >= 0) {  // Watchdog._hold
+        ++wd_holds;
+        ++wd_consecutive;
+        if (wd_count[held]++ == 0) wd_order.push_back(held);
+        wd_last_reason = held;
+        if (wd_consecutive * dt > wd_timeout + 1e-12)
+          return py::make_tuple(5, t, static_cast<double>(held), j);
+        if (wd_hold == 1 && wd_have_last) {
+          tau_c = wd_tau_last;
+        } else {
+          pin::computeGeneralizedGravity(model, wd_data, held == 0 ? CRef(wd_q_last) : CRef(*qc));
+          tau_c = wd_data.g;
+        }
+        wd_tau_meas = tau_c;
+        wd_use_meas = true;
+        wd_last_held = true;
+        sat = false;
+      } else if (wd_on) {
+        wd_q_last = *qc;
+        if (wd_hold == 1) {
+          wd_tau_last = tau_c;
+          wd_have_last = true;
+        }
+        wd_consecutive = 0;
+        wd_use_meas = wd_last_held = false;
+      }
       if (lim_finite && tau_c.cwiseAbs().maxCoeff() > lim_min) {
         if ((tau_c.cwiseAbs().array() > limit.array()).any()) {
           tau_c = tau_c.cwiseMax(-limit).cwiseMin(limit);
@@ -1329,6 +1393,21 @@ struct Sim {
     d["saturated"] = saturated;
     d["delta_c"] = delta_c;
     if (appr.on) d["approach"] = appr.state();
+    if (wd_on) {
+      py::dict w;
+      w["holds"] = wd_holds;
+      w["consecutive"] = wd_consecutive;
+      py::list reasons;
+      for (int r : wd_order) reasons.append(py::make_tuple(r, wd_count[r]));
+      w["reasons"] = reasons;
+      w["q_last"] = wd_q_last;
+      w["have_last"] = wd_have_last;
+      w["tau_last"] = wd_tau_last;
+      w["last_held"] = wd_last_held;
+      w["last_reason"] = wd_last_reason;
+      w["held_tau"] = wd_tau_meas;
+      d["watchdog"] = w;
+    }
     if (ident_on) {
       d["identifier"] = ident.state();
       d["id_replaces_rho"] = id_replaces_rho;

@@ -166,7 +166,15 @@ def test_a_law_that_overrides_a_term_falls_back_naming_the_term(paper):
 
 def test_wrappers_and_protocol_laws_are_not_covered(paper):
     c = paper["controller"]
-    assert native.controller_supports(Watchdog(c)) == "controller Watchdog is not a built-in law"
+    # simulate's loop: a watchdog is compiled with its law (which is asked)
+    assert native.controller_supports(Watchdog(c)) == native.controller_supports(c)
+
+    class MyWatchdog(Watchdog):
+        pass
+
+    why = native.controller_supports(MyWatchdog(c))
+    assert why == "controller MyWatchdog is not a built-in law"
+    assert "Watchdog" in native.controller_supports(Watchdog(c), per_step=True)
     assert issubclass(SofterTTCAF, Controller)
 
 

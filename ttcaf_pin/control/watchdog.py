@@ -206,13 +206,27 @@ class Watchdog(BaseController):
         self.consecutive += 1
         self.reasons[reason] += 1
         if self.timeout is not None and self.consecutive * self.dt > self.timeout + 1e-12:
-            raise InvalidSample(
-                f"watchdog: {self.consecutive} samples held in a row "
-                f"({self.consecutive * self.dt:.3g} s > timeout {self.timeout:g} s; "
-                f"last: {reason})"
-            )
+            raise self.timeout_error(reason)
+        self._record(reason, q)
+        return self._held.tau.copy()
+
+    def timeout_error(self, reason: str | int) -> InvalidSample:
+        """The error of more than ``timeout`` seconds of held samples in a row (the last
+        one held for ``reason``: one of :data:`HOLD_REASONS` or its index)."""
+        if isinstance(reason, int):
+            reason = HOLD_REASONS[reason]
+        return InvalidSample(
+            f"watchdog: {self.consecutive} samples held in a row "
+            f"({self.consecutive * self.dt:.3g} s > timeout {self.timeout:g} s; "
+            f"last: {reason})"
+        )
+
+    def _record(self, reason: str, q: np.ndarray | None = None, tau: Any = None) -> None:
+        """The held sample's record (its torque: ``tau``, or computed here)."""
         rec, prev = self._held, self.inner.last
-        if self._tau_last is not None:  # hold = "last", after a valid sample
+        if tau is not None:
+            rec.tau[:] = tau
+        elif self._tau_last is not None:  # hold = "last", after a valid sample
             rec.tau[:] = self._tau_last
         else:
             qg = self._q_last if q is None else q
@@ -226,7 +240,50 @@ class Watchdog(BaseController):
         rec.saturated = False
         rec.reason = reason
         self.last = rec
-        return rec.tau.copy()
+
+    # ------------------------------------------------------------ compiled form
+    def native_support(self, per_step: bool = False) -> str | None:
+        """``None`` when ``simulate``'s compiled loop runs this watchdog and its law, else
+        why not. The loop computes the holds a simulation can meet (a sample past the
+        reference's end, a non-finite torque, a sample whose squared norm overflows; a
+        missed deadline cannot come: ``simulate`` passes no ``dt``), with both ``hold``
+        rules and the ``timeout``. (The robot loop's step of the wrapped law is compiled on
+        its own: ``per_step`` names the watchdog.)"""
+        if per_step:
+            return "a Watchdog (the wrapped law's own step runs compiled)"
+        if type(self) is not Watchdog:
+            return f"controller {type(self).__name__} is not a built-in law"
+        support = getattr(type(self.inner), "native_support", None)
+        if support is None:
+            return f"controller {type(self.inner).__name__} is not a built-in law"
+        return support(self.inner, per_step=False)
+
+    def native_spec(self, n_samples: int | None) -> dict:
+        """The wrapped law's export plus the watchdog's rule and state (``watchdog``)."""
+        cfg = self.inner.native_spec(n_samples)
+        cfg["watchdog"] = {
+            "hold": HOLDS.index(self.hold),
+            "timeout": math.inf if self.timeout is None else float(self.timeout),
+            "q_last": self._q_last.copy(),
+            "have_last": self._tau_last is not None,
+            "tau_last": np.zeros(self._nv) if self._tau_last is None else self._tau_last.copy(),
+        }
+        return cfg
+
+    def native_write_back(self, state: dict) -> None:
+        """Leave the wrapped law and the watchdog as the Python loop would (``state``: the
+        compiled loop's outputs; ``watchdog``: its counts, reasons, held record)."""
+        self.inner.native_write_back(state)
+        w = state["watchdog"]
+        self.holds, self.consecutive = int(w["holds"]), int(w["consecutive"])
+        self.reasons.clear()
+        for code, count in w["reasons"]:  # in the order they first came
+            self.reasons[HOLD_REASONS[int(code)]] = int(count)
+        self._q_last[:] = w["q_last"]
+        self._tau_last = np.array(w["tau_last"]) if w["have_last"] and self.hold == "last" else None
+        self.last = self.inner.last
+        if w["last_held"]:
+            self._record(HOLD_REASONS[int(w["last_reason"])], tau=w["held_tau"])
 
     # ------------------------------------------------------------ reports
     def params(self) -> dict:

@@ -294,6 +294,8 @@ class NativeLoop:
             raise SimulationDiverged(t, "the state became non-finite")
         if status == 4:  # a sample outside the joint reference, as the Python path
             self.controller.reference_ended(t, int(value))
+        if status == 5:  # a Watchdog's timeout: more held samples in a row than it allows
+            raise self.controller.timeout_error(int(value))
         if status == 3:
             raise SimulationDiverged(
                 t, f"joint speed {value:.3g} rad/s exceeds {max_speed:g} rad/s"
