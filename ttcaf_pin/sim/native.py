@@ -33,13 +33,15 @@ estimator's ``update``; one that changes only a rule or a parameter stays covere
 contact models (any subclass), a surface other than the built-in plane, sphere,
 cylinder and mesh (``Surface.native_spec``; any subclass), an identifier other than
 the built-in fits (the moving-surface tracker, a plug-in; the built-in ``linear``,
-``hunt-crossley``, ``auto`` and the identified law are compiled), an approach phase,
+``hunt-crossley``, ``auto`` and the identified law are compiled), an approach phase
+with an outer force loop, with online identification or with a force profile other
+than the sine (the approach phase itself is compiled: ``ApproachReference.native_spec``),
 the controller's joint friction model (the plant's is covered), the
 ``momentum-corrected`` estimator, an engine other than the built-in
 ``pinocchio`` one (MuJoCo, a user engine), a force profile other than
 the sine and the piecewise-linear one (a callable), a
-streaming joint reference, a controller wrapped in a
-:class:`~ttcaf_pin.control.watchdog.Watchdog`.
+streaming joint reference, a :class:`~ttcaf_pin.control.watchdog.Watchdog` of one's
+own (a subclass; the built-in one around a covered law is compiled with its holds).
 
 A robot loop's ``Controller.step`` runs the same compiled law and estimator one
 sample at a time (:mod:`ttcaf_pin.control.native_step`).
