@@ -534,6 +534,8 @@ struct RefEnded {
 // ------------------------------------------------------------------ the run
 #include "identification.hpp"
 
+#include "approach.hpp"
+
 struct Sim {
   // controller's model and terms
   pin::Model model;
@@ -621,6 +623,25 @@ struct Sim {
   long L_lost_limit = 1;
   bool id_sig_fhat = true, id_ff_model = true;
   VectorXd a_d;
+  // an approach phase in front of tracking (approach.hpp): its own joint reference, the
+  // desired force of its phases
+  Approach appr;
+  // a Watchdog around the law (ttcaf_pin/control/watchdog.py): on a sample it refuses
+  // (reason 0 invalid sample, 2 refused by the controller: past the reference's end, 3 a
+  // non-finite torque) the gravity torque g(q) (hold 0) or the last valid torque (hold 1);
+  // the next step's estimator input is the held torque (its tau_measured)
+  bool wd_on = false, wd_use_meas = false, wd_have_last = false;
+  int wd_hold = 0;
+  double wd_timeout = std::numeric_limits<double>::infinity();
+  long wd_holds = 0, wd_consecutive = 0;
+  std::vector<int> wd_order;  // the reasons in the order they first came (Counter's)
+  long wd_count[4] = {0, 0, 0, 0};
+  VectorXd wd_tau_meas, wd_tau_last, wd_q_last;
+  bool wd_last_held = false;  // the last sample's record is the held one
+  int wd_last_reason = 0;
+  pin::Data wd_data;
+
+  const VectorXd & tau_input() const { return wd_use_meas ? wd_tau_meas : tau_prev; }
 
   void init(py::handle ctrl_model, py::dict c) {
     model = model_from(ctrl_model);
@@ -735,6 +756,11 @@ struct Sim {
     u = tau;
     q_d = Q.row(0).transpose();
     v_d = V.row(0).transpose();
+    appr = Approach();
+    if (c.contains("approach")) {
+      appr.init(get<py::dict>(c, "approach"), Q.rows());
+      a_d = VectorXd::Zero(nv);
+    }
     ident_on = c.contains("identifier");
     if (ident_on) {
       ident.init(get<py::dict>(c, "identifier"));
@@ -768,6 +794,22 @@ struct Sim {
         a_d = VectorXd::Zero(nv);
       }
     }
+    wd_on = c.contains("watchdog");
+    if (wd_on) {
+      py::dict w = get<py::dict>(c, "watchdog");
+      wd_hold = get<int>(w, "hold");
+      wd_timeout = get<double>(w, "timeout");
+      wd_q_last = get<VectorXd>(w, "q_last");
+      wd_have_last = get<bool>(w, "have_last");
+      wd_tau_last = wd_have_last ? get<VectorXd>(w, "tau_last") : VectorXd::Zero(nv);
+      wd_data = pin::Data(model);
+      wd_holds = wd_consecutive = 0;
+      wd_order.clear();
+      for (long & x : wd_count) x = 0;
+      wd_use_meas = wd_last_held = false;
+    }
+    if (appr.on && (ident_on || loop >= 0))
+      throw py::value_error("native: an approach with identification or a force loop");
   }
 
   void init_plant(py::handle plant_model, py::dict c) {
@@ -820,10 +862,20 @@ struct Sim {
   }
 
   double fd_value(double t) const {
+    if (appr.on) {
+      double f, rt;
+      appr.force(t, f_off, f_amp, f_freq, f, rt);
+      return f;
+    }
     if (fd_tab.size()) return fd_tab[std::min<long>(std::max<long>(k_now, 0), fd_tab.size() - 1)];
     return f_off + f_amp * std::sin(2.0 * M_PI * f_freq * t);
   }
   double fd_rate(double t) const {
+    if (appr.on) {
+      double f, rt;
+      appr.force(t, f_off, f_amp, f_freq, f, rt);
+      return rt;
+    }
     if (fdr_tab.size()) return fdr_tab[std::min<long>(std::max<long>(k_now, 0), fdr_tab.size() - 1)];
     const double w = 2.0 * M_PI * f_freq;
     return f_amp * w * std::cos(w * t);
@@ -1069,14 +1121,20 @@ struct Sim {
     } else {
       compute(q, v);
     }
-    const double x = t * rate + 0.5;  // the nearest sample (JointTrajectory.index)
-    const long k = static_cast<long>(x);
-    if (k > last || x < 0.0) throw RefEnded{t, k};  // as Controller._past_end: no clamp
-    q_d = Q.row(k).transpose();
-    v_d = V.row(k).transpose();
-    bool law_ref = false;  // the identified law's reference (q_d, v_d, a_d)
+    bool law_ref = false;  // the identified law's or the approach's (q_d, v_d, a_d)
+    long k = 0;
+    if (appr.on) {  // ApproachReference.joint_reference (no reference end: it clamps)
+      appr.reference(t, model, plain, Q, V, A, P, q_d, v_d, a_d);
+      law_ref = true;
+    } else {
+      const double x = t * rate + 0.5;  // the nearest sample (JointTrajectory.index)
+      k = static_cast<long>(x);
+      if (k > last || x < 0.0) throw RefEnded{t, k};  // as Controller._past_end: no clamp
+      q_d = Q.row(k).transpose();
+      v_d = V.row(k).transpose();
+    }
     if (ident_on) {  // IdentifiedLaw.observe, then (with a force loop) its compliance
-      ident.update(t, M, Mdot, h, J, p, pdot, v, tau_prev, f_hat, fm);
+      ident.update(t, M, Mdot, h, J, p, pdot, v, tau_input(), f_hat, fm);
       if (ident.trusted && !id_replaces_rho) id_replaces_rho = true;
       if (loop >= 0) {
         if (ident.trusted) c0 = 1.0 / ident.slope(loop_delta_c);
@@ -1112,7 +1170,7 @@ struct Sim {
     if (est == 1) {
       fuzzy_update();
     } else if (est == 2) {
-      momentum_update(v, tau_prev);
+      momentum_update(v, tau_input());
     } else if (est == 3) {
       sensor_update(ks, fm);
     } else {
@@ -1127,8 +1185,9 @@ struct Sim {
     tau.noalias() = M * u;
     tau += h;
     tau.noalias() += B * r;
+    if (appr.on) appr.f_n_hat = -f_hat.dot(n);  // the phase switch's input, next sample
     if (feedforward) {
-      if (law_ref) {
+      if (law_ref && !appr.on) {
         const Vector3d ffv = identified_feedforward(ks);
         tau.noalias() += J.transpose() * ffv;
       } else {
@@ -1217,7 +1276,9 @@ struct Sim {
       const Vector3d fk = plant.f, pk = plant.p;
       const double dk = plant.delta;
       if (k % 10 == 0) {
-        Vector3d d = pk - P.row(std::min(k, (long)P.rows() - 1)).transpose();
+        // with an approach: its reference point of the previous sample (task.p_ref)
+        Vector3d d = pk - (appr.on ? appr.p_ref
+                                   : Vector3d(P.row(std::min(k, (long)P.rows() - 1)).transpose()));
         const double pe_ = std::sqrt(d.dot(d));
         if (pe_ > max_perr) return py::make_tuple(1, t, pe_, j);
       }
@@ -1234,12 +1295,46 @@ struct Sim {
         qc = &qm;
         vc = &vm;
       }
-      try {
-        tau_c = step(t, k, *qc, *vc, fk);
-      } catch (const RefEnded & end) {
-        return py::make_tuple(4, end.t, static_cast<double>(end.k), j);
+      int held = -1;  // Watchdog.step: the reason of a held sample
+      if (wd_on && !(std::isfinite(qc->dot(*qc)) && std::isfinite(vc->dot(*vc)))) {
+        held = 0;
+        computed = false;
+      } else {
+        try {
+          tau_c = step(t, k, *qc, *vc, fk);
+        } catch (const RefEnded & end) {
+          if (!wd_on) return py::make_tuple(4, end.t, static_cast<double>(end.k), j);
+          held = 2;
+        }
+        if (held < 0 && wd_on && !std::isfinite(tau_c.dot(tau_c))) held = 3;
       }
       bool sat = saturated;
+      if (held >= 0) {  // Watchdog._hold
+        ++wd_holds;
+        ++wd_consecutive;
+        if (wd_count[held]++ == 0) wd_order.push_back(held);
+        wd_last_reason = held;
+        if (wd_consecutive * dt > wd_timeout + 1e-12)
+          return py::make_tuple(5, t, static_cast<double>(held), j);
+        if (wd_hold == 1 && wd_have_last) {
+          tau_c = wd_tau_last;
+        } else {
+          pin::computeGeneralizedGravity(model, wd_data, held == 0 ? CRef(wd_q_last) : CRef(*qc));
+          tau_c = wd_data.g;
+        }
+        wd_tau_meas = tau_c;
+        wd_use_meas = true;
+        wd_last_held = true;
+        sat = false;
+      } else if (wd_on) {
+        wd_q_last = *qc;
+        if (wd_hold == 1) {
+          wd_tau_last = tau_c;
+          wd_have_last = true;
+        }
+        wd_consecutive = 0;
+        wd_use_meas = wd_last_held = false;
+      }
       if (lim_finite && tau_c.cwiseAbs().maxCoeff() > lim_min) {
         if ((tau_c.cwiseAbs().array() > limit.array()).any()) {
           tau_c = tau_c.cwiseMax(-limit).cwiseMin(limit);
@@ -1297,6 +1392,22 @@ struct Sim {
     d["v_d"] = v_d;
     d["saturated"] = saturated;
     d["delta_c"] = delta_c;
+    if (appr.on) d["approach"] = appr.state();
+    if (wd_on) {
+      py::dict w;
+      w["holds"] = wd_holds;
+      w["consecutive"] = wd_consecutive;
+      py::list reasons;
+      for (int r : wd_order) reasons.append(py::make_tuple(r, wd_count[r]));
+      w["reasons"] = reasons;
+      w["q_last"] = wd_q_last;
+      w["have_last"] = wd_have_last;
+      w["tau_last"] = wd_tau_last;
+      w["last_held"] = wd_last_held;
+      w["last_reason"] = wd_last_reason;
+      w["held_tau"] = wd_tau_meas;
+      d["watchdog"] = w;
+    }
     if (ident_on) {
       d["identifier"] = ident.state();
       d["id_replaces_rho"] = id_replaces_rho;
