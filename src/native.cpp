@@ -11,6 +11,7 @@
 #include <pinocchio/algorithm/frames.hpp>
 #include <pinocchio/algorithm/jacobian.hpp>
 #include <pinocchio/algorithm/joint-configuration.hpp>
+#include <pinocchio/algorithm/kinematics.hpp>
 #include <pinocchio/algorithm/rnea.hpp>
 
 #include <boost/python.hpp>
@@ -531,6 +532,10 @@ struct RefEnded {
 };
 
 // ------------------------------------------------------------------ the run
+#include "identification.hpp"
+
+#include "approach.hpp"
+
 struct Sim {
   // controller's model and terms
   pin::Model model;
@@ -603,6 +608,40 @@ struct Sim {
   bool has_plant = false;
   bool share_terms = false;  // the plant simulates the controller's own model and frame
   bool computed = false;     // compute() already ran at the state of the next step()
+  // online contact identification (identification.hpp): the identifier and its law's
+  // outer-loop form (the identified law sets the force loop's compliance c0 once trusted)
+  bool ident_on = false, id_replaces_rho = false;
+  Identifier ident;
+  // IdentifiedLaw's position (1) and force (2) laws (0: the outer-loop form): its
+  // reference penetration, integral, contact search, feed-forward blend, force-law PI
+  int id_mode = 0;
+  NormalCorr corr;
+  RowMat id_path, id_task;  // per sample: path (p, v, a); (f_d, rate, accel, d, d', d'')
+  VectorXd grid_d, grid_v, grid_y;  // the prior's grid (BasisIdentifier.move_prior)
+  double L_dc = 0, L_dcdot = 0, L_di = 0, L_w = 0, L_if = 0, L_search = 0, L_moved = 0;
+  double L_bound = 0, L_kp = 0, L_ki = 0, id_k_i = 0, id_search_rate = 0, delta_ref = 0;
+  long L_lost_limit = 1;
+  bool id_sig_fhat = true, id_ff_model = true;
+  VectorXd a_d;
+  // an approach phase in front of tracking (approach.hpp): its own joint reference, the
+  // desired force of its phases
+  Approach appr;
+  // a Watchdog around the law (ttcaf_pin/control/watchdog.py): on a sample it refuses
+  // (reason 0 invalid sample, 2 refused by the controller: past the reference's end, 3 a
+  // non-finite torque) the gravity torque g(q) (hold 0) or the last valid torque (hold 1);
+  // the next step's estimator input is the held torque (its tau_measured)
+  bool wd_on = false, wd_use_meas = false, wd_have_last = false;
+  int wd_hold = 0;
+  double wd_timeout = std::numeric_limits<double>::infinity();
+  long wd_holds = 0, wd_consecutive = 0;
+  std::vector<int> wd_order;  // the reasons in the order they first came (Counter's)
+  long wd_count[4] = {0, 0, 0, 0};
+  VectorXd wd_tau_meas, wd_tau_last, wd_q_last;
+  bool wd_last_held = false;  // the last sample's record is the held one
+  int wd_last_reason = 0;
+  pin::Data wd_data;
+
+  const VectorXd & tau_input() const { return wd_use_meas ? wd_tau_meas : tau_prev; }
 
   void init(py::handle ctrl_model, py::dict c) {
     model = model_from(ctrl_model);
@@ -717,6 +756,60 @@ struct Sim {
     u = tau;
     q_d = Q.row(0).transpose();
     v_d = V.row(0).transpose();
+    appr = Approach();
+    if (c.contains("approach")) {
+      appr.init(get<py::dict>(c, "approach"), Q.rows());
+      a_d = VectorXd::Zero(nv);
+    }
+    ident_on = c.contains("identifier");
+    if (ident_on) {
+      ident.init(get<py::dict>(c, "identifier"));
+      id_replaces_rho = get<bool>(c, "id_replaces_rho");
+      f_hat = get<Vector3d>(c, "id_f_hat");  // the last estimate, the identifier's input
+      id_mode = get<int>(c, "id_mode");
+      if (id_mode > 0) {
+        py::dict l = get<py::dict>(c, "id_law");
+        corr.init(model, get<int>(c, "frame_id"), plain, get<Vector3d>(l, "normal"),
+                  get<VectorXd>(l, "corr_dq"));
+        id_path = get<RowMat>(l, "path");
+        id_task = get<RowMat>(l, "task");
+        grid_d = get<VectorXd>(l, "grid_d");
+        grid_v = get<VectorXd>(l, "grid_v");
+        grid_y = get<VectorXd>(l, "grid_y");
+        L_dc = get<double>(l, "delta_c");
+        L_dcdot = get<double>(l, "delta_c_dot");
+        L_di = get<double>(l, "delta_i");
+        L_w = get<double>(l, "w");
+        L_if = get<double>(l, "i_f");
+        L_search = get<double>(l, "search");
+        L_moved = get<double>(l, "moved");
+        L_bound = get<double>(l, "bound");
+        L_lost_limit = get<long>(l, "lost_limit");
+        L_kp = get<double>(l, "force_k_p");
+        L_ki = get<double>(l, "force_k_i");
+        id_k_i = get<double>(l, "k_i");
+        id_search_rate = get<double>(l, "search_rate");
+        id_sig_fhat = get<bool>(l, "signal_is_estimate");
+        id_ff_model = get<bool>(l, "feedforward_model");
+        a_d = VectorXd::Zero(nv);
+      }
+    }
+    wd_on = c.contains("watchdog");
+    if (wd_on) {
+      py::dict w = get<py::dict>(c, "watchdog");
+      wd_hold = get<int>(w, "hold");
+      wd_timeout = get<double>(w, "timeout");
+      wd_q_last = get<VectorXd>(w, "q_last");
+      wd_have_last = get<bool>(w, "have_last");
+      wd_tau_last = wd_have_last ? get<VectorXd>(w, "tau_last") : VectorXd::Zero(nv);
+      wd_data = pin::Data(model);
+      wd_holds = wd_consecutive = 0;
+      wd_order.clear();
+      for (long & x : wd_count) x = 0;
+      wd_use_meas = wd_last_held = false;
+    }
+    if (appr.on && (ident_on || loop >= 0))
+      throw py::value_error("native: an approach with identification or a force loop");
   }
 
   void init_plant(py::handle plant_model, py::dict c) {
@@ -769,10 +862,20 @@ struct Sim {
   }
 
   double fd_value(double t) const {
+    if (appr.on) {
+      double f, rt;
+      appr.force(t, f_off, f_amp, f_freq, f, rt);
+      return f;
+    }
     if (fd_tab.size()) return fd_tab[std::min<long>(std::max<long>(k_now, 0), fd_tab.size() - 1)];
     return f_off + f_amp * std::sin(2.0 * M_PI * f_freq * t);
   }
   double fd_rate(double t) const {
+    if (appr.on) {
+      double f, rt;
+      appr.force(t, f_off, f_amp, f_freq, f, rt);
+      return rt;
+    }
     if (fdr_tab.size()) return fdr_tab[std::min<long>(std::max<long>(k_now, 0), fdr_tab.size() - 1)];
     const double w = 2.0 * M_PI * f_freq;
     return f_amp * w * std::cos(w * t);
@@ -932,6 +1035,83 @@ struct Sim {
     vd = vd + col * (loop_u - ddn);
   }
 
+  // IdentifiedLaw.reference (position / force law): sample k of the plan, ks of the tables
+  void identified_reference(long k, long ks) {
+    const long kt = std::min<long>(std::max<long>(ks, 0), id_task.rows() - 1);
+    const double fd = id_task(kt, 0), fd_dot = id_task(kt, 1), fd_dd = id_task(kt, 2);
+    const double d_nom = id_task(kt, 3), dd_nom = id_task(kt, 4), ddd_nom = id_task(kt, 5);
+    const double tc = ident.time_constant;
+    double target, rate_t, acc_t;
+    if (ident.trusted) {
+      target = ident.inverse(fd, L_dc, L_dcdot);
+      const double kk = ident.slope(target);
+      const double hh = 1e-3 * std::abs(target) + 1e-9;
+      const double k2 = (ident.slope(target + hh) - ident.slope(target - hh)) / (2.0 * hh);
+      rate_t = fd_dot / kk;
+      acc_t = (fd_dd - k2 * rate_t * rate_t) / kk;
+      rate_t += 0.0;  // a BasisIdentifier's surface_rate and surface_accel
+      acc_t += 0.0;
+    } else {
+      if (id_search_rate > 0.0 && !ident.contact && ident.lost > L_lost_limit && fd > 0.0) {
+        L_search += dt * id_search_rate;
+      } else if (ident.contact && L_search != L_moved) {
+        id_move_prior(ident, grid_d, grid_v, grid_y, L_search);
+        L_moved = L_search;
+      }
+      target = d_nom + L_search;
+      rate_t = dd_nom;
+      acc_t = ddd_nom;
+    }
+    L_dcdot = rate_t + (target - L_dc) / tc;
+    double di_dot = 0.0;
+    if (ident.trusted && id_mode == 1 && id_k_i > 0.0 && ident.contact) {
+      const double dm = ident.d_meas;
+      const double e_f = fd - ident.force(dm, ident.v_meas);
+      di_dot = id_k_i * e_f / ident.slope(dm);
+      const double nd = L_di + dt * di_dot;
+      if (std::abs(nd) > L_bound) di_dot = 0.0;
+    }
+    delta_ref = L_dc + L_di;
+    const double rate_ = L_dcdot + di_dot;
+    L_dc += dt * L_dcdot;
+    L_di += dt * di_dot;
+    const long kp = std::min<long>(std::max<long>(ks, 0), id_path.rows() - 1);
+    const Vector3d pp = id_path.row(kp).segment<3>(0).transpose();
+    const Vector3d pv = id_path.row(kp).segment<3>(3).transpose();
+    const Vector3d pa = id_path.row(kp).segment<3>(6).transpose();
+    corr.solve(model, Q.row(k).transpose(), V.row(k).transpose(), A.row(k).transpose(), pp, pv,
+               pa, delta_ref, rate_, acc_t, q_d, v_d, a_d);
+  }
+
+  // IdentifiedLaw.feedforward: the force fed forward in place of the estimate
+  Vector3d identified_feedforward(long ks) {
+    const Vector3d & nn = corr.n;
+    const double f_hat_n = -(f_hat[0] * nn[0] + f_hat[1] * nn[1] + f_hat[2] * nn[2]);
+    const double tc = ident.time_constant;
+    double f_n;
+    if (id_mode == 2) {
+      const long kt = std::min<long>(std::max<long>(ks, 0), id_task.rows() - 1);
+      const double fd = id_task(kt, 0);
+      double sig = id_sig_fhat ? f_hat_n : ident.y;
+      if (ident.trusted && id_ff_model) {
+        L_w += dt / tc * (1.0 - L_w);
+        const double f_model = std::max(ident.force(ident.d_meas, ident.v_meas), 0.0);
+        sig = L_w * f_model + (1.0 - L_w) * sig;
+      }
+      const double e_ = fd - sig;
+      f_n = fd + L_kp * e_ + L_if;
+      L_if += dt * L_ki * e_;
+    } else {
+      if (!ident.trusted || !id_ff_model) return f_hat;
+      L_w += dt / tc * (1.0 - L_w);
+      const double f_model = std::max(ident.force(ident.d_meas, ident.v_meas), 0.0);
+      f_n = L_w * f_model + (1.0 - L_w) * f_hat_n;
+    }
+    Vector3d out = nn * (f_hat_n - f_n);
+    out += f_hat;
+    return out;
+  }
+
   // Controller.step for the built-in laws; k: sample index of t (for per-sample tables)
   const VectorXd & step(double t, long ks, const VectorXd & q, const VectorXd & v,
                         const Vector3d & fm) {
@@ -941,11 +1121,29 @@ struct Sim {
     } else {
       compute(q, v);
     }
-    const double x = t * rate + 0.5;  // the nearest sample (JointTrajectory.index)
-    const long k = static_cast<long>(x);
-    if (k > last || x < 0.0) throw RefEnded{t, k};  // as Controller._past_end: no clamp
-    q_d = Q.row(k).transpose();
-    v_d = V.row(k).transpose();
+    bool law_ref = false;  // the identified law's or the approach's (q_d, v_d, a_d)
+    long k = 0;
+    if (appr.on) {  // ApproachReference.joint_reference (no reference end: it clamps)
+      appr.reference(t, model, plain, Q, V, A, P, q_d, v_d, a_d);
+      law_ref = true;
+    } else {
+      const double x = t * rate + 0.5;  // the nearest sample (JointTrajectory.index)
+      k = static_cast<long>(x);
+      if (k > last || x < 0.0) throw RefEnded{t, k};  // as Controller._past_end: no clamp
+      q_d = Q.row(k).transpose();
+      v_d = V.row(k).transpose();
+    }
+    if (ident_on) {  // IdentifiedLaw.observe, then (with a force loop) its compliance
+      ident.update(t, M, Mdot, h, J, p, pdot, v, tau_input(), f_hat, fm);
+      if (ident.trusted && !id_replaces_rho) id_replaces_rho = true;
+      if (loop >= 0) {
+        if (ident.trusted) c0 = 1.0 / ident.slope(loop_delta_c);
+      } else if (id_mode > 0) {
+        identified_reference(k, ks);
+        delta_c = delta_ref;
+        law_ref = true;
+      }
+    }
     if (loop >= 0) shifted_reference(t, ks, q_d, v_d);
     if (plain) {
       e = q_d - q;
@@ -956,15 +1154,23 @@ struct Sim {
     edot = v_d - v;
     if (lam_diag) {
       r = edot + lam_d.cwiseProduct(e);
-      u = A.row(k).transpose() + lam_d.cwiseProduct(edot);
+      if (law_ref) {
+        u = a_d + lam_d.cwiseProduct(edot);
+      } else {
+        u = A.row(k).transpose() + lam_d.cwiseProduct(edot);
+      }
     } else {
       r = edot + Lam * e;
-      u = A.row(k).transpose() + Lam * edot;
+      if (law_ref) {
+        u = a_d + Lam * edot;
+      } else {
+        u = A.row(k).transpose() + Lam * edot;
+      }
     }
     if (est == 1) {
       fuzzy_update();
     } else if (est == 2) {
-      momentum_update(v, tau_prev);
+      momentum_update(v, tau_input());
     } else if (est == 3) {
       sensor_update(ks, fm);
     } else {
@@ -979,8 +1185,16 @@ struct Sim {
     tau.noalias() = M * u;
     tau += h;
     tau.noalias() += B * r;
-    if (feedforward) tau.noalias() += J.transpose() * f_hat;
-    if (use_rho) {
+    if (appr.on) appr.f_n_hat = -f_hat.dot(n);  // the phase switch's input, next sample
+    if (feedforward) {
+      if (law_ref && !appr.on) {
+        const Vector3d ffv = identified_feedforward(ks);
+        tau.noalias() += J.transpose() * ffv;
+      } else {
+        tau.noalias() += J.transpose() * f_hat;
+      }
+    }
+    if (use_rho && !(ident_on && id_replaces_rho)) {
       const double rho = rho_r(t);
       if (rho != 0.0) tau += rho * r;
     }
@@ -1001,7 +1215,7 @@ struct Sim {
   // 1 position error, 2 non-finite state, 3 joint speed.
   py::tuple run(VectorXd q, VectorXd v, long n_steps, long every, double hstep, int sub,
                 bool rk4, double max_speed, double max_perr, py::object noise_obj,
-                py::dict log) {
+                py::dict log, py::object id_log_obj) {
     if (!has_plant) throw std::runtime_error("native: no plant");
     auto L_q = log["q"].cast<py::array_t<double, py::array::c_style>>();
     auto L_v = log["v"].cast<py::array_t<double, py::array::c_style>>();
@@ -1026,6 +1240,23 @@ struct Sim {
     const bool lim_finite = (limit.array().abs() < std::numeric_limits<double>::infinity()).any();
     const double lim_min = nv ? limit.minCoeff() : std::numeric_limits<double>::infinity();
     VectorXd qm(nq), vm(nv), tq(nv), dq(nv), tau_c(nv);
+    // the identifier's recorder (ContactIdentifier.recorder): its estimates every
+    // record_every rows and at the last one (held in between), id_force every row
+    const bool id_rec = ident_on && !id_log_obj.is_none();
+    std::vector<double *> L_id;
+    bool * L_idt = nullptr;
+    long id_rows = 0;
+    if (id_rec) {
+      py::dict il = id_log_obj.cast<py::dict>();
+      for (const char * key : {"id_stiffness", "id_surface_offset", "id_exponent", "id_damping",
+                               "id_residual", "id_force", "delta_c"}) {
+        auto arr = il[key].cast<py::array_t<double, py::array::c_style>>();
+        L_id.push_back(arr.mutable_data());
+        id_rows = arr.size();
+      }
+      L_idt = il["id_trusted"].cast<py::array_t<bool, py::array::c_style>>().mutable_data();
+    }
+    bool id_est_trusted = false;
     long j = 0;
     for (long k = 0; k <= n_steps; ++k) {
       const double t = k * dt;
@@ -1045,7 +1276,9 @@ struct Sim {
       const Vector3d fk = plant.f, pk = plant.p;
       const double dk = plant.delta;
       if (k % 10 == 0) {
-        Vector3d d = pk - P.row(std::min(k, (long)P.rows() - 1)).transpose();
+        // with an approach: its reference point of the previous sample (task.p_ref)
+        Vector3d d = pk - (appr.on ? appr.p_ref
+                                   : Vector3d(P.row(std::min(k, (long)P.rows() - 1)).transpose()));
         const double pe_ = std::sqrt(d.dot(d));
         if (pe_ > max_perr) return py::make_tuple(1, t, pe_, j);
       }
@@ -1062,12 +1295,46 @@ struct Sim {
         qc = &qm;
         vc = &vm;
       }
-      try {
-        tau_c = step(t, k, *qc, *vc, fk);
-      } catch (const RefEnded & end) {
-        return py::make_tuple(4, end.t, static_cast<double>(end.k), j);
+      int held = -1;  // Watchdog.step: the reason of a held sample
+      if (wd_on && !(std::isfinite(qc->dot(*qc)) && std::isfinite(vc->dot(*vc)))) {
+        held = 0;
+        computed = false;
+      } else {
+        try {
+          tau_c = step(t, k, *qc, *vc, fk);
+        } catch (const RefEnded & end) {
+          if (!wd_on) return py::make_tuple(4, end.t, static_cast<double>(end.k), j);
+          held = 2;
+        }
+        if (held < 0 && wd_on && !std::isfinite(tau_c.dot(tau_c))) held = 3;
       }
       bool sat = saturated;
+      if (held >= 0) {  // Watchdog._hold
+        ++wd_holds;
+        ++wd_consecutive;
+        if (wd_count[held]++ == 0) wd_order.push_back(held);
+        wd_last_reason = held;
+        if (wd_consecutive * dt > wd_timeout + 1e-12)
+          return py::make_tuple(5, t, static_cast<double>(held), j);
+        if (wd_hold == 1 && wd_have_last) {
+          tau_c = wd_tau_last;
+        } else {
+          pin::computeGeneralizedGravity(model, wd_data, held == 0 ? CRef(wd_q_last) : CRef(*qc));
+          tau_c = wd_data.g;
+        }
+        wd_tau_meas = tau_c;
+        wd_use_meas = true;
+        wd_last_held = true;
+        sat = false;
+      } else if (wd_on) {
+        wd_q_last = *qc;
+        if (wd_hold == 1) {
+          wd_tau_last = tau_c;
+          wd_have_last = true;
+        }
+        wd_consecutive = 0;
+        wd_use_meas = wd_last_held = false;
+      }
       if (lim_finite && tau_c.cwiseAbs().maxCoeff() > lim_min) {
         if ((tau_c.cwiseAbs().array() > limit.array()).any()) {
           tau_c = tau_c.cwiseMax(-limit).cwiseMin(limit);
@@ -1087,6 +1354,17 @@ struct Sim {
         Eigen::Map<Vector3d>(pp + j * 3) = pk;
         pdl[j] = dk;
         psat[j] = sat;
+        if (id_rec) {
+          if (j % ident.record_every == 0 || j == id_rows - 1 || !ident.have_est) {
+            ident.estimates(ident.est);
+            id_est_trusted = ident.trusted;
+            ident.have_est = true;
+          }
+          for (int i = 0; i < 5; ++i) L_id[i][j] = ident.est[i];
+          L_idt[j] = id_est_trusted;
+          if (ident.trusted) L_id[5][j] = std::max(ident.force(ident.d_meas, ident.v_meas), 0.0);
+          L_id[6][j] = delta_c;
+        }
         ++j;
       }
       if (k == n_steps) break;
@@ -1114,7 +1392,41 @@ struct Sim {
     d["v_d"] = v_d;
     d["saturated"] = saturated;
     d["delta_c"] = delta_c;
+    if (appr.on) d["approach"] = appr.state();
+    if (wd_on) {
+      py::dict w;
+      w["holds"] = wd_holds;
+      w["consecutive"] = wd_consecutive;
+      py::list reasons;
+      for (int r : wd_order) reasons.append(py::make_tuple(r, wd_count[r]));
+      w["reasons"] = reasons;
+      w["q_last"] = wd_q_last;
+      w["have_last"] = wd_have_last;
+      w["tau_last"] = wd_tau_last;
+      w["last_held"] = wd_last_held;
+      w["last_reason"] = wd_last_reason;
+      w["held_tau"] = wd_tau_meas;
+      d["watchdog"] = w;
+    }
+    if (ident_on) {
+      d["identifier"] = ident.state();
+      d["id_replaces_rho"] = id_replaces_rho;
+      if (id_mode > 0) {
+        py::dict l;
+        l["delta_c"] = L_dc;
+        l["delta_c_dot"] = L_dcdot;
+        l["delta_i"] = L_di;
+        l["w"] = L_w;
+        l["i_f"] = L_if;
+        l["search"] = L_search;
+        l["moved"] = L_moved;
+        l["delta_ref"] = delta_ref;
+        l["corr_dq"] = corr.dq;
+        d["id_law"] = l;
+      }
+    }
     if (loop >= 0) {
+      d["c0"] = c0;
       d["loop_delta_c"] = loop_delta_c;
       d["loop_u"] = loop_u;
       d["c_hat"] = c_hat;

@@ -152,6 +152,10 @@ _KEYS: dict[str, dict[str, tuple]] = {
                               "[N] (default 0.2 f_d(0))."),
         "ramp_time": (NUM, False, POS, "Longest duration of the force ramp after contact [s] "
                       "(default 0.5)."),
+        "contact_search": (NUM, False, POS, "An unknown surface (`belief.shape = \"unknown\"`): "
+                           "how far past the guessed plane the approach keeps creeping in "
+                           "for a contact [m] (default the approach distance); none found: "
+                           "a warning, the ramp starts there."),
         # the path family (issue 23)
         **_family(TASK_KEYS, PATH_KEY_DOCS, "task"),
         # how the joint reference is computed (issue 14): one of reference.REFERENCE_MODES
@@ -301,6 +305,13 @@ _KEYS: dict[str, dict[str, tuple]] = {
     # keeps its meaning, a linear belief, and cannot be combined with belief.model), and
     # the online identification of the contact law
     "belief": {
+        "shape": (STR, False, None, '`"plane"` (default: the plane of `point` and `normal`) or '
+                  '`"unknown"`: the controller is not told the surface; it approaches along '
+                  "the tool axis (`task.approach`, default 0.02 m), estimates the normal and "
+                  "the surface position online from the contact and follows them (`point` / "
+                  "`normal` are then the initial guess; default the path start and minus the "
+                  "tool axis at the start pose). A plane truth, the pinocchio engine and "
+                  "`ttcaf` only."),
         "point": (VEC3, False, None, "Believed surface point [m], world axes."),
         "normal": (VEC3, False, None, "Believed outward normal; any non-zero vector, normalised."),
         "model": (STR, False, None, "Believed contact law (a registered contact model name)."),
@@ -350,6 +361,9 @@ _KEYS: dict[str, dict[str, tuple]] = {
                        "its residual is below this fraction of the affine fit's (default 0.8)."),
         "bandwidth": (NUM, False, POS, 'With model = "track": bandwidth of the surface '
                       "tracking filter [rad/s] (default 0.03 / T, 30 rad/s at 1 kHz)."),
+        "estimate_normal": (BOOL, False, None, 'With model = "track": measure the force along '
+                            "a normal estimated online from the contact (default true with "
+                            '`belief.shape = "unknown"`, else false).'),
     },
     # on a robot (issue 24, ttcaf_pin.hardware)
     "hardware": {

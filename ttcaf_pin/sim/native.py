@@ -31,13 +31,17 @@ not cover runs on the Python path: user plug-in controllers and estimators (a su
 of a built-in one that overrides its math: ``Controller.step``, a term's or the
 estimator's ``update``; one that changes only a rule or a parameter stays covered),
 contact models (any subclass), a surface other than the built-in plane, sphere,
-cylinder and mesh (``Surface.native_spec``; any subclass), online identification,
-an approach phase, the controller's joint friction model (the plant's is covered), the
+cylinder and mesh (``Surface.native_spec``; any subclass), an identifier other than
+the built-in fits (the moving-surface tracker, a plug-in; the built-in ``linear``,
+``hunt-crossley``, ``auto`` and the identified law are compiled), an approach phase
+with an outer force loop, with online identification or with a force profile other
+than the sine (the approach phase itself is compiled: ``ApproachReference.native_spec``),
+the controller's joint friction model (the plant's is covered), the
 ``momentum-corrected`` estimator, an engine other than the built-in
 ``pinocchio`` one (MuJoCo, a user engine), a force profile other than
 the sine and the piecewise-linear one (a callable), a
-streaming joint reference, a controller wrapped in a
-:class:`~ttcaf_pin.control.watchdog.Watchdog`.
+streaming joint reference, a :class:`~ttcaf_pin.control.watchdog.Watchdog` of one's
+own (a subclass; the built-in one around a covered law is compiled with its holds).
 
 A robot loop's ``Controller.step`` runs the same compiled law and estimator one
 sample at a time (:mod:`ttcaf_pin.control.native_step`).
@@ -266,18 +270,22 @@ class NativeLoop:
         )  # fmt: skip
 
     # --------------------------------------------------------------- run
-    def run(self, q, v, n_steps, every, h, sub, integrator, max_speed, max_perr, noise, log):
+    def run(
+        self, q, v, n_steps, every, h, sub, integrator, max_speed, max_perr, noise, log,
+        id_log=None,
+    ):  # fmt: skip
         """The loop of :func:`~ttcaf_pin.simulation.simulate`, writing ``log`` in place.
 
         ``noise``: ``None`` or the measurement noise drawn upfront, one row per
-        sample, ``(q noise (nv), v noise (nv))``.
+        sample, ``(q noise (nv), v noise (nv))``. ``id_log``: the identifier's recorder
+        arrays (``ContactIdentifier.recorder`` and ``delta_c``), filled in place too.
 
         Raises:
             SimulationDiverged: As the Python loop, with the same messages.
         """
         status, t, value, _rows = self._sim.run(
             np.asarray(q, float), np.asarray(v, float), int(n_steps), int(every), float(h),
-            int(sub), integrator == "rk4", float(max_speed), float(max_perr), noise, log,
+            int(sub), integrator == "rk4", float(max_speed), float(max_perr), noise, log, id_log,
         )  # fmt: skip
         self._write_back()
         if status == 1:
@@ -288,6 +296,8 @@ class NativeLoop:
             raise SimulationDiverged(t, "the state became non-finite")
         if status == 4:  # a sample outside the joint reference, as the Python path
             self.controller.reference_ended(t, int(value))
+        if status == 5:  # a Watchdog's timeout: more held samples in a row than it allows
+            raise self.controller.timeout_error(int(value))
         if status == 3:
             raise SimulationDiverged(
                 t, f"joint speed {value:.3g} rad/s exceeds {max_speed:g} rad/s"
