@@ -386,6 +386,29 @@ struct FramePoint {
 };
 
 // -------------------------------------------------------------------- plant
+// Regularised Coulomb + viscous joint friction (plant_model.JointFriction.torque):
+// viscous v + coulomb tanh(v / v_eps), in the order numpy computes it. The simulated
+// arm's (Plant) and the controller's own model (control/terms.JointFrictionTerm).
+struct JointFrictionModel {
+  bool on = false, coulomb = false;
+  VectorXd visc, coul;
+  double inv_eps = 0.0;
+  void init(const py::dict & c, const char * visc_key, const char * coul_key,
+            const char * eps_key) {
+    on = true;
+    visc = get<VectorXd>(c, visc_key);
+    coul = get<VectorXd>(c, coul_key);
+    inv_eps = get<double>(c, eps_key);
+    coulomb = (coul.array() > 0.0).any();
+  }
+  void torque(const VectorXd & v, VectorXd & out) const {
+    out = visc.cwiseProduct(v);
+    if (coulomb) {
+      for (Eigen::Index i = 0; i < v.size(); ++i) out[i] += std::tanh(v[i] * inv_eps) * coul[i];
+    }
+  }
+};
+
 struct Plant {
   pin::Model model;
   pin::Data data;
@@ -399,9 +422,8 @@ struct Plant {
   // the last contact_force was at the state the next step starts from (its first stage)
   bool fresh = false;
   // joint friction of the simulated arm (plant_model.JointFriction): viscous v + coulomb tanh(v/eps)
-  bool jf = false, jf_coulomb = false;
-  VectorXd jf_visc, jf_coul, jf_t;
-  double jf_inv_eps = 0.0;
+  JointFrictionModel jf;
+  VectorXd jf_t;
   // When set, the next acc() is at the state where the controller just evaluated its
   // model (the same pin.Model, exact measurement): a = M^-1 (tau_eff - h) with the
   // controller's M and h instead of a fresh aba pass (one RK4 stage in four).
@@ -435,12 +457,8 @@ struct Plant {
       tau2.noalias() = tau - J.transpose() * f;
       t = &tau2;
     }
-    if (jf) {
-      jf_t = jf_visc.cwiseProduct(v);
-      if (jf_coulomb) {
-        for (Eigen::Index i = 0; i < v.size(); ++i)
-          jf_t[i] += std::tanh(v[i] * jf_inv_eps) * jf_coul[i];
-      }
+    if (jf.on) {
+      jf.torque(v, jf_t);
       tau2 = *t - jf_t;
       t = &tau2;
     }
@@ -565,6 +583,10 @@ struct Sim {
   Eigen::Matrix3d Kd = Eigen::Matrix3d::Identity();
   double W = 0, rho_max = 1, rho_r_min = 1e-6, rho_gain_max = 0;
   VectorXd limit;
+  // the controller's own joint friction model (ctrl_friction): tau += tau_f(v), the
+  // observer's input tau_prev = tau - tau_f (Controller.step)
+  JointFrictionModel cf;
+  VectorXd cf_t;
   bool finite_limit = false;
   double min_limit = 0;
   // force loop (-1: none, 0 spr, 1 ttc, 2 ttca)
@@ -696,6 +718,9 @@ struct Sim {
       fdr_tab = get<VectorXd>(c, "fd_rates");
     }
     limit = get<VectorXd>(c, "limit");
+    cf = JointFrictionModel();
+    if (c.contains("ctrl_friction"))
+      cf.init(get<py::dict>(c, "ctrl_friction"), "viscous", "coulomb", "inv_eps");
     finite_limit = limit.allFinite();
     min_limit = nv ? limit.minCoeff() : std::numeric_limits<double>::infinity();
     loop = get<int>(c, "loop");
@@ -826,13 +851,8 @@ struct Sim {
     ct.visc = get<double>(c, "viscous");
     ct.inv_eps = get<double>(c, "inv_eps");
     ct.surface.init(get<py::dict>(c, "surface"));
-    plant.jf = get<bool>(c, "joint_friction");
-    if (plant.jf) {
-      plant.jf_visc = get<VectorXd>(c, "jf_viscous");
-      plant.jf_coul = get<VectorXd>(c, "jf_coulomb");
-      plant.jf_inv_eps = get<double>(c, "jf_inv_eps");
-      plant.jf_coulomb = (plant.jf_coul.array() > 0.0).any();
-    }
+    plant.jf = JointFrictionModel();
+    if (get<bool>(c, "joint_friction")) plant.jf.init(c, "jf_viscous", "jf_coulomb", "jf_inv_eps");
     share_terms = get<bool>(c, "share_terms");
     has_plant = true;
   }
@@ -1202,12 +1222,17 @@ struct Sim {
       loop_f_n = -f_hat.dot(n);
       loop_f_n_set = true;
     }
+    if (cf.on) {
+      cf.torque(v, cf_t);
+      tau += cf_t;
+    }
     if (finite_limit) {
       const double peak = tau.cwiseAbs().maxCoeff();
       saturated = peak > min_limit && (tau.cwiseAbs().array() > limit.array()).any();
       if (saturated) tau = tau.cwiseMax(-limit).cwiseMin(limit);
     }
     tau_prev = tau;
+    if (cf.on) tau_prev -= cf_t;
     return tau;
   }
 
@@ -1384,6 +1409,7 @@ struct Sim {
   py::dict state() const {
     py::dict d;
     d["tau_prev"] = tau_prev;
+    if (cf.on) d["tau"] = tau;  // (tau_prev lacks the friction model's torque)
     d["f_hat"] = f_hat;
     d["e"] = e;
     d["edot"] = edot;
@@ -1616,7 +1642,13 @@ struct OwnStep {
     if (sim.finite_limit) rec.attr(s_sat) = py::bool_(sim.saturated);
     if (has_loop) rec.attr(s_dc) = py::float_(sim.delta_c);
     ctrl.attr(s_r) = r;
-    ctrl.attr(s_tau_prev) = out;
+    if (sim.cf.on) {  // the observer's input lacks the friction model's torque
+      py::array_t<double> prev(sim.nv);
+      std::copy_n(sim.tau_prev.data(), sim.nv, prev.mutable_data());
+      ctrl.attr(s_tau_prev) = prev;
+    } else {
+      ctrl.attr(s_tau_prev) = out;
+    }
     return std::move(out);
   }
 

@@ -567,7 +567,9 @@ class Controller(BaseController):
                 f"(it overrides {', '.join(bad)})"
             )
         if self.friction_term is not None:
-            return self.friction_term.native_support()
+            why = self.friction_term.native_support()
+            if why is not None:
+                return why
         law = self.identified_law
         if law is not None:
             why = law.native_support(per_step)
@@ -615,6 +617,8 @@ class Controller(BaseController):
         if self._phase is not None:  # the phase switch's input: the last normal estimate
             cfg["approach"]["f_n_hat"] = self._f_n_hat
         cfg.update(self.effort_limit.native_spec())
+        if self.friction_term is not None:
+            cfg.update(self.friction_term.native_spec())
         if self.loop_shift is None:
             cfg["loop"] = -1
         else:
@@ -628,7 +632,7 @@ class Controller(BaseController):
         """Leave the controller as the Python loop would after its last sample
         (``state``: the compiled loop's outputs and carried state, ``Sim.state()``)."""
         s = state
-        self.tau_prev, self.tau = s["tau_prev"], s["tau_prev"].copy()
+        self.tau_prev, self.tau = s["tau_prev"], s.get("tau", s["tau_prev"]).copy()
         self.e, self.edot, self.r = s["e"], s["edot"], s["r"]
         self.q_d, self.v_d = s["q_d"], s["v_d"]
         self.saturated, self.delta_c = bool(s["saturated"]), float(s["delta_c"])

@@ -311,7 +311,17 @@ class JointFrictionTerm:
         return tau_f
 
     def native_support(self) -> str | None:
-        return "controller joint_friction"
+        """``None`` for a :class:`~ttcaf_pin.sim.plant_model.JointFriction` (the compiled
+        loop computes its ``torque``), else why not (another model)."""
+        from ..sim.plant_model import JointFriction
+
+        if type(self.model) is not JointFriction:
+            return f"controller joint_friction {type(self.model).__name__}"
+        return None
+
+    def native_spec(self) -> dict:
+        """``ctrl_friction``: the model's ``viscous``, ``coulomb`` (nv) and ``inv_eps``."""
+        return {"ctrl_friction": self.model.native_spec()}
 
 
 class EffortLimit:

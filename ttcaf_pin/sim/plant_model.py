@@ -157,6 +157,11 @@ class JointFriction:
         S = d[:, None] * Minv * d[None, :]  # D^1/2 M^-1 D^1/2, same eigenvalues
         return float(np.max(np.linalg.eigvalsh(0.5 * (S + S.T))))
 
+    def native_spec(self) -> dict:
+        """What the compiled loop's copy of :meth:`torque` reads: ``viscous``, ``coulomb``
+        (nv) and ``inv_eps`` (``1 / v_eps``)."""
+        return {"viscous": self.viscous, "coulomb": self.coulomb, "inv_eps": self._inv_eps}
+
     def params(self) -> dict:
         return {
             "coulomb": self.coulomb.tolist(),
