@@ -3,7 +3,10 @@
 The controller's own joint friction model (``JointFrictionTerm``: a calibrated run's
 identified friction). Per step on random states (the compiled law of ``simulate`` and the
 robot loop's compiled ``Controller.step``) to 1e-12 relative, and a closed loop sample by
-sample to 1e-9 (the ``rho r`` term amplifies round-off along a run).
+sample to 1e-9 (the ``rho r`` term amplifies round-off along a run). The streaming joint
+reference, tabulated for ``simulate``: the table bitwise equal to the lookups in any order
+(restarts included) and to the Python run's reference samples, the closed loop sample by
+sample to 1e-9.
 """
 
 from __future__ import annotations
@@ -122,3 +125,84 @@ def test_controller_friction_closed_loop_matches_python_sample_by_sample(law, es
         )
     worst = _same_logs(runs["python"], runs["native"])
     print(f"\n{law}/{estimator} with controller friction: worst relative {worst:.2e}")
+
+
+# ------------------------------------------------------------ the streaming reference
+def _streaming_case(name, duration):
+    from ttcaf_pin.contact import Plane, Spring
+    from ttcaf_pin.reference import CosinePath, ForceProfile, TaskReference
+    from ttcaf_pin.robot import load_robot
+    from ttcaf_pin.task.streaming import StreamingTrajectory
+
+    robot = load_robot(name)
+    q0 = robot.posture.copy()
+    p0 = robot.frame_position(q0)
+    pose = robot.frame_pose(q0)
+    n = -pose.rotation[:, 2] if robot.nv >= 6 else np.array([-1.0, 0.0, 0.0])
+    plane = Plane(p0 - 0.001 * n, n)  # the tool ~1 mm into a wall just ahead
+    t_dir = np.cross(n, [0.0, 1.0, 0.0]) if abs(n[1]) < 0.9 else np.cross(n, [1.0, 0.0, 0.0])
+    t_dir /= np.linalg.norm(t_dir)
+    path = CosinePath(plane.point, plane.point + 0.02 * t_dir, 4.0)
+    task = TaskReference(plane, path, ForceProfile(2.0, 1.0, 0.5), Spring(2000.0))
+
+    def stream():
+        return StreamingTrajectory(robot, task, duration, 1000.0, q0, check_limits=False)
+
+    return robot, plane, task, q0, stream
+
+
+def _table(ctrl, n):
+    cfg = ctrl.native_spec(n)
+    return [np.asarray(cfg[k]) for k in ("Q", "V", "A", "P")]
+
+
+@pytest.mark.parametrize("name", ["planar-2link", "panda"])  # panda: redundant (a difference)
+def test_streaming_table_is_bitwise_the_lookups_restarts_included(name):
+    """The table simulate builds holds the numbers of any order of lookups (a restart
+    solves again from sample 0)."""
+    from ttcaf_pin.controllers import make_controller
+
+    robot, _, task, q0, stream = _streaming_case(name, 0.06)
+    traj = stream()
+    ctrl = make_controller("ttcaf", robot, task, traj, estimator="momentum")
+    ctrl.reset(0.0, traj.q[0], traj.v[0])
+    assert ctrl.native_support() is None
+    assert "simulate only" in ctrl.native_support(per_step=True)
+    n = len(traj)
+    tables = _table(ctrl, n + 5)  # a run past the reference's end: its n samples
+    assert all(len(t) == n for t in tables)
+    assert len(_table(ctrl, 10)[0]) == 10
+    other = stream()
+    order = np.random.default_rng(1).permutation(n).tolist() + [n - 1, 0, 3, 40, 2, n - 1]
+    for k in order:  # out of order: restarts from sample 0 on the way
+        for table, col in zip(tables, (other.q, other.v, other.a, other.p), strict=True):
+            assert np.array_equal(table[k], col[k]), (k, table[k] - col[k])
+
+
+@pytest.mark.parametrize(("name", "law", "estimator"), [
+    ("planar-2link", "ttcaf", "momentum"), ("planar-2link", "ttca", "fuzzy"),
+    ("panda", "ttcaf", "momentum"),
+])  # fmt: skip
+def test_streaming_closed_loop_matches_python_sample_by_sample(name, law, estimator):
+    from ttcaf_pin.contact import Spring
+    from ttcaf_pin.controllers import Gains, make_controller
+    from ttcaf_pin.simulation import SimulationConfig
+
+    duration = 0.15 if name == "panda" else 0.3
+    robot, plane, task, q0, stream = _streaming_case(name, duration)
+    runs = {}
+    for backend in ("python", "native"):
+        traj = stream()
+        gains = Gains.paper() if name == "planar-2link" else Gains.default_for(robot, traj.q[0])
+        ctrl = make_controller(law, robot, task, traj, gains=gains, estimator=estimator)
+        config = SimulationConfig(duration=duration, backend=backend)
+        runs[backend] = simulate(robot, plane, Spring(2000.0), ctrl, config, traj.q[0])
+    py, nat = runs["python"], runs["native"]
+    worst = _same_logs(py, nat)
+    if ctrl.loop_shift is None:  # the Python run's reference samples are the table's
+        traj = stream()
+        ctrl = make_controller(law, robot, task, traj, estimator=estimator)
+        ctrl.reset(0.0, traj.q[0], traj.v[0])
+        _, V, _, P = _table(ctrl, len(py.t))
+        assert np.array_equal(py.v_d, V) and np.array_equal(py.p_ref, P)
+    print(f"\n{name} {law}/{estimator} streaming: worst relative {worst:.2e}")

@@ -6,6 +6,12 @@ own export (:mod:`~.terms`), the estimator's (:mod:`~.native_estimators`) and th
 (here: the sampled joint reference, the force profile in N, the believed plane). The
 simulation loop (:mod:`ttcaf_pin.sim.native`) and the robot-loop step (:mod:`~.native_step`)
 only call the controller's methods.
+
+A streaming joint reference (:class:`~ttcaf_pin.task.streaming.StreamingTrajectory`) is
+tabulated for a ``simulate`` run: its samples are solved one after the other from sample 0
+(a restart solves again from sample 0, the same steps in the same order), so each one is a
+function of its index alone, and the table holds the very numbers the Python loop's lookups
+return (``tests/test_native_modes.py`` compares them bitwise, restarts included).
 """
 
 from __future__ import annotations
@@ -17,10 +23,21 @@ import numpy as np
 from ..contact import Plane
 from ..paths.force import ForceProfile, PiecewiseLinearForce
 from ..task.spec import TaskReference
+from ..task.streaming import StreamingTrajectory
 from ..task.trajectory import JointTrajectory
 from .terms import overridden
 
-__all__ = ["task_support", "task_spec"]
+__all__ = ["task_support", "task_spec", "STREAM_TABLE_BYTES"]
+
+#: The largest table of a streaming reference's samples ``simulate`` builds (bytes); a
+#: longer reference runs on the Python path (a streaming reference keeps its memory small).
+STREAM_TABLE_BYTES = 256 * 2**20
+
+
+def _stream_table_bytes(traj: StreamingTrajectory) -> int:
+    """The size of the table of all of ``traj``'s samples: ``q``, ``v``, ``a`` and ``p``."""
+    q, v, _, p = traj.q[0], traj.v[0], traj.a[0], traj.p[0]
+    return 8 * len(traj) * (len(q) + 2 * len(v) + len(p))
 
 
 def _sine(force: Any) -> bool:
@@ -47,7 +64,17 @@ def task_support(
     per sample, do not apply to it). ``loop``, ``identified``: the controller has an outer
     force loop, an active identifier (with an approach phase, neither is compiled).
     """
-    if type(traj) is not JointTrajectory:
+    if type(traj) is StreamingTrajectory:  # tabulated per sample of a simulate run
+        if per_step:
+            return "joint reference StreamingTrajectory (streaming; tabulated for simulate only)"
+        if _phased(task) or identified:
+            return "a streaming joint reference with an approach phase or online identification"
+        if _stream_table_bytes(traj) > STREAM_TABLE_BYTES:
+            return (
+                "joint reference StreamingTrajectory (streaming; its table would exceed "
+                f"{STREAM_TABLE_BYTES // 2**20} MB)"
+            )
+    elif type(traj) is not JointTrajectory:
         return f"joint reference {type(traj).__name__} (streaming)"
     if _phased(task):
         support = getattr(type(task), "native_support", None)
@@ -87,11 +114,16 @@ def task_spec(task: Any, traj: Any, dt: float, n_samples: int | None) -> dict:
     if approach is not None:  # the tracking plan's own force profile, its clock in C++
         task = task.track
     force = task.force
+    Q, V, A, P = (
+        _stream_table(traj, n_samples)
+        if type(traj) is StreamingTrajectory
+        else (traj.q, traj.v, traj.a, traj.p)
+    )
     cfg: dict[str, Any] = {
-        "Q": traj.q,
-        "V": traj.v,
-        "A": traj.a,
-        "P": traj.p,
+        "Q": Q,
+        "V": V,
+        "A": A,
+        "P": P,
         "dt": float(dt),
         "f_offset": float(force.offset),
         "f_amplitude": float(force.amplitude),
@@ -107,3 +139,15 @@ def task_spec(task: Any, traj: Any, dt: float, n_samples: int | None) -> dict:
     if getattr(task, "curved", False):  # the local normal of each sample (Controller.step)
         cfg["normals"] = np.array([task.normal(k * dt) for k in range(n_samples)], dtype=float)
     return cfg
+
+
+def _stream_table(traj: StreamingTrajectory, n_samples: int) -> tuple[np.ndarray, ...]:
+    """``(Q, V, A, P)``: the streaming reference's samples ``0 .. min(n_samples, len) - 1``,
+    looked up in order (``traj.sample``'s numbers: copies of the solver's rows)."""
+    n = min(int(n_samples), len(traj))
+    cols = (traj.q, traj.v, traj.a, traj.p)
+    out = tuple(np.empty((n, len(c[0]))) for c in cols)
+    for k in range(n):
+        for table, col in zip(out, cols, strict=True):
+            table[k] = col[k]
+    return out
