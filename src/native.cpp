@@ -12,6 +12,7 @@
 #include <pinocchio/algorithm/jacobian.hpp>
 #include <pinocchio/algorithm/joint-configuration.hpp>
 #include <pinocchio/algorithm/kinematics.hpp>
+#include <pinocchio/algorithm/regressor.hpp>
 #include <pinocchio/algorithm/rnea.hpp>
 
 #include <boost/python.hpp>
@@ -554,6 +555,8 @@ struct RefEnded {
 
 #include "approach.hpp"
 
+#include "corrected.hpp"
+
 struct Sim {
   // controller's model and terms
   pin::Model model;
@@ -615,6 +618,8 @@ struct Sim {
   double K_O = 0, damping = 0;
   VectorXd p_hat, res, beta, tmp;
   bool first = true;
+  // est 4 ("momentum-corrected"): the momentum observer (est 2's state above) and its fit
+  CorrectedFit mc;
   // sensor
   Vector3d bias = Vector3d::Zero();
   double s_a = 0;
@@ -759,7 +764,8 @@ struct Sim {
         lo = get<VectorXd>(c, "fz_lo");
         hi = get<VectorXd>(c, "fz_hi");
       }
-    } else if (est == 2) {
+    } else if (est == 2 || est == 4) {
+      if (est == 4) mc.init(model, get<py::dict>(c, "corrected"));
       K_O = get<double>(c, "mo_gain");
       damping = get<double>(c, "mo_damping");
       p_hat = VectorXd::Zero(nv);
@@ -1191,6 +1197,9 @@ struct Sim {
       fuzzy_update();
     } else if (est == 2) {
       momentum_update(v, tau_input());
+    } else if (est == 4) {  // the observer, then its model-error fit (measured q, v)
+      momentum_update(v, tau_input());
+      mc.update(model, q, v, J, res, f_hat);
     } else if (est == 3) {
       sensor_update(ks, fm);
     } else {
@@ -1222,6 +1231,7 @@ struct Sim {
       loop_f_n = -f_hat.dot(n);
       loop_f_n_set = true;
     }
+    if (est == 4) tau += mc.model_torque;  // the fitted model error (ModelTorque)
     if (cf.on) {
       cf.torque(v, cf_t);
       tau += cf_t;
@@ -1458,11 +1468,12 @@ struct Sim {
       d["c_hat"] = c_hat;
     }
     if (est == 1) d["phi"] = MatrixXd(phi);
-    if (est == 2) {
+    if (est == 2 || est == 4) {
       d["p_hat"] = p_hat;
       d["residual"] = res;
       d["beta"] = beta;
     }
+    if (est == 4) d["corrected"] = mc.state();
     return d;
   }
 };
@@ -1505,6 +1516,8 @@ struct OwnStep {
     sim.init(model, cfg);
     sim.pen_at_t = true;
     est = sim.est;
+    if (est == 4)  // (its fit's state is the estimator's own; simulate only)
+      throw py::value_error("native step: momentum-corrected is compiled for simulate only");
     use_rho = sim.use_rho;
     has_loop = sim.loop >= 0;
     estimator = estimator_;

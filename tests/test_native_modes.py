@@ -32,11 +32,11 @@ if not native.available():
 RTOL = 1e-12
 
 
-def _close(a, b, what):
+def _close(a, b, what, rtol=RTOL):
     a, b = np.asarray(a, float), np.asarray(b, float)
     scale = max(float(np.linalg.norm(a)), 1e-9)
     err = float(np.linalg.norm(a - b))
-    assert err <= RTOL * scale, f"{what}: |python - native| = {err:.3g}, |python| = {scale:.3g}"
+    assert err <= rtol * scale, f"{what}: |python - native| = {err:.3g}, |python| = {scale:.3g}"
     return err / scale
 
 
@@ -206,3 +206,137 @@ def test_streaming_closed_loop_matches_python_sample_by_sample(name, law, estima
         _, V, _, P = _table(ctrl, len(py.t))
         assert np.array_equal(py.v_d, V) and np.array_equal(py.p_ref, P)
     print(f"\n{name} {law}/{estimator} streaming: worst relative {worst:.2e}")
+
+
+# ------------------------------------------------------------ momentum-corrected
+def _corrected_pair(name, **est_kw):
+    from ttcaf_pin.contact import Spring
+    from ttcaf_pin.controllers import Gains, make_controller
+    from ttcaf_pin.estimators import make_estimator
+
+    robot, plane, task, q0, stream = _streaming_case(name, 0.3)
+    from ttcaf_pin.reference import plan_joint_reference
+
+    traj = plan_joint_reference(robot, task, 0.3, 1000.0, q0, check_limits=False)
+    gains = Gains.paper() if name == "planar-2link" else Gains.default_for(robot, traj.q[0])
+    ctrls = []
+    for _ in range(2):
+        est = make_estimator("momentum-corrected", **est_kw)
+        c = make_controller("ttcaf", robot, task, traj, gains=gains, estimator=est)
+        c.step_backend = "python"
+        c.reset(0.0, traj.q[0], traj.v[0])
+        ctrls.append(c)
+    nat = native.NativeLoop(ctrls[1], Plant(robot, plane, Spring(2000.0)), len(traj))
+    return robot, traj, ctrls[0], nat
+
+
+def _ridge_system(est):
+    """The Python fit's Jacobi-normalised ridge system ``(An, rhs, live, dl)``."""
+    A, b = est._AA, est._bb
+    d = np.sqrt(np.diag(A))
+    live = d > 1e-12 * max(float(d.max()), 1e-300)
+    dl = d[live]
+    An = A[np.ix_(live, live)] / np.outer(dl, dl)
+    An[np.diag_indices_from(An)] += est.ridge
+    return An, b[live] / dl, live, dl
+
+
+def _ridge_bound(est) -> float:
+    """Round-off times the ridge system's condition number (the forward error's bound)."""
+    if not np.any(est._AA):
+        return RTOL
+    An = _ridge_system(est)[0]
+    return max(RTOL, 1e-15 * float(np.linalg.cond(An)))
+
+
+def _ridge_backward(est, theta) -> float:
+    """The relative residual of ``theta`` in the Python fit's normalised system."""
+    if not np.any(est._AA) or not np.any(theta):
+        return 0.0
+    An, rhs, live, dl = _ridge_system(est)
+    x = np.asarray(theta)[live] * dl
+    return float(np.linalg.norm(An @ x - rhs) / (np.linalg.norm(An) * np.linalg.norm(x)))
+
+
+@pytest.mark.parametrize(
+    ("name", "est_kw"),
+    [
+        ("planar-2link", {}),
+        ("planar-2link", {"friction": True}),
+        ("planar-2link", {"payload": False}),
+        ("panda", {}),
+    ],
+    ids=["2link", "2link-friction", "2link-no-payload", "panda"],
+)
+def test_corrected_step_matches_python_along_a_run_of_states(name, est_kw):
+    """simulate's compiled law with momentum-corrected against the Python path, per step,
+    on noisy states along the reference (warmup 0 and a loose trust test: the correction is
+    blended in within the steps compared), the fit's state included."""
+    rng = np.random.default_rng(4)
+    robot, traj, py, nat = _corrected_pair(name, warmup=0.0, trust=50.0, **est_kw)
+    est = py.estimator
+    blended, bound = 0, RTOL
+    worst = {"fit": 0.0, "backward": 0.0, "theta": 0.0, "tau": 0.0}
+    for k in range(200):
+        q = robot.integrate(traj.q[k], rng.normal(0.0, 2e-3, robot.nv))
+        v = traj.v[k] + rng.normal(0.0, 0.05, robot.nv)
+        f = rng.normal(0.0, 2.0, 3)
+        tau_py = py.step(k * py.dt, q, v, f).copy()
+        tau_nat = nat.step(k, q, v, f)
+        out = nat.outputs()
+        mc = out["corrected"]
+        what = f"{name} {est_kw} sample {k}"
+        # the fit's inputs: the normal equations and the filtered regressor, to 1e-12 (once
+        # the correction is in the torque, the observer's input carries the solve's bound)
+        for key, mine in (("AA", est._AA), ("bb", est._bb), ("Yf", est._Yf)):
+            worst["fit"] = max(worst["fit"], _close(mine, mc[key], f"{key}, {what}", bound))
+        # the ridge solve: its normal equations are singular (the ridge regularises them),
+        # so two correct LU solves of the same numbers differ by up to the condition number
+        # times the round-off; the compiled solution solves the Python path's system to
+        # round-off (backward error), and it and what depends on it agree to that bound
+        if est._k % 10 == 0:  # a solve at this sample (theta is held in between)
+            bound = max(bound, _ridge_bound(est))
+            worst["backward"] = max(worst["backward"], _ridge_backward(est, mc["theta"]))
+        worst["theta"] = max(worst["theta"], _close(est.theta, mc["theta"], what, bound))
+        worst["tau"] = max(worst["tau"], _close(tau_py, tau_nat, f"tau, {what}", bound))
+        _close(py.f_hat, out["f_hat"], f"f_hat, {what}", bound)
+        _close(est.model_torque, mc["model_torque"], f"model_torque, {what}", bound)
+        _close(est.correction, mc["correction"], f"correction, {what}", bound)
+        assert est.weight == pytest.approx(mc["weight"], rel=1e-12, abs=1e-15), what
+        assert est.trusted == mc["trusted"], what
+        blended += est.weight > 0.0
+    assert blended > 50, blended  # the correction was in the torque for most of the samples
+    assert np.linalg.norm(est.theta) > 0.0
+    assert worst["backward"] <= 1e-13, worst
+    print(
+        f"\n{name} {est_kw}: worst relative " + ", ".join(f"{k} {v:.1e}" for k, v in worst.items())
+    )
+
+
+def test_corrected_closed_loop_matches_python_sample_by_sample():
+    """The paper preset with momentum-corrected on an arm with a mass error (the fit is
+    trusted from 0.4 s and fully blended in by the end), both paths, sample by sample."""
+    runs = {}
+    for backend in ("python", "native"):
+        sc = paper_scenario(
+            "ttcaf",
+            duration=0.7,
+            **{
+                "estimator.type": "momentum-corrected",
+                "estimator.warmup": 0.3,
+                "estimator.trust": 1.0,  # trusted from 0.4 s: blended in by 0.7 s
+                "plant.link_mass_scale": {"link2": 1.05},
+            },
+        )
+        b = sc.build()
+        config = replace(b["config"], backend=backend, log_every=2)
+        runs[backend] = simulate(
+            b["robot"], b["plane"], b["contact"], b["controller"], config, b["q0"],
+            plant_model=b["plant_model"],
+        )  # fmt: skip
+        runs[backend + "_est"] = b["controller"].estimator
+    worst = _same_logs(runs["python"], runs["native"])
+    ep, en = runs["python_est"], runs["native_est"]
+    assert ep.weight == en.weight == 1.0 and ep.trusted and en.trusted
+    _close(ep.theta, en.theta, "theta after the run", 1e-9)
+    print(f"\nmomentum-corrected closed loop: worst relative {worst:.2e}, weight {ep.weight}")

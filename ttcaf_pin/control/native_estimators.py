@@ -1,6 +1,7 @@
 """The compiled form of the built-in force estimators, decided by capability.
 
-The compiled law computes four estimators (``none``, ``fuzzy``, ``momentum``, ``sensor``).
+The compiled law computes five estimators (``none``, ``fuzzy``, ``momentum``, ``sensor``;
+``momentum-corrected`` in ``simulate`` only).
 An estimator has their compiled form when it is an instance of one of those classes that
 keeps its :meth:`update` (the math: a subclass that only changes a tuning rule, ``reset``, or
 its parameters keeps the compiled path); anything else runs in Python, with a reason that
@@ -19,10 +20,12 @@ from typing import Any
 
 import numpy as np
 
+from ..estimation.corrected import CorrectedMomentumObserver
 from ..estimation.fuzzy import FuzzyEstimator
 from ..estimation.momentum import MomentumObserver
 from ..estimation.sensor import NoEstimator, SensorEstimator
 from ..exceptions import ConfigurationError
+from .terms import overridden
 
 __all__ = [
     "ESTIMATOR_KINDS",
@@ -37,6 +40,7 @@ __all__ = [
 ESTIMATOR_KINDS: dict[type, int] = {
     NoEstimator: 0,
     FuzzyEstimator: 1,
+    CorrectedMomentumObserver: 4,  # (before its base: the first match decides)
     MomentumObserver: 2,
     SensorEstimator: 3,
 }
@@ -67,7 +71,15 @@ def estimator_support(est: Any, per_step: bool = False) -> str | None:
     base, why = estimator_kind(est)
     if why is not None:
         return why
-    if getattr(est, "model_torque", None) is not None:
+    if base is CorrectedMomentumObserver:
+        if per_step:  # its fit's state is private to the estimator: simulate only
+            return "momentum-corrected (its model-error fit is compiled for simulate only)"
+        bad = overridden(est, CorrectedMomentumObserver, ("_solve", "_regressor", "native_spec"))
+        if bad:
+            return f"{_label(est)} overrides {', '.join(bad)}"
+        if not est.damping > 0.0:
+            return "a momentum observer with damping 0"
+    elif getattr(est, "model_torque", None) is not None:
         return "an estimator with a model torque"
     if base is FuzzyEstimator:
         systems = [est.system] + ([est.tangential_system] if est.tangential else [])
@@ -122,6 +134,10 @@ def estimator_spec(est: Any, n_samples: int | None) -> dict:
             )
     elif base is MomentumObserver:
         cfg.update(mo_gain=float(est.gain), mo_damping=float(est.damping))
+    elif base is CorrectedMomentumObserver:  # the observer and its fit (est.native_spec)
+        cfg.update(
+            mo_gain=float(est.gain), mo_damping=float(est.damping), corrected=est.native_spec()
+        )
     elif base is SensorEstimator:
         a = 0.0 if est.cutoff_hz is None else math.exp(-2.0 * math.pi * est.cutoff_hz * est.dt)
         cfg.update(se_bias=np.asarray(est.bias, dtype=float), se_a=a)
@@ -174,3 +190,5 @@ def estimator_write_back(est: Any, state: dict) -> None:
         est.phi[...] = state["phi"]
     if "residual" in state:
         est.residual[:] = state["residual"]
+    if "corrected" in state:
+        est.native_write_back(state["corrected"])

@@ -15,11 +15,10 @@ estimator), else Python; ``"native"`` compiled or a
 covered; ``"python"`` always Python (the reference, e.g. for tests). The
 environment variable ``TTCAF_PIN_NATIVE=0`` forces Python too.
 ``controller.step_backend_reason`` says why a controller steps in Python
-(``None`` when compiled). Not covered: what ``simulate``'s compiled loop does
-not cover on the controller side (plug-ins, online identification, an approach
-phase, a streaming reference, ``momentum-corrected``), a noisy simulated
-``sensor``, a curved surface and a force profile other than the sine (both
-tabulated per sample for ``simulate`` only).
+(``None`` when compiled). Not covered: plug-ins; online identification, an
+approach phase, a streaming reference, ``momentum-corrected`` (compiled for
+``simulate`` only), a noisy simulated ``sensor``, a curved surface and a force
+profile other than the sine (both tabulated per sample for ``simulate`` only).
 
 State: the Python objects stay its owners. Each compiled step reads the carried
 state from their public attributes (the estimator's arrays of

@@ -237,6 +237,55 @@ class CorrectedMomentumObserver(MomentumObserver):
             self.f_hat[:] = -np.linalg.lstsq(A3, Jr, rcond=None)[0]
         return self.f_hat
 
+    def native_spec(self) -> dict:
+        """What ``simulate``'s compiled loop reads after :meth:`reset`: the fit's layout (the
+        mass-scale bodies, the URDF's mass and first moments, the tool's regressor columns),
+        its settings and its carried state (``theta``, the normal equations ``AA``, ``bb``,
+        the filtered regressor, the sample count, the residual variance, the blend)."""
+        return {
+            "p": int(self._p),
+            "n_g": int(self._n_g),
+            "scale_bodies": [int(j) for j in self._scale_bodies],
+            "theta_urdf": np.ascontiguousarray(self._theta_urdf),
+            "tool_col": -1 if self._tool_cols is None else int(self._tool_cols[0]),
+            "friction": self.friction,
+            "v_eps": float(self.v_eps),
+            "ridge": float(self.ridge),
+            "warmup": float(self.warmup),
+            "trust": float(self.trust),
+            "f_ref": self.hints.f_max if self.hints is not None and self.hints.f_max > 0 else 1.0,
+            "lam": float(self._lam),
+            "a": float(self._a),
+            "dt": float(self.dt),
+            "damping": float(self.damping),
+            "normal": np.asarray(self._n, dtype=float),
+            "theta": np.asarray(self.theta, dtype=float),
+            "AA": self._AA,
+            "bb": self._bb,
+            "Yf": self._Yf,
+            "Y_prev": self._Y_prev,
+            "k": int(self._k),
+            "s2": float(self._s2),
+            "weight": float(self.weight),
+            "trusted": bool(self.trusted),
+            "std_normal": float(self.std_normal),
+        }
+
+    def native_write_back(self, state: dict) -> None:
+        """Leave the fit as :meth:`update` would after the compiled loop's last sample
+        (``state``: the loop's export of :meth:`native_spec`'s carried state)."""
+        s = state
+        self.theta = np.asarray(s["theta"], dtype=float)
+        self.correction[:] = s["correction"]
+        self.model_torque[:] = s["model_torque"]
+        self._AA[...] = s["AA"]
+        self._bb[:] = s["bb"]
+        self._Yf[...] = s["Yf"]
+        self._Y_prev = None if s["Y_prev"] is None else np.array(s["Y_prev"], dtype=float)
+        self._k, self._s2 = int(s["k"]), float(s["s2"])
+        self.weight, self.trusted = float(s["weight"]), bool(s["trusted"])
+        self.std_normal = float(s["std_normal"])
+
     def params(self) -> dict:
         return {
             **super().params(),

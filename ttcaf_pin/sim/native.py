@@ -36,7 +36,7 @@ the built-in fits (the moving-surface tracker, a plug-in; the built-in ``linear`
 ``hunt-crossley``, ``auto`` and the identified law are compiled), an approach phase
 with an outer force loop, with online identification or with a force profile other
 than the sine (the approach phase itself is compiled: ``ApproachReference.native_spec``),
-the ``momentum-corrected`` estimator, an engine other than the built-in
+an engine other than the built-in
 ``pinocchio`` one (MuJoCo, a user engine), a force profile other than
 the sine and the piecewise-linear one (a callable), a streaming joint reference
 longer than ``STREAM_TABLE_BYTES`` or with an approach phase or identification (a
