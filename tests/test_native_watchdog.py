@@ -28,8 +28,8 @@ LOGS = ("q", "v", "tau", "f", "f_hat", "e", "edot", "v_d", "p", "delta")
 
 def _both(hold, timeout=None, duration=0.309):
     """The paper preset planned for 0.3 s, run for ``duration``: the samples past 0.3 s are
-    refused by the law (its reference ended) and held. (The Python loop indexes the plan's
-    points at every tenth sample: 0.309 s is the longest run it finishes.)"""
+    refused by the law (its reference ended) and held; the position check reads the
+    plan's last point past its end, on both loops."""
     out = []
     for backend in ("python", "native"):
         b = paper_scenario().replace(duration=0.3).build()
@@ -61,6 +61,17 @@ def test_watchdog_holds_match_python_sample_by_sample(hold):
     np.testing.assert_allclose(wn.last.tau, wp.last.tau, rtol=1e-9, atol=1e-12)
     assert (wp._tau_last is None) == (wn._tau_last is None) == (hold == "gravity")
     assert wn.inner.tau_prev == pytest.approx(wp.inner.tau_prev, rel=1e-9, abs=1e-12)
+
+
+def test_a_run_that_outlasts_its_plan_finishes_on_both_loops():
+    # 50 ms past the plan: the Python loop's position check indexed past the plan's
+    # points (IndexError, a traceback) where the compiled one clamps.
+    (py, wp), (nat, wn) = _both("gravity", duration=0.35)
+    assert wp.holds == wn.holds == 50
+    for key in LOGS:
+        a, b = getattr(py, key), getattr(nat, key)
+        scale = max(float(np.abs(a).max()), 1e-9)
+        assert np.abs(a - b).max() <= 1e-9 * scale, key
 
 
 def test_watchdog_timeout_raises_the_same_error():

@@ -203,6 +203,7 @@ def _run_loop(run: _Run, controller: BaseController, config: SimulationConfig, b
     lim_min = float(np.min(lim))
     phased, task = run.phased, controller.task
     P_ref = None if phased else controller.traj.p
+    k_ref_last = -1 if P_ref is None else len(P_ref) - 1  # a run may outlast its plan
     id_rec = run.id_rec
     L_dc = run.id_log["delta_c"] if id_rec is not None else None
     L_q, L_v, L_tau, L_qd, L_vd = log["q"], log["v"], log["tau"], log["q_d"], log["v_d"]
@@ -219,7 +220,7 @@ def _run_loop(run: _Run, controller: BaseController, config: SimulationConfig, b
             f, delta, _, _ = plant.contact_force(q, v)
             p_k = plant.point
             if k % 10 == 0:
-                pe = p_k - (task.p_ref if phased else P_ref[k])
+                pe = p_k - (task.p_ref if phased else P_ref[min(k, k_ref_last)])  # as compiled
                 pe = math.sqrt(float(pe @ pe))
                 if pe > max_perr:
                     raise SimulationDiverged(
