@@ -17,6 +17,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from wall_cases import wall_task
 
 from ttcaf_pin import native
 from ttcaf_pin.contact import Friction, HuntCrossley, KelvinVoigt, Plane, Spring
@@ -64,15 +65,7 @@ def _task(robot, contact):
 
 
 def _make_task(robot, contact):
-    q0 = robot.posture.copy()
-    p0 = robot.frame_position(q0)
-    pose = robot.frame_pose(q0)
-    n = -pose.rotation[:, 2] if robot.nv >= 6 else np.array([-1.0, 0.0, 0.0])
-    plane = Plane(p0 - 0.001 * n, n)  # the tool ~1 mm into a wall just ahead
-    t_dir = np.cross(n, [0.0, 1.0, 0.0]) if abs(n[1]) < 0.9 else np.cross(n, [1.0, 0.0, 0.0])
-    t_dir /= np.linalg.norm(t_dir)
-    path = CosinePath(plane.point, plane.point + 0.02 * t_dir, 4.0)
-    task = TaskReference(plane, path, ForceProfile(2.0, 1.0, 0.5), contact)
+    q0, plane, task = wall_task(robot, contact)
     traj = plan_joint_reference(robot, task, 0.3, 1000.0, q0, check_limits=False)
     return plane, task, traj
 

@@ -16,6 +16,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from wall_cases import wall_task
 
 from ttcaf_pin import native
 from ttcaf_pin.plant_model import JointFriction
@@ -129,21 +130,12 @@ def test_controller_friction_closed_loop_matches_python_sample_by_sample(law, es
 
 # ------------------------------------------------------------ the streaming reference
 def _streaming_case(name, duration):
-    from ttcaf_pin.contact import Plane, Spring
-    from ttcaf_pin.reference import CosinePath, ForceProfile, TaskReference
+    from ttcaf_pin.contact import Spring
     from ttcaf_pin.robot import load_robot
     from ttcaf_pin.task.streaming import StreamingTrajectory
 
     robot = load_robot(name)
-    q0 = robot.posture.copy()
-    p0 = robot.frame_position(q0)
-    pose = robot.frame_pose(q0)
-    n = -pose.rotation[:, 2] if robot.nv >= 6 else np.array([-1.0, 0.0, 0.0])
-    plane = Plane(p0 - 0.001 * n, n)  # the tool ~1 mm into a wall just ahead
-    t_dir = np.cross(n, [0.0, 1.0, 0.0]) if abs(n[1]) < 0.9 else np.cross(n, [1.0, 0.0, 0.0])
-    t_dir /= np.linalg.norm(t_dir)
-    path = CosinePath(plane.point, plane.point + 0.02 * t_dir, 4.0)
-    task = TaskReference(plane, path, ForceProfile(2.0, 1.0, 0.5), Spring(2000.0))
+    q0, plane, task = wall_task(robot, Spring(2000.0))
 
     def stream():
         return StreamingTrajectory(robot, task, duration, 1000.0, q0, check_limits=False)

@@ -15,12 +15,13 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from wall_cases import wall_task
 
 from ttcaf_pin import native
-from ttcaf_pin.contact import Plane, Spring
+from ttcaf_pin.contact import Spring
 from ttcaf_pin.controllers import Gains, make_controller
 from ttcaf_pin.exceptions import ConfigurationError, InvalidSample, ReferenceEnded
-from ttcaf_pin.reference import CosinePath, ForceProfile, TaskReference, plan_joint_reference
+from ttcaf_pin.reference import plan_joint_reference
 from ttcaf_pin.robot import load_robot
 from ttcaf_pin.simulation import Plant, SimulationConfig, simulate
 
@@ -39,16 +40,8 @@ _CACHE: dict = {}
 def _setup(name):
     if name not in _CACHE:
         robot = load_robot(name)
-        q0 = robot.posture.copy()
-        p0 = robot.frame_position(q0)
-        pose = robot.frame_pose(q0)
-        n = -pose.rotation[:, 2] if robot.nv >= 6 else np.array([-1.0, 0.0, 0.0])
-        plane = Plane(p0 - 0.001 * n, n)  # the tool ~1 mm into a wall just ahead
-        t_dir = np.cross(n, [0.0, 1.0, 0.0]) if abs(n[1]) < 0.9 else np.cross(n, [1.0, 0.0, 0.0])
-        t_dir /= np.linalg.norm(t_dir)
         contact = Spring(2000.0)
-        path = CosinePath(plane.point, plane.point + 0.02 * t_dir, 4.0)
-        task = TaskReference(plane, path, ForceProfile(2.0, 1.0, 0.5), contact)
+        q0, plane, task = wall_task(robot, contact)
         traj = plan_joint_reference(robot, task, 0.4, 1000.0, q0, check_limits=False)
         _CACHE[name] = robot, plane, contact, task, traj
     return _CACHE[name]
