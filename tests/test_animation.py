@@ -147,6 +147,20 @@ def test_no_network_loads(paper_html):
     assert "MeshCat.Viewer" in html and len(html) > 800_000
 
 
+def test_animation_comes_after_the_static_scene(paper_html):
+    # The viewer binds the animation to the nodes it finds when it loads it, and a
+    # static transform applied after that load puts the static pose back over the
+    # animated (or seeked) one until the player's next update, for good when paused.
+    kinds = [c["type"] for c in html_commands(paper_html.html)]
+    assert kinds.count("set_animation") == 1 and kinds[-1] == "set_animation", kinds
+    # ... and the page applies the commands in that order, once all are decoded (one
+    # fetch each; their completions may come in any order).
+    html = paper_html.html
+    assert html.count("Promise.all([") == 1 and "var scene_loaded = Promise.all([" in html
+    assert html.index("var scene_loaded") < html.index('fetch("data:')
+    assert html.count("viewer.handle_command_bytearray(") == 1
+
+
 def test_size_bounds(paper_html):
     size = len(paper_html.html.encode("utf-8"))
     assert 0.9e6 < size < 5e6, size

@@ -4,10 +4,11 @@ How Chromium is driven: one headless process per page (``--screenshot`` or
 ``--dump-dom``) on a copy of the generated HTML with a few lines of script
 appended:
 
-- *screenshots at two replay times*: the script waits for the animation to be
-  loaded, pauses it and seeks it (``viewer.animator.seek(t)``, the viewer's own
-  time scrubber), so that the picture does not depend on how fast the page
-  loaded; ``--virtual-time-budget`` lets the page settle before the shot;
+- *screenshots at two replay times*: the script waits for the whole scene to be
+  loaded (``scene_loaded``), pauses the animation and seeks it
+  (``viewer.animator.seek(t)``, the viewer's own time scrubber), so that the
+  picture does not depend on how fast the page loaded; ``--virtual-time-budget``
+  lets the page settle before the shot;
 - *real-time autoplay*: the script reads the animation clock twice, 1 s apart
   (``performance.now``), and writes what it measured into the DOM, which
   ``--dump-dom`` prints.
@@ -32,7 +33,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from viz_helpers import synthetic_result
+from viz_helpers import html_commands, synthetic_result
 
 from ttcaf_pin.recording import record_animation
 
@@ -121,15 +122,15 @@ _SEEK = """
 (function () {
   // The legend's colour swatches would count as arrow pixels: hide it.
   document.getElementById("ttcaf-overlay").style.display = "none";
-  var iv = setInterval(function () {
+  // Once every command of the scene is applied (scene_loaded, the page's own promise):
+  // seeking as soon as the animation is there let the static transforms applied after
+  // it put back the static pose over the seeked one (the player paused, for good).
+  scene_loaded.then(function () {
     var a = viewer.animator;
-    if (a && a.actions.length > 0) {
-      clearInterval(iv);
-      a.pause();
-      a.seek(%(t)r);
-      a.display_progress(%(t)r);
-    }
-  }, 20);
+    a.pause();
+    a.seek(%(t)r);
+    a.display_progress(%(t)r);
+  });
 })();
 """
 
@@ -141,6 +142,13 @@ _CLOCK = """
     el.textContent = JSON.stringify(obj);
     document.body.appendChild(el);
   }
+  // The commands in the order the page applies them (it applies them after this
+  // script has run: once they are all decoded).
+  var applied = [], handle = viewer.handle_command.bind(viewer);
+  viewer.handle_command = function (cmd) {
+    applied.push([cmd.type, cmd.path || ""]);
+    return handle(cmd);
+  };
   var start = performance.now();
   function first() {
     var a = viewer.animator;
@@ -156,7 +164,7 @@ _CLOCK = """
       a.update();
       var t2 = a.actions[0].time, p2 = performance.now();
       report({playing: playing, duration: a.duration, t1: t1, t2: t2,
-              rate: (t2 - t1) / ((p2 - p1) / 1000)});
+              rate: (t2 - t1) / ((p2 - p1) / 1000), applied: applied});
     }, 1000);
   }
   first();
@@ -223,12 +231,6 @@ def test_arrows_and_robot_visible(shots):
         assert m["orange"].sum() > 30  # the joint spheres of the bundled arm
 
 
-@pytest.mark.xfail(
-    reason="known intermittent defect found at this round's end: in some full-suite runs "
-    "the seeks to t = 0 s and t = 10 s give identical screenshots (it passes alone, and "
-    "passed in others); to be fixed next",
-    strict=False,
-)
 def test_robot_moved_between_replay_times(shots):
     a, b = shots
     diff = np.any(np.abs(a.astype(int) - b.astype(int)) > 40, axis=2)
@@ -252,3 +254,5 @@ def test_plays_by_itself_in_real_time(chromium, page):
     assert probe["playing"] is True  # started without any interaction
     assert probe["duration"] == pytest.approx(12.0, abs=1 / 30)  # 12 s of simulation ...
     assert probe["rate"] == pytest.approx(1.0, abs=0.1)  # ... played at 1 s per s
+    # Every command applied once, in the page's order (the animation last).
+    assert probe["applied"] == [[c["type"], c.get("path", "")] for c in html_commands(html)]

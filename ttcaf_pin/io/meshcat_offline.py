@@ -7,12 +7,13 @@ import base64
 import contextlib
 import html as html_lib
 import io
+import re
 import warnings
 from pathlib import Path
 
 from ..exceptions import ConfigurationError
 
-__all__ = ["OfflineWindow", "static_html", "import_meshcat", "quiet"]
+__all__ = ["OfflineWindow", "static_html", "server_page_in_order", "import_meshcat", "quiet"]
 
 
 def import_meshcat():
@@ -85,7 +86,11 @@ class OfflineWindow:
         """The packed commands of the scene, in the order the HTML replays them."""
         from meshcat.servers.tree import walk
 
-        out = []
+        # The animations last (Meshcat's server sends the root's animation first): the
+        # viewer binds an animation to the nodes it finds when it loads it, and a static
+        # transform applied after that load would put back the static pose over the
+        # animated one (until the player's next update; for good when it is paused).
+        out, animations = [], []
         for node in walk(self.tree):
             if node.object is not None:
                 out.append(node.object)
@@ -93,8 +98,8 @@ class OfflineWindow:
             if node.transform is not None:
                 out.append(node.transform)
             if node.animation is not None:
-                out.append(node.animation)
-        return out
+                animations.append(node.animation)
+        return out + animations
 
     def get_scene(self) -> str:
         """Self-contained HTML of the scene (as Meshcat's server ``get_scene``)."""
@@ -122,15 +127,19 @@ def _viewer_js() -> str:
 
 def _command_js(data: bytes) -> str:
     # Same encoding as meshcat.servers.zmqserver.create_command: an inline data: URL.
-    return (
-        '\nfetch("data:application/octet-binary;base64,{}")\n'
-        "    .then(res => res.arrayBuffer())\n"
-        "    .then(buffer => viewer.handle_command_bytearray(new Uint8Array(buffer)));\n"
-    ).format(base64.b64encode(data).decode("ascii"))
+    b64 = base64.b64encode(data).decode("ascii")
+    return f'\nfetch("data:application/octet-binary;base64,{b64}").then(res => res.arrayBuffer()),'
 
 
 def static_html(commands: list[bytes], title: str = "MeshCat") -> str:
-    # The template of meshcat.servers.zmqserver (get_scene), with a title.
+    """The self-contained HTML page that replays ``commands`` (packed Meshcat commands).
+
+    The template of Meshcat's server (``get_scene``), with a title, except that the
+    commands are applied in their order, once all are decoded: the server's page
+    applies each one when its own ``fetch`` resolves, in whatever order the
+    browser completes them. The global ``scene_loaded`` (a ``Promise``) resolves
+    once every command has been applied.
+    """
     return f"""<!DOCTYPE html>
 <html>
 <head><meta charset="utf-8"><title>{html_lib.escape(title)}</title></head>
@@ -142,7 +151,10 @@ def static_html(commands: list[bytes], title: str = "MeshCat") -> str:
 </script>
 <script>
 var viewer = new MeshCat.Viewer(document.getElementById("meshcat-pane"));
-{"".join(_command_js(c) for c in commands)}
+var scene_loaded = Promise.all([{"".join(_command_js(c) for c in commands)}
+]).then(buffers => {{
+    for (const buffer of buffers) viewer.handle_command_bytearray(new Uint8Array(buffer));
+}});
 </script>
 <style>
 body {{margin: 0; }}
@@ -156,3 +168,17 @@ body {{margin: 0; }}
 </body>
 </html>
 """
+
+
+_SERVER_FETCH = re.compile(r'fetch\("data:application/octet-binary;base64,([A-Za-z0-9+/=]+)"\)')
+
+
+def server_page_in_order(page: str) -> str:
+    """A Meshcat server's static page (``Visualizer.static_html()``) re-rendered by
+    :func:`static_html`: the same commands, the animations last, applied in order."""
+    import umsgpack
+
+    commands = [base64.b64decode(m) for m in _SERVER_FETCH.findall(page)]
+    is_anim = [umsgpack.unpackb(c)["type"] == "set_animation" for c in commands]
+    ordered = [c for c, a in zip(commands, is_anim) if not a]
+    return static_html(ordered + [c for c, a in zip(commands, is_anim) if a])

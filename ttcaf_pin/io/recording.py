@@ -24,7 +24,10 @@ The scene (all world coordinates):
 Pinocchio's Meshcat visualizer has no recorder; for frame ``k`` the
 visualizer's viewer is swapped for ``meshcat.animation.Animation.at_frame``
 while ``display(q)`` and the arrow transforms are called, then the animation
-is attached with ``set_animation`` and the scene is serialised.
+is attached with ``set_animation`` and the scene is serialised. The page applies
+the commands in order once all are decoded, the animation last (after every
+static transform: one applied after it would put the static pose back over a
+paused or seeked one); ``scene_loaded`` (a JavaScript ``Promise``) resolves then.
 
 By default no Meshcat server is started: the scene is kept in an
 :class:`OfflineWindow`, an in-process stand-in for Meshcat's ZMQ server that
@@ -63,7 +66,7 @@ import time
 import numpy as np
 
 from ..exceptions import ConfigurationError
-from .meshcat_offline import OfflineWindow, import_meshcat, quiet
+from .meshcat_offline import OfflineWindow, import_meshcat, quiet, server_page_in_order
 from .outputs import write_atomic
 from .scene import EXTRA_NODE, FORCE_COLORS, TRACE_COLORS, Scene
 
@@ -156,7 +159,9 @@ def record_animation(
         play: Start playing when the file is opened.
         viewer: Record through this :class:`meshcat.Visualizer` (e.g. one
             connected to a running ``meshcat-server``; the scene is added
-            to what it shows) instead of an in-process :class:`OfflineWindow`.
+            to what it shows) instead of an in-process :class:`OfflineWindow`. The
+            server's page is re-rendered with the animation applied last, after the
+            static scene, as the offline page is.
 
     Returns:
         The HTML text (its size in bytes is ``len(html.encode())``). It loads
@@ -175,7 +180,7 @@ def record_animation(
     record_frames(anim, vis, scene, EXTRA_NODE, tuple(FORCE_COLORS))
     _prune_constant_tracks(anim)
     vis.set_animation(anim, play=play, repetitions=1)
-    html = vis.static_html()
+    html = vis.static_html() if viewer is None else server_page_in_order(vis.static_html())
     overlay = _overlay_html(
         scene.title, scene.subtitle, 1000.0 * scene.force_scale, float(scene.frame_times[0])
     )
