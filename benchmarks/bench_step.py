@@ -208,7 +208,7 @@ def bench_surfaces(name: str, repeat: int) -> dict:
 
     from ttcaf_pin.surfaces import Cylinder, Mesh, Sphere
 
-    robot, ctrl, plant, q, v = _setup(name)
+    robot, ctrl, plant, q, v, _ = _setup(name)
     task, traj = ctrl.task, ctrl.traj
     R = 0.2
     n = task.plane.normal

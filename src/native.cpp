@@ -60,13 +60,21 @@ template <typename T> T get(const py::dict & d, const char * key) {
 // `r` of the ball's center), by the projection onto each face's plane where it falls
 // inside the face, else the nearest point of its three edges; the sign from the
 // angle-weighted pseudo-normal of the feature the point lies on; with `smooth`, the
-// Phong normal (vertex normals interpolated by the barycentric coordinates).
+// smooth surface of Mesh.smooth_local: p = X(b) + s N(b) along the interpolated vertex
+// normals (Newton's method from the flat closest point's facet, walking to the
+// neighbour across an edge a coordinate leaves), the surface point at the Phong
+// height h = alpha sum b_i ((v_i - X) . n_i) (n_i . n) above X, delta = h - s |N|.
 struct MeshSurface {
   RowMat A, FN, MV, MW, E0, ED, VN, EN, cen;  // F x 3 (E0, ED, EN: 3F x 3), VN: V x 3
   VectorXd EI, rad;                           // 3F, F
   std::vector<long> faces;                    // F x 3 vertex indices
+  RowMat V;                                   // V x 3 vertices (smooth)
+  std::vector<long> nbr;                      // F x 3: the face across the edge opposite k
+  double alpha = 0.5;
   double r = 0.005;
   bool smooth = false;
+  static constexpr int kNewtonMax = 12, kWalks = 16;
+  static constexpr double kNewtonTol = 1e-13, kBaryTol = 1e-12;
   struct Ball {
     Vector3d o;
     std::vector<long> idx;
@@ -94,6 +102,11 @@ struct MeshSurface {
     faces = get<std::vector<long>>(c, "faces");
     r = get<double>(c, "cache_radius");
     smooth = get<bool>(c, "smooth");
+    if (smooth) {
+      V = get<RowMat>(c, "vertices");
+      nbr = get<std::vector<long>>(c, "neighbours");
+      alpha = get<double>(c, "phong_alpha");
+    }
     balls.clear();
     group();
   }
@@ -202,6 +215,83 @@ struct MeshSurface {
     if (balls.size() > 4) balls.resize(4);
     return balls[0].idx;
   }
+  Vector3d vrow(const RowMat & M, long i) const { return M.row(i).transpose(); }
+  // Mesh._newton: p = X(b) + s N(b) on facet f (b = (1 - v - w, v, w)); false on failure
+  bool newton(const Vector3d & p, long f, double & v, double & w, double & s) const {
+    const long i = faces[3 * f], j = faces[3 * f + 1], k = faces[3 * f + 2];
+    const Vector3d A0 = vrow(V, i), NA = vrow(VN, i);
+    const Vector3d e1 = vrow(V, j) - A0, e2 = vrow(V, k) - A0;
+    const Vector3d d1 = vrow(VN, j) - NA, d2 = vrow(VN, k) - NA;
+    const double scale = std::sqrt(e1.dot(e1));
+    for (int it = 0; it < kNewtonMax; ++it) {
+      const Vector3d N = NA + v * d1 + w * d2;
+      const Vector3d res = A0 + v * e1 + w * e2 + s * N - p;
+      const Vector3d c1 = e1 + s * d1, c2 = e2 + s * d2;
+      // Cramer's rule on [c1 c2 N] (dv, dw, ds) = res, in Mesh._newton's order
+      const Vector3d x23(c2[1] * N[2] - c2[2] * N[1], c2[2] * N[0] - c2[0] * N[2],
+                         c2[0] * N[1] - c2[1] * N[0]);
+      const double det = c1[0] * x23[0] + c1[1] * x23[1] + c1[2] * x23[2];
+      if (!(std::abs(det) > 0.0)) return false;
+      const double dv = (res[0] * x23[0] + res[1] * x23[1] + res[2] * x23[2]) / det;
+      const Vector3d y(res[1] * N[2] - res[2] * N[1], res[2] * N[0] - res[0] * N[2],
+                       res[0] * N[1] - res[1] * N[0]);
+      const double dw = (c1[0] * y[0] + c1[1] * y[1] + c1[2] * y[2]) / det;
+      const Vector3d z(c2[1] * res[2] - c2[2] * res[1], c2[2] * res[0] - c2[0] * res[2],
+                       c2[0] * res[1] - c2[1] * res[0]);
+      const double ds = (c1[0] * z[0] + c1[1] * z[1] + c1[2] * z[2]) / det;
+      v -= dv;
+      w -= dw;
+      s -= ds;
+      if (std::abs(dv) + std::abs(dw) <= kNewtonTol && std::abs(ds) <= kNewtonTol * scale)
+        return true;
+    }
+    return false;
+  }
+  // Mesh._height: unit interpolated normal n, facet point X and Phong height h at b of f
+  double height(long f, const Vector3d & b, Vector3d & n, Vector3d & X) const {
+    Vector3d Vi[3], Ni[3];
+    X.setZero();
+    Vector3d N = Vector3d::Zero();
+    for (int a = 0; a < 3; ++a) {
+      Vi[a] = vrow(V, faces[3 * f + a]);
+      Ni[a] = vrow(VN, faces[3 * f + a]);
+    }
+    X = b[0] * Vi[0] + b[1] * Vi[1] + b[2] * Vi[2];
+    N = b[0] * Ni[0] + b[1] * Ni[1] + b[2] * Ni[2];
+    n = N / std::sqrt(N.dot(N));
+    double h = 0.0;
+    for (int a = 0; a < 3; ++a) h += b[a] * (Vi[a] - X).dot(Ni[a]) * Ni[a].dot(n);
+    return alpha * h;
+  }
+  // Mesh.smooth_local from the flat closest point X0 (barycentric b0, facet f0)
+  double smooth_local(const Vector3d & p, const Vector3d & X0, const Vector3d & b0, long f0,
+                      Vector3d & n) const {
+    const Vector3d nb = b0[0] * vrow(VN, faces[3 * f0]) + b0[1] * vrow(VN, faces[3 * f0 + 1]) +
+                        b0[2] * vrow(VN, faces[3 * f0 + 2]);
+    long f = f0;
+    double v = b0[1], w = b0[2];
+    double s = (p - X0).dot(nb) / nb.dot(nb);
+    Vector3d X;
+    for (int walk = 0; walk < kWalks; ++walk) {
+      if (!newton(p, f, v, w, s)) break;
+      const Vector3d b(1.0 - v - w, v, w);
+      int k = 0;
+      for (int a = 1; a < 3; ++a)
+        if (b[a] < b[k]) k = a;
+      if (b[k] >= -kBaryTol) {
+        const double h = height(f, b, n, X);
+        const Vector3d N = b[0] * vrow(VN, faces[3 * f]) + b[1] * vrow(VN, faces[3 * f + 1]) +
+                           b[2] * vrow(VN, faces[3 * f + 2]);
+        return h - s * std::sqrt(N.dot(N));
+      }
+      f = nbr[3 * f + k];
+      const Vector3d q = p - vrow(A, f);
+      v = MV.row(f).dot(q.transpose());
+      w = MW.row(f).dot(q.transpose());
+    }
+    const double h = height(f0, b0, n, X);
+    return h - (p - X).dot(n);
+  }
   // Surface.local: penetration (m) and unit outward normal at p
   double local(const Vector3d & p, Vector3d & n) {
     const std::vector<long> & idx = candidates(p);
@@ -222,12 +312,7 @@ struct MeshSurface {
         b = bi;
       }
     }
-    if (smooth) {
-      n = b[0] * VN.row(faces[3 * f]) + b[1] * VN.row(faces[3 * f + 1]) +
-          b[2] * VN.row(faces[3 * f + 2]);
-      n /= std::sqrt(n.dot(n));
-      return (X - p).dot(n);
-    }
+    if (smooth) return smooth_local(p, X, b, f, n);
     const double dist = std::sqrt(best);
     Vector3d pn;
     int nz = 0, k0 = -1, kmax = 0;

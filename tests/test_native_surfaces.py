@@ -109,6 +109,38 @@ def test_plant_contact_matches_python_on_each_shape(contact):
         assert 5 < touched < 35, (surf.name, touched)  # the states straddle the surface
 
 
+@pytest.mark.parametrize("shape", ["icosphere", "box", "capsule"])
+def test_smooth_mesh_query_matches_python_per_point(shape):
+    """The smooth mesh's query (Newton's method along the normal field, the walk
+    across edges: 18-33 % of these points, the Phong height) per point to 1e-12, from
+    3 cm inside (the box's middle) to 5 cm outside."""
+    import trimesh
+
+    if shape == "icosphere":
+        tm = trimesh.creation.icosphere(subdivisions=2, radius=0.1)
+    elif shape == "box":
+        tm = trimesh.creation.box([0.2, 0.1, 0.05])
+    else:
+        tm = trimesh.creation.capsule(height=0.1, radius=0.05)
+    surf = Mesh(vertices=tm.vertices, faces=tm.faces, smooth=True)
+    b = _built("sphere")
+    robot = b["robot"]
+    plant = Plant(robot, surf, b["contact"])
+    ctrl = make_controller("no-force", robot, b["controller"].task, b["controller"].traj)
+    nat = native.NativeLoop(ctrl, plant, len(ctrl.traj))
+    rng = np.random.default_rng(11)
+    flat = Mesh(vertices=tm.vertices, faces=tm.faces)
+    P = rng.uniform(-0.15, 0.15, (400, 3))
+    X = flat.closest_points(P)
+    U = (P - X) / np.linalg.norm(P - X, axis=1)[:, None]
+    P = X + rng.uniform(-0.03, 0.05, (400, 1)) * U  # near the surface, both sides
+    for p in P:
+        d_py, *n_py = surf.local(*p)
+        d_nat, n_nat = nat.surface_local(p)
+        assert abs(d_py - d_nat) <= RTOL * 0.1, (shape, p, d_py, d_nat)
+        _close(n_py, n_nat, f"smooth normal, {shape}")
+
+
 @pytest.mark.parametrize("law", ["ttcaf", "ttca", "spr"])
 def test_controller_step_with_the_local_normal_matches_python(law):
     """The law's rho term and the outer loop act along the local normal at t."""

@@ -4,7 +4,7 @@ Sphere, cylinder and (slow) mesh surfaces with circle and waypoint paths on the
 UR5, the Panda and the xarm7 (:mod:`surface_cases`), momentum observer, every
 gain at its default: no divergence, peak force error <= 1 % in the second half,
 on the compiled loop when the extension is there (the planning stays in Python:
-a sphere or cylinder case takes ~15-30 s here, a mesh case ~45 s, most of it the
+a sphere or cylinder case takes ~15-30 s here, a mesh case ~10-45 s, most of it the
 projection of the path onto the 5120 facets).
 """
 
@@ -54,14 +54,12 @@ def test_curved_surface_tracks_at_defaults(arm, shape, path):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(
-    reason="measured 1.10 % (UR5), 0.47 % (Panda), 1.22 % (xarm7) on a 5120-facet sphere, "
-    "smooth contact: the closest point on the facets turns at every edge, a kink the "
-    "reference carries (issue 23, open)",
-    strict=False,
-)
 @pytest.mark.parametrize("arm", ARMS)
 def test_mesh_surface_tracks_at_defaults(arm):
+    """A 5120-facet sphere, smooth contact. Measured 0.103 % (UR5), 0.104 % (Panda),
+    0.120 % (xarm7), as the analytic sphere; 1.10 / 0.47 / 1.22 % when the smooth
+    mesh took the facets' closest point (its velocity turned at every edge: 82 m/s^2
+    spikes in the reference's acceleration saturated the UR5's joints)."""
     _check(run_case(case(arm, "mesh", "circle", DURATION)))
 
 

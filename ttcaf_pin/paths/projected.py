@@ -8,8 +8,9 @@ plane (the functions here are what its methods call):
 
 with ``delta_d = belief.penetration_for(f_d)`` as on a plane. ``smooth_normal_at``
 is the surface normal, except on a mesh: there the vertex normals interpolated
-at the closest point (Phong), so that the reference and the tool's rotation do
-not jump where the path crosses an edge between two facets. The derivatives
+(the smooth mesh's own normal; on a faceted mesh at the flat closest point), so
+that the reference and the tool's rotation do not jump where the path crosses an
+edge between two facets. The derivatives
 of ``p_ref`` are fourth-order central differences in time (step ``H``: error
 ~1e-12 m/s, ~1e-9 m/s^2 from rounding; no derivative of the surface is
 needed, so any :class:`~ttcaf_pin.surfaces.Surface` works).

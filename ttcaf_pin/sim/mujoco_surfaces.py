@@ -24,9 +24,13 @@ calibrated contact's re-linearisation offset), exactly:
   the task presses into, and neither a convex decomposition (which MuJoCo does
   not do itself) nor a height field (only for a mesh that is a height map over a
   plane) is built here yet. MuJoCo touches the mesh's **facets**; a
-  ``smooth = true`` mesh's own contact uses the interpolated (Phong) normal
-  instead, which differs from the facet normal by at most half the angle
-  between neighbouring facets.
+  ``smooth = true`` mesh's own contact is the smooth surface above them
+  (:meth:`~ttcaf_pin.surfaces.Mesh.smooth_local`), so the geom is also moved out by
+  the height of that surface above the facets on ``p``'s normal line (its
+  penetration minus the facets', up to ~0.1 mm on a 5120-facet sphere of 17 cm):
+  MuJoCo's depth near ``p`` is then the smooth one, its normal the facet's, which
+  differs from the interpolated normal by at most half the angle between
+  neighbouring facets.
 
 The contact direction is MuJoCo's own (the geom's normal at the closest point).
 """
@@ -186,5 +190,8 @@ class SurfaceGeom:
             else:
                 m.geom_rbound[g] = s.radius - off + CAPSULE_HALF_LENGTH
         else:
-            _, nx, ny, nz = s.local(float(p[0]), float(p[1]), float(p[2]))
+            x, y, z = float(p[0]), float(p[1]), float(p[2])
+            delta, nx, ny, nz = s.local(x, y, z)
+            if s.smooth:  # the facets lifted onto the smooth surface on p's normal line
+                off -= delta - s.facet_local(x, y, z)[0]
             m.geom_pos[g] = self._pos0 - off * np.array((nx, ny, nz))

@@ -53,8 +53,9 @@ SURFACE_KEY_DOCS = {
     "surface.position": "Mesh translation [m], world axes (default 0).",
     "surface.rpy": "Mesh rotation [roll, pitch, yaw] [rad], R = Rz Ry Rx (default 0).",
     "surface.smooth": "Mesh contact as the smooth part it tessellates (default false: the "
-    "facets as they are): penetration and force direction along the vertex normals "
-    "interpolated at the closest point.",
+    "facets as they are): the surface point on the line of interpolated vertex normals "
+    "through the point, at the Phong-tessellation height; penetration and force along "
+    "that normal.",
     "surface.scale": "Mesh scale factor applied to the file's coordinates (default 1; 0.001 "
     "for a file in mm).",
 }

@@ -14,6 +14,16 @@ the triangles farther than ``d(o) + 2 cache_radius`` from ``o`` cannot hold
 the closest point of ``p`` (triangle inequality), so the cache is exact; it is
 rebuilt (one pass over every triangle) when ``p`` leaves that ball.
 
+With ``smooth``, the contact surface is the smooth surface the mesh stands for
+(:meth:`Mesh.smooth_local`): a query point ``p`` is projected along the
+interpolated vertex-normal field (``p = X(b) + s N(b)``, ``X`` on a facet with
+barycentric coordinates ``b``, ``N(b) = sum b_i n_i``; Newton's method on the
+facet, walking to the neighbour across an edge a coordinate leaves), and the
+surface point on that normal line lies at the Phong-tessellation height
+(Boubekeur and Alexa 2008) with shape factor :data:`PHONG_ALPHA`. Where the
+flat closest point turns at every edge (its velocity jumps with the facets'
+normals), this surface point moves with a continuous tangent plane.
+
 A mesh that is not closed (watertight) or not consistently wound is refused:
 its inside is not defined. Inward-wound meshes (negative volume) are flipped.
 """
@@ -31,7 +41,23 @@ from ..exceptions import ConfigurationError
 from ..validate import positive, vector3
 from .base import Surface
 
-__all__ = ["Mesh", "closest_on_triangles"]
+__all__ = ["Mesh", "closest_on_triangles", "PHONG_ALPHA"]
+
+#: Phong tessellation's shape factor of the smooth mesh: the surface point on the
+#: normal line of ``b`` lies ``alpha sum_i b_i ((v_i - X) . n_i) (n_i . n)`` above the
+#: facet point ``X``. With exact vertex normals of a surface of curvature ``k`` the
+#: facet lies ``t (1 - t) L^2 k / 2`` below it along an edge of length ``L`` (``t``
+#: the edge parameter) and the sum is ``t (1 - t) L^2 k``: ``1/2`` reproduces the
+#: surface to second order (on a sphere ``sum_i b_i (v_i - X) . n_i = (R^2 - |X - c|^2)
+#: / R`` exactly, twice the facet's depth to leading order). Boubekeur and Alexa's
+#: 3/4 is a visual compromise.
+PHONG_ALPHA = 0.5
+#: Newton's method on one facet: iterations at most, and the step below which it
+#: stops (barycentric; ``s`` relative to the facet's first edge).
+_NEWTON_MAX, _NEWTON_TOL = 12, 1e-13
+#: Facets walked at most from the flat closest point's, and the barycentric
+#: coordinate below which a solution lies in a neighbour.
+_WALKS, _BARY_TOL = 16, 1e-12
 
 
 def closest_on_triangles(P: np.ndarray, A: np.ndarray, B: np.ndarray, C: np.ndarray):
@@ -102,6 +128,13 @@ class Mesh(Surface):
         scale: Uniform scale (> 0) applied to the file's coordinates (e.g. 1e-3 for mm).
         vertices, faces: The mesh itself (V x 3 in m, F x 3 vertex indices), instead of a file.
         cache_radius: Radius (m) of the per-step candidate cache (exact; a tuning knob only).
+        smooth: Contact with the smooth surface the mesh stands for instead of the
+            facets (:meth:`smooth_local`): the point on each query point's line of the
+            interpolated vertex normals at the Phong-tessellation height
+            (:data:`PHONG_ALPHA`), penetration along that normal. Its tangent plane
+            turns continuously across the edges, where the facets' closest point
+            turns by the angle between two facets (a 5120-facet sphere: 82 m/s^2
+            spikes in the projected reference's acceleration, 0.44 m/s^2 smooth).
         nominal: Point whose closest surface point is the nominal tangent plane's
             (default: above the top of the bounding box's center).
 
@@ -201,10 +234,28 @@ class Mesh(Surface):
         self._centroid = (A + B + C) / 3.0
         self._rad = np.max(np.stack([np.linalg.norm(X - self._centroid, axis=1)
                                      for X in (A, B, C)]), axis=0)  # fmt: skip
+        # the smooth surface walks across edges (a faceted mesh needs no adjacency)
+        self._nbr = self._neighbours(len(V), F) if self.smooth else np.zeros((0, 3), np.int64)
         self._balls: list = []
         self._cache_idx = None
         self._cache = None
         self._tm = tm
+
+    @staticmethod
+    def _neighbours(nv: int, F: np.ndarray) -> np.ndarray:
+        """(F, 3) the face across the edge opposite each vertex (closed mesh: every
+        edge has exactly two faces)."""
+        E = np.stack([F[:, [1, 2]], F[:, [2, 0]], F[:, [0, 1]]], axis=1)
+        E.sort(axis=2)
+        key = (E[..., 0] * nv + E[..., 1]).reshape(-1)
+        order = np.argsort(key, kind="stable")
+        ks = key[order]
+        if len(ks) % 2 or np.any(ks[0::2] != ks[1::2]) or np.any(ks[1:-1:2] == ks[2::2]):
+            raise ConfigurationError("mesh: an edge is not shared by exactly two faces")
+        pair = order.reshape(-1, 2)
+        nbr = np.empty(len(key), dtype=np.int64)
+        nbr[pair[:, 0]], nbr[pair[:, 1]] = pair[:, 1] // 3, pair[:, 0] // 3
+        return nbr.reshape(-1, 3)
 
     # ------------------------------------------------------------ queries
     def _query(self, p: np.ndarray, idx: np.ndarray | None):
@@ -309,11 +360,96 @@ class Mesh(Surface):
         n = sign * w / dist if dist > 1e-12 else pn
         return sign * dist, n, X
 
-    def smooth_normal_at(self, p):
-        """Phong normal at the closest point: the angle-weighted vertex normals
-        interpolated with its barycentric coordinates, normalised (continuous
-        across edges, unlike the facets' normals)."""
+    def _newton(self, p: np.ndarray, f: int, v: float, w: float, s: float):
+        """``(v, w, s)`` with ``p = X(b) + s N(b)`` on facet ``f`` (``b = (1 - v - w, v,
+        w)``, extended beyond the facet), or ``None`` when Newton's method fails.
+        Plain floats (3-vectors as tuples): a call per step, numpy's small-array
+        overhead would dominate."""
+        i, j, k = self.faces[f].tolist()
+        (ax, ay, az), (bx, by, bz), (cx, cy, cz) = self.vertices[[i, j, k]].tolist()
+        (nax, nay, naz), (nbx, nby, nbz), (ncx, ncy, ncz) = self._vn[[i, j, k]].tolist()
+        px, py, pz = p.tolist()
+        e1x, e1y, e1z, e2x, e2y, e2z = bx - ax, by - ay, bz - az, cx - ax, cy - ay, cz - az
+        d1x, d1y, d1z, d2x, d2y, d2z = (nbx - nax, nby - nay, nbz - naz,
+                                        ncx - nax, ncy - nay, ncz - naz)  # fmt: skip
+        scale = math.sqrt(e1x * e1x + e1y * e1y + e1z * e1z)
+        for _ in range(_NEWTON_MAX):
+            nx, ny, nz = nax + v * d1x + w * d2x, nay + v * d1y + w * d2y, naz + v * d1z + w * d2z
+            rx = ax + v * e1x + w * e2x + s * nx - px
+            ry = ay + v * e1y + w * e2y + s * ny - py
+            rz = az + v * e1z + w * e2z + s * nz - pz
+            c1x, c1y, c1z = e1x + s * d1x, e1y + s * d1y, e1z + s * d1z
+            c2x, c2y, c2z = e2x + s * d2x, e2y + s * d2y, e2z + s * d2z
+            # Cramer's rule on [c1 c2 N] (dv, dw, ds) = r
+            xx, xy, xz = c2y * nz - c2z * ny, c2z * nx - c2x * nz, c2x * ny - c2y * nx
+            det = c1x * xx + c1y * xy + c1z * xz
+            if not abs(det) > 0.0:
+                return None
+            dv = (rx * xx + ry * xy + rz * xz) / det
+            yx, yy, yz = ry * nz - rz * ny, rz * nx - rx * nz, rx * ny - ry * nx
+            dw = (c1x * yx + c1y * yy + c1z * yz) / det
+            zx, zy, zz = c2y * rz - c2z * ry, c2z * rx - c2x * rz, c2x * ry - c2y * rx
+            ds = (c1x * zx + c1y * zy + c1z * zz) / det
+            v, w, s = v - dv, w - dw, s - ds
+            if abs(dv) + abs(dw) <= _NEWTON_TOL and abs(ds) <= _NEWTON_TOL * scale:
+                return v, w, s
+        return None
+
+    def _height(self, f: int, b: np.ndarray):
+        """Unit interpolated normal ``n``, facet point ``X`` and Phong height ``h`` (m)
+        of the smooth surface above ``X`` along ``n`` at barycentric ``b`` of facet ``f``."""
+        idx = self.faces[f]
+        Vf, Nf = self.vertices[idx], self._vn[idx]
+        X = b @ Vf
+        N = b @ Nf
+        n = N / math.sqrt(float(N @ N))
+        h = PHONG_ALPHA * float(np.sum(b * np.einsum("ij,ij->i", Vf - X, Nf) * (Nf @ n)))
+        return n, X, h
+
+    def smooth_local(self, p: ArrayLike):
+        """The smooth surface at ``p`` (m): ``(delta, n, c)``, penetration (m), unit
+        interpolated normal and the surface point ``c = p + delta n`` on ``p``'s normal line.
+
+        ``p = X(b) + s N(b)`` is solved on the flat closest point's facet by Newton's
+        method (from its barycentric coordinates), moving to the neighbour across the
+        edge whose coordinate is negative (at most 16 facets); the surface point is
+        ``c = X + h n`` with ``n = N / |N|`` and ``h`` the Phong height
+        (:data:`PHONG_ALPHA`), so ``delta = h - s |N|``. Where no facet holds a solution
+        (far from a sharply curved mesh) the flat closest point's ``b`` is taken with
+        ``s |N| = (p - X) . n``."""
         p = np.asarray(p, dtype=float)
+        self._candidates(p)
+        X0, b0, f0, _ = self._fast(p)
+        nb = b0 @ self._vn[self.faces[f0]]
+        f, v, w = f0, float(b0[1]), float(b0[2])
+        s = float((p - X0) @ nb) / float(nb @ nb)
+        for _ in range(_WALKS):
+            res = self._newton(p, f, v, w, s)
+            if res is None:
+                break
+            v, w, s = res
+            b = np.array((1.0 - v - w, v, w))
+            k = int(np.argmin(b))
+            if b[k] >= -_BARY_TOL:
+                n, X, h = self._height(f, b)
+                N = b @ self._vn[self.faces[f]]
+                delta = h - s * math.sqrt(float(N @ N))
+                return delta, n, X + h * n
+            f = int(self._nbr[f, k])
+            q = p - self._A[f]
+            v, w = float(self._Mv[f] @ q), float(self._Mw[f] @ q)
+        n, X, h = self._height(f0, b0)
+        delta = h - float((p - X) @ n)
+        return delta, n, X + h * n
+
+    def smooth_normal_at(self, p):
+        """The normal the task reference uses: with ``smooth`` that of
+        :meth:`smooth_local`; faceted, the Phong normal at the flat closest point (the
+        angle-weighted vertex normals interpolated with its barycentric coordinates,
+        normalised: continuous across edges, unlike the facets' normals)."""
+        p = np.asarray(p, dtype=float)
+        if self.smooth:
+            return self.smooth_local(p)[1]
         self._candidates(p)
         _, b, f, _ = self._fast(p)
         n = b @ self._vn[self.faces[f]]
@@ -325,17 +461,22 @@ class Mesh(Surface):
     def local(self, x, y, z):
         p = np.array((x, y, z))
         if self.smooth:
-            self._candidates(p)
-            X, b, f, _ = self._fast(p)
-            n = b @ self._vn[self.faces[f]]
-            n /= math.sqrt(float(n @ n))
-            d = float((X - p) @ n)
-            return d, float(n[0]), float(n[1]), float(n[2])
+            d, n, _ = self.smooth_local(p)
+            return float(d), float(n[0]), float(n[1]), float(n[2])
+        sd, n, _ = self._signed(p, self._candidates(p))
+        return -sd, float(n[0]), float(n[1]), float(n[2])
+
+    def facet_local(self, x: float, y: float, z: float) -> tuple[float, float, float, float]:
+        """:meth:`local` of the facets as they are (what ``smooth = false`` gives):
+        penetration (m) and the outward normal at ``(x, y, z)`` (m)."""
+        p = np.array((x, y, z))
         sd, n, _ = self._signed(p, self._candidates(p))
         return -sd, float(n[0]), float(n[1]), float(n[2])
 
     def _each(self, P):
         P = np.asarray(P, dtype=float).reshape(-1, 3)
+        if self.smooth:
+            return [(-d, n, c) for d, n, c in map(self.smooth_local, P)]
         out = [self._signed(p, self._candidates(p)) for p in P]
         return out
 
@@ -353,7 +494,9 @@ class Mesh(Surface):
         :meth:`local` uses): face point ``A``, ``face_normals``, barycentric maps
         ``Mv``/``Mw``, edges ``E0``/``ED``/``EI`` (3 per face: AB, BC, CA),
         ``vertex_normals``, ``edge_normals`` (3 per face), bounding ``centroids`` and
-        ``radii``, ``faces`` (flattened vertex indices), ``cache_radius`` (m), ``smooth``."""
+        ``radii``, ``faces`` (flattened vertex indices), ``cache_radius`` (m), ``smooth``;
+        for the smooth surface ``vertices`` (m), ``neighbours`` (flattened: the face
+        across the edge opposite each vertex) and ``phong_alpha``."""
         c = np.ascontiguousarray
         return {
             "kind": "mesh",
@@ -364,6 +507,8 @@ class Mesh(Surface):
             "edge_normals": c(self._en_face.reshape(-1, 3)), "centroids": c(self._centroid),
             "radii": c(self._rad), "faces": self.faces.reshape(-1).tolist(),
             "cache_radius": float(self.cache_radius), "smooth": self.smooth,
+            "vertices": c(self.vertices), "neighbours": self._nbr.reshape(-1).tolist(),
+            "phong_alpha": PHONG_ALPHA,
         }  # fmt: skip
 
     @property
