@@ -112,6 +112,7 @@ def _both_engines(shape: str) -> tuple[float, float]:
 @pytest.mark.parametrize("shape", ["sphere", "mesh"])
 def test_curved_surface_in_both_engines(shape):
     """Done-when of issue 23: within 0.5 point (calibrated contact, Hunt-Crossley
-    re-linearised per sample). Measured: sphere 0.101 / 0.106 %, mesh 1.097 / 1.055 %."""
+    re-linearised per sample). Measured: sphere 0.101 / 0.106 %, mesh 0.103 / 0.251 %
+    (1.097 / 1.055 % when the smooth mesh took the facets' closest point)."""
     a, b = _both_engines(shape)
     assert abs(a - b) <= 0.5
