@@ -14,6 +14,8 @@ struct Approach {
   // the approach line's joint samples on a uniform depth grid (count x nq, count x nv)
   RowMat LQ, LdQ, LddQ;
   double ds = 1.0, s_lo = 0.0, s0 = 0.0, dt = 1e-3, threshold = 0.0, ramp_time = 0.5;
+  long hold_samples = 0;  // detection off before this sample (ApproachReference.hold)
+  long confirm_samples = 1, above = 0;  // samples above the threshold: needed, so far
   long count = 0, traj_last = 0;
   Vector3d p0 = Vector3d::Zero(), n = Vector3d::Zero();
   // the belief (0 spring, 1 kelvin-voigt, 2 hunt-crossley): normal_force(s, 0), stiffness(s)
@@ -42,6 +44,9 @@ struct Approach {
     s0 = get<double>(a, "s0");
     dt = get<double>(a, "dt");
     threshold = get<double>(a, "threshold");
+    hold_samples = get<long>(a, "hold_samples");
+    confirm_samples = get<long>(a, "confirm_samples");
+    above = get<long>(a, "above");
     ramp_time = get<double>(a, "ramp_time");
     count = LQ.rows();
     traj_last = traj_len - 1;
@@ -112,7 +117,8 @@ struct Approach {
     if (phase == 0) {
       const long k = static_cast<long>(t / dt + 0.5);
       const bool ran_out = k >= S.size() - 1;
-      if (f_n_hat > threshold || ran_out) {
+      above = f_n_hat > threshold ? above + 1 : 0;
+      if ((above >= confirm_samples && k >= hold_samples) || ran_out) {
         double s, sd, sdd;
         depth(t, s, sd, sdd);
         detected = !ran_out;
@@ -204,6 +210,7 @@ struct Approach {
     d["ramp_T"] = ramp_T;
     d["p_ref"] = p_ref;
     d["f_n_hat"] = f_n_hat;
+    d["above"] = above;
     return d;
   }
 };

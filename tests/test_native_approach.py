@@ -145,3 +145,29 @@ def test_what_the_compiled_approach_does_not_cover_names_itself():
     assert native.controller_supports(ctrl) is None
     assert "simulate only" in native.controller_supports(ctrl, per_step=True)
     assert "approach phase" in ctrl.step_backend_reason
+
+
+def test_a_held_start_and_a_confirmed_detection_match_python(monkeypatch):
+    """An approach that holds still at its start (detection off meanwhile) and needs the
+    estimate above the threshold for several samples (what a run on realistic signals
+    gets from its probe) runs the same state machine compiled: forced here on exact
+    signals, where the compiled loop runs."""
+    import ttcaf_pin.scenario.build as build
+
+    monkeypatch.setattr(build, "probes", lambda *a: True)
+    monkeypatch.setattr(build, "hold_seconds", lambda duration: 0.3)
+    sc = Scenario.from_toml(ROOT / "examples" / "tilted_plane.toml")
+    sc = sc.replace(duration=4.0, window=[2.0, 4.0])
+    out = []
+    for backend in ("python", "native"):
+        b = sc.replace(**{"simulation.backend": backend}).build()
+        b["controller"].task.confirm_samples = 7
+        r = simulate(b["robot"], b["plane"], b["contact"], b["controller"], b["config"], b["q0"])
+        out.append((r, b["controller"]))
+    (py, cp), (nat, cn) = out
+    assert py.metrics["backend"] == "python" and nat.metrics["backend"] == "native"
+    assert cp.task.hold_samples == 300 and cp.task.confirm_samples == 7
+    # the hold: the reference stays at its start for 0.3 s
+    np.testing.assert_array_equal(py.p_ref[:300], np.repeat(py.p_ref[:1], 300, axis=0))
+    assert not np.array_equal(py.p_ref[300], py.p_ref[400])
+    _same(py, nat, cp, cn)

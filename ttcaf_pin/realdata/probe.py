@@ -60,10 +60,12 @@ __all__ = [
     "central_velocity",
     "force_noise",
     "force_rate",
+    "hold_seconds",
     "probe_choice",
     "probe_masses",
     "probe_seconds",
     "probed_estimator",
+    "probes",
     "run_gain",
 ]
 
@@ -72,6 +74,24 @@ def probe_seconds(duration: float) -> float:
     """The probe's length (s): :data:`PROBE_SECONDS` (the log's), at most a quarter of the
     run (the default metrics window is its second half)."""
     return float(min(PROBE_SECONDS, 0.25 * duration))
+
+
+def hold_seconds(duration: float) -> float:
+    """The probe's length (s) in a run with an approach phase, where the arm holds still at
+    the start meanwhile (:class:`~ttcaf_pin.task.approach.ApproachReference` ``hold``):
+    :data:`PROBE_SECONDS`, at most a tenth of the run (the approach, the ramp and the
+    tracking's first half still fit before the default metrics window)."""
+    return float(min(PROBE_SECONDS, 0.1 * duration))
+
+
+def probes(measurement: str, estimator_type: str | None, estimator_keys: dict) -> bool:
+    """Whether a scenario's momentum observer will be a :class:`ProbedMomentum` (realistic
+    measurements, the momentum observer, no ``gain`` in the file), before it is built."""
+    return (
+        measurement == "realistic"
+        and estimator_type == "momentum"
+        and ("gain" not in estimator_keys)
+    )
 
 
 def force_rate(task, duration: float, samples: int = 2001) -> float:
@@ -133,6 +153,7 @@ class ProbedMomentum(MomentumObserver):
         super().__init__(None, bandwidth, damping)
         self.rate, self.probe = float(rate), float(probe)
         self.gain_choice: dict | None = None
+        self.on_switch: list = []  # called with the new gain (1/s) at the switch
 
     def reset(self, robot, plane, dt, q, v, hints=None) -> None:
         super().reset(robot, plane, dt, q, v, hints)
@@ -163,6 +184,8 @@ class ProbedMomentum(MomentumObserver):
             return
         self.gain = float(K)
         self._p_hat[:] = terms.M @ v - self.residual / self.gain
+        for call in self.on_switch:
+            call(self.gain)
         self._q = self._v = None  # (the probe's arrays are no longer needed)
 
     def tuned(self) -> dict:
@@ -232,5 +255,8 @@ def probed_estimator(estimator, measurement: str, task, duration: float):
         return estimator
     if estimator.gain_given is not None:
         return estimator
-    return ProbedMomentum(force_rate(task, duration), probe_seconds(duration),
+    probe = probe_seconds(duration)
+    if getattr(task, "hold", 0.0) > 0.0:  # an approach holding still for the probe
+        probe, task = task.hold, task.track  # its desired force is 0 until the contact
+    return ProbedMomentum(force_rate(task, duration), probe,
                           estimator.bandwidth, estimator.damping)  # fmt: skip

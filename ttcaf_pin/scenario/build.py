@@ -30,7 +30,7 @@ from ..exceptions import (
     UnreachablePath,
 )
 from ..paths.keys import force_from_table, path_from_table
-from ..realdata.probe import probed_estimator
+from ..realdata.probe import hold_seconds, probed_estimator, probes
 from ..registry import init_params
 from ..robot import Robot, load_robot
 from ..sim.config import SimulationConfig
@@ -325,6 +325,8 @@ def build_controller(sc, robot, task, traj, q0, model_robot=None, joint_friction
     estimator = probed_estimator(
         estimator, sc.simulation.get("measurement", "exact"), task, sc.duration
     )
+    if getattr(task, "hold", 0.0) > 0.0 and hasattr(estimator, "on_switch"):
+        estimator.on_switch.append(task.observer_gain_chosen)  # the detection's time scale
     # a controller on the bare protocol may take neither an estimator nor gains
     law_kw = law_kwargs(cls, estimator, gains, sc.estimator.get("type"))
     if isinstance(law_kw, str):
@@ -420,6 +422,11 @@ def approach_reference(sc, robot, task, traj, q0):
     }
     if unknown_surface(sc):  # the guess is no surface: search past it, anchor on the contact
         kw["search"] = t.get("contact_search", dist)
+    # realistic signals: the observer measures their noise before it can detect a contact
+    cls = CONTROLLERS.get(sc.controller.get("type", "ttcaf"))
+    etype = sc.estimator.get("type") or getattr(cls, "default_estimator", None)
+    if probes(sc.simulation.get("measurement", "exact"), etype, sc.estimator):
+        kw["hold"] = hold_seconds(sc.duration)
     try:
         ref = ApproachReference(robot, task, traj, dist, **kw)
     except ConfigurationError as exc:

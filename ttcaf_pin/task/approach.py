@@ -34,6 +34,18 @@ to ``search`` (m) past it. The approach then
   tracking starts (the surface tracker's position prior). Without a detection the
   ramp starts at the end of the search, with a warning naming ``task.contact_search``.
 
+**Realistic signals** (``hold``): a robot's observer must measure the noise of its
+signals before it can tell a contact from it. With ``[simulation] measurement =
+"realistic"`` and the momentum observer's gain left to the run
+(:mod:`~ttcaf_pin.realdata.probe`), the reference holds still at its start for the probe
+(``hold``, :func:`~ttcaf_pin.realdata.probe.hold_seconds`: 2.5 s, at most a tenth of the
+run), detection off; the probe's gain comes from the *tracking* task's force rate (the
+approach's desired force is 0 until the contact). Once the gain ``K_O`` is known
+(:meth:`ApproachReference.observer_gain_chosen`), a contact must keep the estimate above
+the threshold for ``ceil(1 / (K_O T))`` samples, one time constant of the observer: the
+noise's excursions (a stale sample and the observer's answer to it) are shorter. Exact
+signals: no hold, one sample above the threshold, as before.
+
 Default rules (derived from the arm and the task, not tuned on one case):
 
 - ``speed = min(0.05 m/s, d / 0.5 s)``, speed-up and slow-down 0.2 s each;
@@ -127,6 +139,9 @@ class ApproachReference:
         search: An unknown surface: creep this far past the believed plane (m, > 0) and
             re-anchor on the detected contact (module docstring); ``None``: the
             believed plane is the surface.
+        hold: Stay still at the start this long (s, >= 0) before moving in, contact
+            detection off meanwhile: the time a robot's observer takes to measure the
+            noise of its signals before it can tell a contact from it (module doc).
 
     Attributes (after a run): ``t_contact`` (detection time, s), ``t_track``
     (tracking start, s), ``detected`` (``False`` when the creep ran out),
@@ -146,7 +161,12 @@ class ApproachReference:
         threshold: float | None = None,
         ramp_time: float = 0.5,
         search: float | None = None,
+        hold: float = 0.0,
     ):
+        if not (math.isfinite(hold) and hold >= 0):
+            raise ConfigurationError(f"approach hold must be >= 0 s, got {hold!r}")
+        self.hold = float(hold)
+        self.confirm_samples = 1  # :meth:`observer_gain_chosen`
         if search is not None and not (math.isfinite(search) and search > 0):
             raise ConfigurationError(f"contact_search must be > 0, got {search!r}")
         self.search = None if search is None else float(search)
@@ -228,8 +248,16 @@ class ApproachReference:
         s = -d + np.concatenate([[0.0], np.cumsum(0.5 * (v[1:] + v[:-1]) * dt)])
         keep = np.nonzero(s <= s_end)[0]
         last = int(keep[-1]) + 1 if keep.size else 1
-        self._S, self._Sd = s[:last], v[:last]
-        self._Sdd = np.gradient(v[:last], dt) if last > 2 else np.zeros(last)
+        s, v = s[:last], v[:last]
+        a = np.gradient(v, dt) if last > 2 else np.zeros(last)
+        # the hold: the start repeated, detection off until its end (``hold_samples``)
+        self.hold_samples = h = int(round(self.hold / dt))
+        if h:
+            s = np.concatenate([np.full(h, s[0]), s])
+            v = np.concatenate([np.zeros(h), v])
+            a = np.concatenate([np.zeros(h), a])
+            last += h
+        self._S, self._Sd, self._Sdd = s, v, a
         self.approach_duration = float((last - 1) * dt)
 
     def _line(self) -> None:
@@ -294,6 +322,7 @@ class ApproachReference:
     def reset(self) -> None:
         """Back to the start of the approach (called by ``Controller.reset``)."""
         self.phase = "approach"
+        self._above = 0  # consecutive samples above the threshold
         self.t_contact = math.inf
         self.t_track = math.inf
         self.detected = False
@@ -301,6 +330,13 @@ class ApproachReference:
         self._ramp_T = self.ramp_time
         self.shift = 0.0
         self.p_ref = self.path.position(0.0) - self._n * self._S[0]
+
+    def observer_gain_chosen(self, gain: float) -> None:
+        """The observer's gain (1/s) is known (a probe chose it at the end of the hold): a
+        contact must then hold the estimate above the threshold for one of its time
+        constants, ``ceil(1 / (gain T))`` samples, where the noise's excursions (stale
+        samples, the observer's response to them) last less."""
+        self.confirm_samples = max(1, math.ceil(1.0 / (float(gain) * self.dt)))
 
     @property
     def tracking(self) -> bool:
@@ -338,7 +374,8 @@ class ApproachReference:
         if self.phase == "approach":
             k = int(t / self.dt + 0.5)
             ran_out = k >= len(self._S) - 1
-            if f_n_hat > self.threshold or ran_out:
+            self._above = self._above + 1 if f_n_hat > self.threshold else 0
+            if (self._above >= self.confirm_samples and k >= self.hold_samples) or ran_out:
                 s, sd, sdd = self.depth(t)
                 self.detected = not ran_out
                 target = self.s0
@@ -433,6 +470,9 @@ class ApproachReference:
             "s0": self.s0,
             "dt": float(self.dt),
             "threshold": self.threshold,
+            "hold_samples": int(self.hold_samples),
+            "confirm_samples": int(self.confirm_samples),
+            "above": int(self._above),
             "ramp_time": self.ramp_time,
             "p0": np.asarray(self.path.position(0.0), dtype=float),
             "normal": np.asarray(self._n, dtype=float),
@@ -456,6 +496,7 @@ class ApproachReference:
         self.phase = PHASES[int(state["phase"])]
         self.t_contact, self.t_track = float(state["t_contact"]), float(state["t_track"])
         self.detected = bool(state["detected"])
+        self._above = int(state["above"])
         if math.isfinite(self.t_contact):
             self._ramp = tuple(float(x) for x in state["ramp"])
         self._ramp_T = float(state["ramp_T"])
@@ -499,6 +540,8 @@ class ApproachReference:
                 "speed_m_s": self.speed,
                 "contact_speed_m_s": self.contact_speed,
                 "threshold_N": self.threshold,
+                "hold_s": self.hold,
+                "confirm_samples": self.confirm_samples,
                 "ramp_time_s": self.ramp_time,
                 "normal_inertia_kg": self.lambda_n,
             },
