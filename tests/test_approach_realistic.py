@@ -40,3 +40,23 @@ def test_the_approach_waits_for_the_probe_and_detects_the_real_contact():
     # detection after the hold, after the touch, and soon after it
     touch, seen = m["first_contact_s"], m["contact_detected_s"]
     assert hold < touch <= seen < touch + 0.2, (touch, seen)
+
+
+def test_an_unknown_plane_on_realistic_signals_finds_its_normal():
+    """examples/unknown_plane.toml (UR5, the plane tilted 10 degrees and not told, friction
+    0.3) on realistic signals. Before: the approach "detected" a contact at 0.002 s (the
+    noise of the observer at its probe's gain), re-anchored 2 cm above the plane and lost
+    it (normal 28 degrees off, peak error 100 %); with the approach fixed, the surface
+    tracker still decided contact on the raw external torque (the observer inverted),
+    whose noise crossed its threshold and zeroed the surface's rate on those samples: the
+    rate fell short and the normal came out 2.3 degrees off, the force lost at the
+    stroke's turn. Measured now: 0.05 degrees; the force's peak error 13.8 % (the
+    tracker's bandwidth passes the raw torque's noise; issue 23, open)."""
+    sc = Scenario.from_toml(ROOT / "examples" / "unknown_plane.toml").replace(
+        **{"simulation.measurement": "realistic"}
+    )
+    m = sc.run().metrics
+    assert m["first_contact_s"] <= m["contact_detected_s"] < m["first_contact_s"] + 0.2
+    assert abs(m["surface_found_m"]) < 1e-3  # the plane passes through the path start
+    assert m["surface"]["normal_error_deg"]["final"] < 0.5
+    assert m["force_error_peak_pct"] < 30.0  # in contact to the end (100 % before)

@@ -27,8 +27,10 @@ sine of angular frequency ``W`` is tracked with a relative error of about
 ``(W / w)^3``. Default ``w = 0.03 / T`` (30 rad/s at 1 kHz): a third of the
 inner loop's default ``kappa = 0.1 / T``, below which the arm follows the
 reference. Samples enter only in contact (``f`` above 5 % of the largest desired
-force); out of contact the state holds with ``s' = s'' = 0``. Trusted after
-``4 / (w T)`` samples of contact.
+force); out of contact the state holds with ``s' = s'' = 0``. *In contact* is decided on the
+controller's force estimate along the normal (above ``0.05 f_max``), not on the raw torque
+the matched source gives, whose noise on a real robot's signals crosses that threshold.
+Trusted after ``4 / (w T)`` samples of contact.
 
 **An unknown surface** (``estimate_normal``, set by ``[belief] shape = "unknown"``): the
 normal is estimated online from the controller's force estimate and the contact point's
@@ -188,7 +190,11 @@ class SurfaceTracker(ContactIdentifier):
         s, sd, sdd = self.s, self.s_dot, self.s_dd
         s += dt * sd + 0.5 * dt * dt * sdd
         sd += dt * sdd
-        contact = f > self.threshold
+        # in contact: on the controller's estimate, not on ``f``, the observer inverted
+        # to the raw torque, whose noise on realistic signals crosses the threshold
+        # (each such sample would zero s' and s'')
+        f_c = -float(f_hat @ n) if f_hat is not None else f
+        contact = (f_c if math.isfinite(f_c) else f) > self.threshold
         self.contact = contact
         if not contact:
             self._held = 0
