@@ -63,18 +63,23 @@ template <typename T> T get(const py::dict & d, const char * key) {
 // smooth surface of Mesh.smooth_local: p = X(b) + s N(b) along the interpolated vertex
 // normals (Newton's method from the flat closest point's facet, walking to the
 // neighbour across an edge a coordinate leaves), the surface point at the Phong
-// height h = alpha sum b_i ((v_i - X) . n_i) (n_i . n) above X, delta = h - s |N|.
+// height h = alpha sum b_i ((v_i - X) . n_i) (n_i . n) above X, delta = h - s |N|; the
+// normals are per face corner (split at creases), and a normal line that leaves
+// across a crease takes the facets' answer.
 struct MeshSurface {
   RowMat A, FN, MV, MW, E0, ED, VN, EN, cen;  // F x 3 (E0, ED, EN: 3F x 3), VN: V x 3
   VectorXd EI, rad;                           // 3F, F
   std::vector<long> faces;                    // F x 3 vertex indices
   RowMat V;                                   // V x 3 vertices (smooth)
   std::vector<long> nbr;                      // F x 3: the face across the edge opposite k
+  std::vector<int> feat;                      // F x 3: 1 where that edge is a crease
+  RowMat CN;                                  // 3F x 3 corner normals (smooth)
   double alpha = 0.5;
   double r = 0.005;
   bool smooth = false;
   static constexpr int kNewtonMax = 12, kWalks = 16;
   static constexpr double kNewtonTol = 1e-13, kBaryTol = 1e-12;
+  static constexpr double kRound = 16 * 2.220446049250313e-16;  // Mesh._ROUND
   struct Ball {
     Vector3d o;
     std::vector<long> idx;
@@ -106,6 +111,8 @@ struct MeshSurface {
       V = get<RowMat>(c, "vertices");
       nbr = get<std::vector<long>>(c, "neighbours");
       alpha = get<double>(c, "phong_alpha");
+      CN = get<RowMat>(c, "corner_normals");
+      feat = get<std::vector<int>>(c, "features");
     }
     balls.clear();
     group();
@@ -219,10 +226,13 @@ struct MeshSurface {
   // Mesh._newton: p = X(b) + s N(b) on facet f (b = (1 - v - w, v, w)); false on failure
   bool newton(const Vector3d & p, long f, double & v, double & w, double & s) const {
     const long i = faces[3 * f], j = faces[3 * f + 1], k = faces[3 * f + 2];
-    const Vector3d A0 = vrow(V, i), NA = vrow(VN, i);
+    const Vector3d A0 = vrow(V, i), NA = vrow(CN, 3 * f);
     const Vector3d e1 = vrow(V, j) - A0, e2 = vrow(V, k) - A0;
-    const Vector3d d1 = vrow(VN, j) - NA, d2 = vrow(VN, k) - NA;
+    const Vector3d d1 = vrow(CN, 3 * f + 1) - NA, d2 = vrow(CN, 3 * f + 2) - NA;
     const double scale = std::sqrt(e1.dot(e1));
+    const double rnd = kRound * std::max({std::abs(p[0]), std::abs(p[1]), std::abs(p[2]),
+                                          std::abs(A0[0]), std::abs(A0[1]), std::abs(A0[2])});
+    const double tol_b = kNewtonTol + rnd / scale, tol_s = kNewtonTol * scale + rnd;
     for (int it = 0; it < kNewtonMax; ++it) {
       const Vector3d N = NA + v * d1 + w * d2;
       const Vector3d res = A0 + v * e1 + w * e2 + s * N - p;
@@ -242,7 +252,7 @@ struct MeshSurface {
       v -= dv;
       w -= dw;
       s -= ds;
-      if (std::abs(dv) + std::abs(dw) <= kNewtonTol && std::abs(ds) <= kNewtonTol * scale)
+      if (std::abs(dv) + std::abs(dw) <= tol_b && std::abs(ds) <= tol_s)
         return true;
     }
     return false;
@@ -254,7 +264,7 @@ struct MeshSurface {
     Vector3d N = Vector3d::Zero();
     for (int a = 0; a < 3; ++a) {
       Vi[a] = vrow(V, faces[3 * f + a]);
-      Ni[a] = vrow(VN, faces[3 * f + a]);
+      Ni[a] = vrow(CN, 3 * f + a);
     }
     X = b[0] * Vi[0] + b[1] * Vi[1] + b[2] * Vi[2];
     N = b[0] * Ni[0] + b[1] * Ni[1] + b[2] * Ni[2];
@@ -263,11 +273,12 @@ struct MeshSurface {
     for (int a = 0; a < 3; ++a) h += b[a] * (Vi[a] - X).dot(Ni[a]) * Ni[a].dot(n);
     return alpha * h;
   }
-  // Mesh.smooth_local from the flat closest point X0 (barycentric b0, facet f0)
-  double smooth_local(const Vector3d & p, const Vector3d & X0, const Vector3d & b0, long f0,
-                      Vector3d & n) const {
-    const Vector3d nb = b0[0] * vrow(VN, faces[3 * f0]) + b0[1] * vrow(VN, faces[3 * f0 + 1]) +
-                        b0[2] * vrow(VN, faces[3 * f0 + 2]);
+  // Mesh.smooth_local from the flat closest point X0 (barycentric b0, facet f0); false
+  // when the normal line leaves across a crease (the facets' answer is taken)
+  bool smooth_local(const Vector3d & p, const Vector3d & X0, const Vector3d & b0, long f0,
+                    Vector3d & n, double & delta) const {
+    const Vector3d nb = b0[0] * vrow(CN, 3 * f0) + b0[1] * vrow(CN, 3 * f0 + 1) +
+                        b0[2] * vrow(CN, 3 * f0 + 2);
     long f = f0;
     double v = b0[1], w = b0[2];
     double s = (p - X0).dot(nb) / nb.dot(nb);
@@ -280,17 +291,20 @@ struct MeshSurface {
         if (b[a] < b[k]) k = a;
       if (b[k] >= -kBaryTol) {
         const double h = height(f, b, n, X);
-        const Vector3d N = b[0] * vrow(VN, faces[3 * f]) + b[1] * vrow(VN, faces[3 * f + 1]) +
-                           b[2] * vrow(VN, faces[3 * f + 2]);
-        return h - s * std::sqrt(N.dot(N));
+        const Vector3d N = b[0] * vrow(CN, 3 * f) + b[1] * vrow(CN, 3 * f + 1) +
+                           b[2] * vrow(CN, 3 * f + 2);
+        delta = h - s * std::sqrt(N.dot(N));
+        return true;
       }
+      if (feat[3 * f + k]) return false;
       f = nbr[3 * f + k];
       const Vector3d q = p - vrow(A, f);
       v = MV.row(f).dot(q.transpose());
       w = MW.row(f).dot(q.transpose());
     }
     const double h = height(f0, b0, n, X);
-    return h - (p - X).dot(n);
+    delta = h - (p - X).dot(n);
+    return true;
   }
   // Surface.local: penetration (m) and unit outward normal at p
   double local(const Vector3d & p, Vector3d & n) {
@@ -312,7 +326,10 @@ struct MeshSurface {
         b = bi;
       }
     }
-    if (smooth) return smooth_local(p, X, b, f, n);
+    if (smooth) {
+      double delta;
+      if (smooth_local(p, X, b, f, n, delta)) return delta;
+    }
     const double dist = std::sqrt(best);
     Vector3d pn;
     int nz = 0, k0 = -1, kmax = 0;

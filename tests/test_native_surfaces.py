@@ -109,14 +109,22 @@ def test_plant_contact_matches_python_on_each_shape(contact):
         assert 5 < touched < 35, (surf.name, touched)  # the states straddle the surface
 
 
-@pytest.mark.parametrize("shape", ["icosphere", "box", "capsule"])
+@pytest.mark.parametrize("shape", ["icosphere", "box", "capsule", "cylinder", "wavy"])
 def test_smooth_mesh_query_matches_python_per_point(shape):
     """The smooth mesh's query (Newton's method along the normal field, the walk
-    across edges: 18-33 % of these points, the Phong height) per point to 1e-12, from
-    3 cm inside (the box's middle) to 5 cm outside."""
+    across edges: 18-33 % of these points, the Phong height; the facets' answer where
+    the normal line leaves across a crease: the box's and the cylinder's rims) per
+    point to 1e-12, from 3 cm inside (the box's middle) to 5 cm outside; on a wavy
+    plate of 2 mm facets (the Newton tolerance's rounding floor)."""
     import trimesh
+    from surface_cases import wavy_plate
 
-    if shape == "icosphere":
+    if shape == "wavy":
+        tm = wavy_plate(np.array([0.5, 0.1, 0.0]), np.array([0.0, 0.0, 1.0]),
+                        np.array([1.0, 0.0, 0.0]), 0.05)  # fmt: skip
+    elif shape == "cylinder":
+        tm = trimesh.creation.cylinder(radius=0.08, height=0.2)
+    elif shape == "icosphere":
         tm = trimesh.creation.icosphere(subdivisions=2, radius=0.1)
     elif shape == "box":
         tm = trimesh.creation.box([0.2, 0.1, 0.05])
@@ -130,7 +138,7 @@ def test_smooth_mesh_query_matches_python_per_point(shape):
     nat = native.NativeLoop(ctrl, plant, len(ctrl.traj))
     rng = np.random.default_rng(11)
     flat = Mesh(vertices=tm.vertices, faces=tm.faces)
-    P = rng.uniform(-0.15, 0.15, (400, 3))
+    P = rng.uniform(-0.15, 0.15, (400, 3)) + np.asarray(tm.bounds).mean(axis=0)
     X = flat.closest_points(P)
     U = (P - X) / np.linalg.norm(P - X, axis=1)[:, None]
     P = X + rng.uniform(-0.03, 0.05, (400, 1)) * U  # near the surface, both sides

@@ -73,3 +73,22 @@ def test_surface_friction_is_held_sensorless():
     _check(m)
     # measured 0.0126 N RMS of the tangential estimate error for friction forces of 1-3 N
     assert m["force_tangential_estimate_rms_N"] < 0.05
+
+
+def test_ur5_box_part_circle_tracks_at_defaults():
+    """A box part, the circle 1 cm from an edge, smooth contact: the box's edges are
+    creases, its top face stays flat (measured 0.101 %; 2.04 % when the smooth
+    surface bulged 25 mm above the face, before creases were kept)."""
+    _check(run_case(case("ur5", "box", "circle", DURATION)))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("arm", ARMS)
+@pytest.mark.parametrize("shape", ("box", "cylmesh", "coarse"))
+def test_other_meshes_track_at_defaults(arm, shape):
+    """Meshes unlike the fine icosphere, smooth contact (``surface_cases.MESHES``):
+    measured 0.08-0.13 % on the three arms (the circle); faceted, the cylinder's and
+    the coarse sphere's edges make the sampled loop unstable at the check."""
+    if (arm, shape) == ("ur5", "box"):
+        pytest.skip("the fast test above")
+    _check(run_case(case(arm, shape, "circle", DURATION)))

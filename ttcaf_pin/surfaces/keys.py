@@ -38,6 +38,7 @@ SURFACE_KEYS = {
     "rpy": ("vec3", False, None),
     "scale": ("number", False, None),
     "smooth": ("boolean", False, None),
+    "crease_angle": ("number", False, None),
 }
 
 #: One line per key for the generated key reference.
@@ -56,6 +57,9 @@ SURFACE_KEY_DOCS = {
     "facets as they are): the surface point on the line of interpolated vertex normals "
     "through the point, at the Phong-tessellation height; penetration and force along "
     "that normal.",
+    "surface.crease_angle": "Mesh: dihedral angle [deg] above which an edge is a feature of "
+    "the part (default 30): the vertex normals are averaged on each side of it and `smooth` "
+    "does not round it (a box stays a box, a flat face flat).",
     "surface.scale": "Mesh scale factor applied to the file's coordinates (default 1; 0.001 "
     "for a file in mm).",
 }
@@ -65,7 +69,7 @@ SHAPE_KEYS = {
     "plane": (("point", "normal"), ()),
     "sphere": (("center", "radius"), ()),
     "cylinder": (("point", "axis", "radius"), ()),
-    "mesh": (("file",), ("position", "rpy", "scale", "smooth")),
+    "mesh": (("file",), ("position", "rpy", "scale", "smooth", "crease_angle")),
 }
 
 

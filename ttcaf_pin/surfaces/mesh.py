@@ -41,7 +41,12 @@ from ..exceptions import ConfigurationError
 from ..validate import positive, vector3
 from .base import Surface
 
-__all__ = ["Mesh", "closest_on_triangles", "PHONG_ALPHA"]
+__all__ = ["Mesh", "closest_on_triangles", "PHONG_ALPHA", "DEFAULT_CREASE_ANGLE"]
+
+#: The dihedral angle (degrees) above which a mesh edge is a feature (``crease_angle``):
+#: CAD exporters tessellate a curved face with at most ~10-30 degrees between facets
+#: (their angular tolerance); a part's own edges (90 degrees, a 45-degree chamfer) are above.
+DEFAULT_CREASE_ANGLE = 30.0
 
 #: Phong tessellation's shape factor of the smooth mesh: the surface point on the
 #: normal line of ``b`` lies ``alpha sum_i b_i ((v_i - X) . n_i) (n_i . n)`` above the
@@ -55,6 +60,10 @@ PHONG_ALPHA = 0.5
 #: Newton's method on one facet: iterations at most, and the step below which it
 #: stops (barycentric; ``s`` relative to the facet's first edge).
 _NEWTON_MAX, _NEWTON_TOL = 12, 1e-13
+#: Plus the rounding of the residual: ``_ROUND`` times the largest coordinate (m) of the
+#: query point or the facet's first vertex (a 2 mm facet 0.6 m from the origin does not
+#: reach ``1e-13`` relative: its residual rounds at ~1e-16 m).
+_ROUND = 16 * 2.220446049250313e-16
 #: Facets walked at most from the flat closest point's, and the barycentric
 #: coordinate below which a solution lies in a neighbour.
 _WALKS, _BARY_TOL = 16, 1e-12
@@ -135,6 +144,13 @@ class Mesh(Surface):
             turns continuously across the edges, where the facets' closest point
             turns by the angle between two facets (a 5120-facet sphere: 82 m/s^2
             spikes in the projected reference's acceleration, 0.44 m/s^2 smooth).
+        crease_angle: Dihedral angle (degrees, between the two facets' normals) above
+            which an edge is a feature of the part (a box's edge, a cylinder's rim,
+            a chamfer) rather than a tessellated curve: the vertex normals are
+            averaged on each side of it separately (a flat face keeps its own normal
+            up to its edges) and the smooth surface does not continue across it
+            (near it the contact is the facets'). Default 30: CAD exporters'
+            angular tolerance between facets of a curved face is below it.
         nominal: Point whose closest surface point is the nominal tangent plane's
             (default: above the top of the bounding box's center).
 
@@ -156,9 +172,15 @@ class Mesh(Surface):
         faces: ArrayLike | None = None,
         cache_radius: float = 0.005,
         smooth: bool = False,
+        crease_angle: float = DEFAULT_CREASE_ANGLE,
         nominal: ArrayLike | None = None,
     ):
         self.smooth = bool(smooth)
+        self.crease_angle = float(crease_angle)
+        if not 0.0 < self.crease_angle <= 180.0:
+            raise ConfigurationError(
+                f"mesh: crease_angle = {crease_angle!r} must be in (0, 180] degrees"
+            )
         try:
             import trimesh
         except ImportError as exc:  # pragma: no cover - trimesh comes with yourdfpy
@@ -234,8 +256,11 @@ class Mesh(Surface):
         self._centroid = (A + B + C) / 3.0
         self._rad = np.max(np.stack([np.linalg.norm(X - self._centroid, axis=1)
                                      for X in (A, B, C)]), axis=0)  # fmt: skip
-        # the smooth surface walks across edges (a faceted mesh needs no adjacency)
-        self._nbr = self._neighbours(len(V), F) if self.smooth else np.zeros((0, 3), np.int64)
+        # the smooth surface walks across edges, not across feature edges (creases)
+        self._nbr = self._neighbours(len(V), F)
+        cos_c = math.cos(math.radians(self.crease_angle))
+        self._feature = np.einsum("ij,ikj->ik", fn, fn[self._nbr]) < cos_c  # (F, 3)
+        self._cn = self._corner_normals(ang, fn, vn)  # (F, 3, 3)
         self._balls: list = []
         self._cache_idx = None
         self._cache = None
@@ -256,6 +281,40 @@ class Mesh(Surface):
         nbr = np.empty(len(key), dtype=np.int64)
         nbr[pair[:, 0]], nbr[pair[:, 1]] = pair[:, 1] // 3, pair[:, 0] // 3
         return nbr.reshape(-1, 3)
+
+    def _corner_normals(self, ang: np.ndarray, fn: np.ndarray, vn: np.ndarray) -> np.ndarray:
+        """(F, 3, 3) the normal of each face's corner: the vertex normal, or at a vertex
+        on a feature edge the angle-weighted normal of the faces around it that are
+        reached from this face without crossing a feature edge."""
+        F, nbr, feat = self.faces, self._nbr, self._feature
+        cn = vn[F].copy()
+        if not feat.any():
+            return cn
+        from scipy.sparse import coo_matrix
+        from scipy.sparse.csgraph import connected_components
+
+        nf = len(F)
+        f, k = np.nonzero(~feat)  # smooth edge opposite corner k of face f, to face g
+        g = nbr[f, k]
+        rows, cols = [], []
+        for j in (1, 2):  # the edge's two vertices, as corners of f and of g
+            a = F[f, (k + j) % 3]
+            ka = np.argmax(F[g] == a[:, None], axis=1)
+            rows.append(3 * f + (k + j) % 3)
+            cols.append(3 * g + ka)
+        r, c = np.concatenate(rows), np.concatenate(cols)
+        graph = coo_matrix((np.ones(len(r)), (r, c)), shape=(3 * nf, 3 * nf))
+        _, label = connected_components(graph, directed=False)
+        acc = np.zeros((3 * nf, 3))
+        np.add.at(acc, label, (ang[:, :, None] * fn[:, None, :]).reshape(-1, 3))
+        grp = acc[label]
+        grp /= np.linalg.norm(grp, axis=1)[:, None]
+        on = np.zeros(len(self.vertices), dtype=bool)  # vertices on a feature edge
+        fe, ke = np.nonzero(feat)
+        on[F[fe, (ke + 1) % 3]] = on[F[fe, (ke + 2) % 3]] = True
+        sel = on[F.reshape(-1)]
+        cn.reshape(-1, 3)[sel] = grp[sel]
+        return cn
 
     # ------------------------------------------------------------ queries
     def _query(self, p: np.ndarray, idx: np.ndarray | None):
@@ -367,12 +426,14 @@ class Mesh(Surface):
         overhead would dominate."""
         i, j, k = self.faces[f].tolist()
         (ax, ay, az), (bx, by, bz), (cx, cy, cz) = self.vertices[[i, j, k]].tolist()
-        (nax, nay, naz), (nbx, nby, nbz), (ncx, ncy, ncz) = self._vn[[i, j, k]].tolist()
+        (nax, nay, naz), (nbx, nby, nbz), (ncx, ncy, ncz) = self._cn[f].tolist()
         px, py, pz = p.tolist()
         e1x, e1y, e1z, e2x, e2y, e2z = bx - ax, by - ay, bz - az, cx - ax, cy - ay, cz - az
         d1x, d1y, d1z, d2x, d2y, d2z = (nbx - nax, nby - nay, nbz - naz,
                                         ncx - nax, ncy - nay, ncz - naz)  # fmt: skip
         scale = math.sqrt(e1x * e1x + e1y * e1y + e1z * e1z)
+        rnd = _ROUND * max(abs(px), abs(py), abs(pz), abs(ax), abs(ay), abs(az))
+        tol_b, tol_s = _NEWTON_TOL + rnd / scale, _NEWTON_TOL * scale + rnd
         for _ in range(_NEWTON_MAX):
             nx, ny, nz = nax + v * d1x + w * d2x, nay + v * d1y + w * d2y, naz + v * d1z + w * d2z
             rx = ax + v * e1x + w * e2x + s * nx - px
@@ -391,15 +452,14 @@ class Mesh(Surface):
             zx, zy, zz = c2y * rz - c2z * ry, c2z * rx - c2x * rz, c2x * ry - c2y * rx
             ds = (c1x * zx + c1y * zy + c1z * zz) / det
             v, w, s = v - dv, w - dw, s - ds
-            if abs(dv) + abs(dw) <= _NEWTON_TOL and abs(ds) <= _NEWTON_TOL * scale:
+            if abs(dv) + abs(dw) <= tol_b and abs(ds) <= tol_s:
                 return v, w, s
         return None
 
     def _height(self, f: int, b: np.ndarray):
         """Unit interpolated normal ``n``, facet point ``X`` and Phong height ``h`` (m)
         of the smooth surface above ``X`` along ``n`` at barycentric ``b`` of facet ``f``."""
-        idx = self.faces[f]
-        Vf, Nf = self.vertices[idx], self._vn[idx]
+        Vf, Nf = self.vertices[self.faces[f]], self._cn[f]
         X = b @ Vf
         N = b @ Nf
         n = N / math.sqrt(float(N @ N))
@@ -420,7 +480,7 @@ class Mesh(Surface):
         p = np.asarray(p, dtype=float)
         self._candidates(p)
         X0, b0, f0, _ = self._fast(p)
-        nb = b0 @ self._vn[self.faces[f0]]
+        nb = b0 @ self._cn[f0]
         f, v, w = f0, float(b0[1]), float(b0[2])
         s = float((p - X0) @ nb) / float(nb @ nb)
         for _ in range(_WALKS):
@@ -432,9 +492,12 @@ class Mesh(Surface):
             k = int(np.argmin(b))
             if b[k] >= -_BARY_TOL:
                 n, X, h = self._height(f, b)
-                N = b @ self._vn[self.faces[f]]
+                N = b @ self._cn[f]
                 delta = h - s * math.sqrt(float(N @ N))
                 return delta, n, X + h * n
+            if self._feature[f, k]:  # the normal line leaves across a crease: the facets'
+                sd, n, X = self._signed(p, None)
+                return -sd, n, X
             f = int(self._nbr[f, k])
             q = p - self._A[f]
             v, w = float(self._Mv[f] @ q), float(self._Mw[f] @ q)
@@ -452,7 +515,7 @@ class Mesh(Surface):
             return self.smooth_local(p)[1]
         self._candidates(p)
         _, b, f, _ = self._fast(p)
-        n = b @ self._vn[self.faces[f]]
+        n = b @ self._cn[f]
         return n / np.linalg.norm(n)
 
     def smooth_normals(self, P):
@@ -496,7 +559,8 @@ class Mesh(Surface):
         ``vertex_normals``, ``edge_normals`` (3 per face), bounding ``centroids`` and
         ``radii``, ``faces`` (flattened vertex indices), ``cache_radius`` (m), ``smooth``;
         for the smooth surface ``vertices`` (m), ``neighbours`` (flattened: the face
-        across the edge opposite each vertex) and ``phong_alpha``."""
+        across the edge opposite each vertex), ``features`` (1 where that edge is a
+        crease), ``corner_normals`` (3 per face) and ``phong_alpha``."""
         c = np.ascontiguousarray
         return {
             "kind": "mesh",
@@ -508,7 +572,8 @@ class Mesh(Surface):
             "radii": c(self._rad), "faces": self.faces.reshape(-1).tolist(),
             "cache_radius": float(self.cache_radius), "smooth": self.smooth,
             "vertices": c(self.vertices), "neighbours": self._nbr.reshape(-1).tolist(),
-            "phong_alpha": PHONG_ALPHA,
+            "phong_alpha": PHONG_ALPHA, "corner_normals": c(self._cn.reshape(-1, 3)),
+            "features": self._feature.reshape(-1).astype(int).tolist(),
         }  # fmt: skip
 
     @property
@@ -530,6 +595,8 @@ class Mesh(Surface):
             out["cache_radius"] = self.cache_radius
         if self.smooth:
             out["smooth"] = True
+        if self.crease_angle != DEFAULT_CREASE_ANGLE:
+            out["crease_angle"] = self.crease_angle
         if self._nominal_arg is not None:
             out["nominal"] = self._nominal_arg.tolist()
         return out
