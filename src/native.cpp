@@ -642,6 +642,8 @@ struct RefEnded {
 
 #include "corrected.hpp"
 
+#include "measurement.hpp"
+
 struct Sim {
   // controller's model and terms
   pin::Model model;
@@ -753,6 +755,11 @@ struct Sim {
   int wd_last_reason = 0;
   pin::Data wd_data;
 
+  // the realistic measurement model and the momentum observer's probe (measurement.hpp)
+  Measurement meas;
+  Probe probe;
+  bool id_est_trusted = false;  // (a member: a run resumed after the probe carries it)
+
   const VectorXd & tau_input() const { return wd_use_meas ? wd_tau_meas : tau_prev; }
 
   void init(py::handle ctrl_model, py::dict c) {
@@ -853,6 +860,7 @@ struct Sim {
       if (est == 4) mc.init(model, get<py::dict>(c, "corrected"));
       K_O = get<double>(c, "mo_gain");
       damping = get<double>(c, "mo_damping");
+      if (c.contains("mo_probe")) probe.init(get<long>(c, "mo_probe"), nq, nv);
       p_hat = VectorXd::Zero(nv);
       res = p_hat;
       beta = p_hat;
@@ -1331,11 +1339,13 @@ struct Sim {
     return tau;
   }
 
-  // The whole simulate() loop. Returns (status, t, value, rows): status 0 ok,
-  // 1 position error, 2 non-finite state, 3 joint speed.
+  // The whole simulate() loop from sample k0 (log row j0). Returns (status, t, value,
+  // rows, q, v): status 0 ok, 1 position error, 2 non-finite state, 3 joint speed, 4 past
+  // the joint reference, 5 watchdog timeout, 6 the probe is full (value: the sample to
+  // resume at, q and v its state).
   py::tuple run(VectorXd q, VectorXd v, long n_steps, long every, double hstep, int sub,
                 bool rk4, double max_speed, double max_perr, py::object noise_obj,
-                py::dict log, py::object id_log_obj) {
+                py::dict log, py::object id_log_obj, long k0, long j0) {
     if (!has_plant) throw std::runtime_error("native: no plant");
     auto L_q = log["q"].cast<py::array_t<double, py::array::c_style>>();
     auto L_v = log["v"].cast<py::array_t<double, py::array::c_style>>();
@@ -1355,6 +1365,7 @@ struct Sim {
     double *pfh = L_fh.mutable_data(), *pdl = L_delta.mutable_data();
     bool * psat = L_sat.mutable_data();
     const bool noisy = !noise_obj.is_none();
+    const bool exact = !noisy && !meas.on;  // the controller sees the true state
     RowMat noise;  // (n_steps + 1) x (nq-tangent nv for q, nv for v)
     if (noisy) noise = noise_obj.cast<RowMat>();
     const bool lim_finite = (limit.array().abs() < std::numeric_limits<double>::infinity()).any();
@@ -1376,11 +1387,12 @@ struct Sim {
       }
       L_idt = il["id_trusted"].cast<py::array_t<bool, py::array::c_style>>().mutable_data();
     }
-    bool id_est_trusted = false;
-    long j = 0;
-    for (long k = 0; k <= n_steps; ++k) {
+    if (k0 == 0) id_est_trusted = false;
+    long j = j0;
+    for (long k = k0; k <= n_steps; ++k) {
       const double t = k * dt;
-      if (share_terms && !noisy) {
+      if (probe.stop()) return py::make_tuple(6, t, static_cast<double>(k), j, q, v);
+      if (share_terms && exact) {
         // the law sees the true state through the plant's own model: its one
         // kinematics pass gives the plant's contact point terms too
         compute(q, v);
@@ -1400,7 +1412,7 @@ struct Sim {
         Vector3d d = pk - (appr.on ? appr.p_ref
                                    : Vector3d(P.row(std::min(k, (long)P.rows() - 1)).transpose()));
         const double pe_ = std::sqrt(d.dot(d));
-        if (pe_ > max_perr) return py::make_tuple(1, t, pe_, j);
+        if (pe_ > max_perr) return py::make_tuple(1, t, pe_, j, q, v);
       }
       const VectorXd * qc = &q;
       const VectorXd * vc = &v;
@@ -1414,6 +1426,10 @@ struct Sim {
         vm = v + noise.row(k).tail(nv).transpose();
         qc = &qm;
         vc = &vm;
+      } else if (meas.on) {
+        meas.measure(model, k, q, v);
+        qc = &meas.qm;
+        vc = &meas.vm;
       }
       int held = -1;  // Watchdog.step: the reason of a held sample
       if (wd_on && !(std::isfinite(qc->dot(*qc)) && std::isfinite(vc->dot(*vc)))) {
@@ -1422,8 +1438,9 @@ struct Sim {
       } else {
         try {
           tau_c = step(t, k, *qc, *vc, fk);
+          if (probe.n) probe.record(t, *qc, *vc);
         } catch (const RefEnded & end) {
-          if (!wd_on) return py::make_tuple(4, end.t, static_cast<double>(end.k), j);
+          if (!wd_on) return py::make_tuple(4, end.t, static_cast<double>(end.k), j, q, v);
           held = 2;
         }
         if (held < 0 && wd_on && !std::isfinite(tau_c.dot(tau_c))) held = 3;
@@ -1435,7 +1452,7 @@ struct Sim {
         if (wd_count[held]++ == 0) wd_order.push_back(held);
         wd_last_reason = held;
         if (wd_consecutive * dt > wd_timeout + 1e-12)
-          return py::make_tuple(5, t, static_cast<double>(held), j);
+          return py::make_tuple(5, t, static_cast<double>(held), j, q, v);
         if (wd_hold == 1 && wd_have_last) {
           tau_c = wd_tau_last;
         } else {
@@ -1489,16 +1506,16 @@ struct Sim {
       }
       if (k == n_steps) break;
       plant.fresh = true;  // the sample's contact terms are the first stage's
-      if (share_terms && !noisy) {  // and so are the controller's M and h
+      if (share_terms && exact) {  // and so are the controller's M and h
         plant.M_shared = &M;
         plant.h_shared = &h;
       }
       for (int s = 0; s < sub; ++s) plant.step(q, v, tau_c, hstep, rk4);
-      if (!(v.allFinite() && q.allFinite())) return py::make_tuple(2, t + dt, 0.0, j);
+      if (!(v.allFinite() && q.allFinite())) return py::make_tuple(2, t + dt, 0.0, j, q, v);
       const double vmax = v.cwiseAbs().maxCoeff();
-      if (vmax > max_speed) return py::make_tuple(3, t + dt, vmax, j);
+      if (vmax > max_speed) return py::make_tuple(3, t + dt, vmax, j, q, v);
     }
-    return py::make_tuple(0, n_steps * dt, 0.0, j);
+    return py::make_tuple(0, n_steps * dt, 0.0, j, q, v);
   }
 
   py::dict state() const {
@@ -1894,6 +1911,27 @@ PYBIND11_MODULE(_ttcaf_pin_native, m) {
                                    Vector3d(s.p), Vector3d(s.pdot));
            })
       .def("run", &Sim::run)
+      .def("init_measurement",
+           [](Sim & s, const py::dict & c) { s.meas.init(c, s.nq, s.nv); })
+      .def("measure",
+           [](Sim & s, long k, const VectorXd & q, const VectorXd & v) {
+             s.meas.measure(s.model, k, q, v);
+             return py::make_tuple(VectorXd(s.meas.qm), VectorXd(s.meas.vm));
+           })
+      .def("probe", [](const Sim & s) { return py::make_tuple(
+                         VectorXd(s.probe.t.head(s.probe.count)),
+                         RowMat(s.probe.Q.topRows(s.probe.count)),
+                         RowMat(s.probe.V.topRows(s.probe.count))); })
+      .def("observer_gain",
+           [](Sim & s, double K, long confirm) {
+             // ProbedMomentum._switch: the new gain, p_hat so that the residual stays
+             // (M and the v of the probe's last update: the last step's)
+             s.K_O = K;
+             s.tmp = s.res / K;
+             s.p_hat.noalias() = s.M * s.probe.V.row(s.probe.count - 1).transpose();
+             s.p_hat -= s.tmp;
+             if (s.appr.on && confirm > 0) s.appr.confirm_samples = confirm;
+           })
       // benchmark helpers: n controller steps (or controller + n_sub plant steps) at one state
       .def("repeat_step",
            [](Sim & s, const VectorXd & q, const VectorXd & v, const Vector3d & f, long n) {

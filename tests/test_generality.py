@@ -26,6 +26,7 @@ from pathlib import Path
 import generality as G
 import pytest
 
+from ttcaf_pin import native
 from ttcaf_pin.scenario import Scenario, read_toml
 
 DATA = Path(__file__).resolve().parent / "data"
@@ -106,6 +107,8 @@ def test_generated_case_tracks_at_defaults(arm, plane, contact, estimator):
     d = G.case(arm, plane, contact, estimator, robot=robot)
     m = G.run_case(d)
     assert m["diverged"] is None, f"diverged at {m['diverged']} s"
+    if native.available():  # realistic signals and the probe on the compiled loop (issue 25)
+        assert m["backend"] == "native", m.get("backend_reason")
     _RESULTS[(arm, plane, contact, estimator)] = m["force_error_peak_pct"]
     assert m["force_error_peak_pct"] <= PEAK_WORST
     f_max = d["task"]["force"]["offset"] + d["task"]["force"]["amplitude"]

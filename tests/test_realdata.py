@@ -249,7 +249,10 @@ def test_scenario_measurement_and_calibration_keys(tmp_path):
     with pytest.raises(ScenarioError, match="measurement"):
         sc.replace(**{"simulation.measurement": "noisy"}).build()
     m = sc.replace(**{"simulation.measurement": "realistic"}).run(progress=False).metrics
-    assert m["backend"] == "python" and "measurement" in m["backend_reason"]
+    from ttcaf_pin import native
+
+    if native.available():  # compiled (src/measurement.hpp; tests/test_native_measurement.py)
+        assert m["backend"] == "native", m.get("backend_reason")
     exact = sc.run(progress=False).metrics["force_error_peak_pct"]
     # a calibration from nearly exact signals reproduces the URDF run
     robot = sc.build()["robot"]

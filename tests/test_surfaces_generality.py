@@ -19,9 +19,8 @@ from surface_cases import ARMS, PATHS, case
 from ttcaf_pin import native
 
 DURATION = 3.0
-#: Exact measurements: these cells check the geometry on the compiled loop, which does
-#: not cover the realistic measurement model yet (that runs the Python loop, several
-#: times slower); the plane grid (test_generality.py) runs with it on.
+#: Exact measurements: these cells check the geometry (and their bounds were measured on
+#: exact signals); the plane grid (test_generality.py) runs the realistic model, compiled.
 MEASUREMENT = "exact"
 
 

@@ -56,10 +56,24 @@ def estimator_kind(est: Any) -> tuple[type | None, str | None]:
     ``(None, reason)``, the reason naming the estimator."""
     for base in ESTIMATOR_KINDS:
         if isinstance(est, base):
-            if type(est).update is not base.update:
+            if type(est).update is not base.update and not _probes(est):
                 return None, f"{_label(est)} overrides update"
             return base, None
     return None, f"{_label(est)} has no compiled form"
+
+
+def _probes(est: Any) -> bool:
+    """Whether ``est``'s update is the observer's plus a probe that ``simulate``'s compiled
+    loop records (``NATIVE_PROBE_UPDATE``, ``native_probe_end``:
+    :class:`~ttcaf_pin.realdata.probe.ProbedMomentum`; a subclass that overrides its update
+    again is not)."""
+    cls = type(est)
+    return (
+        getattr(cls, "NATIVE_PROBE_UPDATE", None) is cls.update
+        and callable(getattr(est, "native_probe_end", None))
+        and isinstance(est, MomentumObserver)
+        and not isinstance(est, CorrectedMomentumObserver)
+    )
 
 
 def estimator_support(est: Any, per_step: bool = False) -> str | None:
@@ -87,6 +101,8 @@ def estimator_support(est: Any, per_step: bool = False) -> str | None:
             return "a fuzzy layout other than two inputs on a full grid"
     if base is MomentumObserver and not est.damping > 0.0:
         return "a momentum observer with damping 0"
+    if per_step and _probes(est):
+        return f"{_label(est)} (its probe is compiled for simulate only)"
     if per_step and base is SensorEstimator and est.noise_std > 0.0:
         return "a sensor estimator with simulated noise"
     return None
@@ -134,6 +150,8 @@ def estimator_spec(est: Any, n_samples: int | None) -> dict:
             )
     elif base is MomentumObserver:
         cfg.update(mo_gain=float(est.gain), mo_damping=float(est.damping))
+        if _probes(est) and not est.probe_ended:  # the loop records the probe
+            cfg["mo_probe"] = int(est.probe_samples)
     elif base is CorrectedMomentumObserver:  # the observer and its fit (est.native_spec)
         cfg.update(
             mo_gain=float(est.gain), mo_damping=float(est.damping), corrected=est.native_spec()

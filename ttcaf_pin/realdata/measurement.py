@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass
+from typing import Any
 
 import numpy as np
 
@@ -116,6 +117,43 @@ class MeasurementModel:
         self._since = 1
         self._last = (qm, vm)
         return self._last
+
+    # ------------------------------------------------------------ compiled
+    def native_spec(self, robot: Any, dt: float, n_samples: int, rng: np.random.Generator) -> dict:
+        """What ``simulate``'s compiled loop reads to measure as :meth:`measure` does
+        (``src/measurement.hpp``): the interpolation's rows, the quantum, the joints whose
+        angle is ``atan2(sin, cos)``, and the random numbers of ``n_samples`` calls drawn
+        from ``rng`` in :meth:`measure`'s order (a stale draw from the second call on, then
+        the velocity noise (rad/s) of a fresh sample): one stale flag and one noise row per
+        sample (a stale sample's row is zero, unused)."""
+        n = int(math.ceil(self.velocity_lag / dt)) + 2
+        x = self.velocity_lag / dt
+        i = int(x)
+        p = self.repeat + self.skip
+        stale = np.zeros(n_samples, dtype=bool)
+        noise = np.zeros((n_samples, robot.nv)) if self.velocity_noise > 0 else None
+        for k in range(n_samples):
+            if k > 0 and rng.random() < p:
+                stale[k] = True
+            elif noise is not None:
+                noise[k] = rng.normal(0.0, self.velocity_noise, robot.nv)
+        m = robot.model
+        cont = [(int(m.idx_qs[j]), int(m.idx_vs[j])) for j in range(1, m.njoints)
+                if m.nqs[j] == 2 and m.nvs[j] == 1]  # fmt: skip
+        return {
+            "difference": self.loop_velocity(dt) == "difference",
+            "plain": robot.nq == robot.nv,
+            "history": n,
+            "i0": i,
+            "i1": min(i + 1, n - 1),
+            "w": x - i,
+            "dt": float(dt),
+            "q_quantum": float(self.q_quantum),
+            "continuous_q": [c[0] for c in cont],
+            "continuous_v": [c[1] for c in cont],
+            "stale": stale.astype(int).tolist(),
+            "noise": noise,
+        }
 
 
 def measurement_model(mode: str) -> MeasurementModel | None:

@@ -174,19 +174,53 @@ class ProbedMomentum(MomentumObserver):
                 self._switch(terms, v)
         return f
 
-    def _switch(self, terms, v) -> None:
-        """The gain from the probe; ``p_hat`` so that the residual stays what it was."""
-        choice = probe_choice(self.robot, self._t, self._q, self._v, self.dt,
+    #: :meth:`update` is the observer's plus the probe, which ``simulate``'s compiled loop
+    #: records itself (:meth:`native_probe_end`; ``ttcaf_pin.control.native_estimators``).
+    NATIVE_PROBE_UPDATE = update
+
+    @property
+    def probe_samples(self) -> int:
+        """The probe's length in samples (after :meth:`reset`)."""
+        return self._n
+
+    @property
+    def probe_ended(self) -> bool:
+        """Whether the probe has its samples (the gain was chosen, or the default kept)."""
+        return self._k >= self._n
+
+    def _choose(self, t, q, v) -> float | None:
+        """The probe's choice (:attr:`gain_choice`); the new gain (1/s, set) or ``None``."""
+        choice = probe_choice(self.robot, t, q, v, self.dt,
                               self.rate, self.bandwidth, self.damping)  # fmt: skip
         self.gain_choice = choice
         K = choice.get("gain")
         if K is None or not (0.0 < K * self.dt < 2.0):
-            return
+            return None
         self.gain = float(K)
+        return self.gain
+
+    def _switch(self, terms, v) -> None:
+        """The gain from the probe; ``p_hat`` so that the residual stays what it was."""
+        if self._choose(self._t, self._q, self._v) is None:
+            return
         self._p_hat[:] = terms.M @ v - self.residual / self.gain
         for call in self.on_switch:
             call(self.gain)
         self._q = self._v = None  # (the probe's arrays are no longer needed)
+
+    def native_probe_end(self, t: np.ndarray, q: np.ndarray, v: np.ndarray) -> float | None:
+        """The probe's end on ``simulate``'s compiled loop, which recorded its samples
+        ``t`` (s), ``q`` (Pinocchio ``q``, n x nq) and ``v`` (rad/s, n x nv): the choice as
+        :meth:`update` makes it, the ``on_switch`` calls; returns the new gain (1/s), or
+        ``None`` when the default is kept. (The compiled loop sets ``p_hat`` itself.)"""
+        self._t[:], self._q[:], self._v[:] = t, q, v
+        self._k = self._n
+        K = self._choose(self._t, self._q, self._v)
+        if K is not None:
+            for call in self.on_switch:
+                call(self.gain)
+            self._q = self._v = None
+        return K
 
     def tuned(self) -> dict:
         out = super().tuned()

@@ -276,13 +276,20 @@ def _run_loop(run: _Run, controller: BaseController, config: SimulationConfig, b
 def _run_native(run: _Run, config: SimulationConfig) -> None:
     """The same loop as :func:`_run_loop`, compiled (:class:`~ttcaf_pin.native.NativeLoop`):
     it writes the rows of ``run.log`` and raises the same :class:`SimulationDiverged`."""
+    from ..realdata.measurement import measurement_model
+
     n, nv = run.n_steps, run.robot.nv
-    noise = native.measurement_noise(config, n + 1, nv)
+    meas = measurement_model(config.measurement)  # None: exact (or Gaussian) measurement
+    if meas is None:
+        noise, spec = native.measurement_noise(config, n + 1, nv), None
+    else:  # its random numbers: the Python loop's stream, drawn upfront in its order
+        rng = np.random.default_rng(config.seed)
+        noise, spec = None, meas.native_spec(run.robot, config.dt, n + 1, rng)
     old_err = np.seterr(over="ignore", invalid="ignore")
     try:
         run.native_loop.run(
             run.q, run.v, n, run.every, run.step.h, run.step.substeps, config.integrator,
-            run.max_speed, config.max_position_error, noise, run.log, run.id_log,
+            run.max_speed, config.max_position_error, noise, run.log, run.id_log, spec,
         )  # fmt: skip
     finally:
         np.seterr(**old_err)

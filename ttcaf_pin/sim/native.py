@@ -109,8 +109,6 @@ def supports(controller: Any, plant: Any, contact: Any, config: Any) -> str | No
         return why
     if not _builtin_pinocchio(config.engine) or type(plant) is not Plant:
         return f"engine {config.engine!r}"
-    if getattr(config, "measurement", "exact") != "exact":
-        return f"measurement = {config.measurement!r}"
     if surface_spec(plant.plane) is None:
         shape = getattr(plant.plane, "name", "") or type(plant.plane).__name__
         return f"surface {shape!r} (the compiled loop knows the built-in shapes only)"
@@ -262,6 +260,16 @@ class NativeLoop:
         """The compiled plant surface's ``(delta, n)`` at ``p`` (as ``Surface.local``)."""
         return self._sim.surface_local(np.asarray(p, float))
 
+    def measure(
+        self, spec: dict | None, k: int, q: np.ndarray, v: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """The realistic measurement's ``(q, v)`` of sample ``k`` from the true ``(q, v)``
+        (:meth:`~ttcaf_pin.realdata.measurement.MeasurementModel.measure`); ``spec``
+        (its ``native_spec``) starts the model, ``None`` continues it."""
+        if spec is not None:
+            self._sim.init_measurement(spec)
+        return self._sim.measure(int(k), np.asarray(q, float), np.asarray(v, float))
+
     def advance(self, q, v, tau, h: float, n: int, integrator: str):
         """``n`` plant steps of ``h`` seconds under ``tau``; returns ``(q, v)``."""
         return self._sim.advance(
@@ -272,21 +280,46 @@ class NativeLoop:
     # --------------------------------------------------------------- run
     def run(
         self, q, v, n_steps, every, h, sub, integrator, max_speed, max_perr, noise, log,
-        id_log=None,
+        id_log=None, measurement: dict | None = None,
     ):  # fmt: skip
         """The loop of :func:`~ttcaf_pin.simulation.simulate`, writing ``log`` in place.
 
         ``noise``: ``None`` or the measurement noise drawn upfront, one row per
         sample, ``(q noise (nv), v noise (nv))``. ``id_log``: the identifier's recorder
         arrays (``ContactIdentifier.recorder`` and ``delta_c``), filled in place too.
+        ``measurement``: ``None`` or the realistic measurement model's compiled form
+        (:meth:`~ttcaf_pin.realdata.measurement.MeasurementModel.native_spec`).
+
+        An estimator with a probe (``native_probe_end``, the
+        :class:`~ttcaf_pin.realdata.probe.ProbedMomentum`) has its probe recorded by the
+        compiled loop, which stops after the probe's last sample; the estimator chooses
+        its gain from it in Python and the loop resumes with that gain.
 
         Raises:
             SimulationDiverged: As the Python loop, with the same messages.
         """
-        status, t, value, _rows = self._sim.run(
-            np.asarray(q, float), np.asarray(v, float), int(n_steps), int(every), float(h),
-            int(sub), integrator == "rk4", float(max_speed), float(max_perr), noise, log, id_log,
+        if measurement is not None:
+            self._sim.init_measurement(measurement)
+        est = getattr(self.controller, "estimator", None)
+        probe_end = getattr(est, "native_probe_end", None)
+        args = (
+            int(n_steps), int(every), float(h), int(sub), integrator == "rk4", float(max_speed),
+            float(max_perr), noise, log, id_log,
         )  # fmt: skip
+        q, v = np.asarray(q, float), np.asarray(v, float)
+        k0 = j0 = 0
+        while True:
+            status, t, value, j0, q, v = self._sim.run(q, v, *args, k0, j0)
+            if probe_end is not None:  # (also at a stop right after the probe's sample)
+                t_p, q_p, v_p = self._sim.probe()
+                if len(t_p) == est.probe_samples and not est.probe_ended:
+                    gain = probe_end(t_p, q_p, v_p)  # the estimator's choice, in Python
+                    if gain is not None:  # (the task's confirmation follows it: on_switch)
+                        confirm = getattr(self.controller.task, "confirm_samples", 0)
+                        self._sim.observer_gain(float(gain), int(confirm))
+            if status != 6:
+                break
+            k0 = int(value)
         self._write_back()
         if status == 1:
             raise SimulationDiverged(
