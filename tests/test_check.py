@@ -300,3 +300,43 @@ def test_check_blames_a_contact_too_stiff_for_the_control_rate():
     lam_c = float(msg.split("on the arm's ")[1].split(" kg")[0])
     w = float(msg.split("oscillates at ")[1].split(" rad/s")[0])
     assert w == pytest.approx(math.sqrt(1e7 / lam_c), rel=1e-2)
+
+
+def test_a_point_where_the_reference_saturates_is_linearised_unclipped():
+    """Where the reference's torque ``M qdd_d + h + J^T f`` exceeds an effort limit
+    the clipped law has no feedback on that joint: its linearisation has a neutral
+    double integrator that the coupling splits into ``1 +- s`` (the 2 mm wavy plate's
+    1.0113 on the Panda), an "instability" no gain causes. The paper arm with joint
+    1's limit just under the reference's torque at t = 0.75 s (21.30 N m there,
+    21.08-21.19 at the other points): before, that point was linearised clipped and
+    the check lowered the estimator's gain 9 times (radius >= 1); now it is linearised
+    unclipped (the radius of the same arm without limits, to 1e-12), flagged, and
+    the saturation is a warning naming the joint. (On the wavy plate the clipped
+    nonlinear loop, from the Panda's saturated point with a 1e-6 perturbation along
+    the 1.0113 eigenvector, forgets it: x 0.006 in 80 samples, not x 2.5.)"""
+    from ttcaf_pin.control.terms import EffortLimit
+
+    def built(limit):
+        sc = Scenario.from_dict(tomllib.loads(short_paper()))
+        b = sc.build()
+        b["robot"].effort_limit = np.array([limit, 500.0])
+        b["controller"].effort_limit = EffortLimit(b["robot"].effort_limit)
+        return sc, b
+
+    sc, b = built(21.25)
+    ctrl = b["controller"]
+    rep = sc.check_built(b, auto_lower=False)
+    assert rep.stable and rep.lowered == {}
+    sat = [p for p in rep.points if p.saturated]
+    assert [p.t for p in sat] == [pytest.approx(0.75)] and "joint1" in sat[0].saturated
+    assert any("effort limit" in w and "joint" in w for w in rep.warnings)
+    assert "linearised unclipped" in rep.format()
+    sc2, b2 = built(math.inf)
+    free = sc2.check_built(b2, auto_lower=False)
+    assert [p.radius for p in rep.points] == pytest.approx([p.radius for p in free.points],
+                                                           abs=1e-12)  # fmt: skip
+    # the clipped linearisation (what the check did): a pair split off 1
+    plant = Plant(b["robot"], b["plane"], b["contact"])
+    ctrl.reset(0.0, b["q0"], np.zeros(2))
+    clipped = spectral_radius(loop_spectrum(ctrl, plant, 0.75, 1, 1e-3, "rk4")[0])[0]
+    assert clipped > 1.0

@@ -73,6 +73,7 @@ from ..estimation.sensor import SensorEstimator
 from ..exceptions import GainRefused
 from .check_contact import CONTACT_OMEGA_T_MAX, CONTACT_OMEGA_T_NYQUIST, contact_beyond_nyquist
 from .check_phases import frozen_phases, is_phased
+from .check_saturation import point_saturation, reference_torque_need, saturation_warning, unclipped
 from .plant import Plant
 from .step_plan import plan_plant_step
 
@@ -129,6 +130,9 @@ class LoopPoint:
     states: int
     phase: str = ""
     case: object = field(default=None, repr=False, compare=False)
+    #: ``"joint x ratio"`` when the reference's torque there exceeds an effort
+    #: limit (the point is linearised unclipped: :mod:`~ttcaf_pin.sim.check_saturation`)
+    saturated: str = ""
 
     @property
     def stable(self) -> bool:
@@ -175,6 +179,7 @@ class CheckReport:
                     "inner_radius": p.inner_radius,
                     "neutral": p.neutral,
                     **({"phase": p.phase} if p.phase else {}),
+                    **({"saturated": p.saturated} if p.saturated else {}),
                 }
                 for p in self.points  # fmt: skip
             ],
@@ -215,6 +220,7 @@ class CheckReport:
         for pt in self.points:
             inner = "" if pt.inner_radius is None else f", inner law alone {pt.inner_radius:.6f}"
             ph = f" ({pt.phase})" if pt.phase else ""
+            ph += f" (saturates {pt.saturated}: linearised unclipped)" * bool(pt.saturated)
             lines.append(
                 f"loop at t = {pt.t:.2f} s{ph}: largest eigenvalue modulus {pt.radius:.6f}"
                 f"{inner} ({pt.states} states, {pt.neutral} neutral)"
@@ -302,7 +308,7 @@ def _one_period(ctrl, plant, t, q, v, s, sub, h, integ, out_q0):
     ctrl.set_state(s)
     f, _, _, _ = plant.contact_force(q, v)
     tau = ctrl.step(t, q, v, f).copy()
-    lim = robot.effort_limit
+    lim = ctrl.effort_limit.limit
     np.clip(tau, -lim, lim, out=tau)
     for _ in range(sub):
         q, v = plant.step(q, v, tau, h, integ)
@@ -356,7 +362,7 @@ def _step_q(ctrl, plant, t, q, v, s, sub, h, integ):
     ctrl.set_state(s)
     f, _, _, _ = plant.contact_force(q, v)
     tau = ctrl.step(t, q, v, f).copy()
-    np.clip(tau, -ctrl.robot.effort_limit, ctrl.robot.effort_limit, out=tau)
+    np.clip(tau, -ctrl.effort_limit.limit, ctrl.effort_limit.limit, out=tau)
     for _ in range(sub):
         q, v = plant.step(q, v, tau, h, integ)
     return q
@@ -435,17 +441,18 @@ def _cases(ctrl: Controller, duration: float) -> list[tuple]:
 def _points(ctrl, plant, duration, sub, h, integ, inner: bool) -> list[LoopPoint]:
     out = []
     for c, t, t_run, phase in _cases(ctrl, duration):
-        lin = _with(c, rho=False)
+        sat = point_saturation(c.robot, plant, *_reference_at(c, t))
+        lin = unclipped(_with(c, rho=False), sat)
         eig, n = loop_spectrum(lin, plant, t, sub, h, integ)
         r, neutral = spectral_radius(eig)
         ri = None
         if inner:
             q, v, _ = _reference_at(lin, t)
             f0, _, _, _ = plant.contact_force(q, v)
-            held = _with(lin, estimator=_Held(f0))
+            held = unclipped(_with(lin, estimator=_Held(f0)), sat)
             ri = spectral_radius(loop_spectrum(held, plant, t, sub, h, integ)[0])[0]
         out.append(LoopPoint(t=t_run, radius=r, inner_radius=ri, neutral=neutral, states=n,
-                             phase=phase, case=(c, t)))  # fmt: skip
+                             phase=phase, case=(c, t), saturated=sat))  # fmt: skip
     return out
 
 
@@ -556,6 +563,8 @@ def check_built(
             f"(kappa lam Lambda_c): any error of the force estimate reaches the contact force "
             f"multiplied by that; raise controller.kappa / controller.lam or use a sensor"
         )
+    warn = saturation_warning(reference_torque_need(robot, plant, ctrl.traj), ctrl.task)
+    report.warnings += [warn] if warn else []
     report.points = _points(ctrl, plant, duration, sub, h, integ, inner=inner)
     if report.stable:
         return report
