@@ -91,3 +91,18 @@ def test_other_meshes_track_at_defaults(arm, shape):
     if (arm, shape) == ("ur5", "box"):
         pytest.skip("the fast test above")
     _check(run_case(case(arm, shape, "circle", DURATION)))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("arm", ARMS)
+def test_wavy_plate_tracks_at_defaults(arm):
+    """The classic polishing part: a plate with 2 mm waves 5 cm long (concave valleys of
+    32 mm radius), smooth contact. Following the normal would need the wrist to turn at
+    230-510 rad/s^2 (1.4-4 times an effort limit), so the default orientation keeps the
+    start's rotation and says so (a warning naming ``task.orientation``). Measured:
+    0.126 / 0.113 / 0.092 % (UR5, Panda, xarm7); the check refused every arm before
+    (the saturated joint's neutral mode), and without the check the normal-following
+    runs gave 7.4 / 0.21 / 1.5 %."""
+    m = run_case(case(arm, "wavy", "circle", DURATION))
+    _check(m)
+    assert any(w.startswith("task.orientation: the tool keeps") for w in m["warnings"])

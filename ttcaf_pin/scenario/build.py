@@ -33,6 +33,7 @@ from ..paths.keys import force_from_table, path_from_table
 from ..realdata.probe import hold_seconds, probed_estimator, probes
 from ..registry import init_params
 from ..robot import Robot, load_robot
+from ..sim.check_saturation import reference_torque_need
 from ..sim.config import SimulationConfig
 from ..sim.engine import moving_surface_refusal
 from ..sim.plant_model import PlantError
@@ -240,8 +241,9 @@ def build(sc, *, progress: bool = False, on_note=None) -> Built:
         moving_surface(sc, surface, robot, q_plan)
     planned = ref_mode == "planned"
     bar = preflight.progress_bar(est.samples, "planning", progress) if planned else None
-    try:
-        traj = joint_reference(
+
+    def plan(task):
+        return joint_reference(
             robot,
             task,
             sc.duration,
@@ -253,6 +255,11 @@ def build(sc, *, progress: bool = False, on_note=None) -> Built:
             # the compiled planner unless the run asks for the Python path
             backend="python" if config.backend == "python" else "auto",
         )
+
+    try:
+        traj = plan(task)
+        if planned and "orientation" not in sc.task and task.follow_normal is not None:
+            task, traj = orientation_within_limits(robot, task, traj, plan)
     except TTCAFError as exc:
         r = sc.robot  # the seed start_state used (seed, else q0, else the posture)
         seed = (
@@ -406,6 +413,41 @@ def start_state(sc, robot, task):
     # "keep": the plan takes the rotation at its start, as it always did
     # (bit-for-bit the same reference as before orientation existed)
     return (q_ik if q0 is None else q0), q_ik, (None if orientation == "keep" else R)
+
+
+def orientation_within_limits(robot, task, traj, plan):
+    """``(task, traj)``: the default ``task.orientation = "normal"`` on a curved surface,
+    unless following the normal needs more torque than the arm has and keeping the
+    start's rotation needs less; then that (the task's ``planning_note`` says why).
+
+    The reference's torque ``M a + h + J^T f_d`` (:func:`~ttcaf_pin.sim.check_saturation.
+    reference_torque_need`, ``f_d`` the desired force) against the effort limits: on a
+    part whose curvature changes over a short length (2 mm waves 5 cm long) the tool's
+    rotation with the normal needs an angular acceleration of ``v^2`` times the change of
+    curvature along the path (510 rad/s^2 for the UR5's wrist: 4 times its limit), which
+    no gain makes up for; the force acts along the local normal whatever the tool's
+    rotation. ``plan(task)`` plans a task's joint reference."""
+    need = reference_torque_need(robot, None, traj, force_at=_desired(task, traj.dt))
+    if not need.ratio > 1.0:
+        return task, traj
+    keep = dataclasses.replace(task, follow_normal=None)
+    traj_keep = plan(keep)
+    need_keep = reference_torque_need(robot, None, traj_keep, force_at=_desired(keep, traj.dt))
+    if not need_keep.ratio < min(need.ratio, 1.0):
+        return task, traj
+    keep.planning_note = (
+        f'task.orientation: the tool keeps its rotation at the path start (the default "normal" '
+        f"would turn it with the surface's normal at up to {need.angular_acceleration:.3g} "
+        f"rad/s^2, {need.ratio:.3g} times joint {need.joint!r}'s effort limit at t = "
+        f"{need.t:.2f} s; kept, the reference needs {need_keep.ratio:.2g} times a limit at "
+        'most); set task.orientation = "normal" to follow the normal anyway'
+    )
+    return keep, traj_keep
+
+
+def _desired(task, dt: float):
+    """Sample ``k``'s desired force (world, N: what the robot applies) of ``task``."""
+    return lambda k: task.desired_force(k * dt)
 
 
 def approach_reference(sc, robot, task, traj, q0):

@@ -93,6 +93,9 @@ def preflight_warnings(sc, b: Built, on_note=None) -> list[str]:
             f"{etype!r} estimates to the {ctype!r} law); remove [estimator] type for the "
             "sensor, or use a sensorless controller (ttcaf, ttcaf-fb)"
         )
+    task = b["task"]
+    note = getattr(getattr(task, "track", task), "planning_note", None)
+    out += [note] if note else []
     r, traj = sc.robot, b["trajectory"]
     if "q0" in r and "seed" not in r and sc.task.get("orientation", "normal") != "keep":
         q_ref0 = traj.q[0] if hasattr(traj, "q") else traj.sample(0)[0]

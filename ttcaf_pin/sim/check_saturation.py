@@ -60,10 +60,12 @@ class TorqueNeed:
     angular_acceleration: float = math.nan
 
 
-def reference_torque(robot, plant, q, v, a) -> np.ndarray:
+def reference_torque(robot, plant, q, v, a, f: np.ndarray | None = None) -> np.ndarray:
     """``M a + h + J^T f`` (nv, N m): the law's torque on the reference ``(q, v, a)``,
-    ``f`` the true contact force there (world, N)."""
-    f, _, _, _ = plant.contact_force(q, v)
+    ``f`` the force the robot applies there (world, N; default the plant's contact force:
+    ``plant`` may then be ``None``)."""
+    if f is None:
+        f, _, _, _ = plant.contact_force(q, v)
     terms = robot.compute(q, v)
     return terms.M @ a + terms.h + f @ terms.J
 
@@ -86,9 +88,12 @@ def unclipped(ctrl, saturated: str):
     return ctrl
 
 
-def reference_torque_need(robot, plant, traj, n_samples: int = 400) -> TorqueNeed:
+def reference_torque_need(
+    robot, plant, traj, n_samples: int = 400, force_at=None
+) -> TorqueNeed:
     """The torque the planned joint trajectory ``traj`` needs (``n_samples`` samples
-    of it, every sample when shorter) against ``robot.effort_limit``."""
+    of it, every sample when shorter) against ``robot.effort_limit``; ``force_at(k)``
+    (optional) gives sample ``k``'s contact force (world, N) instead of ``plant``'s."""
     lim = np.asarray(robot.effort_limit, dtype=float)
     ok = np.isfinite(lim) & (lim > 0)
     n = len(traj)
@@ -97,7 +102,8 @@ def reference_torque_need(robot, plant, traj, n_samples: int = 400) -> TorqueNee
     for k in ks:
         q, v, a = traj.q[k], traj.v[k], traj.a[k]
         if ok.any():
-            r = np.abs(reference_torque(robot, plant, q, v, a))[ok] / lim[ok]
+            f = None if force_at is None else force_at(k)
+            r = np.abs(reference_torque(robot, plant, q, v, a, f))[ok] / lim[ok]
             j = int(np.argmax(r))
             over += int(r[j] > 1.0)
             if r[j] > worst:

@@ -53,6 +53,8 @@ class TaskReference:
     belief: ContactModel
     surface: Surface | None = None
     follow_normal: np.ndarray | None = None
+    #: Why the planner chose what it did where the file left it open (a run warning), or None.
+    planning_note: str | None = None
 
     def __post_init__(self):
         if self.surface is not None and isinstance(self.surface, Plane):
