@@ -21,7 +21,9 @@ and the ratios over ``bare``, measured interleaved in the same process (ratios,
 not absolute times, are what compare across machines and loads). Cost growth
 with substeps (the Panda's closed loop with 1, 2, 4, 8 RK4 steps per period) and
 the paper preset's real-time factor on both paths (``simulate`` only, and the
-whole ``ttcaf-pin paper`` run with its pre-run check); the compiled step on a
+whole ``ttcaf-pin paper`` run with its pre-run check); the modes and the shipped
+identification examples against the plain preset (:func:`examples_real_time_factor`);
+the compiled step on a
 sphere, cylinder and mesh over the plane (:func:`bench_surfaces`).
 
     python benchmarks/bench_step.py [--repeat 2000] [--markdown]
@@ -314,6 +316,56 @@ MODES = {
 }
 
 
+#: The shipped identification examples on the paper arm (20 s each), timed next to the
+#: plain paper preset (issue 25: the compiled identification at >= 0.5x its real-time factor).
+EXAMPLES = (
+    "identification/paper_hunt_crossley.toml",
+    "identification/paper_k_x2.toml",
+    "identification/paper_known.toml",
+    "identification/paper_noise.toml",
+    "identification/paper_stiff_1e4.toml",
+    "identification/paper_stiff_1e5.toml",
+    "identification/paper_wall_further.toml",
+    "model_error/paper_mass_friction_identified.toml",
+)
+
+
+def examples_real_time_factor(rounds: int = 3) -> dict:
+    """Real-time factor of ``simulate`` for each of :data:`EXAMPLES` and the plain paper
+    preset, in interleaved rounds (medians; ``ratio``: over the preset's median in the same
+    run), with the path each took."""
+    import warnings
+    from pathlib import Path
+
+    from ttcaf_pin.scenario import load_scenario, paper_scenario
+
+    root = Path(__file__).resolve().parents[1] / "examples"
+    cases = {"paper": paper_scenario()}
+    for rel in EXAMPLES:
+        cases[Path(rel).stem] = load_scenario(root / rel)
+    rtf = {n: [] for n in cases}
+    info = {}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the examples' own RunWarnings
+        for _ in range(rounds):
+            for name, sc in cases.items():
+                m = sc.run(check=False).metrics
+                rtf[name].append(m["real_time_factor"])
+                info[name] = (m["backend"], m.get("backend_reason"), m["substeps"])
+    base = float(np.median(rtf["paper"]))
+    out = {}
+    for name in cases:
+        med = float(np.median(rtf[name]))
+        out[f"example_{name}"] = {
+            "real_time_factor": med,
+            "ratio": med / base,
+            "backend": info[name][0],
+            "backend_reason": info[name][1],
+            "substeps": info[name][2],
+        }
+    return out
+
+
 def modes_real_time_factor(duration: float = 4.0) -> dict:
     """Real-time factor of ``simulate`` for each of :data:`MODES` on the paper preset
     (``duration`` s), next to the plain preset in the same run, and the path it took
@@ -381,6 +433,17 @@ def markdown(out: dict) -> str:
             if k.startswith("mode_"):
                 why = f" ({v['backend_reason']})" if v["backend_reason"] else ""
                 rows.append(f"| {k[5:]} | {v['real_time_factor']:.1f} | {v['backend']}{why} |")
+    if "example_paper" in out:
+        rows += ["", "| example (20 s) | real time x | / paper preset | substeps | path |",
+                 "|---|---:|---:|---:|---|"]  # fmt: skip
+        for k, v in out.items():
+            if k.startswith("example_"):
+                why = f" ({v['backend_reason']})" if v["backend_reason"] else ""
+                rows.append(
+                    f"| {k[8:]} | {v['real_time_factor']:.0f} | {v['ratio']:.2f} | "
+                    f"{v['substeps']} | {v['backend']}{why} |"
+                )
+    if "plan_cpu_s_python" in out:
         rows.append("")
         rows.append(
             f"Joint reference (20 001 samples): {out['plan_cpu_s_python']:.2f} s CPU in "
@@ -412,6 +475,7 @@ def main() -> None:
         out.update(paper_real_time_factor())
     if not args.no_modes:
         out.update(modes_real_time_factor())
+        out.update(examples_real_time_factor())
     print(json.dumps(out, indent=2))
     if args.markdown:
         print(markdown(out))

@@ -10,6 +10,67 @@
 // short vectors); the state comes from BasisIdentifier.native_spec() and goes back through
 // BasisIdentifier.native_write_back(state).
 
+// Eigen's PartialPivLU<MatrixXd> on a small matrix (n <= 8), operation for operation: its
+// unblocked factorisation (the first largest pivot, row swaps, the column divided by the
+// pivot, the rank-1 update) and its triangular solves for one right-hand side (a single
+// panel: the column form, a zero entry skipped), so the same numbers, without the
+// dynamic-size machinery (blocking dispatch, the permutation matrix, the 1-norm) that costs
+// more than the arithmetic at these sizes.
+struct SmallLU {
+  int n = 0;
+  double a[64];  // column-major n x n: L below the diagonal (unit), U on and above
+  int t[8];      // the row transpositions
+  // false (the factors are still usable) when U has an exact zero on its diagonal
+  bool compute(const MatrixXd & M) {
+    n = static_cast<int>(M.rows());
+    if (n > 8 || M.cols() != n) throw py::value_error("native: SmallLU is for n <= 8");
+    for (int j = 0; j < n; ++j)
+      for (int i = 0; i < n; ++i) a[i + n * j] = M(i, j);
+    for (int k = 0; k < n; ++k) {
+      int r = k;
+      double best = std::abs(a[k + n * k]);
+      for (int i = k + 1; i < n; ++i) {
+        const double sc = std::abs(a[i + n * k]);
+        if (sc > best) {
+          best = sc;
+          r = i;
+        }
+      }
+      t[k] = r;
+      if (best != 0.0) {
+        if (r != k)
+          for (int j = 0; j < n; ++j) std::swap(a[k + n * j], a[r + n * j]);
+        const double piv = a[k + n * k];
+        for (int i = k + 1; i < n; ++i) a[i + n * k] /= piv;
+      }
+      for (int j = k + 1; j < n; ++j) {
+        const double u = a[k + n * j];
+        for (int i = k + 1; i < n; ++i) a[i + n * j] -= u * a[i + n * k];
+      }
+    }
+    for (int i = 0; i < n; ++i)
+      if (a[i + n * i] == 0.0) return false;
+    return true;
+  }
+  // x = A^-1 b (x may be b)
+  void solve(const double * b, double * x) const {
+    if (x != b)
+      for (int i = 0; i < n; ++i) x[i] = b[i];
+    for (int k = 0; k < n; ++k) std::swap(x[k], x[t[k]]);
+    for (int i = 0; i < n; ++i) {
+      if (x[i] == 0.0) continue;
+      const double xi = x[i];
+      for (int sI = i + 1; sI < n; ++sI) x[sI] -= xi * a[sI + n * i];
+    }
+    for (int i = n - 1; i >= 0; --i) {
+      if (x[i] == 0.0) continue;
+      x[i] /= a[i + n * i];
+      const double xi = x[i];
+      for (int sI = 0; sI < i; ++sI) x[sI] -= xi * a[sI + n * i];
+    }
+  }
+};
+
 struct IdRLS {
   int p = 0;
   MatrixXd A;
@@ -17,7 +78,15 @@ struct IdRLS {
   double lam = 1, w = 0, s2 = 0, syy = 0, neff = 0, last_error = 0;
   long n = 0;
   bool has_error = false;
+  // work space, sized once (size(p)): the samples allocate nothing
+  mutable SmallLU lu;
+  mutable VectorXd th, gv, xv;
 
+  void size() {
+    th.resize(p);
+    gv.resize(p);
+    xv.resize(p);
+  }
   static double dot(const double * a, const double * c, int m) {
     double s = 0.0;
     for (int i = 0; i < m; ++i) s += a[i] * c[i];
@@ -25,11 +94,8 @@ struct IdRLS {
   }
   double error(const double * g, double y) const { return y - dot(g, theta.data(), p); }
   bool solve(const MatrixXd & M, const VectorXd & rhs, VectorXd & out) const {
-    Eigen::PartialPivLU<MatrixXd> lu(M);
-    const MatrixXd & U = lu.matrixLU();
-    for (int i = 0; i < U.rows(); ++i)
-      if (U(i, i) == 0.0) return false;  // numpy.linalg.solve raises: keep the last
-    out = lu.solve(rhs);
+    if (!lu.compute(M)) return false;  // numpy.linalg.solve raises: keep the last
+    lu.solve(rhs.data(), out.data());
     return true;
   }
   void add(const double * g, double y) {
@@ -47,7 +113,6 @@ struct IdRLS {
     syy = lam * syy + (1.0 - lam) * w * dot(theta0.data(), theta0.data(), p) + y * y;
     neff = lam * neff + 1.0;
     n += 1;
-    VectorXd th(p);
     if (solve(A, b, th)) theta = th;
     const double res = syy - dot(b.data(), theta.data(), p);
     s2 = std::max(res, 0.0) / neff;
@@ -55,9 +120,9 @@ struct IdRLS {
     has_error = true;
   }
   double prediction_std(const double * g) const {
-    VectorXd gv = Eigen::Map<const VectorXd>(g, p), x(p);
-    if (!solve(A, gv, x)) throw py::value_error("native identification: singular matrix");
-    return std::sqrt(std::max(s2, 0.0) * std::max(dot(g, x.data(), p), 0.0));
+    gv = Eigen::Map<const VectorXd>(g, p);
+    if (!solve(A, gv, xv)) throw py::value_error("native identification: singular matrix");
+    return std::sqrt(std::max(s2, 0.0) * std::max(dot(g, xv.data(), p), 0.0));
   }
 };
 
@@ -153,7 +218,7 @@ struct Identifier {
   std::vector<int> sw_fit;
   // the source observer
   double a = 0;
-  VectorXd r, p_hat, s_beta, s_tmp;
+  VectorXd r, p_hat, s_beta, s_tmp, beta_new;
   MatrixXd G, u_prev, u;
   bool s_first = true;
   VectorXd c, gn;
@@ -210,6 +275,7 @@ struct Identifier {
       q.neff = get<double>(f, "neff");
       q.n = get<long>(f, "n");
       q.has_error = false;
+      q.size();
       fits.push_back(fit);
     }
     current = get<int>(s, "current");
@@ -242,6 +308,7 @@ struct Identifier {
     s_first = get<bool>(s, "src_first");
     const long nv = r.size();
     s_tmp = VectorXd::Zero(nv);
+    beta_new = VectorXd::Zero(nv);
     u = MatrixXd::Zero(nv, G.cols());
     c = VectorXd::Zero(nv);
     gn = VectorXd::Zero(nv);
@@ -432,7 +499,7 @@ struct Identifier {
     if (source == 0) {
       // MatchedMomentumSource.update
       s_tmp.noalias() = Mdot * v;
-      VectorXd beta_new = h - s_tmp;
+      beta_new = h - s_tmp;
       if (s_first) {
         p_hat.noalias() = M * v;
         r.setZero();
@@ -590,14 +657,14 @@ inline void id_move_prior(Identifier & id, const VectorXd & grid_d, const Vector
     q.syy += q.w * (IdRLS::dot(th0.data(), th0.data(), q.p) -
                     IdRLS::dot(q.theta0.data(), q.theta0.data(), q.p));
     q.theta0 = th0;
-    VectorXd th(q.p);
-    if (!q.solve(q.A, q.b, th)) throw py::value_error("native identification: singular matrix");
-    q.theta = th;
+    if (!q.solve(q.A, q.b, q.th)) throw py::value_error("native identification: singular matrix");
+    q.theta = q.th;
   }
 }
 
 // NormalCorrection (ttcaf_pin/control/ik_corrector.py): the planned joint reference moved
-// exactly along the believed normal, Newton steps on its own Data
+// exactly along the believed normal, Newton steps on its own Data. Its work space is sized
+// once (init): a sample allocates nothing (the same Eigen expressions into buffers).
 struct NormalCorr {
   pin::Data data;
   pin::FrameIndex fid = 0;
@@ -605,6 +672,10 @@ struct NormalCorr {
   bool plain = true;
   VectorXd dq;
   Vector3d n = Vector3d::Zero();
+  VectorXd Qk, Vk, Ak, xd, xdd, err, bv, zero, qn, dx, rhs, sol, x;
+  MatrixXd J, Ap;
+  pin::Data::Matrix6x J6;
+  SmallLU lu;
 
   void init(const pin::Model & model, int frame, bool plain_, const Vector3d & normal,
             const VectorXd & dq0) {
@@ -614,36 +685,71 @@ struct NormalCorr {
     plain = plain_;
     n = normal;
     dq = dq0;
+    const long nq = model.nq, nv = model.nv;
+    Qk.resize(nq);
+    Vk.resize(nv);
+    Ak.resize(nv);
+    qn.resize(nq);
+    zero = VectorXd::Zero(nv);
+    dx.resize(nv);
+    xd.resize(dim);
+    xdd.resize(dim);
+    err.resize(dim);
+    bv.resize(dim);
+    x.resize(dim);
+    J.resize(dim, nv);
+    J6 = pin::Data::Matrix6x::Zero(6, nv);
+    const long m = std::min<long>(dim, nv);  // the normal equations' size
+    Ap.resize(m, m);
+    rhs.resize(m);
+    sol.resize(m);
   }
   void integ(const pin::Model & m, const VectorXd & q, const VectorXd & v, VectorXd & out) const {
     if (plain) {
       out = q + v;
     } else {
-      VectorXd o(m.nq);
-      pin::integrate(m, q, v, o);
-      out = o;
+      pin::integrate(m, q, v, out);
     }
   }
-  static VectorXd pinv_apply(const MatrixXd & J, const VectorXd & x) {
+  // out = J^+ x (J the member Jacobian, out of size nv); factor = false: J has not changed
+  // since the last call, whose factorisation of the normal equations is reused
+  void pinv_apply(const VectorXd & xv, VectorXd & out, bool factor = true) {
     if (J.cols() <= J.rows()) {
-      MatrixXd A = J.transpose() * J;
-      A.diagonal().array() += 1e-12;
-      return A.partialPivLu().solve(J.transpose() * x);
+      if (factor) {
+        Ap.noalias() = J.transpose() * J;
+        Ap.diagonal().array() += 1e-12;
+        lu.compute(Ap);
+      }
+      rhs.noalias() = J.transpose() * xv;
+      lu.solve(rhs.data(), out.data());
+      return;
     }
-    MatrixXd A = J * J.transpose();
-    A.diagonal().array() += 1e-12;
-    return J.transpose() * A.partialPivLu().solve(x);
+    if (factor) {
+      Ap.noalias() = J * J.transpose();
+      Ap.diagonal().array() += 1e-12;
+      lu.compute(Ap);
+    }
+    lu.solve(xv.data(), sol.data());
+    out.noalias() = J.transpose() * sol;
   }
-  MatrixXd jacobian(const pin::Model & m, const VectorXd & q) {
-    pin::Data::Matrix6x J6 = pin::Data::Matrix6x::Zero(6, m.nv);
+  // J and data.oMf[fid] at q (the frame's placement as framesForwardKinematics gives it:
+  // the same kinematics pass over the frame's support, the same product)
+  void jacobian(const pin::Model & m, const VectorXd & q) {
+    J6.setZero();
     pin::computeFrameJacobian(m, data, q, fid, pin::LOCAL_WORLD_ALIGNED, J6);
-    return J6.topRows(dim);
+    J = J6.topRows(dim);
   }
-  // (q, v, a) of sample k with the contact point at path(t) - n depth
-  void solve(const pin::Model & m, const VectorXd & Qk, const VectorXd & Vk, const VectorXd & Ak,
+  // (q, v, a) of sample k (Q, V, A: the plan's rows) with the contact point at
+  // path(t) - n depth
+  template <class Row>
+  void solve(const pin::Model & m, const Row & Qr, const Row & Vr, const Row & Ar,
              const Vector3d & path_p, const Vector3d & path_v, const Vector3d & path_a,
              double depth, double rate, double acc, VectorXd & q, VectorXd & v, VectorXd & a) {
-    VectorXd xd = VectorXd::Zero(dim), xdd = VectorXd::Zero(dim), err(dim);
+    Qk = Qr.transpose();
+    Vk = Vr.transpose();
+    Ak = Ar.transpose();
+    xd.setZero();
+    xdd.setZero();
     Eigen::Matrix3d R_ref;
     if (dim == 6) {
       pin::forwardKinematics(m, data, Qk, Vk, Ak);
@@ -655,8 +761,13 @@ struct NormalCorr {
     }
     const Vector3d target = path_p - n * depth;
     integ(m, Qk, dq, q);
+    // Newton from the last correction; the Jacobian's own kinematics pass gives the
+    // placement the task error reads (so one pass per iterate, and the Jacobian at the
+    // final iterate is the one the velocity and acceleration use)
+    bool j_at_q = false;
     for (int it = 0; it < 2; ++it) {
-      pin::framesForwardKinematics(m, data, q);
+      jacobian(m, q);
+      j_at_q = true;
       const pin::SE3 & oMf = data.oMf[fid];
       err.head<3>() = target - oMf.translation();
       if (dim == 6) {
@@ -664,27 +775,29 @@ struct NormalCorr {
         err.tail<3>() = pin::log3(Rerr);
       }
       if (err.dot(err) < 1e-26) break;
-      const MatrixXd J = jacobian(m, q);
-      VectorXd qn(m.nq);
-      integ(m, q, pinv_apply(J, err), qn);
+      pinv_apply(err, dx);
+      integ(m, q, dx, qn);
       q = qn;
+      j_at_q = false;
     }
-    const MatrixXd J = jacobian(m, q);
+    if (!j_at_q) jacobian(m, q);
     xd.head<3>() = path_v - n * rate;
     xdd.head<3>() = path_a - n * acc;
-    v = Vk + pinv_apply(J, xd - J * Vk);
-    pin::forwardKinematics(m, data, q, v, VectorXd::Zero(m.nv));
+    x.noalias() = xd - J * Vk;
+    pinv_apply(x, dx);
+    v = Vk + dx;
+    pin::forwardKinematics(m, data, q, v, zero);
     const pin::Motion bias =
         pin::getFrameClassicalAcceleration(m, data, fid, pin::LOCAL_WORLD_ALIGNED);
-    VectorXd bv(dim);
     bv.head<3>() = bias.linear();
     if (dim == 6) bv.tail<3>() = bias.angular();
-    a = Ak + pinv_apply(J, xdd - bv - J * Ak);
+    x.noalias() = xdd - bv - J * Ak;
+    pinv_apply(x, dx, false);  // the same J: its factorisation again
+    a = Ak + dx;
     if (plain) {
       dq = q - Qk;
     } else {
-      VectorXd qq = Qk;
-      pin::difference(m, qq, q, dq);
+      pin::difference(m, Qk, q, dq);
     }
   }
 };

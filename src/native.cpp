@@ -1105,8 +1105,8 @@ struct Sim {
     const Vector3d pp = id_path.row(kp).segment<3>(0).transpose();
     const Vector3d pv = id_path.row(kp).segment<3>(3).transpose();
     const Vector3d pa = id_path.row(kp).segment<3>(6).transpose();
-    corr.solve(model, Q.row(k).transpose(), V.row(k).transpose(), A.row(k).transpose(), pp, pv,
-               pa, delta_ref, rate_, acc_t, q_d, v_d, a_d);
+    corr.solve(model, Q.row(k), V.row(k), A.row(k), pp, pv, pa, delta_ref, rate_, acc_t, q_d,
+               v_d, a_d);
   }
 
   // IdentifiedLaw.feedforward: the force fed forward in place of the estimate
