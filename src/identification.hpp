@@ -93,23 +93,34 @@ struct IdRLS {
     return s;
   }
   double error(const double * g, double y) const { return y - dot(g, theta.data(), p); }
+  // lu_of_A: lu holds the factors of A as it is now (A changes only in add, which
+  // factors it again): prediction_std solves with them instead of factoring A again
+  mutable bool lu_of_A = false, lu_ok = false;
   bool solve(const MatrixXd & M, const VectorXd & rhs, VectorXd & out) const {
-    if (!lu.compute(M)) return false;  // numpy.linalg.solve raises: keep the last
+    lu_ok = lu.compute(M);
+    lu_of_A = &M == &A;
+    if (!lu_ok) return false;  // numpy.linalg.solve raises: keep the last
     lu.solve(rhs.data(), out.data());
     return true;
   }
   void add(const double * g, double y) {
+    lu_of_A = false;
     const double e = error(g, y);
-    A *= lam;
-    b *= lam;
-    if (w > 0.0 && lam < 1.0) {
-      const double c = (1.0 - lam) * w;
-      A.diagonal().array() += c;
-      b += c * theta0;
+    // element by element, the operations of A *= lam, the diagonal's += c, += g g^T
+    const bool prior = w > 0.0 && lam < 1.0;
+    const double c = prior ? (1.0 - lam) * w : 0.0;
+    double * Ad = A.data();
+    for (int j = 0; j < p; ++j)
+      for (int i = 0; i < p; ++i) {
+        double aij = Ad[i + p * j] * lam;
+        if (prior && i == j) aij += c;
+        Ad[i + p * j] = aij + g[i] * g[j];
+      }
+    for (int i = 0; i < p; ++i) {
+      double bi = b[i] * lam;
+      if (prior) bi += c * theta0[i];
+      b[i] = bi + g[i] * y;
     }
-    for (int i = 0; i < p; ++i)
-      for (int j = 0; j < p; ++j) A(i, j) += g[i] * g[j];
-    for (int i = 0; i < p; ++i) b[i] += g[i] * y;
     syy = lam * syy + (1.0 - lam) * w * dot(theta0.data(), theta0.data(), p) + y * y;
     neff = lam * neff + 1.0;
     n += 1;
@@ -121,7 +132,12 @@ struct IdRLS {
   }
   double prediction_std(const double * g) const {
     gv = Eigen::Map<const VectorXd>(g, p);
-    if (!solve(A, gv, xv)) throw py::value_error("native identification: singular matrix");
+    if (lu_of_A) {
+      if (!lu_ok) throw py::value_error("native identification: singular matrix");
+      lu.solve(gv.data(), xv.data());
+    } else if (!solve(A, gv, xv)) {
+      throw py::value_error("native identification: singular matrix");
+    }
     return std::sqrt(std::max(s2, 0.0) * std::max(dot(g, xv.data(), p), 0.0));
   }
 };
@@ -498,27 +514,44 @@ struct Identifier {
     const long nv = v.size();
     if (source == 0) {
       // MatchedMomentumSource.update
-      s_tmp.noalias() = Mdot * v;
-      beta_new = h - s_tmp;
+      // the small products written out (sums in the order of the inner index)
+      const double *Mdd = Mdot.data(), *Md = M.data();  // column-major nv x nv
+      for (long i = 0; i < nv; ++i) {
+        double sm = 0.0;
+        for (long k = 0; k < nv; ++k) sm += Mdd[i + nv * k] * v[k];
+        beta_new[i] = h[i] - sm;
+      }
       if (s_first) {
-        p_hat.noalias() = M * v;
+        for (long i = 0; i < nv; ++i) {
+          double sm = 0.0;
+          for (long k = 0; k < nv; ++k) sm += Md[i + nv * k] * v[k];
+          p_hat[i] = sm;
+        }
         r.setZero();
         s_first = false;
       } else {
-        s_tmp = tau_prev;
-        s_tmp -= 0.5 * (s_beta + beta_new);
-        s_tmp += r;
-        s_tmp *= dt;
-        p_hat += s_tmp;
-        s_tmp.noalias() = M * v;
-        r = s_tmp - p_hat;
-        r *= gain;
+        for (long i = 0; i < nv; ++i) {
+          p_hat[i] += (((tau_prev[i] - 0.5 * (s_beta[i] + beta_new[i])) + r[i]) * dt);
+          double sm = 0.0;
+          for (long k = 0; k < nv; ++k) sm += Md[i + nv * k] * v[k];
+          r[i] = (sm - p_hat[i]) * gain;
+        }
       }
       s_beta = beta_new;
-      Eigen::Matrix3d A3 = J * J.transpose();
+      // c^T = n^T (J J^T)^-1 J, the products written out
+      Eigen::Matrix3d A3;
+      const double * Jd = J.data();  // 3 x nv, column-major
+      for (int i = 0; i < 3; ++i)
+        for (int j = i; j < 3; ++j) {
+          double sij = 0.0;
+          for (long k = 0; k < nv; ++k) sij += Jd[i + 3 * k] * Jd[j + 3 * k];
+          A3(i, j) = sij;
+          A3(j, i) = sij;
+        }
       A3.diagonal().array() += 1e-9;
       const Vector3d w = A3.partialPivLu().solve(n);
-      c.noalias() = J.transpose() * w;  // c^T = n^T (J J^T)^-1 J
+      for (long k = 0; k < nv; ++k)
+        c[k] = Jd[3 * k] * w[0] + Jd[1 + 3 * k] * w[1] + Jd[2 + 3 * k] * w[2];
       y = IdRLS::dot(c.data(), r.data(), (int)nv);
     } else if (source == 2) {
       y = -(fm[0] * n[0] + fm[1] * n[1] + fm[2] * n[2]);
@@ -544,8 +577,9 @@ struct Identifier {
       lost += 1;
     }
     if (source == 0) {
-      gn.noalias() = J.transpose() * n;
-      u.setZero();
+      const double * Jd = J.data();  // 3 x nv, column-major
+      for (long i = 0; i < nv; ++i)
+        gn[i] = Jd[3 * i] * n[0] + Jd[1 + 3 * i] * n[1] + Jd[2 + 3 * i] * n[2];
       if (in_contact) {
         int col = 0;
         for (IdFit & f : fits) {
@@ -554,11 +588,17 @@ struct Identifier {
             for (int j = 0; j < f.p; ++j) u(i, col + j) = gn[i] * phi[j];
           col += f.p;
         }
+      } else {
+        u.setZero();
       }
-      // MatchedMomentumSource.filter
-      G *= a;
-      G += (0.5 * (1.0 - a)) * (u_prev + u);
-      u_prev = u;
+      // MatchedMomentumSource.filter, element by element
+      const double cf = 0.5 * (1.0 - a);
+      double *Gd = G.data(), *upd = u_prev.data();
+      const double * ud = u.data();
+      for (long i = 0, m = G.size(); i < m; ++i) {
+        Gd[i] = Gd[i] * a + cf * (upd[i] + ud[i]);
+        upd[i] = ud[i];
+      }
     }
     if (!(in_contact && held >= memory)) return;
     const long ring = ring_y.size();
@@ -703,6 +743,22 @@ struct NormalCorr {
     Ap.resize(m, m);
     rhs.resize(m);
     sol.resize(m);
+    // the frame's support: one-degree-of-freedom joints with a constant motion subspace?
+    fast_bias = true;
+    sup_v.clear();
+    for (pin::JointIndex j : model.supports[model.frames[fid].parentJoint]) {
+      if (j == 0) continue;
+      const std::string nm = model.joints[j].shortname();
+      static const char * ok[] = {"JointModelRX", "JointModelRY", "JointModelRZ",
+                                  "JointModelRevoluteUnaligned", "JointModelRUBX",
+                                  "JointModelRUBY", "JointModelRUBZ",
+                                  "JointModelRevoluteUnboundedUnaligned", "JointModelPX",
+                                  "JointModelPY", "JointModelPZ", "JointModelPrismaticUnaligned"};
+      bool known = false;
+      for (const char * o : ok) known = known || nm == o;
+      if (!known || model.joints[j].nv() != 1) fast_bias = false;
+      sup_v.push_back(model.joints[j].idx_v());
+    }
   }
   void integ(const pin::Model & m, const VectorXd & q, const VectorXd & v, VectorXd & out) const {
     if (plain) {
@@ -712,30 +768,88 @@ struct NormalCorr {
     }
   }
   // out = J^+ x (J the member Jacobian, out of size nv); factor = false: J has not changed
-  // since the last call, whose factorisation of the normal equations is reused
+  // since the last call, whose factorisation of the normal equations is reused. The
+  // products are written out (sums in the order of the inner index), the small solve is
+  // SmallLU's
   void pinv_apply(const VectorXd & xv, VectorXd & out, bool factor = true) {
-    if (J.cols() <= J.rows()) {
+    const long r = J.rows(), c = J.cols();
+    const double * Jd = J.data();  // column-major: J(i, j) = Jd[i + r j]
+    if (c <= r) {
       if (factor) {
-        Ap.noalias() = J.transpose() * J;
+        for (long i = 0; i < c; ++i)
+          for (long j = i; j < c; ++j) {
+            double s = 0.0;
+            for (long k = 0; k < r; ++k) s += Jd[k + r * i] * Jd[k + r * j];
+            Ap(i, j) = s;
+            Ap(j, i) = s;
+          }
         Ap.diagonal().array() += 1e-12;
         lu.compute(Ap);
       }
-      rhs.noalias() = J.transpose() * xv;
+      for (long i = 0; i < c; ++i) {
+        double s = 0.0;
+        for (long k = 0; k < r; ++k) s += Jd[k + r * i] * xv[k];
+        rhs[i] = s;
+      }
       lu.solve(rhs.data(), out.data());
       return;
     }
     if (factor) {
-      Ap.noalias() = J * J.transpose();
+      for (long i = 0; i < r; ++i)
+        for (long j = i; j < r; ++j) {
+          double s = 0.0;
+          for (long k = 0; k < c; ++k) s += Jd[i + r * k] * Jd[j + r * k];
+          Ap(i, j) = s;
+          Ap(j, i) = s;
+        }
       Ap.diagonal().array() += 1e-12;
       lu.compute(Ap);
     }
     lu.solve(xv.data(), sol.data());
-    out.noalias() = J.transpose() * sol;
+    for (long i = 0; i < c; ++i) {
+      double s = 0.0;
+      for (long k = 0; k < r; ++k) s += Jd[k + r * i] * sol[k];
+      out[i] = s;
+    }
+  }
+  // x = y - J w (written out)
+  void sub_jw(const VectorXd & y, const VectorXd & w, VectorXd & out) const {
+    const long r = J.rows(), c = J.cols();
+    const double * Jd = J.data();
+    for (long i = 0; i < r; ++i) {
+      double s = 0.0;
+      for (long k = 0; k < c; ++k) s += Jd[i + r * k] * w[k];
+      out[i] = y[i] - s;
+    }
+  }
+  // The frame's classical acceleration at zero joint acceleration (LOCAL_WORLD_ALIGNED),
+  // from the columns of J6 at q when every joint of the frame's support has one degree of
+  // freedom and a constant motion subspace (revolute, prismatic: no joint bias): each
+  // world column S_j moves as V_parent(j) x S_j, so the spatial acceleration at the
+  // frame's point is sum_j (V_parent(j) x S_j) v_j, V the sum of the columns times v up
+  // to that joint; the classical linear part adds w x v. The same quantity as
+  // forwardKinematics(q, v, 0) then getFrameClassicalAcceleration, to rounding, without
+  // a kinematics pass.
+  bool fast_bias = false;
+  std::vector<long> sup_v;
+  void bias_fast(const VectorXd & vel, Vector3d & lin, Vector3d & ang) const {
+    Vector3d Vl = Vector3d::Zero(), Vw = Vector3d::Zero();
+    Vector3d Al = Vector3d::Zero(), Aw = Vector3d::Zero();
+    for (const long c : sup_v) {
+      const Vector3d l = J6.col(c).head<3>(), w = J6.col(c).tail<3>();
+      const double vj = vel[c];
+      Al += (Vw.cross(l) + Vl.cross(w)) * vj;
+      Aw += Vw.cross(w) * vj;
+      Vl += l * vj;
+      Vw += w * vj;
+    }
+    lin = Al + Vw.cross(Vl);
+    ang = Aw;
   }
   // J and data.oMf[fid] at q (the frame's placement as framesForwardKinematics gives it:
   // the same kinematics pass over the frame's support, the same product)
   void jacobian(const pin::Model & m, const VectorXd & q) {
-    J6.setZero();
+    // (J6's columns outside the frame's support stay the zeros init set)
     pin::computeFrameJacobian(m, data, q, fid, pin::LOCAL_WORLD_ALIGNED, J6);
     J = J6.topRows(dim);
   }
@@ -783,15 +897,23 @@ struct NormalCorr {
     if (!j_at_q) jacobian(m, q);
     xd.head<3>() = path_v - n * rate;
     xdd.head<3>() = path_a - n * acc;
-    x.noalias() = xd - J * Vk;
+    sub_jw(xd, Vk, x);
     pinv_apply(x, dx);
     v = Vk + dx;
-    pin::forwardKinematics(m, data, q, v, zero);
-    const pin::Motion bias =
-        pin::getFrameClassicalAcceleration(m, data, fid, pin::LOCAL_WORLD_ALIGNED);
-    bv.head<3>() = bias.linear();
-    if (dim == 6) bv.tail<3>() = bias.angular();
-    x.noalias() = xdd - bv - J * Ak;
+    if (fast_bias) {
+      Vector3d bl, ba;
+      bias_fast(v, bl, ba);
+      bv.head<3>() = bl;
+      if (dim == 6) bv.tail<3>() = ba;
+    } else {
+      pin::forwardKinematics(m, data, q, v, zero);
+      const pin::Motion bias =
+          pin::getFrameClassicalAcceleration(m, data, fid, pin::LOCAL_WORLD_ALIGNED);
+      bv.head<3>() = bias.linear();
+      if (dim == 6) bv.tail<3>() = bias.angular();
+    }
+    x = xdd - bv;
+    sub_jw(x, Ak, x);
     pinv_apply(x, dx, false);  // the same J: its factorisation again
     a = Ak + dx;
     if (plain) {

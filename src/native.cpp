@@ -410,6 +410,27 @@ struct JointFrictionModel {
   }
 };
 
+// pinocchio's AbaWorldConventionForwardStep2 without its "consistent output" (data.oa,
+// data.of at the solution, which nothing here reads): the same ddq
+struct AbaDdqStep : public pin::fusion::JointUnaryVisitorBase<AbaDdqStep> {
+  typedef boost::fusion::vector<const pin::Model &, pin::Data &> ArgsType;
+  template <typename JointModel>
+  static void algo(const pin::JointModelBase<JointModel> & jmodel,
+                   pin::JointDataBase<typename JointModel::JointDataDerived> & jdata,
+                   const pin::Model & model, pin::Data & data) {
+    typedef typename pin::SizeDepType<JointModel::NV>::template ColsReturn<
+        pin::Data::Matrix6x>::Type ColBlock;
+    ColBlock J_cols = jmodel.jointCols(data.J);
+    const pin::JointIndex i = jmodel.id();
+    const pin::JointIndex parent = model.parents[i];
+    data.oa_gf[i] += data.oa_gf[parent];
+    jmodel.jointVelocitySelector(data.ddq).noalias() =
+        jdata.Dinv() * jmodel.jointVelocitySelector(data.u) -
+        jdata.UDinv().transpose() * data.oa_gf[i].toVector();
+    data.oa_gf[i].toVector().noalias() += J_cols * jmodel.jointVelocitySelector(data.ddq);
+  }
+};
+
 struct Plant {
   pin::Model model;
   pin::Data data;
@@ -450,6 +471,9 @@ struct Plant {
   void acc(const VectorXd & q, const VectorXd & v, const VectorXd & tau, VectorXd & out) {
     if (fresh) {
       fresh = false;  // same (q, v): the same numbers, not recomputed
+    } else if (M_shared == nullptr) {
+      aba_fused(q, v, tau, out);
+      return;
     } else {
       contact_force(q, v);
     }
@@ -471,6 +495,45 @@ struct Plant {
       return;
     }
     out = pin::aba(model, data, CRef(q), CRef(v), CRef(*t), pin::Convention::WORLD);
+  }
+  // acc at a state nothing was evaluated at: pinocchio's aba (WORLD convention) with the
+  // contact terms read between its first pass and its backward pass. That first pass
+  // sets the joint placements and the world joint Jacobian columns with the same
+  // operations as computeJointJacobians (jcalc, oMi = oMi[parent] liMi, oMi.act(S)), and
+  // tau enters only the backward pass: the numbers of contact_force then aba, one
+  // kinematics pass fewer (and its last pass skips the solution's body forces, which
+  // nothing here reads).
+  void aba_fused(const VectorXd & q, const VectorXd & v, const VectorXd & tau, VectorXd & out) {
+    typedef pin::impl::AbaWorldConventionForwardStep1<double, 0, pin::JointCollectionDefaultTpl,
+                                                      CRef, CRef>
+        Pass1;
+    typedef pin::impl::AbaWorldConventionBackwardStep<double, 0, pin::JointCollectionDefaultTpl>
+        Pass2;
+    typedef AbaDdqStep Pass3;
+    const CRef qr(q), vr(v);
+    const pin::JointIndex nj = static_cast<pin::JointIndex>(model.njoints);
+    data.oa_gf[0] = -model.gravity;
+    data.of[0].setZero();
+    for (pin::JointIndex i = 1; i < nj; ++i)
+      Pass1::run(model.joints[i], data.joints[i], Pass1::ArgsType(model, data, qr, vr));
+    point.eval(model, data, v, J, p, pdot);
+    delta = contact.force(p, pdot, f, ddot);
+    const VectorXd * t = &tau;
+    if (delta > 0.0) {
+      tau2.noalias() = tau - J.transpose() * f;
+      t = &tau2;
+    }
+    if (jf.on) {
+      jf.torque(v, jf_t);
+      tau2 = *t - jf_t;
+      t = &tau2;
+    }
+    data.u = *t;
+    for (pin::JointIndex i = nj - 1; i > 0; --i)
+      Pass2::run(model.joints[i], data.joints[i], Pass2::ArgsType(model, data));
+    for (pin::JointIndex i = 1; i < nj; ++i)
+      Pass3::run(model.joints[i], data.joints[i], Pass3::ArgsType(model, data));
+    out = data.ddq;
   }
   void integ(const VectorXd & q, const VectorXd & dv, VectorXd & out) {
     if (plain) {
