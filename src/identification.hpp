@@ -10,6 +10,67 @@
 // short vectors); the state comes from BasisIdentifier.native_spec() and goes back through
 // BasisIdentifier.native_write_back(state).
 
+// Eigen's PartialPivLU<MatrixXd> on a small matrix (n <= 8), operation for operation: its
+// unblocked factorisation (the first largest pivot, row swaps, the column divided by the
+// pivot, the rank-1 update) and its triangular solves for one right-hand side (a single
+// panel: the column form, a zero entry skipped), so the same numbers, without the
+// dynamic-size machinery (blocking dispatch, the permutation matrix, the 1-norm) that costs
+// more than the arithmetic at these sizes.
+struct SmallLU {
+  int n = 0;
+  double a[64];  // column-major n x n: L below the diagonal (unit), U on and above
+  int t[8];      // the row transpositions
+  // false (the factors are still usable) when U has an exact zero on its diagonal
+  bool compute(const MatrixXd & M) {
+    n = static_cast<int>(M.rows());
+    if (n > 8 || M.cols() != n) throw py::value_error("native: SmallLU is for n <= 8");
+    for (int j = 0; j < n; ++j)
+      for (int i = 0; i < n; ++i) a[i + n * j] = M(i, j);
+    for (int k = 0; k < n; ++k) {
+      int r = k;
+      double best = std::abs(a[k + n * k]);
+      for (int i = k + 1; i < n; ++i) {
+        const double sc = std::abs(a[i + n * k]);
+        if (sc > best) {
+          best = sc;
+          r = i;
+        }
+      }
+      t[k] = r;
+      if (best != 0.0) {
+        if (r != k)
+          for (int j = 0; j < n; ++j) std::swap(a[k + n * j], a[r + n * j]);
+        const double piv = a[k + n * k];
+        for (int i = k + 1; i < n; ++i) a[i + n * k] /= piv;
+      }
+      for (int j = k + 1; j < n; ++j) {
+        const double u = a[k + n * j];
+        for (int i = k + 1; i < n; ++i) a[i + n * j] -= u * a[i + n * k];
+      }
+    }
+    for (int i = 0; i < n; ++i)
+      if (a[i + n * i] == 0.0) return false;
+    return true;
+  }
+  // x = A^-1 b (x may be b)
+  void solve(const double * b, double * x) const {
+    if (x != b)
+      for (int i = 0; i < n; ++i) x[i] = b[i];
+    for (int k = 0; k < n; ++k) std::swap(x[k], x[t[k]]);
+    for (int i = 0; i < n; ++i) {
+      if (x[i] == 0.0) continue;
+      const double xi = x[i];
+      for (int sI = i + 1; sI < n; ++sI) x[sI] -= xi * a[sI + n * i];
+    }
+    for (int i = n - 1; i >= 0; --i) {
+      if (x[i] == 0.0) continue;
+      x[i] /= a[i + n * i];
+      const double xi = x[i];
+      for (int sI = 0; sI < i; ++sI) x[sI] -= xi * a[sI + n * i];
+    }
+  }
+};
+
 struct IdRLS {
   int p = 0;
   MatrixXd A;
@@ -17,37 +78,52 @@ struct IdRLS {
   double lam = 1, w = 0, s2 = 0, syy = 0, neff = 0, last_error = 0;
   long n = 0;
   bool has_error = false;
+  // work space, sized once (size(p)): the samples allocate nothing
+  mutable SmallLU lu;
+  mutable VectorXd th, gv, xv;
 
+  void size() {
+    th.resize(p);
+    gv.resize(p);
+    xv.resize(p);
+  }
   static double dot(const double * a, const double * c, int m) {
     double s = 0.0;
     for (int i = 0; i < m; ++i) s += a[i] * c[i];
     return s;
   }
   double error(const double * g, double y) const { return y - dot(g, theta.data(), p); }
+  // lu_of_A: lu holds the factors of A as it is now (A changes only in add, which
+  // factors it again): prediction_std solves with them instead of factoring A again
+  mutable bool lu_of_A = false, lu_ok = false;
   bool solve(const MatrixXd & M, const VectorXd & rhs, VectorXd & out) const {
-    Eigen::PartialPivLU<MatrixXd> lu(M);
-    const MatrixXd & U = lu.matrixLU();
-    for (int i = 0; i < U.rows(); ++i)
-      if (U(i, i) == 0.0) return false;  // numpy.linalg.solve raises: keep the last
-    out = lu.solve(rhs);
+    lu_ok = lu.compute(M);
+    lu_of_A = &M == &A;
+    if (!lu_ok) return false;  // numpy.linalg.solve raises: keep the last
+    lu.solve(rhs.data(), out.data());
     return true;
   }
   void add(const double * g, double y) {
+    lu_of_A = false;
     const double e = error(g, y);
-    A *= lam;
-    b *= lam;
-    if (w > 0.0 && lam < 1.0) {
-      const double c = (1.0 - lam) * w;
-      A.diagonal().array() += c;
-      b += c * theta0;
+    // element by element, the operations of A *= lam, the diagonal's += c, += g g^T
+    const bool prior = w > 0.0 && lam < 1.0;
+    const double c = prior ? (1.0 - lam) * w : 0.0;
+    double * Ad = A.data();
+    for (int j = 0; j < p; ++j)
+      for (int i = 0; i < p; ++i) {
+        double aij = Ad[i + p * j] * lam;
+        if (prior && i == j) aij += c;
+        Ad[i + p * j] = aij + g[i] * g[j];
+      }
+    for (int i = 0; i < p; ++i) {
+      double bi = b[i] * lam;
+      if (prior) bi += c * theta0[i];
+      b[i] = bi + g[i] * y;
     }
-    for (int i = 0; i < p; ++i)
-      for (int j = 0; j < p; ++j) A(i, j) += g[i] * g[j];
-    for (int i = 0; i < p; ++i) b[i] += g[i] * y;
     syy = lam * syy + (1.0 - lam) * w * dot(theta0.data(), theta0.data(), p) + y * y;
     neff = lam * neff + 1.0;
     n += 1;
-    VectorXd th(p);
     if (solve(A, b, th)) theta = th;
     const double res = syy - dot(b.data(), theta.data(), p);
     s2 = std::max(res, 0.0) / neff;
@@ -55,9 +131,14 @@ struct IdRLS {
     has_error = true;
   }
   double prediction_std(const double * g) const {
-    VectorXd gv = Eigen::Map<const VectorXd>(g, p), x(p);
-    if (!solve(A, gv, x)) throw py::value_error("native identification: singular matrix");
-    return std::sqrt(std::max(s2, 0.0) * std::max(dot(g, x.data(), p), 0.0));
+    gv = Eigen::Map<const VectorXd>(g, p);
+    if (lu_of_A) {
+      if (!lu_ok) throw py::value_error("native identification: singular matrix");
+      lu.solve(gv.data(), xv.data());
+    } else if (!solve(A, gv, xv)) {
+      throw py::value_error("native identification: singular matrix");
+    }
+    return std::sqrt(std::max(s2, 0.0) * std::max(dot(g, xv.data(), p), 0.0));
   }
 };
 
@@ -153,7 +234,7 @@ struct Identifier {
   std::vector<int> sw_fit;
   // the source observer
   double a = 0;
-  VectorXd r, p_hat, s_beta, s_tmp;
+  VectorXd r, p_hat, s_beta, s_tmp, beta_new;
   MatrixXd G, u_prev, u;
   bool s_first = true;
   VectorXd c, gn;
@@ -210,6 +291,7 @@ struct Identifier {
       q.neff = get<double>(f, "neff");
       q.n = get<long>(f, "n");
       q.has_error = false;
+      q.size();
       fits.push_back(fit);
     }
     current = get<int>(s, "current");
@@ -242,6 +324,7 @@ struct Identifier {
     s_first = get<bool>(s, "src_first");
     const long nv = r.size();
     s_tmp = VectorXd::Zero(nv);
+    beta_new = VectorXd::Zero(nv);
     u = MatrixXd::Zero(nv, G.cols());
     c = VectorXd::Zero(nv);
     gn = VectorXd::Zero(nv);
@@ -431,27 +514,44 @@ struct Identifier {
     const long nv = v.size();
     if (source == 0) {
       // MatchedMomentumSource.update
-      s_tmp.noalias() = Mdot * v;
-      VectorXd beta_new = h - s_tmp;
+      // the small products written out (sums in the order of the inner index)
+      const double *Mdd = Mdot.data(), *Md = M.data();  // column-major nv x nv
+      for (long i = 0; i < nv; ++i) {
+        double sm = 0.0;
+        for (long k = 0; k < nv; ++k) sm += Mdd[i + nv * k] * v[k];
+        beta_new[i] = h[i] - sm;
+      }
       if (s_first) {
-        p_hat.noalias() = M * v;
+        for (long i = 0; i < nv; ++i) {
+          double sm = 0.0;
+          for (long k = 0; k < nv; ++k) sm += Md[i + nv * k] * v[k];
+          p_hat[i] = sm;
+        }
         r.setZero();
         s_first = false;
       } else {
-        s_tmp = tau_prev;
-        s_tmp -= 0.5 * (s_beta + beta_new);
-        s_tmp += r;
-        s_tmp *= dt;
-        p_hat += s_tmp;
-        s_tmp.noalias() = M * v;
-        r = s_tmp - p_hat;
-        r *= gain;
+        for (long i = 0; i < nv; ++i) {
+          p_hat[i] += (((tau_prev[i] - 0.5 * (s_beta[i] + beta_new[i])) + r[i]) * dt);
+          double sm = 0.0;
+          for (long k = 0; k < nv; ++k) sm += Md[i + nv * k] * v[k];
+          r[i] = (sm - p_hat[i]) * gain;
+        }
       }
       s_beta = beta_new;
-      Eigen::Matrix3d A3 = J * J.transpose();
+      // c^T = n^T (J J^T)^-1 J, the products written out
+      Eigen::Matrix3d A3;
+      const double * Jd = J.data();  // 3 x nv, column-major
+      for (int i = 0; i < 3; ++i)
+        for (int j = i; j < 3; ++j) {
+          double sij = 0.0;
+          for (long k = 0; k < nv; ++k) sij += Jd[i + 3 * k] * Jd[j + 3 * k];
+          A3(i, j) = sij;
+          A3(j, i) = sij;
+        }
       A3.diagonal().array() += 1e-9;
       const Vector3d w = A3.partialPivLu().solve(n);
-      c.noalias() = J.transpose() * w;  // c^T = n^T (J J^T)^-1 J
+      for (long k = 0; k < nv; ++k)
+        c[k] = Jd[3 * k] * w[0] + Jd[1 + 3 * k] * w[1] + Jd[2 + 3 * k] * w[2];
       y = IdRLS::dot(c.data(), r.data(), (int)nv);
     } else if (source == 2) {
       y = -(fm[0] * n[0] + fm[1] * n[1] + fm[2] * n[2]);
@@ -477,8 +577,9 @@ struct Identifier {
       lost += 1;
     }
     if (source == 0) {
-      gn.noalias() = J.transpose() * n;
-      u.setZero();
+      const double * Jd = J.data();  // 3 x nv, column-major
+      for (long i = 0; i < nv; ++i)
+        gn[i] = Jd[3 * i] * n[0] + Jd[1 + 3 * i] * n[1] + Jd[2 + 3 * i] * n[2];
       if (in_contact) {
         int col = 0;
         for (IdFit & f : fits) {
@@ -487,11 +588,17 @@ struct Identifier {
             for (int j = 0; j < f.p; ++j) u(i, col + j) = gn[i] * phi[j];
           col += f.p;
         }
+      } else {
+        u.setZero();
       }
-      // MatchedMomentumSource.filter
-      G *= a;
-      G += (0.5 * (1.0 - a)) * (u_prev + u);
-      u_prev = u;
+      // MatchedMomentumSource.filter, element by element
+      const double cf = 0.5 * (1.0 - a);
+      double *Gd = G.data(), *upd = u_prev.data();
+      const double * ud = u.data();
+      for (long i = 0, m = G.size(); i < m; ++i) {
+        Gd[i] = Gd[i] * a + cf * (upd[i] + ud[i]);
+        upd[i] = ud[i];
+      }
     }
     if (!(in_contact && held >= memory)) return;
     const long ring = ring_y.size();
@@ -590,14 +697,14 @@ inline void id_move_prior(Identifier & id, const VectorXd & grid_d, const Vector
     q.syy += q.w * (IdRLS::dot(th0.data(), th0.data(), q.p) -
                     IdRLS::dot(q.theta0.data(), q.theta0.data(), q.p));
     q.theta0 = th0;
-    VectorXd th(q.p);
-    if (!q.solve(q.A, q.b, th)) throw py::value_error("native identification: singular matrix");
-    q.theta = th;
+    if (!q.solve(q.A, q.b, q.th)) throw py::value_error("native identification: singular matrix");
+    q.theta = q.th;
   }
 }
 
 // NormalCorrection (ttcaf_pin/control/ik_corrector.py): the planned joint reference moved
-// exactly along the believed normal, Newton steps on its own Data
+// exactly along the believed normal, Newton steps on its own Data. Its work space is sized
+// once (init): a sample allocates nothing (the same Eigen expressions into buffers).
 struct NormalCorr {
   pin::Data data;
   pin::FrameIndex fid = 0;
@@ -605,6 +712,10 @@ struct NormalCorr {
   bool plain = true;
   VectorXd dq;
   Vector3d n = Vector3d::Zero();
+  VectorXd Qk, Vk, Ak, xd, xdd, err, bv, zero, qn, dx, rhs, sol, x;
+  MatrixXd J, Ap;
+  pin::Data::Matrix6x J6;
+  SmallLU lu;
 
   void init(const pin::Model & model, int frame, bool plain_, const Vector3d & normal,
             const VectorXd & dq0) {
@@ -614,36 +725,145 @@ struct NormalCorr {
     plain = plain_;
     n = normal;
     dq = dq0;
+    const long nq = model.nq, nv = model.nv;
+    Qk.resize(nq);
+    Vk.resize(nv);
+    Ak.resize(nv);
+    qn.resize(nq);
+    zero = VectorXd::Zero(nv);
+    dx.resize(nv);
+    xd.resize(dim);
+    xdd.resize(dim);
+    err.resize(dim);
+    bv.resize(dim);
+    x.resize(dim);
+    J.resize(dim, nv);
+    J6 = pin::Data::Matrix6x::Zero(6, nv);
+    const long m = std::min<long>(dim, nv);  // the normal equations' size
+    Ap.resize(m, m);
+    rhs.resize(m);
+    sol.resize(m);
+    // the frame's support: one-degree-of-freedom joints with a constant motion subspace?
+    fast_bias = true;
+    sup_v.clear();
+    for (pin::JointIndex j : model.supports[model.frames[fid].parentJoint]) {
+      if (j == 0) continue;
+      const std::string nm = model.joints[j].shortname();
+      static const char * ok[] = {"JointModelRX", "JointModelRY", "JointModelRZ",
+                                  "JointModelRevoluteUnaligned", "JointModelRUBX",
+                                  "JointModelRUBY", "JointModelRUBZ",
+                                  "JointModelRevoluteUnboundedUnaligned", "JointModelPX",
+                                  "JointModelPY", "JointModelPZ", "JointModelPrismaticUnaligned"};
+      bool known = false;
+      for (const char * o : ok) known = known || nm == o;
+      if (!known || model.joints[j].nv() != 1) fast_bias = false;
+      sup_v.push_back(model.joints[j].idx_v());
+    }
   }
   void integ(const pin::Model & m, const VectorXd & q, const VectorXd & v, VectorXd & out) const {
     if (plain) {
       out = q + v;
     } else {
-      VectorXd o(m.nq);
-      pin::integrate(m, q, v, o);
-      out = o;
+      pin::integrate(m, q, v, out);
     }
   }
-  static VectorXd pinv_apply(const MatrixXd & J, const VectorXd & x) {
-    if (J.cols() <= J.rows()) {
-      MatrixXd A = J.transpose() * J;
-      A.diagonal().array() += 1e-12;
-      return A.partialPivLu().solve(J.transpose() * x);
+  // out = J^+ x (J the member Jacobian, out of size nv); factor = false: J has not changed
+  // since the last call, whose factorisation of the normal equations is reused. The
+  // products are written out (sums in the order of the inner index), the small solve is
+  // SmallLU's
+  void pinv_apply(const VectorXd & xv, VectorXd & out, bool factor = true) {
+    const long r = J.rows(), c = J.cols();
+    const double * Jd = J.data();  // column-major: J(i, j) = Jd[i + r j]
+    if (c <= r) {
+      if (factor) {
+        for (long i = 0; i < c; ++i)
+          for (long j = i; j < c; ++j) {
+            double s = 0.0;
+            for (long k = 0; k < r; ++k) s += Jd[k + r * i] * Jd[k + r * j];
+            Ap(i, j) = s;
+            Ap(j, i) = s;
+          }
+        Ap.diagonal().array() += 1e-12;
+        lu.compute(Ap);
+      }
+      for (long i = 0; i < c; ++i) {
+        double s = 0.0;
+        for (long k = 0; k < r; ++k) s += Jd[k + r * i] * xv[k];
+        rhs[i] = s;
+      }
+      lu.solve(rhs.data(), out.data());
+      return;
     }
-    MatrixXd A = J * J.transpose();
-    A.diagonal().array() += 1e-12;
-    return J.transpose() * A.partialPivLu().solve(x);
+    if (factor) {
+      for (long i = 0; i < r; ++i)
+        for (long j = i; j < r; ++j) {
+          double s = 0.0;
+          for (long k = 0; k < c; ++k) s += Jd[i + r * k] * Jd[j + r * k];
+          Ap(i, j) = s;
+          Ap(j, i) = s;
+        }
+      Ap.diagonal().array() += 1e-12;
+      lu.compute(Ap);
+    }
+    lu.solve(xv.data(), sol.data());
+    for (long i = 0; i < c; ++i) {
+      double s = 0.0;
+      for (long k = 0; k < r; ++k) s += Jd[k + r * i] * sol[k];
+      out[i] = s;
+    }
   }
-  MatrixXd jacobian(const pin::Model & m, const VectorXd & q) {
-    pin::Data::Matrix6x J6 = pin::Data::Matrix6x::Zero(6, m.nv);
+  // x = y - J w (written out)
+  void sub_jw(const VectorXd & y, const VectorXd & w, VectorXd & out) const {
+    const long r = J.rows(), c = J.cols();
+    const double * Jd = J.data();
+    for (long i = 0; i < r; ++i) {
+      double s = 0.0;
+      for (long k = 0; k < c; ++k) s += Jd[i + r * k] * w[k];
+      out[i] = y[i] - s;
+    }
+  }
+  // The frame's classical acceleration at zero joint acceleration (LOCAL_WORLD_ALIGNED),
+  // from the columns of J6 at q when every joint of the frame's support has one degree of
+  // freedom and a constant motion subspace (revolute, prismatic: no joint bias): each
+  // world column S_j moves as V_parent(j) x S_j, so the spatial acceleration at the
+  // frame's point is sum_j (V_parent(j) x S_j) v_j, V the sum of the columns times v up
+  // to that joint; the classical linear part adds w x v. The same quantity as
+  // forwardKinematics(q, v, 0) then getFrameClassicalAcceleration, to rounding, without
+  // a kinematics pass.
+  bool fast_bias = false;
+  std::vector<long> sup_v;
+  void bias_fast(const VectorXd & vel, Vector3d & lin, Vector3d & ang) const {
+    Vector3d Vl = Vector3d::Zero(), Vw = Vector3d::Zero();
+    Vector3d Al = Vector3d::Zero(), Aw = Vector3d::Zero();
+    for (const long c : sup_v) {
+      const Vector3d l = J6.col(c).head<3>(), w = J6.col(c).tail<3>();
+      const double vj = vel[c];
+      Al += (Vw.cross(l) + Vl.cross(w)) * vj;
+      Aw += Vw.cross(w) * vj;
+      Vl += l * vj;
+      Vw += w * vj;
+    }
+    lin = Al + Vw.cross(Vl);
+    ang = Aw;
+  }
+  // J and data.oMf[fid] at q (the frame's placement as framesForwardKinematics gives it:
+  // the same kinematics pass over the frame's support, the same product)
+  void jacobian(const pin::Model & m, const VectorXd & q) {
+    // (J6's columns outside the frame's support stay the zeros init set)
     pin::computeFrameJacobian(m, data, q, fid, pin::LOCAL_WORLD_ALIGNED, J6);
-    return J6.topRows(dim);
+    J = J6.topRows(dim);
   }
-  // (q, v, a) of sample k with the contact point at path(t) - n depth
-  void solve(const pin::Model & m, const VectorXd & Qk, const VectorXd & Vk, const VectorXd & Ak,
+  // (q, v, a) of sample k (Q, V, A: the plan's rows) with the contact point at
+  // path(t) - n depth
+  template <class Row>
+  void solve(const pin::Model & m, const Row & Qr, const Row & Vr, const Row & Ar,
              const Vector3d & path_p, const Vector3d & path_v, const Vector3d & path_a,
              double depth, double rate, double acc, VectorXd & q, VectorXd & v, VectorXd & a) {
-    VectorXd xd = VectorXd::Zero(dim), xdd = VectorXd::Zero(dim), err(dim);
+    Qk = Qr.transpose();
+    Vk = Vr.transpose();
+    Ak = Ar.transpose();
+    xd.setZero();
+    xdd.setZero();
     Eigen::Matrix3d R_ref;
     if (dim == 6) {
       pin::forwardKinematics(m, data, Qk, Vk, Ak);
@@ -655,8 +875,13 @@ struct NormalCorr {
     }
     const Vector3d target = path_p - n * depth;
     integ(m, Qk, dq, q);
+    // Newton from the last correction; the Jacobian's own kinematics pass gives the
+    // placement the task error reads (so one pass per iterate, and the Jacobian at the
+    // final iterate is the one the velocity and acceleration use)
+    bool j_at_q = false;
     for (int it = 0; it < 2; ++it) {
-      pin::framesForwardKinematics(m, data, q);
+      jacobian(m, q);
+      j_at_q = true;
       const pin::SE3 & oMf = data.oMf[fid];
       err.head<3>() = target - oMf.translation();
       if (dim == 6) {
@@ -664,27 +889,37 @@ struct NormalCorr {
         err.tail<3>() = pin::log3(Rerr);
       }
       if (err.dot(err) < 1e-26) break;
-      const MatrixXd J = jacobian(m, q);
-      VectorXd qn(m.nq);
-      integ(m, q, pinv_apply(J, err), qn);
+      pinv_apply(err, dx);
+      integ(m, q, dx, qn);
       q = qn;
+      j_at_q = false;
     }
-    const MatrixXd J = jacobian(m, q);
+    if (!j_at_q) jacobian(m, q);
     xd.head<3>() = path_v - n * rate;
     xdd.head<3>() = path_a - n * acc;
-    v = Vk + pinv_apply(J, xd - J * Vk);
-    pin::forwardKinematics(m, data, q, v, VectorXd::Zero(m.nv));
-    const pin::Motion bias =
-        pin::getFrameClassicalAcceleration(m, data, fid, pin::LOCAL_WORLD_ALIGNED);
-    VectorXd bv(dim);
-    bv.head<3>() = bias.linear();
-    if (dim == 6) bv.tail<3>() = bias.angular();
-    a = Ak + pinv_apply(J, xdd - bv - J * Ak);
+    sub_jw(xd, Vk, x);
+    pinv_apply(x, dx);
+    v = Vk + dx;
+    if (fast_bias) {
+      Vector3d bl, ba;
+      bias_fast(v, bl, ba);
+      bv.head<3>() = bl;
+      if (dim == 6) bv.tail<3>() = ba;
+    } else {
+      pin::forwardKinematics(m, data, q, v, zero);
+      const pin::Motion bias =
+          pin::getFrameClassicalAcceleration(m, data, fid, pin::LOCAL_WORLD_ALIGNED);
+      bv.head<3>() = bias.linear();
+      if (dim == 6) bv.tail<3>() = bias.angular();
+    }
+    x = xdd - bv;
+    sub_jw(x, Ak, x);
+    pinv_apply(x, dx, false);  // the same J: its factorisation again
+    a = Ak + dx;
     if (plain) {
       dq = q - Qk;
     } else {
-      VectorXd qq = Qk;
-      pin::difference(m, qq, q, dq);
+      pin::difference(m, Qk, q, dq);
     }
   }
 };
