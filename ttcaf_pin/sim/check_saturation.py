@@ -88,9 +88,7 @@ def unclipped(ctrl, saturated: str):
     return ctrl
 
 
-def reference_torque_need(
-    robot, plant, traj, n_samples: int = 400, force_at=None
-) -> TorqueNeed:
+def reference_torque_need(robot, plant, traj, n_samples: int = 400, force_at=None) -> TorqueNeed:
     """The torque the planned joint trajectory ``traj`` needs (``n_samples`` samples
     of it, every sample when shorter) against ``robot.effort_limit``; ``force_at(k)``
     (optional) gives sample ``k``'s contact force (world, N) instead of ``plant``'s."""
