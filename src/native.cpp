@@ -579,6 +579,19 @@ struct Plant {
     } else {
       contact_force(q, v);
     }
+    const VectorXd * t = applied(tau, v);
+    if (M_shared != nullptr) {
+      out = *t - *h_shared;
+      llt.compute(*M_shared);
+      llt.solveInPlace(out);
+      M_shared = nullptr;
+      return;
+    }
+    out = pin::aba(model, data, CRef(q), CRef(v), CRef(*t), pin::Convention::WORLD);
+  }
+  // the torque the joints' dynamics sees: tau less the contact's J^T f (in contact) and
+  // the joint friction (tau itself when neither applies; else tau2, a member buffer)
+  const VectorXd * applied(const VectorXd & tau, const VectorXd & v) {
     const VectorXd * t = &tau;
     if (delta > 0.0) {
       tau2.noalias() = tau - J.transpose() * f;
@@ -589,14 +602,7 @@ struct Plant {
       tau2 = *t - jf_t;
       t = &tau2;
     }
-    if (M_shared != nullptr) {
-      out = *t - *h_shared;
-      llt.compute(*M_shared);
-      llt.solveInPlace(out);
-      M_shared = nullptr;
-      return;
-    }
-    out = pin::aba(model, data, CRef(q), CRef(v), CRef(*t), pin::Convention::WORLD);
+    return t;
   }
   // acc at a state nothing was evaluated at: pinocchio's aba (WORLD convention) with the
   // contact terms read between its first pass and its backward pass. That first pass
@@ -620,16 +626,7 @@ struct Plant {
       Pass1::run(model.joints[i], data.joints[i], Pass1::ArgsType(model, data, qr, vr));
     point.eval(model, data, v, J, p, pdot);
     delta = contact.force(p, pdot, f, ddot);
-    const VectorXd * t = &tau;
-    if (delta > 0.0) {
-      tau2.noalias() = tau - J.transpose() * f;
-      t = &tau2;
-    }
-    if (jf.on) {
-      jf.torque(v, jf_t);
-      tau2 = *t - jf_t;
-      t = &tau2;
-    }
+    const VectorXd * t = applied(tau, v);
     data.u = *t;
     for (pin::JointIndex i = nj - 1; i > 0; --i)
       Pass2::run(model.joints[i], data.joints[i], Pass2::ArgsType(model, data));
