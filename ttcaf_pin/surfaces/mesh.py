@@ -67,6 +67,8 @@ _ROUND = 16 * 2.220446049250313e-16
 #: Facets walked at most from the flat closest point's, and the barycentric
 #: coordinate below which a solution lies in a neighbour.
 _WALKS, _BARY_TOL = 16, 1e-12
+#: Points whose :meth:`Mesh.smooth_local` answers are remembered at most.
+_MEMO_SIZE = 100_000
 
 
 def closest_on_triangles(P: np.ndarray, A: np.ndarray, B: np.ndarray, C: np.ndarray):
@@ -262,6 +264,7 @@ class Mesh(Surface):
         self._feature = np.einsum("ij,ikj->ik", fn, fn[self._nbr]) < cos_c  # (F, 3)
         self._cn = self._corner_normals(ang, fn, vn)  # (F, 3, 3)
         self._balls: list = []
+        self._memo: dict = {}  # smooth_local's answers by point
         self._cache_idx = None
         self._cache = None
         self._tm = tm
@@ -476,8 +479,24 @@ class Mesh(Surface):
         ``c = X + h n`` with ``n = N / |N|`` and ``h`` the Phong height
         (:data:`PHONG_ALPHA`), so ``delta = h - s |N|``. Where no facet holds a solution
         (far from a sharply curved mesh) the flat closest point's ``b`` is taken with
-        ``s |N| = (p - X) . n``."""
+        ``s |N| = (p - X) . n``.
+
+        Results are remembered per point (up to :data:`_MEMO_SIZE` points, then forgotten
+        at once): planning asks for the same path points several times (the projection
+        and its normal, the finite differences' neighbours, a second plan); the answer
+        is a function of ``p`` alone (the candidate cache is exact), returned as copies."""
         p = np.asarray(p, dtype=float)
+        key = p.tobytes()
+        hit = self._memo.get(key)
+        if hit is None:
+            if len(self._memo) >= _MEMO_SIZE:
+                self._memo.clear()
+            hit = self._memo[key] = self._smooth_local(p)
+        d, n, c = hit
+        return d, n.copy(), c.copy()
+
+    def _smooth_local(self, p: np.ndarray):
+        """:meth:`smooth_local` itself (no memory)."""
         self._candidates(p)
         X0, b0, f0, _ = self._fast(p)
         nb = b0 @ self._cn[f0]
