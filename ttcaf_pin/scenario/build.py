@@ -18,7 +18,7 @@ import numpy as np
 
 from ..contact import ContactModel, Plane
 from ..control.gains import Gains
-from ..control.presets import CONTROLLERS, make_controller
+from ..control.presets import CONTROLLERS, default_estimator_of, make_controller
 from ..estimation.base import make_estimator
 from ..estimation.identification import make_identifier
 from ..exceptions import (
@@ -465,8 +465,7 @@ def approach_reference(sc, robot, task, traj, q0):
     if unknown_surface(sc):  # the guess is no surface: search past it, anchor on the contact
         kw["search"] = t.get("contact_search", dist)
     # realistic signals: the observer measures their noise before it can detect a contact
-    cls = CONTROLLERS.get(sc.controller.get("type", "ttcaf"))
-    etype = sc.estimator.get("type") or getattr(cls, "default_estimator", None)
+    etype = sc.estimator.get("type") or default_estimator_of(sc.controller.get("type", "ttcaf"))
     if probes(sc.simulation.get("measurement", "exact"), etype, sc.estimator):
         kw["hold"] = hold_seconds(sc.duration)
     try:
