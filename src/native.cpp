@@ -721,6 +721,28 @@ struct RefEnded {
 
 #include "measurement.hpp"
 
+// The simulated arm from its export (sim.native.NativeLoop's init_plant dict: model,
+// contact point, contact law, surface, joint friction)
+void configure_plant(Plant & plant, py::handle plant_model, const py::dict & c) {
+  plant.init(model_from(plant_model), get<int>(c, "frame_id"));
+  plant.plain = get<bool>(c, "plain");
+  Contact & ct = plant.contact;
+  ct.kind = get<int>(c, "kind");
+  ct.k = get<double>(c, "k");
+  ct.b = get<double>(c, "b");
+  ct.c15 = get<double>(c, "c15");
+  ct.expo = get<double>(c, "exponent");
+  ct.friction = get<bool>(c, "friction");
+  ct.mu = get<double>(c, "mu");
+  ct.visc = get<double>(c, "viscous");
+  ct.inv_eps = get<double>(c, "inv_eps");
+  ct.surface.init(get<py::dict>(c, "surface"));
+  plant.jf = JointFrictionModel();
+  if (get<bool>(c, "joint_friction")) plant.jf.init(c, "jf_viscous", "jf_coulomb", "jf_inv_eps");
+}
+
+#include "excitation.hpp"
+
 struct Sim {
   // controller's model and terms
   pin::Model model;
@@ -1014,21 +1036,7 @@ struct Sim {
   }
 
   void init_plant(py::handle plant_model, py::dict c) {
-    plant.init(model_from(plant_model), get<int>(c, "frame_id"));
-    plant.plain = get<bool>(c, "plain");
-    Contact & ct = plant.contact;
-    ct.kind = get<int>(c, "kind");
-    ct.k = get<double>(c, "k");
-    ct.b = get<double>(c, "b");
-    ct.c15 = get<double>(c, "c15");
-    ct.expo = get<double>(c, "exponent");
-    ct.friction = get<bool>(c, "friction");
-    ct.mu = get<double>(c, "mu");
-    ct.visc = get<double>(c, "viscous");
-    ct.inv_eps = get<double>(c, "inv_eps");
-    ct.surface.init(get<py::dict>(c, "surface"));
-    plant.jf = JointFrictionModel();
-    if (get<bool>(c, "joint_friction")) plant.jf.init(c, "jf_viscous", "jf_coulomb", "jf_inv_eps");
+    configure_plant(plant, plant_model, c);
     share_terms = get<bool>(c, "share_terms");
     has_plant = true;
   }
@@ -2048,4 +2056,5 @@ PYBIND11_MODULE(_ttcaf_pin_native, m) {
     return acc;
   });
   register_own_step(m);  // the robot loop's compiled Controller.step
+  register_excitation(m);  // calibration's free-space excitation (src/excitation.hpp)
 }

@@ -144,3 +144,45 @@ def test_model_error_examples_validate():
     for f in files:
         sc = Scenario.from_toml(f)
         assert sc.plant and sc.task["calibrate"] is True
+
+
+@pytest.mark.parametrize(
+    "name, noise", [("planar-2link", 0.0), ("planar-2link", 1e-4), ("ur5", 0.0), ("panda", 1e-4)]
+)
+def test_compiled_excitation_equals_the_python_loop(name, noise):
+    """The compiled excitation (src/excitation.hpp) and its Python twin: the same log,
+    sample by sample, on a perturbed plant with joint friction, with and without noise."""
+    from ttcaf_pin import native
+
+    if not native.available():
+        pytest.skip(str(native.unavailable_reason()))
+    robot = load_robot(name)
+    tool = robot.model.frames[robot.frame_id].parentJoint
+    link = next(f.name for f in robot.model.frames  # the tool joint's own link
+                if f.type == pin.FrameType.BODY and f.parentJoint == tool)  # fmt: skip
+    perr = PlantError(link_mass_scale={link: 1.05}, coulomb=0.1, viscous=0.05)
+    mid = robot.q_from_angles(0.5 * (robot.lower + robot.upper))
+    q_c = np.array([0.3, 1.2]) if name == "planar-2link" else mid
+    kw = {
+        "dt": 1e-3,
+        "config": CalibrationConfig(duration=1.0),
+        "plant_model": perr.model(robot),
+        "friction": perr.friction(robot.nv),
+        "q_noise": noise,
+        "v_noise": 10 * noise,
+        "seed": 3,
+    }
+    contact = make_contact_model("spring", stiffness=1e3)
+    logs = {b: calibrate(robot, contact, q_c, backend=b, **kw) for b in ("python", "auto")}
+    assert logs["auto"].info["backend"] == "native"
+    assert logs["python"].info["backend"] == "python"
+    a, b = logs["python"].log, logs["auto"].log
+    for key in ("q", "v", "tau"):
+        scale = max(float(np.max(np.abs(a[key]))), 1e-300)
+        err = float(np.max(np.abs(a[key] - b[key]))) / scale
+        assert err < 1e-9, (key, err)
+    np.testing.assert_allclose(
+        logs["auto"].info["tool_body_mass_change_kg"],
+        logs["python"].info["tool_body_mass_change_kg"],
+        rtol=1e-6,
+    )

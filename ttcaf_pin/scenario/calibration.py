@@ -150,21 +150,93 @@ def excitation(robot: Robot, q_c, duration: float, dt: float, amplitude: float):
     return t, ang, vel, acc
 
 
-def _run(robot, plant, cfg, q_c, dt, substeps, integrator, q_noise, v_noise, seed):
-    """Track the excitation on the plant; log measured q, v and the applied tau."""
+def _run(robot, plant, cfg, q_c, dt, substeps, integrator, q_noise, v_noise, seed, backend):
+    """Track the excitation on the plant; log measured q, v and the applied tau.
+
+    Returns the log and the path it ran on (``"native"``: the compiled loop of
+    ``src/excitation.hpp``, the same operations per sample; ``"python"``:
+    :func:`_run_python`) and, on the Python path, why.
+    """
     t, ang, vel, acc = excitation(robot, q_c, cfg.duration, dt, cfg.amplitude)
-    N = t.size
+    QD = np.array([robot.q_from_angles(a) for a in ang])
+    path, why = _excitation_backend(plant, integrator, backend)
+    args = (robot, plant, cfg, np.asarray(q_c, dtype=float), dt, substeps, integrator, q_noise,
+            v_noise, seed, QD, vel, acc)  # fmt: skip
+    Q, V, TAU = (_run_native if path == "native" else _run_python)(*args)
+    return {"t": t - cfg.duration, "q": Q, "v": V, "tau": TAU, "q_d": QD}, path, why
+
+
+def _excitation_backend(plant, integrator, backend) -> tuple[str, str | None]:
+    """``(path, reason)`` of the excitation: compiled when the extension is there, the
+    plant is the built-in one (its own joint friction, a built-in contact law) and the
+    integrator one the compiled plant has; ``backend`` as ``[simulation] backend``."""
+    from ..sim import native
+
+    if backend == "python":
+        return "python", "backend = 'python'"
+    if not native.available():
+        why = str(native.unavailable_reason())
+    elif type(plant) is not Plant or integrator not in ("rk4", "semi-implicit-euler"):
+        why = "a plant or integrator the compiled excitation does not cover"
+    elif plant.friction is not None and type(plant.friction) is not JointFriction:
+        why = f"plant joint friction {type(plant.friction).__name__}"
+    else:
+        why = native.plant_support(plant)
+    if why is None:
+        return "native", None
+    if backend == "native":
+        raise ConfigurationError(f'backend = "native" does not support the calibration: {why}')
+    return "python", why
+
+
+def _noise(rng, n: int, nv: int, q_noise: float, v_noise: float):
+    """The measurement noise of ``n`` samples, drawn in the Python loop's order."""
+    NQ, NV = np.empty((n, nv)), np.empty((n, nv))
+    for k in range(n):
+        NQ[k] = rng.normal(0.0, q_noise, nv)
+        NV[k] = rng.normal(0.0, v_noise, nv)
+    return NQ, NV
+
+
+def _run_native(robot, plant, cfg, q_c, dt, substeps, integrator, q_noise, v_noise, seed,
+                QD, vel, acc):  # fmt: skip
+    """The compiled twin of :func:`_run_python` (same operations per sample)."""
+    from ..compiled import load
+    from ..sim import native
+
+    N, nv = QD.shape[0], robot.nv
+    wn = cfg.bandwidth
+    rng = np.random.default_rng(seed + 7919)
+    if q_noise > 0 or v_noise > 0:
+        NQ, NV = _noise(rng, N, nv, q_noise, v_noise)
+    else:
+        NQ = NV = np.zeros((0, nv))
+    exc = load().Excitation(robot.model, plant.model, native.plant_spec(plant, robot),
+                            bool(robot.all_plain), integrator == "rk4")  # fmt: skip
+    Q, V, TAU, bad = exc.run(QD, np.ascontiguousarray(vel), np.ascontiguousarray(acc), wn * wn,
+                             2.0 * wn, np.asarray(robot.effort_limit, dtype=float), NQ, NV,
+                             q_c, dt, int(substeps))  # fmt: skip
+    if bad >= 0:
+        raise SimulationDiverged(
+            (bad + 1) * dt - cfg.duration, "the calibration excitation became non-finite"
+        )
+    return Q, V, TAU
+
+
+def _run_python(robot, plant, cfg, q_c, dt, substeps, integrator, q_noise, v_noise, seed,
+                QD, vel, acc):  # fmt: skip
+    """The excitation on the Python path: the readable reference of the compiled loop."""
+    N = QD.shape[0]
     nv = robot.nv
     Q = np.zeros((N, robot.nq))
     V = np.zeros((N, nv))
     TAU = np.zeros((N, nv))
-    QD = np.array([robot.q_from_angles(a) for a in ang])
     wn = cfg.bandwidth
     kp, kd = wn * wn, 2.0 * wn
     lim = robot.effort_limit
     rng = np.random.default_rng(seed + 7919)
     noisy = q_noise > 0 or v_noise > 0
-    q, v = np.asarray(q_c, dtype=float).copy(), np.zeros(nv)
+    q, v = q_c.copy(), np.zeros(nv)
     h = dt / substeps
     for k in range(N):
         if noisy:
@@ -186,7 +258,7 @@ def _run(robot, plant, cfg, q_c, dt, substeps, integrator, q_noise, v_noise, see
             raise SimulationDiverged(
                 (k + 1) * dt - cfg.duration, "the calibration excitation became non-finite"
             )
-    return {"t": t - cfg.duration, "q": Q, "v": V, "tau": TAU, "q_d": QD}
+    return Q, V, TAU
 
 
 def _smooth(x: np.ndarray, w: int) -> np.ndarray:
@@ -282,6 +354,7 @@ def calibrate(
     q_noise: float = 0.0,
     v_noise: float = 0.0,
     seed: int = 0,
+    backend: str = "auto",
 ) -> Calibration:
     """Excite the plant in free space about ``q_c``, fit, return the identified model.
 
@@ -294,6 +367,9 @@ def calibrate(
         config: :class:`CalibrationConfig`.
         plant_model, friction: The simulated arm (see :class:`~ttcaf_pin.simulation.Plant`).
         integrator, q_noise, v_noise, seed: As in the run.
+        backend: ``"auto"`` (the compiled excitation when it covers the plant, else
+            Python), ``"native"`` (required) or ``"python"``; as ``[simulation] backend``.
+            ``info["backend"]`` says which ran (and ``info["backend_reason"]`` why Python).
     """
     cfg = config or CalibrationConfig()
     far = Plane(robot.frame_position(q_c) + np.array([0.0, 0.0, -1e3]), [0.0, 0.0, 1.0])
@@ -301,7 +377,9 @@ def calibrate(
     q_c = np.asarray(q_c, dtype=float)
     # free space: resolve the friction's decay (h rate <= 1), at least 2 steps
     substeps = max(2, math.ceil(dt * plant.friction_rate(q_c) - 1e-9))
-    log = _run(robot, plant, cfg, q_c, dt, substeps, integrator, q_noise, v_noise, seed)
+    log, path, why = _run(
+        robot, plant, cfg, q_c, dt, substeps, integrator, q_noise, v_noise, seed, backend
+    )
     noisy = q_noise > 0 or v_noise > 0
     theta, theta0, n_in, stats, fit = identify(robot, log, cfg, dt, noisy)
     log.update(fit)
@@ -313,6 +391,8 @@ def calibrate(
         "duration": cfg.duration,
         "amplitude": cfg.amplitude,
         "substeps": substeps,
+        "backend": path,
+        **({"backend_reason": why} if why else {}),
         **stats,
         "body_mass_urdf": {n: float(theta0[10 * i]) for i, n in enumerate(names)},
         "body_mass_identified": {n: float(theta[10 * i]) for i, n in enumerate(names)},

@@ -224,4 +224,5 @@ def run_calibration(sc, built: Built | None = None) -> Calibration:
         q_noise=cfg.q_noise,
         v_noise=cfg.v_noise,
         seed=cfg.seed,
+        backend=cfg.backend,
     )

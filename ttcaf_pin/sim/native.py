@@ -76,6 +76,8 @@ __all__ = [
     "NativeLoop",
     "measurement_noise",
     "surface_spec",
+    "plant_support",
+    "plant_spec",
 ]
 
 _CONTACTS = {Spring: 0, KelvinVoigt: 1, HuntCrossley: 2}
@@ -109,18 +111,65 @@ def supports(controller: Any, plant: Any, contact: Any, config: Any) -> str | No
         return why
     if not _builtin_pinocchio(config.engine) or type(plant) is not Plant:
         return f"engine {config.engine!r}"
+    if plant.contact is not contact:
+        return "a plant whose contact is not the run's"
+    return plant_support(plant)
+
+
+def plant_support(plant: Any) -> str | None:
+    """``None`` when the compiled plant covers ``plant`` (a
+    :class:`~ttcaf_pin.sim.plant.Plant`: its surface, contact law and joint friction the
+    built-in ones), else what not."""
     if surface_spec(plant.plane) is None:
         shape = getattr(plant.plane, "name", "") or type(plant.plane).__name__
         return f"surface {shape!r} (the compiled loop knows the built-in shapes only)"
     if plant.friction is not None and type(plant.friction) is not JointFriction:
         return f"plant joint friction {type(plant.friction).__name__}"
+    contact = plant.contact
     if type(contact) not in _CONTACTS:
         return f"contact model {getattr(contact, 'name', type(contact).__name__)!r}"
     if contact.friction is not None and type(contact.friction) is not Friction:
         return "a custom friction law"
-    if plant.contact is not contact:
-        return "a plant whose contact is not the run's"
     return None
+
+
+def plant_spec(plant: Any, robot: Any) -> dict:
+    """What the compiled plant reads from a covered ``plant`` (:func:`plant_support`): the
+    contact point, the contact law (N/m, N s/m), the surface, the joint friction, and
+    whether its first RK4 stage may reuse the controller's terms (``robot`` is the
+    controller's :class:`~ttcaf_pin.robot.Robot`: the same model and frame)."""
+    contact = plant.contact
+    fr = contact.friction
+    return {
+        "frame_id": int(plant.fid),
+        "plain": bool(robot.all_plain),
+        "kind": _CONTACTS[type(contact)],
+        "k": float(contact.k),
+        "b": float(getattr(contact, "b", 0.0)),
+        "c15": 1.5 * float(getattr(contact, "c", 0.0)),
+        "exponent": float(getattr(contact, "n", 1.0)),
+        "friction": fr is not None,
+        "mu": 0.0 if fr is None else fr.mu,
+        "viscous": 0.0 if fr is None else fr.viscous,
+        "inv_eps": 0.0 if fr is None else 1.0 / fr.v_eps,
+        "surface": surface_spec(plant.plane),
+        **_joint_friction(plant.friction),
+        # the plant simulates the controller's own model: the first RK4 stage
+        # of a sample (same state, exact measurement) reuses the law's M and h
+        "share_terms": plant.model is robot.model and int(plant.fid) == robot.frame_id,
+    }
+
+
+def _joint_friction(fr: Any) -> dict:
+    """The compiled plant's joint friction entries (viscous N m s/rad, Coulomb N m)."""
+    if fr is None:
+        return {"joint_friction": False}
+    return {
+        "joint_friction": True,
+        "jf_viscous": np.asarray(fr.viscous, dtype=float),
+        "jf_coulomb": np.asarray(fr.coulomb, dtype=float),
+        "jf_inv_eps": 1.0 / fr.v_eps,
+    }
 
 
 def _builtin_pinocchio(engine: Any) -> bool:
@@ -201,42 +250,7 @@ class NativeLoop:
         self.controller, self.plant = controller, plant
         self._sim = mod.Sim()
         self._sim.init(controller.robot.model, controller.native_spec(n_samples))
-        robot = controller.robot
-        contact = plant.contact
-        fr = contact.friction
-        pl = plant.plane
-        self._sim.init_plant(
-            plant.model,
-            {
-                "frame_id": int(plant.fid),
-                "plain": bool(robot.all_plain),
-                "kind": _CONTACTS[type(contact)],
-                "k": float(contact.k),
-                "b": float(getattr(contact, "b", 0.0)),
-                "c15": 1.5 * float(getattr(contact, "c", 0.0)),
-                "exponent": float(getattr(contact, "n", 1.0)),
-                "friction": fr is not None,
-                "mu": 0.0 if fr is None else fr.mu,
-                "viscous": 0.0 if fr is None else fr.viscous,
-                "inv_eps": 0.0 if fr is None else 1.0 / fr.v_eps,
-                "surface": surface_spec(pl),
-                **self._joint_friction(plant.friction),
-                # the plant simulates the controller's own model: the first RK4 stage
-                # of a sample (same state, exact measurement) reuses the law's M and h
-                "share_terms": plant.model is robot.model and int(plant.fid) == robot.frame_id,
-            },
-        )
-
-    @staticmethod
-    def _joint_friction(fr) -> dict:
-        if fr is None:
-            return {"joint_friction": False}
-        return {
-            "joint_friction": True,
-            "jf_viscous": np.asarray(fr.viscous, dtype=float),
-            "jf_coulomb": np.asarray(fr.coulomb, dtype=float),
-            "jf_inv_eps": 1.0 / fr.v_eps,
-        }
+        self._sim.init_plant(plant.model, plant_spec(plant, controller.robot))
 
     # ------------------------------------------------------------ pieces
     def step(self, k: int, q, v, f_measured) -> np.ndarray:
