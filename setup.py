@@ -62,7 +62,7 @@ def _extensions() -> list[Extension]:
                 ("BOOST_FUSION_INVOKE_MAX_ARITY", "12"),
                 ("EIGEN_MPL2_ONLY", None),
             ],
-            extra_compile_args=["-std=c++17", "-O2", "-fvisibility=hidden", "-g0"],
+            extra_compile_args=["-std=c++17", "-O3", "-fvisibility=hidden", "-g0"],
             # installed: site-packages/_ttcaf_pin_native*.so next to site-packages/cmeel.prefix
             # (an in-place build finds them too: ttcaf_pin.native imports pinocchio first)
             extra_link_args=["-Wl,-rpath,$ORIGIN/cmeel.prefix/lib"],
