@@ -169,7 +169,8 @@ struct Approach {
   }
 
   // PhasedForce: (value, rate) of the desired normal force at t (N, N/s); the track's
-  // sine profile on the clock t - t_track
+  // sine profile on the clock t - t_track (another profile: Sim's table of the tracking
+  // clock, native_spec.tracking_spec)
   void force(double t, double f_off, double f_amp, double f_freq, double & f,
              double & rate) const {
     if (t >= t_track) {

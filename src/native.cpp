@@ -817,6 +817,12 @@ struct Sim {
   // an approach phase in front of tracking (approach.hpp): its own joint reference, the
   // desired force of its phases
   Approach appr;
+  // after an approach the tracking plan's tables run on its own clock (t - t_track): Python
+  // builds them when the approach hands over (run's status 7, set_tracking), rows from the
+  // run's sample tab_k0 (0 without an approach: the tables are per sample of the run)
+  bool trk_need = false, trk_ready = false;
+  bool id_tracking = false;  // Controller._law_tracking: the identified law took over
+  long tab_k0 = 0;
   // a Watchdog around the law (ttcaf_pin/control/watchdog.py): on a sample it refuses
   // (reason 0 invalid sample, 2 refused by the controller: past the reference's end, 3 a
   // non-finite torque) the gravity torque g(q) (hold 0) or the last valid torque (hold 1);
@@ -958,9 +964,12 @@ struct Sim {
     q_d = Q.row(0).transpose();
     v_d = V.row(0).transpose();
     appr = Approach();
+    trk_need = trk_ready = id_tracking = false;
+    tab_k0 = 0;
     if (c.contains("approach")) {
       appr.init(get<py::dict>(c, "approach"), Q.rows());
       a_d = VectorXd::Zero(nv);
+      trk_need = get<bool>(get<py::dict>(c, "approach"), "tabulated_force");
     }
     ident_on = c.contains("identifier");
     if (ident_on) {
@@ -992,6 +1001,7 @@ struct Sim {
         id_search_rate = get<double>(l, "search_rate");
         id_sig_fhat = get<bool>(l, "signal_is_estimate");
         id_ff_model = get<bool>(l, "feedforward_model");
+        if (l.contains("tracking")) id_tracking = get<bool>(l, "tracking");
         a_d = VectorXd::Zero(nv);
       }
     }
@@ -1009,8 +1019,38 @@ struct Sim {
       for (long & x : wd_count) x = 0;
       wd_use_meas = wd_last_held = false;
     }
-    if (appr.on && (ident_on || loop >= 0))
-      throw py::value_error("native: an approach with identification or a force loop");
+    if (appr.on && ((ident_on && id_mode > 0) || loop >= 0)) trk_need = true;
+    if (c.contains("tracking")) set_tracking(get<py::dict>(c, "tracking"));
+  }
+
+  // The tracking plan's tables after an approach (native_spec.tracking_spec): the sample
+  // of their first row, the profile's f_d and rate, the identified law's and the force
+  // loop's tables (each only when the run has it)
+  void set_tracking(const py::dict & c) {
+    tab_k0 = get<long>(c, "k0");
+    if (c.contains("fd_values")) {
+      fd_tab = get<VectorXd>(c, "fd_values");
+      fdr_tab = get<VectorXd>(c, "fd_rates");
+    }
+    if (c.contains("id_task")) {
+      id_task = get<RowMat>(c, "id_task");
+      id_path = get<RowMat>(c, "id_path");
+    }
+    if (c.contains("d_nom")) {
+      d_nom = get<VectorXd>(c, "d_nom");
+      dd_nom = get<VectorXd>(c, "dd_nom");
+    }
+    trk_ready = true;
+  }
+
+  // The approach hands over to tracking at t and the tables are not there yet
+  bool tracking_due(double t) const {
+    return trk_need && !trk_ready && appr.phase == 1 && t >= appr.t_track - 1e-12;
+  }
+
+  // a per-sample table's row of the run's sample ks (its first row: sample tab_k0)
+  long row(long ks, long rows) const {
+    return std::min<long>(std::max<long>(ks - tab_k0, 0), rows - 1);
   }
 
   void init_plant(py::handle plant_model, py::dict c) {
@@ -1058,21 +1098,21 @@ struct Sim {
   }
 
   double fd_value(double t) const {
-    if (appr.on) {
+    if (appr.on && !(fd_tab.size() && t >= appr.t_track)) {
       double f, rt;
       appr.force(t, f_off, f_amp, f_freq, f, rt);
       return f;
     }
-    if (fd_tab.size()) return fd_tab[std::min<long>(std::max<long>(k_now, 0), fd_tab.size() - 1)];
+    if (fd_tab.size()) return fd_tab[row(k_now, fd_tab.size())];
     return f_off + f_amp * std::sin(2.0 * M_PI * f_freq * t);
   }
   double fd_rate(double t) const {
-    if (appr.on) {
+    if (appr.on && !(fdr_tab.size() && t >= appr.t_track)) {
       double f, rt;
       appr.force(t, f_off, f_amp, f_freq, f, rt);
       return rt;
     }
-    if (fdr_tab.size()) return fdr_tab[std::min<long>(std::max<long>(k_now, 0), fdr_tab.size() - 1)];
+    if (fdr_tab.size()) return fdr_tab[row(k_now, fdr_tab.size())];
     const double w = 2.0 * M_PI * f_freq;
     return f_amp * w * std::cos(w * t);
   }
@@ -1209,7 +1249,7 @@ struct Sim {
     delta_c = dc;
     double dn = pen_d, ddn = pen_dd;
     if (!pen_at_t) {
-      const long kk = std::min<long>(std::max<long>(ks, 0), d_nom.size() - 1);
+      const long kk = row(ks, d_nom.size());
       dn = d_nom[kk];
       ddn = dd_nom[kk];
     }
@@ -1233,7 +1273,7 @@ struct Sim {
 
   // IdentifiedLaw.reference (position / force law): sample k of the plan, ks of the tables
   void identified_reference(long k, long ks) {
-    const long kt = std::min<long>(std::max<long>(ks, 0), id_task.rows() - 1);
+    const long kt = row(ks, id_task.rows());
     const double fd = id_task(kt, 0), fd_dot = id_task(kt, 1), fd_dd = id_task(kt, 2);
     const double d_nom = id_task(kt, 3), dd_nom = id_task(kt, 4), ddd_nom = id_task(kt, 5);
     const double tc = ident.time_constant;
@@ -1271,7 +1311,7 @@ struct Sim {
     const double rate_ = L_dcdot + di_dot;
     L_dc += dt * L_dcdot;
     L_di += dt * di_dot;
-    const long kp = std::min<long>(std::max<long>(ks, 0), id_path.rows() - 1);
+    const long kp = row(ks, id_path.rows());
     const Vector3d pp = id_path.row(kp).segment<3>(0).transpose();
     const Vector3d pv = id_path.row(kp).segment<3>(3).transpose();
     const Vector3d pa = id_path.row(kp).segment<3>(6).transpose();
@@ -1286,7 +1326,7 @@ struct Sim {
     const double tc = ident.time_constant;
     double f_n;
     if (id_mode == 2) {
-      const long kt = std::min<long>(std::max<long>(ks, 0), id_task.rows() - 1);
+      const long kt = row(ks, id_task.rows());
       const double fd = id_task(kt, 0);
       double sig = id_sig_fhat ? f_hat_n : ident.y;
       if (ident.trusted && id_ff_model) {
@@ -1322,6 +1362,8 @@ struct Sim {
     if (appr.on) {  // ApproachReference.joint_reference (no reference end: it clamps)
       appr.reference(t, model, plain, Q, V, A, P, q_d, v_d, a_d);
       law_ref = true;
+      if (appr.phase == 2 && trk_need && !trk_ready)
+        throw std::runtime_error("native: the approach handed over without its tracking tables");
     } else {
       const double x = t * rate + 0.5;  // the nearest sample (JointTrajectory.index)
       k = static_cast<long>(x);
@@ -1334,13 +1376,26 @@ struct Sim {
       if (ident.trusted && !id_replaces_rho) id_replaces_rho = true;
       if (loop >= 0) {
         if (ident.trusted) c0 = 1.0 / ident.slope(loop_delta_c);
-      } else if (id_mode > 0) {
+      } else if (id_mode > 0 && !appr.on) {
         identified_reference(k, ks);
         delta_c = delta_ref;
         law_ref = true;
+      } else if (id_mode > 0 && appr.phase == 2) {  // Controller._law_after_approach
+        const double t_rel = t - appr.t_track;
+        const long kr = std::min<long>(std::max<long>(static_cast<long>(t_rel * rate + 0.5), 0), last);
+        if (!id_tracking) {  // IdentifiedLaw.start_tracking: from the task's penetration
+          const long kt = row(ks, id_task.rows());
+          L_dc = id_task(kt, 3);
+          L_dcdot = id_task(kt, 4);
+          L_di = 0.0;
+          corr.dq.setZero();
+          id_tracking = true;
+        }
+        identified_reference(kr, ks);
+        delta_c = delta_ref;
       }
     }
-    if (loop >= 0) shifted_reference(t, ks, q_d, v_d);
+    if (loop >= 0 && (!appr.on || appr.phase == 2)) shifted_reference(t, ks, q_d, v_d);
     if (plain) {
       e = q_d - q;
     } else {
@@ -1386,7 +1441,7 @@ struct Sim {
     tau.noalias() += B * r;
     if (appr.on) appr.f_n_hat = -f_hat.dot(n);  // the phase switch's input, next sample
     if (feedforward) {
-      if (law_ref && !appr.on) {
+      if (ident_on && id_mode > 0 && (appr.on ? id_tracking : law_ref)) {
         const Vector3d ffv = identified_feedforward(ks);
         tau.noalias() += J.transpose() * ffv;
       } else {
@@ -1418,8 +1473,9 @@ struct Sim {
 
   // The whole simulate() loop from sample k0 (log row j0). Returns (status, t, value,
   // rows, q, v): status 0 ok, 1 position error, 2 non-finite state, 3 joint speed, 4 past
-  // the joint reference, 5 watchdog timeout, 6 the probe is full (value: the sample to
-  // resume at, q and v its state).
+  // the joint reference, 5 watchdog timeout, 6 the probe is full, 7 an approach hands over
+  // to tracking and needs its tables (6, 7: value is the sample to resume at, q and v its
+  // state; set_tracking, then run again from there).
   py::tuple run(VectorXd q, VectorXd v, long n_steps, long every, double hstep, int sub,
                 bool rk4, double max_speed, double max_perr, py::object noise_obj,
                 py::dict log, py::object id_log_obj, long k0, long j0) {
@@ -1469,6 +1525,7 @@ struct Sim {
     for (long k = k0; k <= n_steps; ++k) {
       const double t = k * dt;
       if (probe.stop()) return py::make_tuple(6, t, static_cast<double>(k), j, q, v);
+      if (tracking_due(t)) return py::make_tuple(7, t, static_cast<double>(k), j, q, v);
       if (share_terms && exact) {
         // the law sees the true state through the plant's own model: its one
         // kinematics pass gives the plant's contact point terms too
@@ -1637,6 +1694,7 @@ struct Sim {
         l["moved"] = L_moved;
         l["delta_ref"] = delta_ref;
         l["corr_dq"] = corr.dq;
+        l["tracking"] = id_tracking;
         d["id_law"] = l;
       }
     }
@@ -1988,6 +2046,8 @@ PYBIND11_MODULE(_ttcaf_pin_native, m) {
                                    Vector3d(s.p), Vector3d(s.pdot));
            })
       .def("run", &Sim::run)
+      .def("tracking_due", &Sim::tracking_due)
+      .def("set_tracking", &Sim::set_tracking)
       .def("init_measurement",
            [](Sim & s, const py::dict & c) { s.meas.init(c, s.nq, s.nv); })
       .def("measure",

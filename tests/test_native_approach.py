@@ -127,18 +127,12 @@ def test_paper_approach_matches_python_up_to_its_ramp_and_replays_exactly():
 
 
 def test_what_the_compiled_approach_does_not_cover_names_itself():
-    """An outer force loop, online identification, the robot loop's step: Python, with a
-    reason naming the approach phase."""
-    for over, what in (
-        ({"controller.type": "ttca"}, "outer force loop"),
-        ({"identification": {"model": "linear"}}, "online identification"),
-    ):
+    """The robot loop's step: Python, with a reason naming the approach phase (an outer
+    force loop and online identification are compiled: tests/test_native_approach_modes.py)."""
+    for over in ({"controller.type": "ttca"}, {"identification": {"model": "linear"}}):
         r = paper_scenario(**{"task.approach": 0.01, **over}).replace(duration=0.01)
         r = r.run(check=False)
-        assert r.metrics["backend"] == "python"
-        assert (
-            "approach phase" in r.metrics["backend_reason"] and what in r.metrics["backend_reason"]
-        ), r.metrics["backend_reason"]
+        assert r.metrics["backend"] == "native", r.metrics["backend_reason"]
     b = paper_scenario(**{"task.approach": 0.01}).replace(duration=0.01).build()
     ctrl = b["controller"]
     ctrl.reset(0.0, b["q0"], np.zeros(ctrl.robot.nv))

@@ -194,7 +194,9 @@ class IdentifiedLaw:
         (``id_mode``: 0 the outer loop's, 1 position, 2 force) and state, ``rho r`` off
         already, ``f_hat`` the controller's last estimate (the identifier's first input);
         the position and force laws with their tables per sample of the run (the force
-        profile and the task's penetration, the path) and the prior's grid."""
+        profile and the task's penetration, the path) and the prior's grid. After an
+        approach phase the tables start empty: they are on the tracking plan's clock, given
+        when the approach hands over (:meth:`native_tracking`)."""
         cfg: dict = {
             "identifier": self.ident.native_spec(),
             "id_replaces_rho": bool(self.replaces_rho),
@@ -203,22 +205,11 @@ class IdentifiedLaw:
         }
         if self.mode == "loop":
             return cfg
-        ident, task, dt = self.ident, self.task, self.dt
-        fo, path = task.force, self.corr.path
-        tab = np.empty((n_samples, 6))
-        ts = np.arange(n_samples) * dt
-        if type(fo) is ForceProfile:  # the sine in one array pass (as penetration_samples)
-            wf = 2.0 * math.pi * fo.frequency
-            s, c = np.sin(wf * ts), np.cos(wf * ts)
-            tab[:, 0] = fo.offset + fo.amplitude * s
-            tab[:, 1] = fo.amplitude * wf * c
-            tab[:, 2] = -fo.amplitude * wf * wf * s
+        ident, task = self.ident, self.task
+        if getattr(task, "joint_reference", None) is not None:  # after an approach
+            tab, P = np.zeros((0, 6)), np.zeros((0, 9))
         else:
-            tab[:, :3] = [(fo.value(t), fo.rate(t), fo.accel(t)) for t in ts.tolist()]
-        for j, col in enumerate(task.penetration_samples(ts)):
-            tab[:, 3 + j] = col
-        P = np.array([(*path.position(t), *path.velocity(t), *path.acceleration(t))
-                      for t in ts.tolist()], dtype=float).reshape(n_samples, 9)  # fmt: skip
+            tab, P = self._tables(task, np.arange(n_samples) * self.dt)
         g = self.force_gains
         cfg["id_law"] = {
             "normal": np.asarray(self.n, dtype=float),
@@ -243,6 +234,43 @@ class IdentifiedLaw:
             "feedforward_model": ident.feedforward == "model",
         }
         return cfg
+
+    def _tables(self, task: Any, ts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(task, path)`` at the times ``ts`` (s) of ``task``'s clock: ``(f_d, rate,
+        accel, d, d', d'')`` (N, m and their rates) and the path's ``(p, v, a)`` (m)."""
+        fo, path, n = task.force, self.corr.path, len(ts)
+        tab = np.empty((n, 6))
+        if type(fo) is ForceProfile:  # the sine in one array pass (as penetration_samples)
+            wf = 2.0 * math.pi * fo.frequency
+            s, c = np.sin(wf * ts), np.cos(wf * ts)
+            tab[:, 0] = fo.offset + fo.amplitude * s
+            tab[:, 1] = fo.amplitude * wf * c
+            tab[:, 2] = -fo.amplitude * wf * wf * s
+        else:
+            tab[:, :3] = np.array(
+                [(fo.value(t), fo.rate(t), fo.accel(t)) for t in ts.tolist()], dtype=float
+            ).reshape(n, 3)
+        for j, col in enumerate(task.penetration_samples(ts)):
+            tab[:, 3 + j] = col
+        P = np.array([(*path.position(t), *path.velocity(t), *path.acceleration(t))
+                      for t in ts.tolist()], dtype=float).reshape(n, 9)  # fmt: skip
+        return tab, P
+
+    def native_tracking(self, approach: Any, ts: np.ndarray) -> dict:
+        """The position and force laws' tables once ``approach`` (an
+        :class:`~ttcaf_pin.task.approach.ApproachReference`, its state the run's) hands over
+        to tracking, at the run's times ``ts`` (s): what :meth:`reference` reads at ``t``,
+        the tracking plan's force profile and penetration at ``t - t_track`` and the path
+        there; at a time less than 1e-12 s before ``t_track`` (tracking already, as the
+        approach decides) the phased task's own values."""
+        t_track = float(approach.t_track)
+        tab, P = self._tables(approach.track, ts - t_track)
+        fo = approach.force
+        for i in np.nonzero(ts < t_track)[0].tolist():
+            t = float(ts[i])
+            tab[i, :3] = fo.value(t), fo.rate(t), fo.accel(t)
+            tab[i, 3:] = approach.penetration(t)
+        return {"id_task": tab, "id_path": P}
 
     def native_write_back(self, state: dict) -> None:
         """Take the state the compiled loop ends with (its identifier's, ``rho r`` off, the

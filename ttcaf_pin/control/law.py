@@ -34,7 +34,7 @@ from .force_loop import ForceLoop
 from .gains import Gains, is_diagonal
 from .identified import IdentifiedLaw
 from .native_estimators import estimator_spec, estimator_support, estimator_write_back
-from .native_spec import task_spec, task_support
+from .native_spec import task_spec, task_support, tracking_spec
 from .native_step import prepare
 from .terms import (
     EffortLimit,
@@ -619,14 +619,30 @@ class Controller(BaseController):
         cfg.update(self.effort_limit.native_spec())
         if self.friction_term is not None:
             cfg.update(self.friction_term.native_spec())
+        phased = self._phase is not None  # (tables on the tracking clock: tracking_spec)
         if self.loop_shift is None:
             cfg["loop"] = -1
         else:
-            cfg.update(self.loop_shift.native_spec(self.task, self.dt, n_samples))
+            n_loop = None if phased else n_samples
+            cfg.update(self.loop_shift.native_spec(self.task, self.dt, n_loop))
         cfg.update(estimator_spec(self.estimator, n_samples))
         if self.identified_law is not None:
             cfg.update(self.identified_law.native_spec(self.last.f_hat, n_samples))
+            if "id_law" in cfg:
+                cfg["id_law"]["tracking"] = self._law_tracking
+        if phased and math.isfinite(self.task.t_track):  # (resumed after the hand-over)
+            cfg["tracking"] = self.native_tracking_spec(None, n_samples)
         return cfg
+
+    def native_tracking_spec(self, state: dict | None, n_samples: int) -> dict:
+        """The tables the compiled loop reads once the approach hands over to tracking
+        (:func:`~.native_spec.tracking_spec`); ``state``: the loop's state there
+        (``Sim.state()``: the approach's, taken first), ``None`` the task's own."""
+        if state is not None:
+            self.task.native_write_back(state["approach"])
+        loop = self.loop_shift is not None  # (the identified law then sets c0 only)
+        law = None if loop else self.identified_law
+        return tracking_spec(self.task, self.dt, n_samples, loop=loop, law=law)
 
     def native_write_back(self, state: dict) -> None:
         """Leave the controller as the Python loop would after its last sample
@@ -645,6 +661,7 @@ class Controller(BaseController):
         if self._phase is not None:  # the approach's state machine
             self.task.native_write_back(s["approach"])
             self._f_n_hat = float(s["approach"]["f_n_hat"])
+            self._law_tracking = bool(s.get("id_law", {}).get("tracking", False))
 
     def native_checked_step(self, t, q, v, f_measured, dt, tau_measured) -> np.ndarray:
         """The compiled step of a sample the extension's entry does not take as it is: the

@@ -12,10 +12,17 @@ tabulated for a ``simulate`` run: its samples are solved one after the other fro
 (a restart solves again from sample 0, the same steps in the same order), so each one is a
 function of its index alone, and the table holds the very numbers the Python loop's lookups
 return (``tests/test_native_modes.py`` compares them bitwise, restarts included).
+
+After an approach phase the tracking plan runs on its own clock, ``t - t_track``, and
+``t_track`` is known only once the contact is detected: the compiled loop stops at the sample
+the approach hands over (``Sim.run``'s status 7) and :func:`tracking_spec` tabulates, from
+that sample on, what the Python path evaluates there (a force profile other than the sine,
+the outer loop's penetration, the identified law's tables), then the loop resumes.
 """
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
@@ -27,7 +34,7 @@ from ..task.streaming import StreamingTrajectory
 from ..task.trajectory import JointTrajectory
 from .terms import overridden
 
-__all__ = ["task_support", "task_spec", "STREAM_TABLE_BYTES"]
+__all__ = ["task_support", "task_spec", "tracking_spec", "STREAM_TABLE_BYTES"]
 
 #: The largest table of a streaming reference's samples ``simulate`` builds (bytes); a
 #: longer reference runs on the Python path (a streaming reference keeps its memory small).
@@ -62,7 +69,7 @@ def task_support(
     ``per_step``: for the robot loop's step, which is given a time between samples (the
     tables of a ``simulate`` run, a tabulated force profile or a curved surface's normals
     per sample, do not apply to it). ``loop``, ``identified``: the controller has an outer
-    force loop, an active identifier (with an approach phase, neither is compiled).
+    force loop, an active identifier (both compiled, with an approach phase too).
     """
     if type(traj) is StreamingTrajectory:  # tabulated per sample of a simulate run
         if per_step:
@@ -83,13 +90,7 @@ def task_support(
             return why or f"task {type(task).__name__} (an approach phase)"
         if per_step:
             return "an approach phase (its state machine is compiled for simulate only)"
-        if loop:
-            return "an approach phase with an outer force loop"
-        if identified:
-            return "an approach phase with online identification"
         task = task.track
-        if not _sine(task.force):
-            return "an approach phase with a force profile other than the sine"
     if type(task) is not TaskReference:
         return f"task {type(task).__name__} (an approach phase)"
     force = task.force
@@ -108,11 +109,14 @@ def task_spec(task: Any, traj: Any, dt: float, n_samples: int | None) -> dict:
     and the tracking plan's force profile.
 
     A profile other than the sine is tabulated at the ``n_samples`` samples of a ``simulate``
-    run (``f_d`` in N and its rate in N/s), so is a curved surface's local normal.
+    run (``f_d`` in N and its rate in N/s), so is a curved surface's local normal. After an
+    approach it is tabulated on the tracking clock when the approach hands over
+    (:func:`tracking_spec`; ``approach["tabulated_force"]``).
     """
     approach = task.native_spec() if _phased(task) else None
     if approach is not None:  # the tracking plan's own force profile, its clock in C++
         task = task.track
+        approach["tabulated_force"] = not _sine(task.force)
     force = task.force
     Q, V, A, P = (
         _stream_table(traj, n_samples)
@@ -130,7 +134,7 @@ def task_spec(task: Any, traj: Any, dt: float, n_samples: int | None) -> dict:
         "f_frequency": float(force.frequency),
         "normal": np.asarray(task.plane.normal, dtype=float),
     }
-    if not _sine(force):  # a tabulated profile: f_d and rate per sample
+    if approach is None and not _sine(force):  # a tabulated profile: f_d and rate per sample
         ts = [k * dt for k in range(n_samples)]
         cfg["fd_values"] = np.array([force.value(t) for t in ts], dtype=float)
         cfg["fd_rates"] = np.array([force.rate(t) for t in ts], dtype=float)
@@ -150,4 +154,38 @@ def _stream_table(traj: StreamingTrajectory, n_samples: int) -> tuple[np.ndarray
     for k in range(n):
         for table, col in zip(out, cols, strict=True):
             table[k] = col[k]
+    return out
+
+
+def tracking_spec(task: Any, dt: float, n_samples: int, *, loop: bool, law: Any) -> dict:
+    """After an approach has found its ``t_track`` (s): the tables of the samples from the
+    first tracking one (``k0``: ``t >= t_track - 1e-12``, ``t = k dt``) to ``n_samples - 1``,
+    the numbers the Python path reads there.
+
+    ``task`` is the :class:`~ttcaf_pin.task.approach.ApproachReference` (its state the
+    run's); ``fd_values`` and ``fd_rates`` (N, N/s) for a profile other than the sine, the
+    tracking plan's at ``t - t_track`` (read for ``t >= t_track``); with ``loop``, the
+    penetration ``d_nom``, ``dd_nom`` (m, m/s) as ``task.penetration(t)``; with ``law`` (an
+    :class:`~.identified.IdentifiedLaw` in its position or force form), its tables
+    (:meth:`~.identified.IdentifiedLaw.native_tracking`).
+    """
+    t_track = float(task.t_track)
+    k0 = max(int(math.floor((t_track - 1e-12) / dt)) - 1, 0)
+    while k0 * dt < t_track - 1e-12:
+        k0 += 1
+    ts = np.arange(k0, max(int(n_samples), k0)) * dt
+    out: dict[str, Any] = {"k0": k0}
+    force = task.track.force
+    if not _sine(force):
+        fd, rate = np.zeros(len(ts)), np.zeros(len(ts))
+        for i, t in enumerate(ts.tolist()):
+            if t >= t_track:  # (before it the compiled ramp's own force)
+                fd[i], rate[i] = force.value(t - t_track), force.rate(t - t_track)
+        out.update(fd_values=fd, fd_rates=rate)
+    if loop:
+        pen = np.array([task.penetration(t)[:2] for t in ts.tolist()], dtype=float)
+        pen = pen.reshape(-1, 2)
+        out.update(d_nom=np.ascontiguousarray(pen[:, 0]), dd_nom=np.ascontiguousarray(pen[:, 1]))
+    if law is not None and law.mode != "loop":
+        out.update(law.native_tracking(task, ts))
     return out

@@ -34,9 +34,9 @@ contact models (any subclass), a surface other than the built-in plane, sphere,
 cylinder and mesh (``Surface.native_spec``; any subclass), an identifier other than
 the built-in fits (the moving-surface tracker, a plug-in; the built-in ``linear``,
 ``hunt-crossley``, ``auto`` and the identified law are compiled), an approach phase
-with an outer force loop, with online identification or with a force profile other
-than the sine (the approach phase itself is compiled: ``ApproachReference.native_spec``),
-an engine other than the built-in
+searching an unknown surface (it comes with the tracker; the approach phase itself is
+compiled, with an outer force loop, online identification and any built-in force
+profile: ``ApproachReference.native_spec``), an engine other than the built-in
 ``pinocchio`` one (MuJoCo, a user engine), a force profile other than
 the sine and the piecewise-linear one (a callable), a streaming joint reference
 longer than ``STREAM_TABLE_BYTES`` or with an approach phase or identification (a
@@ -199,6 +199,7 @@ class NativeLoop:
         if mod is None:
             raise ConfigurationError(f"compiled hot path unavailable: {unavailable_reason()}")
         self.controller, self.plant = controller, plant
+        self._n_samples = int(n_samples)
         self._sim = mod.Sim()
         self._sim.init(controller.robot.model, controller.native_spec(n_samples))
         robot = controller.robot
@@ -242,6 +243,7 @@ class NativeLoop:
     def step(self, k: int, q, v, f_measured) -> np.ndarray:
         """The controller's torque at sample ``k`` (time ``k dt``): a new array."""
         t = k * self.controller.dt
+        self._tracking_due(t)
         return self._sim.step(t, k, np.asarray(q, float), np.asarray(v, float), f_measured)
 
     def outputs(self) -> dict:
@@ -293,7 +295,10 @@ class NativeLoop:
         An estimator with a probe (``native_probe_end``, the
         :class:`~ttcaf_pin.realdata.probe.ProbedMomentum`) has its probe recorded by the
         compiled loop, which stops after the probe's last sample; the estimator chooses
-        its gain from it in Python and the loop resumes with that gain.
+        its gain from it in Python and the loop resumes with that gain. An approach phase
+        whose tracking needs tables on its own clock (``t - t_track``) stops the loop at
+        the sample it hands over, which resumes with them
+        (``controller.native_tracking_spec``).
 
         Raises:
             SimulationDiverged: As the Python loop, with the same messages.
@@ -317,7 +322,9 @@ class NativeLoop:
                     if gain is not None:  # (the task's confirmation follows it: on_switch)
                         confirm = getattr(self.controller.task, "confirm_samples", 0)
                         self._sim.observer_gain(float(gain), int(confirm))
-            if status != 6:
+            if status == 7:  # an approach hands over to tracking: its tables
+                self._tracking_due(t)
+            elif status != 6:
                 break
             k0 = int(value)
         self._write_back()
@@ -335,6 +342,13 @@ class NativeLoop:
             raise SimulationDiverged(
                 t, f"joint speed {value:.3g} rad/s exceeds {max_speed:g} rad/s"
             )
+
+    def _tracking_due(self, t: float) -> None:
+        """Give the compiled loop the tables of the tracking clock when an approach hands
+        over to tracking at ``t`` (s) (``controller.native_tracking_spec``)."""
+        if self._sim.tracking_due(t):
+            spec = self.controller.native_tracking_spec(self._sim.state(), self._n_samples)
+            self._sim.set_tracking(spec)
 
     def _write_back(self) -> None:
         """Leave the Python objects as the Python loop would (last sample's outputs)."""

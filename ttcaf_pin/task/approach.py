@@ -445,11 +445,16 @@ class ApproachReference:
     def native_support(self) -> str | None:
         """``None`` when ``simulate``'s compiled loop runs this state machine, else why not
         (a subclass, a belief other than the built-in spring, Kelvin-Voigt and Hunt-Crossley
-        laws; the tracking task itself is checked by the controller)."""
+        laws, an unknown surface's search; the tracking task itself is checked by the
+        controller)."""
         if type(self) is not ApproachReference or type(self.force) is not PhasedForce:
             return f"task {type(self).__name__} (a subclass of the approach phase)"
         if type(self.belief) not in self.NATIVE_BELIEFS:
             return f"an approach phase with the belief {type(self.belief).__name__}"
+        if self.search is not None:
+            return "an approach phase searching an unknown surface (its re-anchoring)"
+        if not self.ramp_time >= 1e-9:  # (the hand-over to tracking comes a sample later)
+            return "an approach phase with a ramp shorter than 1 ns"
         return None
 
     def native_spec(self) -> dict:
