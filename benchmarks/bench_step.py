@@ -305,7 +305,8 @@ def paper_real_time_factor() -> dict:
     return out
 
 
-#: The modes the compiled loop does not cover yet (issue 25), on the paper preset.
+#: The modes timed next to the plain paper preset (issue 25 and after: each on the compiled
+#: loop now; ``backend`` and ``backend_reason`` in the output say which path it took).
 MODES = {
     "identification": {
         "controller.type": "ttca",
@@ -313,6 +314,13 @@ MODES = {
         "identification": {"model": "auto"},
     },
     "approach": {"task.approach": 0.01},
+    # an unknown environment is approached, then identified online
+    "approach_identification": {
+        "task.approach": 0.01,
+        "controller.type": "ttca",
+        "estimator": {"type": "momentum"},
+        "identification": {"model": "auto"},
+    },
 }
 
 

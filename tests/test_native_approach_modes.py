@@ -21,6 +21,7 @@ from ttcaf_pin import native
 from ttcaf_pin.control.native_spec import tracking_spec
 from ttcaf_pin.scenario import Scenario, paper_scenario
 from ttcaf_pin.simulation import simulate
+from ttcaf_pin.task.streaming import StreamingTrajectory
 
 pytestmark = [
     pytest.mark.skipif(not native.available(), reason="no compiled extension"),
@@ -59,11 +60,14 @@ def _close(a, b, what, rel=1e-9):
         assert err <= rel * scale, (what, k, err, scale)
 
 
-def _same(py, nat, cp, cn):
+def _same(py, nat, cp, cn, approach=True):
     """Sample by sample, the reference's phases and what the run leaves."""
     for key in LOGS:
         _close(getattr(py, key), getattr(nat, key), key)
     assert np.array_equal(py.saturated, nat.saturated)
+    np.testing.assert_allclose(cn.tau_prev, cp.tau_prev, rtol=1e-9, atol=1e-12)
+    if not approach:
+        return
     for key in STATE:
         assert getattr(cp.task, key) == getattr(cn.task, key), key
     assert cp.task.detected and cp.task.phase == "track"
@@ -73,7 +77,6 @@ def _same(py, nat, cp, cn):
     assert nat.metrics["force_error_rms_pct"] == pytest.approx(
         py.metrics["force_error_rms_pct"], rel=1e-9
     )
-    np.testing.assert_allclose(cn.tau_prev, cp.tau_prev, rtol=1e-9, atol=1e-12)
     assert cp._law_tracking == cn._law_tracking
     if cp.force_loop is not None:
         fp, fn = cp.force_loop, cn.force_loop
@@ -92,7 +95,8 @@ def _same_identification(py, nat, cp, cn):
     lp, ln = cp.identified_law, cn.identified_law
     assert lp.replaces_rho == ln.replaces_rho
     if lp.mode != "loop":
-        assert cp._law_tracking and cn._law_tracking
+        if cp._phase is not None:
+            assert cp._law_tracking and cn._law_tracking
         for key in ("delta_c", "delta_c_dot", "delta_i", "w", "i_f", "delta_ref"):
             a, b = getattr(lp, key), getattr(ln, key)
             assert b == pytest.approx(a, rel=1e-9, abs=1e-12), key
@@ -157,6 +161,32 @@ def test_an_approach_with_a_force_loop_or_a_tabulated_profile_matches_python(ove
         )
 
 
+@pytest.mark.parametrize(
+    ("toml", "duration", "over"),
+    [
+        ("tilted_plane.toml", 2.5, {}),  # the approach alone
+        ("tilted_plane.toml", 3.6, {"identification": {"model": "auto"}}),
+        ("identification/paper_k_x2.toml", 2.0, {}),  # identification, no approach
+    ],
+    ids=["approach", "approach_identification", "identification"],
+)
+def test_a_streaming_reference_with_an_approach_or_identification_matches_python(
+    toml, duration, over
+):
+    """The streaming joint reference's table (its samples are a function of their index
+    alone) serves the approach's tracking and the identified law's correction too."""
+    sc = Scenario.from_toml(EX / toml).replace(
+        duration=duration, window=[0.0, duration], **{"task.reference": "streaming"}, **over
+    )
+    py, nat, cp, cn = _run_both(sc)
+    assert type(cp.traj) is StreamingTrajectory and type(cn.traj) is StreamingTrajectory
+    phased = cp._phase is not None
+    assert phased == ("approach" in toml or "tilted" in toml)
+    _same(py, nat, cp, cn, approach=phased)
+    if cp.identified_law is not None:
+        _same_identification(py, nat, cp, cn)
+
+
 def test_the_tracking_tables_read_what_the_python_path_reads():
     """A hand-over a fraction of a picosecond after a sample (tracking starts there, as
     the approach decides, while its force and penetration still read the ramp's branch):
@@ -175,8 +205,9 @@ def test_the_tracking_tables_read_what_the_python_path_reads():
     assert spec["k0"] == 1100
     for i, k in enumerate(range(1100, 1200)):
         t = k * dt
-        assert spec["d_nom"][i] == task.penetration(t)[0]
-        assert spec["dd_nom"][i] == task.penetration(t)[1]
+        d, dd, _ = task.penetration(t)
+        assert spec["d_nom"][i] == (pytest.approx(d, rel=1e-12) if t >= task.t_track else d)
+        assert spec["dd_nom"][i] == (pytest.approx(dd, rel=1e-12) if t >= task.t_track else dd)
         fd = task.force.value(t)
         assert spec["id_task"][i, 0] == pytest.approx(fd, rel=1e-12, abs=1e-12)
         assert spec["id_task"][i, 3] == pytest.approx(task.penetration(t)[0], rel=1e-12)

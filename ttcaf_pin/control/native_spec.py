@@ -74,8 +74,6 @@ def task_support(
     if type(traj) is StreamingTrajectory:  # tabulated per sample of a simulate run
         if per_step:
             return "joint reference StreamingTrajectory (streaming; tabulated for simulate only)"
-        if _phased(task) or identified:
-            return "a streaming joint reference with an approach phase or online identification"
         if _stream_table_bytes(traj) > STREAM_TABLE_BYTES:
             return (
                 "joint reference StreamingTrajectory (streaming; its table would exceed "
@@ -165,7 +163,9 @@ def tracking_spec(task: Any, dt: float, n_samples: int, *, loop: bool, law: Any)
     ``task`` is the :class:`~ttcaf_pin.task.approach.ApproachReference` (its state the
     run's); ``fd_values`` and ``fd_rates`` (N, N/s) for a profile other than the sine, the
     tracking plan's at ``t - t_track`` (read for ``t >= t_track``); with ``loop``, the
-    penetration ``d_nom``, ``dd_nom`` (m, m/s) as ``task.penetration(t)``; with ``law`` (an
+    penetration ``d_nom``, ``dd_nom`` (m, m/s) of ``task.penetration(t)`` (the tracking
+    plan's :meth:`~ttcaf_pin.task.spec.TaskReference.penetration_samples`, equal to
+    rounding, from ``t_track`` on); with ``law`` (an
     :class:`~.identified.IdentifiedLaw` in its position or force form), its tables
     (:meth:`~.identified.IdentifiedLaw.native_tracking`).
     """
@@ -182,10 +182,11 @@ def tracking_spec(task: Any, dt: float, n_samples: int, *, loop: bool, law: Any)
             if t >= t_track:  # (before it the compiled ramp's own force)
                 fd[i], rate[i] = force.value(t - t_track), force.rate(t - t_track)
         out.update(fd_values=fd, fd_rates=rate)
-    if loop:
-        pen = np.array([task.penetration(t)[:2] for t in ts.tolist()], dtype=float)
-        pen = pen.reshape(-1, 2)
-        out.update(d_nom=np.ascontiguousarray(pen[:, 0]), dd_nom=np.ascontiguousarray(pen[:, 1]))
+    if loop:  # the tracking plan's in one array pass (penetration_samples: to rounding)
+        d, dd, _ = task.track.penetration_samples(ts - t_track)
+        for i in np.nonzero(ts < t_track)[0].tolist():  # (the phased task's own branch)
+            d[i], dd[i] = task.penetration(float(ts[i]))[:2]
+        out.update(d_nom=np.ascontiguousarray(d), dd_nom=np.ascontiguousarray(dd))
     if law is not None and law.mode != "loop":
         out.update(law.native_tracking(task, ts))
     return out

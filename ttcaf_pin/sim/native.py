@@ -39,8 +39,8 @@ compiled, with an outer force loop, online identification and any built-in force
 profile: ``ApproachReference.native_spec``), an engine other than the built-in
 ``pinocchio`` one (MuJoCo, a user engine), a force profile other than
 the sine and the piecewise-linear one (a callable), a streaming joint reference
-longer than ``STREAM_TABLE_BYTES`` or with an approach phase or identification (a
-shorter one is tabulated), a :class:`~ttcaf_pin.control.watchdog.Watchdog` of one's
+longer than ``STREAM_TABLE_BYTES`` (a shorter one is tabulated, with an approach phase and
+identification too), a :class:`~ttcaf_pin.control.watchdog.Watchdog` of one's
 own (a subclass; the built-in one around a covered law is compiled with its holds).
 
 A robot loop's ``Controller.step`` runs the same compiled law and estimator one
