@@ -12,6 +12,7 @@ the Python loop leaves them.
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -20,6 +21,7 @@ import pytest
 from ttcaf_pin import native
 from ttcaf_pin.control.native_spec import tracking_spec
 from ttcaf_pin.scenario import Scenario, paper_scenario
+from ttcaf_pin.sim.plant import Plant
 from ttcaf_pin.simulation import simulate
 from ttcaf_pin.task.streaming import StreamingTrajectory
 
@@ -118,8 +120,12 @@ def _same_identification(py, nat, cp, cn):
         # TTCA: the identified law sets the outer loop's compliance
         ("tilted_plane.toml", 3.6,
          {"controller.type": "ttca", "identification": {"model": "auto"}}, "loop"),
+        # a piecewise-linear profile: the ramp ends 5e-14 s after sample 1727, which
+        # tracks already while its force and penetration read the ramp's (the tables' edge)
+        ("tilted_plane.toml", 3.6,
+         {"task.force": PWL, "identification": {"model": "auto"}}, "position"),
     ],
-    ids=["xarm7_position", "ur5_force_law", "ur5_linear", "xarm7_ttca"],
+    ids=["xarm7_position", "ur5_force_law", "ur5_linear", "xarm7_ttca", "xarm7_pwl_edge"],
 )  # fmt: skip
 def test_an_approach_with_identification_matches_python(toml, duration, over, mode):
     sc = Scenario.from_toml(EX / toml).replace(duration=duration, window=[0.0, duration], **over)
@@ -185,6 +191,28 @@ def test_a_streaming_reference_with_an_approach_or_identification_matches_python
     _same(py, nat, cp, cn, approach=phased)
     if cp.identified_law is not None:
         _same_identification(py, nat, cp, cn)
+
+
+def test_the_compiled_step_takes_the_tables_at_the_hand_over_too():
+    """``NativeLoop.step`` (one sample at a time) gives the compiled law the tables when
+    the approach hands over: the Python run's states through it, open loop, per step."""
+    sc = Scenario.from_toml(EX / "tilted_plane.toml").replace(
+        duration=2.5, window=[0.0, 2.5], **{"task.force": PWL}
+    )
+    b = sc.build()
+    cfg = replace(b["config"], backend="python", log_every=1)
+    py = simulate(b["robot"], b["plane"], b["contact"], b["controller"], cfg, b["q0"])
+    ctrl = sc.build()["controller"]
+    ctrl.reset(0.0, py.q[0], py.v[0])
+    loop = native.NativeLoop(ctrl, Plant(ctrl.robot, b["plane"], b["contact"]), len(py.t))
+    s_tau, s_f = np.abs(py.tau).max(), np.abs(py.f_hat).max()
+    for k in range(len(py.t)):
+        tau = loop.step(k, py.q[k], py.v[k], py.f[k])
+        assert np.abs(tau - py.tau[k]).max() <= 1e-12 * s_tau, k
+        assert np.abs(loop.outputs()["f_hat"] - py.f_hat[k]).max() <= 1e-12 * s_f, k
+    ctrl.native_write_back(loop.outputs())
+    assert ctrl.task.t_track == b["controller"].task.t_track < 2.0
+    assert ctrl.task.phase == "track"
 
 
 def test_the_tracking_tables_read_what_the_python_path_reads():
