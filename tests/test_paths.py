@@ -101,3 +101,20 @@ def test_callable_force():
     assert f.rate(1.0) == pytest.approx(math.cos(1.0), abs=1e-7)
     assert f.accel(1.0) == pytest.approx(-math.sin(1.0), abs=1e-4)
     assert f.max == pytest.approx(6.0, abs=1e-4)
+
+
+def test_samples_are_the_three_laws_per_time():
+    """``samples(ts)``: ``(p, p', p'')`` per time; the cosine line's array pass gives the
+    per-time laws to rounding (a subclass that changes a law is evaluated per time)."""
+    ts = np.linspace(0.0, 25.0, 2501)
+    line = CosinePath([1.2, 0, 1], [1.2, 0, 0], 20.0)
+    circle = Circle([0.4, 0.0, 0.3], 0.05, axis=[0, 0, 1], period=8.0)
+
+    class Shifted(CosinePath):
+        def position(self, t):
+            return super().position(t) + 1.0
+
+    for path in (line, circle, Shifted([1.2, 0, 1], [1.2, 0, 0], 20.0)):
+        want = np.array([np.concatenate([path.position(t), path.velocity(t),
+                                         path.acceleration(t)]) for t in ts])  # fmt: skip
+        np.testing.assert_allclose(path.samples(ts), want, rtol=1e-15, atol=1e-15)

@@ -252,8 +252,12 @@ class IdentifiedLaw:
             ).reshape(n, 3)
         for j, col in enumerate(task.penetration_samples(ts)):
             tab[:, 3 + j] = col
-        P = np.array([(*path.position(t), *path.velocity(t), *path.acceleration(t))
-                      for t in ts.tolist()], dtype=float).reshape(n, 9)  # fmt: skip
+        own = getattr(path, "samples", None)  # (p, v, a) per time, in one pass if it can
+        if own is not None:
+            P = np.asarray(own(ts), dtype=float).reshape(n, 9)
+        else:
+            P = np.array([(*path.position(t), *path.velocity(t), *path.acceleration(t))
+                          for t in ts.tolist()], dtype=float).reshape(n, 9)  # fmt: skip
         return tab, P
 
     def native_tracking(self, approach: Any, ts: np.ndarray) -> dict:

@@ -59,5 +59,22 @@ class CosinePath(Path):
         c = (1.0 - np.cos(w * np.asarray(ts, dtype=float)))[:, None]
         return self.start + (self.end - self.start) * c / 2.0
 
+    def samples(self, ts: ArrayLike) -> np.ndarray:
+        """``(p, p', p'')`` at every time of ``ts`` (s) in one array pass, ``(len(ts), 9)``
+        (m, m/s, m/s^2): the three laws' own operations, elementwise (a subclass that
+        changes a law evaluates them per time)."""
+        if any(getattr(type(self), m) is not getattr(CosinePath, m)
+               for m in ("position", "velocity", "acceleration")):  # fmt: skip
+            return Path.samples(self, ts)
+        ts = np.asarray(ts, dtype=float).reshape(-1)
+        w = 2.0 * math.pi / self.period
+        c, s = np.cos(w * ts)[:, None], np.sin(w * ts)[:, None]
+        d = self.end - self.start
+        out = np.empty((len(ts), 9))
+        out[:, :3] = self.start + d * (1.0 - c) / 2.0
+        out[:, 3:6] = d * (w * s / 2.0)
+        out[:, 6:] = d * (w * w * c / 2.0)
+        return out
+
     def params(self) -> dict:
         return {"start": self.start.tolist(), "end": self.end.tolist(), "period": self.period}
