@@ -69,7 +69,8 @@ def task_support(
     ``per_step``: for the robot loop's step, which is given a time between samples (the
     tables of a ``simulate`` run, a tabulated force profile or a curved surface's normals
     per sample, do not apply to it). ``loop``, ``identified``: the controller has an outer
-    force loop, an active identifier (both compiled, with an approach phase too).
+    force loop, an active identifier (no longer a reason: both are compiled with an
+    approach phase and with a streaming reference; kept for the callers).
     """
     if type(traj) is StreamingTrajectory:  # tabulated per sample of a simulate run
         if per_step:
