@@ -30,6 +30,10 @@ struct Approach {
   double ramp_T = 0.5;
   Vector3d p_ref = Vector3d::Zero();
   double f_n_hat = 0.0;  // the controller's -f_hat . n of the previous sample (N)
+  // an unknown surface (ApproachReference.search): the ramp re-anchored on the contact,
+  // shift = s - belief.penetration_for(threshold) (search_pen) at detection
+  bool search = false;
+  double search_pen = 0.0, shift = 0.0;
 
   void init(const py::dict & a, long traj_len) {
     on = true;
@@ -66,6 +70,9 @@ struct Approach {
     ramp_T = get<double>(a, "ramp_T");
     p_ref = get<Vector3d>(a, "p_ref");
     f_n_hat = get<double>(a, "f_n_hat");
+    search = a.contains("search_pen");
+    search_pen = search ? get<double>(a, "search_pen") : 0.0;
+    shift = a.contains("shift") ? get<double>(a, "shift") : 0.0;
     if (S.size() < 1 || count < 1 || LdQ.rows() != count || LddQ.rows() != count ||
         Sd.size() != S.size() || Sdd.size() != S.size())
       throw py::value_error("native approach: inconsistent tables");
@@ -122,7 +129,12 @@ struct Approach {
         double s, sd, sdd;
         depth(t, s, sd, sdd);
         detected = !ran_out;
-        const double gap = s0 - s;
+        double target = s0;
+        if (search) {  // re-anchored on the contact
+          shift = s - search_pen;
+          target += shift;
+        }
+        const double gap = target - s;
         double T = ramp_time;
         if (gap > 0 && sd > 0) {
           T = std::min(T, std::max(2.0 * gap / sd, 0.02));
@@ -131,7 +143,7 @@ struct Approach {
         }
         t_contact = t;
         t_track = t + T;
-        quintic(s, sd, sdd, s0, T);
+        quintic(s, sd, sdd, target, T);
         ramp_T = T;
         phase = 1;
       }
@@ -183,6 +195,7 @@ struct Approach {
     if (t < t_contact) return;
     double s, sd, sdd;
     depth(t, s, sd, sdd);
+    s -= shift;
     if (s <= 0.0) return;
     double k = b_k;
     if (b_kind == 2) {
@@ -211,6 +224,7 @@ struct Approach {
     d["p_ref"] = p_ref;
     d["f_n_hat"] = f_n_hat;
     d["above"] = above;
+    d["shift"] = shift;
     return d;
   }
 };

@@ -449,6 +449,10 @@ struct Identifier {
     return d;
   }
   const double * regressor(IdFit & f, double d, double v) { return f.basis(d / ds, v / vs); }
+  // what the law reads of a moving surface and an estimated normal: none here
+  double surface_rate() const { return 0.0; }
+  double surface_accel() const { return 0.0; }
+  const Vector3d * force_normal() const { return nullptr; }
 
   // ------------------------------------------------------------ trust
   void check_trust(double t) {

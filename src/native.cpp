@@ -23,6 +23,7 @@
 #include <pybind11/stl.h>
 
 #include <Eigen/Cholesky>
+#include <Eigen/Eigenvalues>
 #include <Eigen/SVD>
 #include <algorithm>
 #include <cmath>
@@ -715,6 +716,8 @@ struct RefEnded {
 // ------------------------------------------------------------------ the run
 #include "identification.hpp"
 
+#include "tracking.hpp"
+
 #include "approach.hpp"
 
 #include "corrected.hpp"
@@ -803,6 +806,14 @@ struct Sim {
   // outer-loop form (the identified law sets the force loop's compliance c0 once trusted)
   bool ident_on = false, id_replaces_rho = false;
   Identifier ident;
+  // or the surface tracker (tracking.hpp: "track"), in place of ident
+  bool id_track = false;
+  Tracker trk;
+  // with an approach phase: the law shapes the reference from tracking on
+  // (Controller._law_tracking); its tables on the tracking clock come from Python at the
+  // first tracking sample (IdentifiedLaw.native_tables: t_track is known then)
+  bool law_tracking = false, tables_loaded = true;
+  py::object id_tables;
   // IdentifiedLaw's position (1) and force (2) laws (0: the outer-loop form): its
   // reference penetration, integral, contact search, feed-forward blend, force-law PI
   int id_mode = 0;
@@ -964,7 +975,13 @@ struct Sim {
     }
     ident_on = c.contains("identifier");
     if (ident_on) {
-      ident.init(get<py::dict>(c, "identifier"));
+      const py::dict idd = get<py::dict>(c, "identifier");
+      id_track = idd.contains("tracker");
+      if (id_track) {
+        trk.init(idd);
+      } else {
+        ident.init(idd);
+      }
       id_replaces_rho = get<bool>(c, "id_replaces_rho");
       f_hat = get<Vector3d>(c, "id_f_hat");  // the last estimate, the identifier's input
       id_mode = get<int>(c, "id_mode");
@@ -993,6 +1010,9 @@ struct Sim {
         id_sig_fhat = get<bool>(l, "signal_is_estimate");
         id_ff_model = get<bool>(l, "feedforward_model");
         a_d = VectorXd::Zero(nv);
+        law_tracking = l.contains("tracking") && get<bool>(l, "tracking");
+        tables_loaded = !l.contains("tables");
+        id_tables = tables_loaded ? py::object(py::none()) : py::object(l["tables"]);
       }
     }
     wd_on = c.contains("watchdog");
@@ -1009,8 +1029,9 @@ struct Sim {
       for (long & x : wd_count) x = 0;
       wd_use_meas = wd_last_held = false;
     }
-    if (appr.on && (ident_on || loop >= 0))
-      throw py::value_error("native: an approach with identification or a force loop");
+    if (appr.on && loop >= 0) throw py::value_error("native: an approach with a force loop");
+    if (appr.on && ident_on && id_mode == 0)
+      throw py::value_error("native: an approach with the identified law's outer-loop form");
   }
 
   void init_plant(py::handle plant_model, py::dict c) {
@@ -1232,7 +1253,10 @@ struct Sim {
   }
 
   // IdentifiedLaw.reference (position / force law): sample k of the plan, ks of the tables
-  void identified_reference(long k, long ks) {
+  void id_move(Identifier & id, double shift) { id_move_prior(id, grid_d, grid_v, grid_y, shift); }
+  void id_move(Tracker & id, double shift) { id.move_prior(shift); }
+  template <class Id>
+  void identified_reference(Id & ident, long k, long ks) {
     const long kt = std::min<long>(std::max<long>(ks, 0), id_task.rows() - 1);
     const double fd = id_task(kt, 0), fd_dot = id_task(kt, 1), fd_dd = id_task(kt, 2);
     const double d_nom = id_task(kt, 3), dd_nom = id_task(kt, 4), ddd_nom = id_task(kt, 5);
@@ -1245,13 +1269,13 @@ struct Sim {
       const double k2 = (ident.slope(target + hh) - ident.slope(target - hh)) / (2.0 * hh);
       rate_t = fd_dot / kk;
       acc_t = (fd_dd - k2 * rate_t * rate_t) / kk;
-      rate_t += 0.0;  // a BasisIdentifier's surface_rate and surface_accel
-      acc_t += 0.0;
+      rate_t += ident.surface_rate();  // a tracked moving surface (0: a BasisIdentifier)
+      acc_t += ident.surface_accel();
     } else {
       if (id_search_rate > 0.0 && !ident.contact && ident.lost > L_lost_limit && fd > 0.0) {
         L_search += dt * id_search_rate;
       } else if (ident.contact && L_search != L_moved) {
-        id_move_prior(ident, grid_d, grid_v, grid_y, L_search);
+        id_move(ident, L_search);
         L_moved = L_search;
       }
       target = d_nom + L_search;
@@ -1280,8 +1304,11 @@ struct Sim {
   }
 
   // IdentifiedLaw.feedforward: the force fed forward in place of the estimate
-  Vector3d identified_feedforward(long ks) {
-    const Vector3d & nn = corr.n;
+  template <class Id>
+  Vector3d identified_feedforward(Id & ident, long ks) {
+    // along the identifier's estimated normal when it has one (an unknown surface)
+    const Vector3d * fnp = ident.force_normal();
+    const Vector3d nn = fnp ? *fnp : corr.n;
     const double f_hat_n = -(f_hat[0] * nn[0] + f_hat[1] * nn[1] + f_hat[2] * nn[2]);
     const double tc = ident.time_constant;
     double f_n;
@@ -1308,6 +1335,39 @@ struct Sim {
     return out;
   }
 
+  // Controller._law_after_approach: the law's reference once the approach has handed
+  // over to tracking (the plan's sample and the path on the clock t - t_track; the law's
+  // penetration command started where the ramp ended: IdentifiedLaw.start_tracking)
+  template <class Id>
+  void law_after_approach(Id & ident, double t, long ks) {
+    const double t_rel = t - appr.t_track;
+    long k = static_cast<long>(t_rel * rate + 0.5);
+    k = std::min<long>(std::max<long>(k, 0), last);
+    if (!tables_loaded) {  // IdentifiedLaw.native_tables(approach state, ks)
+      py::tuple tb = id_tables(appr.state(), ks).cast<py::tuple>();
+      id_path = tb[0].cast<RowMat>();
+      id_task = tb[1].cast<RowMat>();
+      tables_loaded = true;
+    }
+    if (!law_tracking) {
+      const long kt = std::min<long>(std::max<long>(ks, 0), id_task.rows() - 1);
+      double d = id_task(kt, 3);
+      const double dd = id_task(kt, 4);
+      const double shift = appr.shift;
+      if (shift != 0.0) {
+        d += shift;
+        L_search = L_moved = shift;
+        id_move(ident, shift);
+      }
+      L_dc = d;
+      L_dcdot = dd;
+      L_di = 0.0;
+      corr.dq.setZero();
+      law_tracking = true;
+    }
+    identified_reference(ident, k, ks);
+  }
+
   // Controller.step for the built-in laws; k: sample index of t (for per-sample tables)
   const VectorXd & step(double t, long ks, const VectorXd & q, const VectorXd & v,
                         const Vector3d & fm) {
@@ -1330,14 +1390,30 @@ struct Sim {
       v_d = V.row(k).transpose();
     }
     if (ident_on) {  // IdentifiedLaw.observe, then (with a force loop) its compliance
-      ident.update(t, M, Mdot, h, J, p, pdot, v, tau_input(), f_hat, fm);
-      if (ident.trusted && !id_replaces_rho) id_replaces_rho = true;
+      if (id_track) {
+        trk.update(t, M, Mdot, h, J, p, pdot, v, tau_input(), f_hat, fm);
+      } else {
+        ident.update(t, M, Mdot, h, J, p, pdot, v, tau_input(), f_hat, fm);
+      }
+      const bool trusted = id_track ? trk.trusted : ident.trusted;
+      if (trusted && !id_replaces_rho) id_replaces_rho = true;
       if (loop >= 0) {
-        if (ident.trusted) c0 = 1.0 / ident.slope(loop_delta_c);
-      } else if (id_mode > 0) {
-        identified_reference(k, ks);
+        if (trusted) c0 = 1.0 / (id_track ? trk.slope(loop_delta_c) : ident.slope(loop_delta_c));
+      } else if (id_mode > 0 && !appr.on) {
+        if (id_track) {
+          identified_reference(trk, k, ks);
+        } else {
+          identified_reference(ident, k, ks);
+        }
         delta_c = delta_ref;
         law_ref = true;
+      } else if (id_mode > 0 && appr.phase == 2) {  // after the approach
+        if (id_track) {
+          law_after_approach(trk, t, ks);
+        } else {
+          law_after_approach(ident, t, ks);
+        }
+        delta_c = delta_ref;
       }
     }
     if (loop >= 0) shifted_reference(t, ks, q_d, v_d);
@@ -1386,8 +1462,9 @@ struct Sim {
     tau.noalias() += B * r;
     if (appr.on) appr.f_n_hat = -f_hat.dot(n);  // the phase switch's input, next sample
     if (feedforward) {
-      if (law_ref && !appr.on) {
-        const Vector3d ffv = identified_feedforward(ks);
+      if (ident_on && id_mode > 0 && (!appr.on || law_tracking)) {
+        const Vector3d ffv = id_track ? identified_feedforward(trk, ks)
+                                      : identified_feedforward(ident, ks);
         tau.noalias() += J.transpose() * ffv;
       } else {
         tau.noalias() += J.transpose() * f_hat;
@@ -1414,6 +1491,23 @@ struct Sim {
     tau_prev = tau;
     if (cf.on) tau_prev -= cf_t;
     return tau;
+  }
+
+  // ContactIdentifier.recorder's row j: the estimates every record_every rows and at the
+  // last one (held in between; L_id[7..9] the normal's when logged), id_force, delta_c
+  template <class Id>
+  void record(Id & id, double * est_v, long j, long id_rows, const std::vector<double *> & L_id,
+              bool * L_idt) {
+    if (j % id.record_every == 0 || j == id_rows - 1 || !id.have_est) {
+      id.estimates(est_v);
+      id_est_trusted = id.trusted;
+      id.have_est = true;
+    }
+    for (int i = 0; i < 5; ++i) L_id[i][j] = est_v[i];
+    for (size_t i = 7; i < L_id.size(); ++i) L_id[i][j] = est_v[i - 2];
+    L_idt[j] = id_est_trusted;
+    if (id.trusted) L_id[5][j] = std::max(id.force(id.d_meas, id.v_meas), 0.0);
+    L_id[6][j] = delta_c;
   }
 
   // The whole simulate() loop from sample k0 (log row j0). Returns (status, t, value,
@@ -1463,6 +1557,9 @@ struct Sim {
         id_rows = arr.size();
       }
       L_idt = il["id_trusted"].cast<py::array_t<bool, py::array::c_style>>().mutable_data();
+      if (il.contains("id_normal_x"))  // the tracker's estimated normal (estimate_normal)
+        for (const char * key : {"id_normal_x", "id_normal_y", "id_normal_z"})
+          L_id.push_back(il[key].cast<py::array_t<double, py::array::c_style>>().mutable_data());
     }
     if (k0 == 0) id_est_trusted = false;
     long j = j0;
@@ -1569,15 +1666,11 @@ struct Sim {
         pdl[j] = dk;
         psat[j] = sat;
         if (id_rec) {
-          if (j % ident.record_every == 0 || j == id_rows - 1 || !ident.have_est) {
-            ident.estimates(ident.est);
-            id_est_trusted = ident.trusted;
-            ident.have_est = true;
+          if (id_track) {
+            record(trk, trk.est_v, j, id_rows, L_id, L_idt);
+          } else {
+            record(ident, ident.est, j, id_rows, L_id, L_idt);
           }
-          for (int i = 0; i < 5; ++i) L_id[i][j] = ident.est[i];
-          L_idt[j] = id_est_trusted;
-          if (ident.trusted) L_id[5][j] = std::max(ident.force(ident.d_meas, ident.v_meas), 0.0);
-          L_id[6][j] = delta_c;
         }
         ++j;
       }
@@ -1624,7 +1717,7 @@ struct Sim {
       d["watchdog"] = w;
     }
     if (ident_on) {
-      d["identifier"] = ident.state();
+      d["identifier"] = id_track ? trk.state() : ident.state();
       d["id_replaces_rho"] = id_replaces_rho;
       if (id_mode > 0) {
         py::dict l;
@@ -1637,6 +1730,7 @@ struct Sim {
         l["moved"] = L_moved;
         l["delta_ref"] = delta_ref;
         l["corr_dq"] = corr.dq;
+        l["tracking"] = law_tracking;
         d["id_law"] = l;
       }
     }

@@ -127,12 +127,10 @@ def test_paper_approach_matches_python_up_to_its_ramp_and_replays_exactly():
 
 
 def test_what_the_compiled_approach_does_not_cover_names_itself():
-    """An outer force loop, online identification, the robot loop's step: Python, with a
-    reason naming the approach phase."""
-    for over, what in (
-        ({"controller.type": "ttca"}, "outer force loop"),
-        ({"identification": {"model": "linear"}}, "online identification"),
-    ):
+    """An outer force loop, the robot loop's step: Python, with a reason naming the
+    approach phase (online identification after an approach is compiled:
+    tests/test_native_tracking.py)."""
+    for over, what in (({"controller.type": "ttca"}, "outer force loop"),):
         r = paper_scenario(**{"task.approach": 0.01, **over}).replace(duration=0.01)
         r = r.run(check=False)
         assert r.metrics["backend"] == "python"

@@ -163,8 +163,8 @@ def test_identification_with_a_differing_belief_matches_python(toml, duration, o
 
 
 def test_what_the_compiled_identification_does_not_cover_names_itself():
-    """A fit of one's own, the moving-surface tracker and the robot loop's step run in
-    Python, with a reason naming them."""
+    """A fit of one's own and the robot loop's step run in Python, with a reason naming
+    them."""
 
     class MyFit(LinearIdentifier):
         name = "my-fit-native-test"
@@ -181,10 +181,9 @@ def test_what_the_compiled_identification_does_not_cover_names_itself():
     ctrl.reset(0.0, b["q0"], np.zeros(ctrl.robot.nv))
     why = native.controller_supports(ctrl)
     assert "MyFit" in why and "overrides force" in why
-    r = (
+    r = (  # (the tracker is compiled: tests/test_native_tracking.py)
         paper_scenario(**{**IDENT, "identification": {"model": "track"}})
         .replace(duration=0.01)
         .run(check=False)
     )
-    assert r.metrics["backend"] == "python"
-    assert "'track'" in r.metrics["backend_reason"]
+    assert r.metrics["backend"] == "native"

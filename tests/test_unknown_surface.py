@@ -87,7 +87,7 @@ def test_untold_tilted_plane_is_found_and_followed(robot):
     assert abs(m["surface_found_m"]) < 1e-3  # the truth passes through the path start
     # the controller was not told: it started from the horizontal guess
     assert np.allclose(res.metrics["approach"]["distance_m"], 0.02)
-    assert m["backend"] == "python" and "identifier 'track'" in m["backend_reason"]
+    assert m["backend"] == "native", m.get("backend_reason")  # the tracker is compiled
     assert m["identification"]["model"] == "track"
 
 

@@ -184,17 +184,16 @@ class IdentifiedLaw:
             return f"identified law {type(self).__name__} overrides {', '.join(bad)}"
         if type(self.corr) is not NormalCorrection:
             return f"the reference correction {type(self.corr).__name__}"
-        ident = self.ident
-        if ident.surface_rate != 0.0 or ident.surface_accel != 0.0:
-            return f"identifier {ident.name!r}: a moving surface's rate"
-        return ident.native_support()
+        return self.ident.native_support()
 
     def native_spec(self, f_hat: np.ndarray, n_samples: int) -> dict:
         """The compiled loop's entries: the identifier's (``identifier``), the law's form
         (``id_mode``: 0 the outer loop's, 1 position, 2 force) and state, ``rho r`` off
         already, ``f_hat`` the controller's last estimate (the identifier's first input);
         the position and force laws with their tables per sample of the run (the force
-        profile and the task's penetration, the path) and the prior's grid."""
+        profile and the task's penetration, the path) and the prior's grid. With an
+        approach phase the tables are on the tracking clock, which starts at a detection
+        the run decides: the compiled loop asks :meth:`native_tables` for them then."""
         cfg: dict = {
             "identifier": self.ident.native_spec(),
             "id_replaces_rho": bool(self.replaces_rho),
@@ -203,24 +202,15 @@ class IdentifiedLaw:
         }
         if self.mode == "loop":
             return cfg
-        ident, task, dt = self.ident, self.task, self.dt
-        fo, path = task.force, self.corr.path
-        tab = np.empty((n_samples, 6))
-        ts = np.arange(n_samples) * dt
-        if type(fo) is ForceProfile:  # the sine in one array pass (as penetration_samples)
-            wf = 2.0 * math.pi * fo.frequency
-            s, c = np.sin(wf * ts), np.cos(wf * ts)
-            tab[:, 0] = fo.offset + fo.amplitude * s
-            tab[:, 1] = fo.amplitude * wf * c
-            tab[:, 2] = -fo.amplitude * wf * wf * s
+        ident, extra = self.ident, {}
+        if getattr(self.task, "joint_reference", None) is not None:  # an approach first
+            extra["tables"] = lambda state, k0: self.native_tables(state, k0, n_samples)
+            P, tab = np.zeros((1, 9)), np.zeros((1, 6))
         else:
-            tab[:, :3] = [(fo.value(t), fo.rate(t), fo.accel(t)) for t in ts.tolist()]
-        for j, col in enumerate(task.penetration_samples(ts)):
-            tab[:, 3 + j] = col
-        P = np.array([(*path.position(t), *path.velocity(t), *path.acceleration(t))
-                      for t in ts.tolist()], dtype=float).reshape(n_samples, 9)  # fmt: skip
+            P, tab = self._tables(n_samples)
         g = self.force_gains
         cfg["id_law"] = {
+            **extra,
             "normal": np.asarray(self.n, dtype=float),
             "corr_dq": np.array(self.corr.dq, dtype=float),
             "path": P,
@@ -243,6 +233,44 @@ class IdentifiedLaw:
             "feedforward_model": ident.feedforward == "model",
         }
         return cfg
+
+    def native_tables(self, state: dict, k0: int, n_samples: int) -> tuple[np.ndarray, ...]:
+        """``(path, task)``: the position and force laws' tables after an approach (rows
+        ``k0 ..`` of the run's samples; the earlier ones zero), once the approach state
+        machine (``state``: the compiled loop's, written back first) knows ``t_track``: per
+        sample at ``t = k dt`` the path at ``t - t_track`` (position, velocity, acceleration)
+        and ``(f_d, f_d', f_d'', d, d', d'')`` of the task (:class:`~ttcaf_pin.task.approach.
+        ApproachReference`'s desired force and penetration at ``t``)."""
+        task, path = self.task, self.corr.path
+        task.native_write_back(state)
+        fo, t_track = task.force, task.t_track
+        P, tab = np.zeros((n_samples, 9)), np.zeros((n_samples, 6))
+        for k in range(max(int(k0), 0), n_samples):
+            t = k * self.dt
+            tp = t - t_track
+            P[k] = (*path.position(tp), *path.velocity(tp), *path.acceleration(tp))
+            tab[k] = (fo.value(t), fo.rate(t), fo.accel(t), *task.penetration(t))
+        return P, tab
+
+    def _tables(self, n_samples: int) -> tuple[np.ndarray, np.ndarray]:
+        """``(path, task)`` per sample of a run without an approach (:meth:`native_spec`)."""
+        task, dt = self.task, self.dt
+        fo, path = task.force, self.corr.path
+        tab = np.empty((n_samples, 6))
+        ts = np.arange(n_samples) * dt
+        if type(fo) is ForceProfile:  # the sine in one array pass (as penetration_samples)
+            wf = 2.0 * math.pi * fo.frequency
+            s, c = np.sin(wf * ts), np.cos(wf * ts)
+            tab[:, 0] = fo.offset + fo.amplitude * s
+            tab[:, 1] = fo.amplitude * wf * c
+            tab[:, 2] = -fo.amplitude * wf * wf * s
+        else:
+            tab[:, :3] = [(fo.value(t), fo.rate(t), fo.accel(t)) for t in ts.tolist()]
+        for j, col in enumerate(task.penetration_samples(ts)):
+            tab[:, 3 + j] = col
+        P = np.array([(*path.position(t), *path.velocity(t), *path.acceleration(t))
+                      for t in ts.tolist()], dtype=float).reshape(n_samples, 9)  # fmt: skip
+        return P, tab
 
     def native_write_back(self, state: dict) -> None:
         """Take the state the compiled loop ends with (its identifier's, ``rho r`` off, the

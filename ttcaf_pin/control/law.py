@@ -626,6 +626,8 @@ class Controller(BaseController):
         cfg.update(estimator_spec(self.estimator, n_samples))
         if self.identified_law is not None:
             cfg.update(self.identified_law.native_spec(self.last.f_hat, n_samples))
+            if "id_law" in cfg:  # with an approach: shaping the reference already?
+                cfg["id_law"]["tracking"] = bool(self._law_tracking)
         return cfg
 
     def native_write_back(self, state: dict) -> None:
@@ -642,6 +644,7 @@ class Controller(BaseController):
             self.force_loop.native_write_back(s)
         if self.identified_law is not None:
             self.identified_law.native_write_back(s)
+            self._law_tracking = bool(s.get("id_law", {}).get("tracking", False))
         if self._phase is not None:  # the approach's state machine
             self.task.native_write_back(s["approach"])
             self._f_n_hat = float(s["approach"]["f_n_hat"])

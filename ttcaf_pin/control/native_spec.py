@@ -62,7 +62,8 @@ def task_support(
     ``per_step``: for the robot loop's step, which is given a time between samples (the
     tables of a ``simulate`` run, a tabulated force profile or a curved surface's normals
     per sample, do not apply to it). ``loop``, ``identified``: the controller has an outer
-    force loop, an active identifier (with an approach phase, neither is compiled).
+    force loop, an active identifier (a streaming reference with it is not compiled; an
+    approach phase with an identifier is, not with a force loop).
     """
     if type(traj) is StreamingTrajectory:  # tabulated per sample of a simulate run
         if per_step:
@@ -85,8 +86,6 @@ def task_support(
             return "an approach phase (its state machine is compiled for simulate only)"
         if loop:
             return "an approach phase with an outer force loop"
-        if identified:
-            return "an approach phase with online identification"
         task = task.track
         if not _sine(task.force):
             return "an approach phase with a force profile other than the sine"

@@ -202,6 +202,33 @@ class SurfaceNormalEstimator:
         self.normal = m if float(m @ self.n0) >= 0.0 else -m  # the outer side (docstring)
         return True
 
+    def native_state(self) -> dict:
+        """Settings and state for the compiled tracker (``src/tracking.hpp``)."""
+        return {
+            "n0": np.array(self.n0, dtype=float),
+            "normal": np.array(self.normal, dtype=float),
+            "f_min": float(self.f_min),
+            "v_min": float(self.v_min),
+            "w_f": float(self.w_f),
+            "w_v": float(self.w_v),
+            "w_rest": float(self.w_rest),
+            "v_full2": float(self._v_full2),
+            "lam": float(self.lam),
+            "lam_rest": float(self._lam_rest),
+            "v_rest2": float(self._v_rest2),
+            "prior": np.array(self._prior, dtype=float),
+            "A": np.array(self.A, dtype=float),
+            "A_rest": np.array(self.A_rest, dtype=float),
+            "samples": int(self.samples),
+            "sliding": int(self.sliding),
+        }
+
+    def native_write_back(self, state: dict) -> None:
+        """Take the compiled tracker's state (its ``ne_*`` entries)."""
+        self.A[:], self.A_rest[:] = state["ne_A"], state["ne_A_rest"]
+        self.normal = np.array(state["ne_normal"], dtype=float)
+        self.samples, self.sliding = int(state["ne_samples"]), int(state["ne_sliding"])
+
     def angle_to(self, normal) -> float:
         """The angle (degrees) between the estimate and ``normal`` (any non-zero vector)."""
         t = np.asarray(normal, dtype=float)

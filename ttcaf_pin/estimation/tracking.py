@@ -56,8 +56,10 @@ from typing import ClassVar
 
 import numpy as np
 
+from ..exceptions import ConfigurationError
 from ..validate import positive
 from .identification.base import ContactIdentifier, register_identifier
+from .identification.native_form import BELIEFS, native_belief
 from .identification.source import MatchedMomentumSource
 from .surface_normal import SurfaceNormalEstimator
 
@@ -77,6 +79,12 @@ class SurfaceTracker(ContactIdentifier):
     """
 
     name: ClassVar[str] = "track"
+    #: The methods whose math the compiled tracker reproduces (``src/tracking.hpp``): a
+    #: subclass overriding one of them runs in Python.
+    COMPILED_METHODS: ClassVar[tuple[str, ...]] = (
+        "reset", "update", "force", "slope", "inverse", "estimates", "recorder",
+        "move_prior", "surface_rate", "surface_accel",
+    )  # fmt: skip
     #: The estimated normal the force is measured along, or ``None`` (the believed one).
     force_normal: np.ndarray | None = None
     normal_estimator: SurfaceNormalEstimator | None = None
@@ -241,3 +249,88 @@ class SurfaceTracker(ContactIdentifier):
             n = self.plane.normal if self.force_normal is None else self.force_normal
             out.update(normal_x=n[0], normal_y=n[1], normal_z=n[2])
         return out
+
+    # ------------------------------------------------------------ compiled form
+    def native_support(self) -> str | None:
+        """``None`` when the compiled loop computes this tracker (``src/tracking.hpp``, after
+        :meth:`reset`), else why not: a subclass overriding :data:`COMPILED_METHODS`, a
+        normal estimator of its own, a believed law other than the built-in ones."""
+        label = f"identifier {self.name!r} ({type(self).__name__})"
+        cls = type(self)
+        bad = [m for m in self.COMPILED_METHODS
+               if getattr(cls, m) is not getattr(SurfaceTracker, m)]  # fmt: skip
+        if bad:
+            return f"{label} overrides {', '.join(bad)}"
+        est = self.normal_estimator
+        if self.estimate_normal and type(est) is not SurfaceNormalEstimator:
+            return f"{label} with the normal estimator {type(est).__name__}"
+        belief = getattr(self, "belief", None)
+        if type(belief) not in BELIEFS or not belief.k > 0.0:
+            return f"{label} with the believed contact law {type(belief).__name__}"
+        return None
+
+    def native_spec(self) -> dict:
+        """Settings and carried state for the compiled loop (after :meth:`reset`)."""
+        why = self.native_support()
+        if why is not None:
+            raise ConfigurationError(f"the compiled loop does not cover {why}")
+        l1, l2, l3 = self._l
+        out = {
+            "tracker": True,
+            "gain": float(self._src.gain),
+            "dt": self.dt,
+            "time_constant": float(self.time_constant),
+            "fs": self.fs,
+            "threshold": self.threshold,
+            "l1": l1,
+            "l2": l2,
+            "l3": l3,
+            "k_op": float(self.k_op),
+            "k_floor": float(self._k_floor),
+            "plane_d": float(self.plane.native_spec()["plane_d"]),
+            "normal": np.asarray(self.plane.normal, dtype=float),
+            "trust_after": int(self._trust_after),
+            "record_every": int(self.RECORD_EVERY),
+            **native_belief(self.belief),
+            "estimate_normal": self.estimate_normal,
+            "r_prev": np.array(self._r_prev, dtype=float),
+            "s": float(self.s),
+            "s_dot": float(self.s_dot),
+            "s_dd": float(self.s_dd),
+            "d_prev": self._d_prev,
+            "v_prev": self._v_prev,
+            "held": int(self._held),
+            "lost_samples": int(self.lost_samples),
+            "trusted": bool(self.trusted),
+            "t_trusted": self.t_trusted,
+            "contact": bool(self.contact),
+            "d_meas": float(self.d_meas),
+            "v_meas": float(self.v_meas),
+            "y": float(self.y),
+            "z": float(self.z),
+            "search": float(self.search),
+            **self._src.native_state(),
+        }
+        if self.estimate_normal:
+            out["normal_estimator"] = self.normal_estimator.native_state()
+        return out
+
+    def native_prior_grid(self) -> dict:
+        """No prior's grid (the tracker moves its offset, not a fit: :meth:`move_prior`)."""
+        return {"grid_d": np.zeros(0), "grid_v": np.zeros(0), "grid_y": np.zeros(0)}
+
+    def native_write_back(self, state: dict) -> None:
+        """Leave the tracker as the Python loop would (the compiled loop's state)."""
+        s = state
+        self._src.native_write_back({**self._src.native_state(), **s})
+        self._r_prev[:], self._tau[:], self._c[:] = s["r_prev"], s["tau"], s["c"]
+        self.s, self.s_dot, self.s_dd = float(s["s"]), float(s["s_dot"]), float(s["s_dd"])
+        self._d_prev, self._v_prev = s["d_prev"], s["v_prev"]
+        self._held, self.lost_samples = int(s["held"]), int(s["lost_samples"])
+        self.trusted, self.t_trusted = bool(s["trusted"]), s["t_trusted"]
+        self.contact = bool(s["contact"])
+        self.d_meas, self.v_meas = float(s["d_meas"]), float(s["v_meas"])
+        self.y, self.z, self.search = float(s["y"]), float(s["z"]), float(s["search"])
+        if self.estimate_normal:
+            self.normal_estimator.native_write_back(s)
+            self.force_normal = self.normal_estimator.normal

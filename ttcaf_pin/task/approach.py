@@ -458,7 +458,12 @@ class ApproachReference:
         current state (phase, detection, ramp, reference point)."""
         b = self.belief
         ramp = np.zeros(6) if self._ramp is None else np.array(self._ramp, dtype=float)
+        out = {} if self.search is None else {  # the re-anchoring (an unknown surface)
+            "search_pen": float(b.penetration_for(self.threshold))
+        }  # fmt: skip
         return {
+            **out,
+            "shift": float(self.shift),
             "S": np.asarray(self._S, dtype=float),
             "Sd": np.asarray(self._Sd, dtype=float),
             "Sdd": np.asarray(self._Sdd, dtype=float),
@@ -501,6 +506,7 @@ class ApproachReference:
             self._ramp = tuple(float(x) for x in state["ramp"])
         self._ramp_T = float(state["ramp_T"])
         self.p_ref = np.array(state["p_ref"], dtype=float)
+        self.shift = float(state["shift"])
 
     # ------------------------------------------------------------- results
     def phase_metrics(self, log: dict, window) -> tuple[tuple[float, float], dict, list[str]]:

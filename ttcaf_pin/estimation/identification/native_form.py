@@ -17,7 +17,14 @@ from typing import Any
 
 from ...contact import HuntCrossley, KelvinVoigt, Spring
 
-__all__ = ["COMPILED_METHODS", "BASIS_KINDS", "BELIEFS", "SOURCE_KINDS", "overrides"]
+__all__ = [
+    "COMPILED_METHODS",
+    "BASIS_KINDS",
+    "BELIEFS",
+    "SOURCE_KINDS",
+    "overrides",
+    "native_belief",
+]
 
 #: The methods whose math the compiled identifier reproduces.
 COMPILED_METHODS = (
@@ -50,3 +57,15 @@ def overrides(ident: Any, base: type) -> list[str]:
     """The names of :data:`COMPILED_METHODS` that ``type(ident)`` does not take from ``base``."""
     cls = type(ident)
     return [m for m in COMPILED_METHODS if getattr(cls, m) is not getattr(base, m)]
+
+
+def native_belief(belief: Any) -> dict:
+    """The compiled form of a built-in believed law (:data:`BELIEFS`): its code (0 spring,
+    1 Kelvin-Voigt, 2 Hunt-Crossley), ``k`` (N/m or N/m^n), ``b`` (N s/m), ``n``, ``1.5 c``."""
+    return {
+        "belief_kind": BELIEFS.index(type(belief)),
+        "belief_k": float(belief.k),
+        "belief_b": float(getattr(belief, "b", 0.0)),
+        "belief_exponent": float(getattr(belief, "n", 1.0)),
+        "belief_c15": 1.5 * float(getattr(belief, "c", 0.0)),
+    }
