@@ -245,32 +245,25 @@ class IdentifiedLaw:
         task.native_write_back(state)
         fo, t_track = task.force, task.t_track
         P, tab = np.zeros((n_samples, 9)), np.zeros((n_samples, 6))
-        for k in range(max(int(k0), 0), n_samples):
-            t = k * self.dt
-            tp = t - t_track
-            P[k] = (*path.position(tp), *path.velocity(tp), *path.acceleration(tp))
+        ks = np.arange(max(int(k0), 0), n_samples)
+        ts = ks * self.dt
+        late = ts >= t_track  # on the tracking plan (all but a sample within 1e-12 of it)
+        for k, t in zip(ks[~late].tolist(), ts[~late].tolist(), strict=True):
             tab[k] = (fo.value(t), fo.rate(t), fo.accel(t), *task.penetration(t))
+        tt = ts[late] - t_track
+        tab[ks[late]] = _task_rows(task.track, tt)
+        tp = (ts - t_track).tolist()
+        P[ks] = np.array([(*path.position(t), *path.velocity(t), *path.acceleration(t))
+                          for t in tp], dtype=float).reshape(len(tp), 9)  # fmt: skip
         return P, tab
 
     def _tables(self, n_samples: int) -> tuple[np.ndarray, np.ndarray]:
         """``(path, task)`` per sample of a run without an approach (:meth:`native_spec`)."""
-        task, dt = self.task, self.dt
-        fo, path = task.force, self.corr.path
-        tab = np.empty((n_samples, 6))
-        ts = np.arange(n_samples) * dt
-        if type(fo) is ForceProfile:  # the sine in one array pass (as penetration_samples)
-            wf = 2.0 * math.pi * fo.frequency
-            s, c = np.sin(wf * ts), np.cos(wf * ts)
-            tab[:, 0] = fo.offset + fo.amplitude * s
-            tab[:, 1] = fo.amplitude * wf * c
-            tab[:, 2] = -fo.amplitude * wf * wf * s
-        else:
-            tab[:, :3] = [(fo.value(t), fo.rate(t), fo.accel(t)) for t in ts.tolist()]
-        for j, col in enumerate(task.penetration_samples(ts)):
-            tab[:, 3 + j] = col
+        path = self.corr.path
+        ts = np.arange(n_samples) * self.dt
         P = np.array([(*path.position(t), *path.velocity(t), *path.acceleration(t))
                       for t in ts.tolist()], dtype=float).reshape(n_samples, 9)  # fmt: skip
-        return P, tab
+        return P, _task_rows(self.task, ts)
 
     def native_write_back(self, state: dict) -> None:
         """Take the state the compiled loop ends with (its identifier's, ``rho r`` off, the
@@ -392,3 +385,21 @@ class IdentifiedLaw:
         np.multiply(n, f_hat_n - f_n, out=out)
         out += f_hat
         return out
+
+
+def _task_rows(task: Any, ts: np.ndarray) -> np.ndarray:
+    """``(f_d, f_d', f_d'', d, d', d'')`` of a tracking task at the times ``ts`` (s): N, N/s,
+    N/s^2, m, m/s, m/s^2; the sine profile in one array pass (as ``penetration_samples``)."""
+    fo = task.force
+    tab = np.empty((len(ts), 6))
+    if type(fo) is ForceProfile:
+        wf = 2.0 * math.pi * fo.frequency
+        s, c = np.sin(wf * ts), np.cos(wf * ts)
+        tab[:, 0] = fo.offset + fo.amplitude * s
+        tab[:, 1] = fo.amplitude * wf * c
+        tab[:, 2] = -fo.amplitude * wf * wf * s
+    else:
+        tab[:, :3] = [(fo.value(t), fo.rate(t), fo.accel(t)) for t in ts.tolist()]
+    for j, col in enumerate(task.penetration_samples(ts)):
+        tab[:, 3 + j] = col
+    return tab
