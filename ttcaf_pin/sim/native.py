@@ -31,12 +31,15 @@ not cover runs on the Python path: user plug-in controllers and estimators (a su
 of a built-in one that overrides its math: ``Controller.step``, a term's or the
 estimator's ``update``; one that changes only a rule or a parameter stays covered),
 contact models (any subclass), a surface other than the built-in plane, sphere,
-cylinder and mesh (``Surface.native_spec``; any subclass), an identifier other than
-the built-in fits (the moving-surface tracker, a plug-in; the built-in ``linear``,
-``hunt-crossley``, ``auto`` and the identified law are compiled), an approach phase
-with an outer force loop, with online identification or with a force profile other
-than the sine (the approach phase itself is compiled: ``ApproachReference.native_spec``),
-an engine other than the built-in
+cylinder and mesh (``Surface.native_spec``; any subclass), a moving surface
+(``[surface.motion]``: its plant, :class:`~ttcaf_pin.sim.moving_plant.MovingPlant`, is not
+the built-in :class:`~ttcaf_pin.simulation.Plant`), a plug-in identifier (the built-in
+fits ``linear``, ``hunt-crossley``, ``auto``, the surface tracker ``track`` with its
+normal estimator, ``src/tracking.hpp``, and the identified law are compiled), an
+approach phase with an outer force loop or with a force profile other than the sine
+(the approach phase itself is compiled, with the re-anchoring on an unknown surface and
+the identified law taking over at tracking: ``ApproachReference.native_spec``,
+``IdentifiedLaw.native_tables``), an engine other than the built-in
 ``pinocchio`` one (MuJoCo, a user engine), a force profile other than
 the sine and the piecewise-linear one (a callable), a streaming joint reference
 longer than ``STREAM_TABLE_BYTES`` or with an approach phase or identification (a

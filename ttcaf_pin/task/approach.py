@@ -455,7 +455,8 @@ class ApproachReference:
     def native_spec(self) -> dict:
         """What the compiled state machine reads after :meth:`reset`: the approach profile
         per sample, the approach line's joint samples, the rules' values, the belief and the
-        current state (phase, detection, ramp, reference point)."""
+        current state (phase, detection, ramp, reference point, the re-anchoring's shift;
+        with ``search`` the penetration of the threshold force, ``search_pen``)."""
         b = self.belief
         ramp = np.zeros(6) if self._ramp is None else np.array(self._ramp, dtype=float)
         out = {} if self.search is None else {  # the re-anchoring (an unknown surface)
