@@ -555,6 +555,31 @@ struct Plant {
   const MatrixXd * M_shared = nullptr;
   const VectorXd * h_shared = nullptr;
   Eigen::LLT<MatrixXd> llt;
+  // a moving surface (ttcaf_pin/sim/moving_plant.py, MovingPlant over a MovingSurface):
+  // the surface translated by o(t) = a sin(w t), evaluated at every integration stage's
+  // time; the contact reads p - o(t) and the velocity relative to it, pdot - o'(t). The
+  // clock m_t advances as MovingPlant's (t0 + i h per substep, t + h after a step)
+  bool moving = false;
+  Vector3d m_a = Vector3d::Zero(), m_o = Vector3d::Zero(), m_od = Vector3d::Zero();
+  double m_w = 0.0, m_t = 0.0;
+
+  // MovingSurface.set_time
+  void set_time(double t) {
+    m_t = t;
+    const double sn = std::sin(m_w * t), cs = std::cos(m_w * t);
+    const double w = m_w * cs;
+    for (int i = 0; i < 3; ++i) {
+      m_o[i] = m_a[i] * sn;
+      m_od[i] = m_a[i] * w;
+    }
+  }
+  // the contact force at (p, pdot) on the surface at the clock's time; returns delta
+  double contact_at(const Vector3d & pp, const Vector3d & pv, Vector3d & fo, double & dd) {
+    if (!moving) return contact.force(pp, pv, fo, dd);
+    const Vector3d ps(pp[0] - m_o[0], pp[1] - m_o[1], pp[2] - m_o[2]);
+    const Vector3d vs(pv[0] - m_od[0], pv[1] - m_od[1], pv[2] - m_od[2]);
+    return contact.force(ps, vs, fo, dd);
+  }
 
   void init(const pin::Model & m, int frame) {
     model = m;
@@ -569,7 +594,7 @@ struct Plant {
   void contact_force(const VectorXd & q, const VectorXd & v) {
     pin::computeJointJacobians(model, data, CRef(q));
     point.eval(model, data, v, J, p, pdot);
-    delta = contact.force(p, pdot, f, ddot);
+    delta = contact_at(p, pdot, f, ddot);
   }
   void acc(const VectorXd & q, const VectorXd & v, const VectorXd & tau, VectorXd & out) {
     if (fresh) {
@@ -626,7 +651,7 @@ struct Plant {
     for (pin::JointIndex i = 1; i < nj; ++i)
       Pass1::run(model.joints[i], data.joints[i], Pass1::ArgsType(model, data, qr, vr));
     point.eval(model, data, v, J, p, pdot);
-    delta = contact.force(p, pdot, f, ddot);
+    delta = contact_at(p, pdot, f, ddot);
     const VectorXd * t = applied(tau, v);
     data.u = *t;
     for (pin::JointIndex i = nj - 1; i > 0; --i)
@@ -645,20 +670,25 @@ struct Plant {
   }
   // one step of h; q, v updated in place
   void step(VectorXd & q, VectorXd & v, const VectorXd & tau, double h, bool rk4) {
+    const double t0 = m_t;  // (a moving surface: MovingPlant.step's stage times)
     if (rk4) {
       const double hh = 0.5 * h;
+      if (moving) set_time(t0);
       acc(q, v, tau, a1);
       v2 = v + hh * a1;
       dq = hh * v;
       integ(q, dq, q2);
+      if (moving) set_time(t0 + 0.5 * h);
       acc(q2, v2, tau, a2);
       v3 = v + hh * a2;
       dq = hh * v2;
       integ(q, dq, q3);
+      if (moving) set_time(t0 + 0.5 * h);
       acc(q3, v3, tau, a3);
       v4 = v + h * a3;
       dq = h * v3;
       integ(q, dq, q4);
+      if (moving) set_time(t0 + h);
       acc(q4, v4, tau, a4);
       v2 += v3;
       v2 *= 2.0;
@@ -675,12 +705,22 @@ struct Plant {
       q = qn;
       v = a2;
     } else {
+      if (moving) set_time(t0);
       acc(q, v, tau, a1);
       v2 = v + h * a1;
       dq = h * v2;
       integ(q, dq, qn);
       q = qn;
       v = v2;
+    }
+    if (moving) set_time(t0 + h);
+  }
+  // MovingPlant.advance: n steps of h, the clock at t0 + i h before step i
+  void advance(VectorXd & q, VectorXd & v, const VectorXd & tau, double h, int n, bool rk4) {
+    const double t0 = m_t;
+    for (int i = 0; i < n; ++i) {
+      if (moving) m_t = t0 + i * h;
+      step(q, v, tau, h, rk4);
     }
   }
 };
@@ -1048,6 +1088,13 @@ struct Sim {
     ct.visc = get<double>(c, "viscous");
     ct.inv_eps = get<double>(c, "inv_eps");
     ct.surface.init(get<py::dict>(c, "surface"));
+    plant.moving = c.contains("motion");
+    if (plant.moving) {
+      const py::dict mo = get<py::dict>(c, "motion");
+      plant.m_a = get<Vector3d>(mo, "amplitude");
+      plant.m_w = get<double>(mo, "w");
+      plant.set_time(get<double>(mo, "t"));
+    }
     plant.jf = JointFrictionModel();
     if (get<bool>(c, "joint_friction")) plant.jf.init(c, "jf_viscous", "jf_coulomb", "jf_inv_eps");
     share_terms = get<bool>(c, "share_terms");
@@ -1574,7 +1621,7 @@ struct Sim {
         plant.J = J;
         plant.p = p;
         plant.pdot = pdot;
-        plant.delta = plant.contact.force(p, pdot, plant.f, plant.ddot);
+        plant.delta = plant.contact_at(p, pdot, plant.f, plant.ddot);
       } else {
         plant.contact_force(q, v);
       }
@@ -1680,7 +1727,7 @@ struct Sim {
         plant.M_shared = &M;
         plant.h_shared = &h;
       }
-      for (int s = 0; s < sub; ++s) plant.step(q, v, tau_c, hstep, rk4);
+      plant.advance(q, v, tau_c, hstep, sub, rk4);
       if (!(v.allFinite() && q.allFinite())) return py::make_tuple(2, t + dt, 0.0, j, q, v);
       const double vmax = v.cwiseAbs().maxCoeff();
       if (vmax > max_speed) return py::make_tuple(3, t + dt, vmax, j, q, v);
@@ -2072,7 +2119,7 @@ PYBIND11_MODULE(_ttcaf_pin_native, m) {
            })
       .def("advance",
            [](Sim & s, VectorXd q, VectorXd v, const VectorXd & tau, double h, int n, bool rk4) {
-             for (int i = 0; i < n; ++i) s.plant.step(q, v, tau, h, rk4);
+             s.plant.advance(q, v, tau, h, n, rk4);
              return py::make_tuple(q, v);
            })
       .def("terms",
@@ -2128,6 +2175,7 @@ PYBIND11_MODULE(_ttcaf_pin_native, m) {
              }
              return acc;
            })
+      .def("plant_time", [](const Sim & s) { return s.plant.m_t; })
       .def("state", &Sim::state);
   // bare Pinocchio reference for the benchmark: computeAllTerms-free crba... aba
   m.def("bench_bare", [](py::handle model_obj, const VectorXd & q, const VectorXd & v,

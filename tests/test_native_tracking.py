@@ -12,6 +12,7 @@ tracker's state), the compiled loop with the Python loop sample by sample.
 
 from __future__ import annotations
 
+import sys
 from dataclasses import replace
 from pathlib import Path
 
@@ -20,6 +21,7 @@ import pytest
 
 from ttcaf_pin import native
 from ttcaf_pin.scenario import Scenario, paper_scenario
+from ttcaf_pin.sim.moving_plant import MovingPlant
 from ttcaf_pin.simulation import Plant, simulate
 
 pytestmark = [
@@ -188,3 +190,55 @@ def test_a_tracker_of_ones_own_runs_in_python_and_says_so():
     ctrl.reset(0.0, b["q0"], np.zeros(ctrl.robot.nv))
     why = native.controller_supports(ctrl)
     assert "MyTracker" in why and "overrides slope" in why
+
+
+# ------------------------------------------------------------ a moving surface
+def _moving_case(amplitude: float, duration: float, **more) -> Scenario:
+    """The UR5's table case of the generality grid (Hunt-Crossley, momentum), the plane
+    moving ``amplitude`` m along its normal at 0.5 Hz, untold: the tracker follows it."""
+    sys.path.insert(0, str(Path(__file__).parent))
+    from generality import case
+
+    d = case("ur5", "table", "hunt-crossley", "momentum")
+    n = np.array(d["surface"]["normal"])
+    d["surface"]["motion"] = {"amplitude": (amplitude * n).tolist(), "frequency": 0.5}
+    d["duration"], d["window"] = duration, [0.0, duration]
+    d.update(more)
+    return Scenario.from_dict(d)
+
+
+def test_the_moving_plane_plant_is_compiled_per_step():
+    """MovingPlant's contact force and steps (the plane at every RK4 stage's time, the
+    velocity relative to it, the clock) against the compiled plant, on a run's states."""
+    sc = _moving_case(0.01, 0.6, simulation={"integrator": "rk4", "backend": "python"})
+    b = sc.build()
+    cfg = replace(b["config"], log_every=1)
+    ref = simulate(b["robot"], b["plane"], b["contact"], b["controller"], cfg, b["q0"])
+    plant = MovingPlant(b["robot"], b["plane"], b["contact"])
+    ctrl = sc.build()["controller"]
+    ctrl.reset(0.0, ref.q[0], ref.v[0])
+    loop = native.NativeLoop(ctrl, MovingPlant(b["robot"], b["plane"], b["contact"]), len(ref.t))
+    f_s = max(float(np.abs(ref.f).max()), 1e-9)
+    for k in range(len(ref.t) - 1):  # (the compiled clock advances as the plant's)
+        plant.set_clock(loop.plant_time())
+        q, v, tau = ref.q[k], ref.v[k], ref.tau[k]
+        f, delta, _, _ = plant.contact_force(q, v)
+        q1, v1 = plant.advance(q, v, tau, 2.5e-4, 4, "rk4")
+        fn, dn, _ = loop.contact_force(q, v)
+        qn, vn = loop.advance(q, v, tau, 2.5e-4, 4, "rk4")
+        assert np.abs(fn - f).max() <= 1e-12 * f_s and abs(dn - delta) <= 1e-15, k
+        assert np.abs(qn - q1).max() <= 1e-13 and np.abs(vn - v1).max() <= 1e-10, k
+        assert loop.plant_time() == plant.time, k
+    assert np.abs(ref.f).max() > 1.0  # the comparison covers the contact
+
+
+@pytest.mark.parametrize("approach", [0.0, 0.02], ids=["on_surface", "approach"])
+def test_the_untold_moving_plane_runs_compiled_and_matches_python(approach):
+    """+-10 mm at 0.5 Hz along the normal, untold: the tracker (no normal estimate) follows
+    the offset; compiled now (the moving plane's plant had no compiled form)."""
+    over = {"task": {**_moving_case(0.01, 0.1).task, "approach": approach}} if approach else {}
+    sc = _moving_case(0.01, 3.0, **over)
+    (py, cp), (nat, cn) = _run_both(sc)
+    _same(py, nat, cp, cn, LOGS + ID_LOGS if approach else LOGS[:-2] + ID_LOGS)
+    assert cp.identifier.name == "track" and not cp.identifier.estimate_normal
+    assert py.metrics["surface"]["motion"] == nat.metrics["surface"]["motion"]

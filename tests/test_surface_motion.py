@@ -124,7 +124,7 @@ def test_the_loop_and_the_plant_share_the_clock():
     np.testing.assert_allclose(delta, 0.2 + o - p[:, 2], atol=1e-12)
     m = res.metrics
     assert m["surface"]["motion"] == {"amplitude": [0.0, 0.0, 0.002], "frequency": 2.0}
-    assert m["backend"] == "python"
+    assert m["backend"] == "native"  # the moving plane has a compiled plant
 
 
 def test_the_controller_is_not_told():

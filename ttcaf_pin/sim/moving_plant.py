@@ -35,6 +35,11 @@ class MovingPlant(Plant):
         """The plant's clock (s): the time of the state it was last stepped to."""
         return self._t
 
+    def set_clock(self, t: float) -> None:
+        """Set the clock and the surface's time to ``t`` (s): where a compiled run ended."""
+        self._t = float(t)
+        self.plane.set_time(self._t)
+
     def contact_force(self, q, v):
         m, d, fid = self.model, self.data, self.fid
         pin.computeJointJacobians(m, d, q)

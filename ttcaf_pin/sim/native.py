@@ -31,9 +31,10 @@ not cover runs on the Python path: user plug-in controllers and estimators (a su
 of a built-in one that overrides its math: ``Controller.step``, a term's or the
 estimator's ``update``; one that changes only a rule or a parameter stays covered),
 contact models (any subclass), a surface other than the built-in plane, sphere,
-cylinder and mesh (``Surface.native_spec``; any subclass), a moving surface
-(``[surface.motion]``: its plant, :class:`~ttcaf_pin.sim.moving_plant.MovingPlant`, is not
-the built-in :class:`~ttcaf_pin.simulation.Plant`), a plug-in identifier (the built-in
+cylinder and mesh (``Surface.native_spec``; any subclass), a moving surface other than
+the plane (``[surface.motion]``: the compiled plant moves the built-in plane along its
+sine as :class:`~ttcaf_pin.sim.moving_plant.MovingPlant` does, at every integration
+stage's time, with its clock), a plug-in identifier (the built-in
 fits ``linear``, ``hunt-crossley``, ``auto``, the surface tracker ``track`` with its
 normal estimator, ``src/tracking.hpp``, and the identified law are compiled), an
 approach phase with an outer force loop or with a force profile other than the sine
@@ -105,15 +106,22 @@ def controller_config(controller: Any, n_samples: int | None) -> dict:
 
 def supports(controller: Any, plant: Any, contact: Any, config: Any) -> str | None:
     """``None`` when the compiled loop covers this run, else what it does not cover."""
+    from ..surfaces.motion import MovingSurface
+    from .moving_plant import MovingPlant
     from .plant import Plant
 
     why = controller_supports(controller)
     if why is not None:
         return why
-    if not _builtin_pinocchio(config.engine) or type(plant) is not Plant:
+    if not _builtin_pinocchio(config.engine) or type(plant) not in (Plant, MovingPlant):
         return f"engine {config.engine!r}"
-    if surface_spec(plant.plane) is None:
-        shape = getattr(plant.plane, "name", "") or type(plant.plane).__name__
+    surface = plant.plane
+    if type(plant) is MovingPlant:  # the built-in plane moving along its sine only
+        if type(surface) is not MovingSurface or type(surface.base) is not Plane:
+            return "a moving surface other than the plane (the compiled loop moves a plane only)"
+        surface = surface.base
+    if surface_spec(surface) is None:
+        shape = getattr(surface, "name", "") or type(surface).__name__
         return f"surface {shape!r} (the compiled loop knows the built-in shapes only)"
     if plant.friction is not None and type(plant.friction) is not JointFriction:
         return f"plant joint friction {type(plant.friction).__name__}"
@@ -208,6 +216,11 @@ class NativeLoop:
         contact = plant.contact
         fr = contact.friction
         pl = plant.plane
+        motion = {}
+        if hasattr(plant, "set_clock"):  # a MovingPlant: the plane's sine, the plant's clock
+            a, w = np.asarray(pl.amplitude, dtype=float), float(pl.angular_frequency)
+            motion = {"motion": {"amplitude": a, "w": w, "t": float(plant.time)}}
+            pl = pl.base
         self._sim.init_plant(
             plant.model,
             {
@@ -223,6 +236,7 @@ class NativeLoop:
                 "viscous": 0.0 if fr is None else fr.viscous,
                 "inv_eps": 0.0 if fr is None else 1.0 / fr.v_eps,
                 "surface": surface_spec(pl),
+                **motion,
                 **self._joint_friction(plant.friction),
                 # the plant simulates the controller's own model: the first RK4 stage
                 # of a sample (same state, exact measurement) reuses the law's M and h
@@ -262,6 +276,10 @@ class NativeLoop:
     def surface_local(self, p) -> tuple[float, np.ndarray]:
         """The compiled plant surface's ``(delta, n)`` at ``p`` (as ``Surface.local``)."""
         return self._sim.surface_local(np.asarray(p, float))
+
+    def plant_time(self) -> float:
+        """The compiled plant's clock (s; a moving surface's, 0 on a still one)."""
+        return float(self._sim.plant_time())
 
     def measure(
         self, spec: dict | None, k: int, q: np.ndarray, v: np.ndarray
@@ -340,8 +358,11 @@ class NativeLoop:
             )
 
     def _write_back(self) -> None:
-        """Leave the Python objects as the Python loop would (last sample's outputs)."""
+        """Leave the Python objects as the Python loop would (last sample's outputs; a
+        moving surface's plant at the clock the loop ended at)."""
         self.controller.native_write_back(self._sim.state())
+        if hasattr(self.plant, "set_clock"):
+            self.plant.set_clock(self.plant_time())
 
 
 def measurement_noise(config, n_samples: int, nv: int) -> np.ndarray | None:

@@ -48,7 +48,7 @@ MOTION_KEYS = {
 MOTION_KEY_DOCS = {
     "surface.motion": "The true surface moves rigidly, `p(t) = p + amplitude sin(2 pi frequency "
     "t)`; the controller is not told (the online identification tracks the offset). "
-    "Python path and the own plant only.",
+    "The own plant only (compiled for a plane, Python for the other shapes).",
     "surface.motion.amplitude": "Amplitude [ax, ay, az] of the translation [m], world axes.",
     "surface.motion.frequency": "Frequency of the translation [Hz] (>= 0); the peak speed "
     "2 pi f |a| and acceleration (2 pi f)^2 |a| must be within what the arm can follow.",
@@ -108,6 +108,11 @@ class MovingSurface(Surface):
         w = self._w * c
         v = self._velocity
         v[0], v[1], v[2] = ax * w, ay * w, az * w
+
+    @property
+    def angular_frequency(self) -> float:
+        """``2 pi f`` (rad/s), the factor of ``t`` in the sine (the compiled plant's)."""
+        return self._w
 
     @property
     def velocity(self) -> np.ndarray:
