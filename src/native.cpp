@@ -23,6 +23,7 @@
 #include <pybind11/stl.h>
 
 #include <Eigen/Cholesky>
+#include <Eigen/Eigenvalues>
 #include <Eigen/SVD>
 #include <algorithm>
 #include <cmath>
@@ -554,6 +555,31 @@ struct Plant {
   const MatrixXd * M_shared = nullptr;
   const VectorXd * h_shared = nullptr;
   Eigen::LLT<MatrixXd> llt;
+  // a moving surface (ttcaf_pin/sim/moving_plant.py, MovingPlant over a MovingSurface):
+  // the surface translated by o(t) = a sin(w t), evaluated at every integration stage's
+  // time; the contact reads p - o(t) and the velocity relative to it, pdot - o'(t). The
+  // clock m_t advances as MovingPlant's (t0 + i h per substep, t + h after a step)
+  bool moving = false;
+  Vector3d m_a = Vector3d::Zero(), m_o = Vector3d::Zero(), m_od = Vector3d::Zero();
+  double m_w = 0.0, m_t = 0.0;
+
+  // MovingSurface.set_time
+  void set_time(double t) {
+    m_t = t;
+    const double sn = std::sin(m_w * t), cs = std::cos(m_w * t);
+    const double w = m_w * cs;
+    for (int i = 0; i < 3; ++i) {
+      m_o[i] = m_a[i] * sn;
+      m_od[i] = m_a[i] * w;
+    }
+  }
+  // the contact force at (p, pdot) on the surface at the clock's time; returns delta
+  double contact_at(const Vector3d & pp, const Vector3d & pv, Vector3d & fo, double & dd) {
+    if (!moving) return contact.force(pp, pv, fo, dd);
+    const Vector3d ps(pp[0] - m_o[0], pp[1] - m_o[1], pp[2] - m_o[2]);
+    const Vector3d vs(pv[0] - m_od[0], pv[1] - m_od[1], pv[2] - m_od[2]);
+    return contact.force(ps, vs, fo, dd);
+  }
 
   void init(const pin::Model & m, int frame) {
     model = m;
@@ -568,7 +594,7 @@ struct Plant {
   void contact_force(const VectorXd & q, const VectorXd & v) {
     pin::computeJointJacobians(model, data, CRef(q));
     point.eval(model, data, v, J, p, pdot);
-    delta = contact.force(p, pdot, f, ddot);
+    delta = contact_at(p, pdot, f, ddot);
   }
   void acc(const VectorXd & q, const VectorXd & v, const VectorXd & tau, VectorXd & out) {
     if (fresh) {
@@ -625,7 +651,7 @@ struct Plant {
     for (pin::JointIndex i = 1; i < nj; ++i)
       Pass1::run(model.joints[i], data.joints[i], Pass1::ArgsType(model, data, qr, vr));
     point.eval(model, data, v, J, p, pdot);
-    delta = contact.force(p, pdot, f, ddot);
+    delta = contact_at(p, pdot, f, ddot);
     const VectorXd * t = applied(tau, v);
     data.u = *t;
     for (pin::JointIndex i = nj - 1; i > 0; --i)
@@ -644,20 +670,25 @@ struct Plant {
   }
   // one step of h; q, v updated in place
   void step(VectorXd & q, VectorXd & v, const VectorXd & tau, double h, bool rk4) {
+    const double t0 = m_t;  // (a moving surface: MovingPlant.step's stage times)
     if (rk4) {
       const double hh = 0.5 * h;
+      if (moving) set_time(t0);
       acc(q, v, tau, a1);
       v2 = v + hh * a1;
       dq = hh * v;
       integ(q, dq, q2);
+      if (moving) set_time(t0 + 0.5 * h);
       acc(q2, v2, tau, a2);
       v3 = v + hh * a2;
       dq = hh * v2;
       integ(q, dq, q3);
+      if (moving) set_time(t0 + 0.5 * h);
       acc(q3, v3, tau, a3);
       v4 = v + h * a3;
       dq = h * v3;
       integ(q, dq, q4);
+      if (moving) set_time(t0 + h);
       acc(q4, v4, tau, a4);
       v2 += v3;
       v2 *= 2.0;
@@ -674,12 +705,22 @@ struct Plant {
       q = qn;
       v = a2;
     } else {
+      if (moving) set_time(t0);
       acc(q, v, tau, a1);
       v2 = v + h * a1;
       dq = h * v2;
       integ(q, dq, qn);
       q = qn;
       v = v2;
+    }
+    if (moving) set_time(t0 + h);
+  }
+  // MovingPlant.advance: n steps of h, the clock at t0 + i h before step i
+  void advance(VectorXd & q, VectorXd & v, const VectorXd & tau, double h, int n, bool rk4) {
+    const double t0 = m_t;
+    for (int i = 0; i < n; ++i) {
+      if (moving) m_t = t0 + i * h;
+      step(q, v, tau, h, rk4);
     }
   }
 };
@@ -715,6 +756,8 @@ struct RefEnded {
 // ------------------------------------------------------------------ the run
 #include "identification.hpp"
 
+#include "tracking.hpp"
+
 #include "approach.hpp"
 
 #include "corrected.hpp"
@@ -737,6 +780,13 @@ void configure_plant(Plant & plant, py::handle plant_model, const py::dict & c) 
   ct.visc = get<double>(c, "viscous");
   ct.inv_eps = get<double>(c, "inv_eps");
   ct.surface.init(get<py::dict>(c, "surface"));
+  plant.moving = c.contains("motion");  // a moving plane (MovingPlant): its sine, its clock
+  if (plant.moving) {
+    const py::dict mo = get<py::dict>(c, "motion");
+    plant.m_a = get<Vector3d>(mo, "amplitude");
+    plant.m_w = get<double>(mo, "w");
+    plant.set_time(get<double>(mo, "t"));
+  }
   plant.jf = JointFrictionModel();
   if (get<bool>(c, "joint_friction")) plant.jf.init(c, "jf_viscous", "jf_coulomb", "jf_inv_eps");
 }
@@ -825,6 +875,9 @@ struct Sim {
   // outer-loop form (the identified law sets the force loop's compliance c0 once trusted)
   bool ident_on = false, id_replaces_rho = false;
   Identifier ident;
+  // or the surface tracker (tracking.hpp: "track"), in place of ident
+  bool use_tracker = false;
+  Tracker tracker;
   // IdentifiedLaw's position (1) and force (2) laws (0: the outer-loop form): its
   // reference penetration, integral, contact search, feed-forward blend, force-law PI
   int id_mode = 0;
@@ -995,7 +1048,13 @@ struct Sim {
     }
     ident_on = c.contains("identifier");
     if (ident_on) {
-      ident.init(get<py::dict>(c, "identifier"));
+      const py::dict idd = get<py::dict>(c, "identifier");
+      use_tracker = idd.contains("tracker");
+      if (use_tracker) {
+        tracker.init(idd);
+      } else {
+        ident.init(idd);
+      }
       id_replaces_rho = get<bool>(c, "id_replaces_rho");
       f_hat = get<Vector3d>(c, "id_f_hat");  // the last estimate, the identifier's input
       id_mode = get<int>(c, "id_mode");
@@ -1280,7 +1339,10 @@ struct Sim {
   }
 
   // IdentifiedLaw.reference (position / force law): sample k of the plan, ks of the tables
-  void identified_reference(long k, long ks) {
+  void id_move(Identifier & id, double shift) { id_move_prior(id, grid_d, grid_v, grid_y, shift); }
+  void id_move(Tracker & id, double shift) { id.move_prior(shift); }
+  template <class Id>
+  void identified_reference(Id & ident, long k, long ks) {
     const long kt = row(ks, id_task.rows());
     const double fd = id_task(kt, 0), fd_dot = id_task(kt, 1), fd_dd = id_task(kt, 2);
     const double d_nom = id_task(kt, 3), dd_nom = id_task(kt, 4), ddd_nom = id_task(kt, 5);
@@ -1293,13 +1355,13 @@ struct Sim {
       const double k2 = (ident.slope(target + hh) - ident.slope(target - hh)) / (2.0 * hh);
       rate_t = fd_dot / kk;
       acc_t = (fd_dd - k2 * rate_t * rate_t) / kk;
-      rate_t += 0.0;  // a BasisIdentifier's surface_rate and surface_accel
-      acc_t += 0.0;
+      rate_t += ident.surface_rate();  // a tracked moving surface (0: a BasisIdentifier)
+      acc_t += ident.surface_accel();
     } else {
       if (id_search_rate > 0.0 && !ident.contact && ident.lost > L_lost_limit && fd > 0.0) {
         L_search += dt * id_search_rate;
       } else if (ident.contact && L_search != L_moved) {
-        id_move_prior(ident, grid_d, grid_v, grid_y, L_search);
+        id_move(ident, L_search);
         L_moved = L_search;
       }
       target = d_nom + L_search;
@@ -1328,8 +1390,11 @@ struct Sim {
   }
 
   // IdentifiedLaw.feedforward: the force fed forward in place of the estimate
-  Vector3d identified_feedforward(long ks) {
-    const Vector3d & nn = corr.n;
+  template <class Id>
+  Vector3d identified_feedforward(Id & ident, long ks) {
+    // along the identifier's estimated normal when it has one (an unknown surface)
+    const Vector3d * fnp = ident.force_normal();
+    const Vector3d nn = fnp ? *fnp : corr.n;
     const double f_hat_n = -(f_hat[0] * nn[0] + f_hat[1] * nn[1] + f_hat[2] * nn[2]);
     const double tc = ident.time_constant;
     double f_n;
@@ -1356,6 +1421,33 @@ struct Sim {
     return out;
   }
 
+  // Controller._law_after_approach: the law's reference once the approach has handed
+  // over to tracking (the plan's sample and the path on the clock t - t_track, the tables
+  // set_tracking's; the law's penetration command started where the ramp ended, moved by
+  // the re-anchoring's shift on an unknown surface: IdentifiedLaw.start_tracking)
+  template <class Id>
+  void law_after_approach(Id & ident, double t, long ks) {
+    const double t_rel = t - appr.t_track;
+    const long kr = std::min<long>(std::max<long>(static_cast<long>(t_rel * rate + 0.5), 0), last);
+    if (!id_tracking) {
+      const long kt = row(ks, id_task.rows());
+      double d = id_task(kt, 3);
+      const double dd = id_task(kt, 4);
+      const double shift = appr.shift;
+      if (shift != 0.0) {
+        d += shift;
+        L_search = L_moved = shift;
+        id_move(ident, shift);
+      }
+      L_dc = d;
+      L_dcdot = dd;
+      L_di = 0.0;
+      corr.dq.setZero();
+      id_tracking = true;
+    }
+    identified_reference(ident, kr, ks);
+  }
+
   // Controller.step for the built-in laws; k: sample index of t (for per-sample tables)
   const VectorXd & step(double t, long ks, const VectorXd & q, const VectorXd & v,
                         const Vector3d & fm) {
@@ -1380,26 +1472,30 @@ struct Sim {
       v_d = V.row(k).transpose();
     }
     if (ident_on) {  // IdentifiedLaw.observe, then (with a force loop) its compliance
-      ident.update(t, M, Mdot, h, J, p, pdot, v, tau_input(), f_hat, fm);
-      if (ident.trusted && !id_replaces_rho) id_replaces_rho = true;
+      if (use_tracker) {
+        tracker.update(t, M, Mdot, h, J, p, pdot, v, tau_input(), f_hat, fm);
+      } else {
+        ident.update(t, M, Mdot, h, J, p, pdot, v, tau_input(), f_hat, fm);
+      }
+      const bool trusted = use_tracker ? tracker.trusted : ident.trusted;
+      if (trusted && !id_replaces_rho) id_replaces_rho = true;
       if (loop >= 0) {
-        if (ident.trusted) c0 = 1.0 / ident.slope(loop_delta_c);
+        if (trusted)
+          c0 = 1.0 / (use_tracker ? tracker.slope(loop_delta_c) : ident.slope(loop_delta_c));
       } else if (id_mode > 0 && !appr.on) {
-        identified_reference(k, ks);
+        if (use_tracker) {
+          identified_reference(tracker, k, ks);
+        } else {
+          identified_reference(ident, k, ks);
+        }
         delta_c = delta_ref;
         law_ref = true;
       } else if (id_mode > 0 && appr.phase == 2) {  // Controller._law_after_approach
-        const double t_rel = t - appr.t_track;
-        const long kr = std::min<long>(std::max<long>(static_cast<long>(t_rel * rate + 0.5), 0), last);
-        if (!id_tracking) {  // IdentifiedLaw.start_tracking: from the task's penetration
-          const long kt = row(ks, id_task.rows());
-          L_dc = id_task(kt, 3);
-          L_dcdot = id_task(kt, 4);
-          L_di = 0.0;
-          corr.dq.setZero();
-          id_tracking = true;
+        if (use_tracker) {
+          law_after_approach(tracker, t, ks);
+        } else {
+          law_after_approach(ident, t, ks);
         }
-        identified_reference(kr, ks);
         delta_c = delta_ref;
       }
     }
@@ -1450,7 +1546,8 @@ struct Sim {
     if (appr.on) appr.f_n_hat = -f_hat.dot(n);  // the phase switch's input, next sample
     if (feedforward) {
       if (ident_on && id_mode > 0 && (appr.on ? id_tracking : law_ref)) {
-        const Vector3d ffv = identified_feedforward(ks);
+        const Vector3d ffv = use_tracker ? identified_feedforward(tracker, ks)
+                                      : identified_feedforward(ident, ks);
         tau.noalias() += J.transpose() * ffv;
       } else {
         tau.noalias() += J.transpose() * f_hat;
@@ -1477,6 +1574,23 @@ struct Sim {
     tau_prev = tau;
     if (cf.on) tau_prev -= cf_t;
     return tau;
+  }
+
+  // ContactIdentifier.recorder's row j: the estimates every record_every rows and at the
+  // last one (held in between; L_id[7..9] the normal's when logged), id_force, delta_c
+  template <class Id>
+  void record(Id & id, double * est_v, long j, long id_rows, const std::vector<double *> & L_id,
+              bool * L_idt) {
+    if (j % id.record_every == 0 || j == id_rows - 1 || !id.have_est) {
+      id.estimates(est_v);
+      id_est_trusted = id.trusted;
+      id.have_est = true;
+    }
+    for (int i = 0; i < 5; ++i) L_id[i][j] = est_v[i];
+    for (size_t i = 7; i < L_id.size(); ++i) L_id[i][j] = est_v[i - 2];
+    L_idt[j] = id_est_trusted;
+    if (id.trusted) L_id[5][j] = std::max(id.force(id.d_meas, id.v_meas), 0.0);
+    L_id[6][j] = delta_c;
   }
 
   // The whole simulate() loop from sample k0 (log row j0). Returns (status, t, value,
@@ -1527,6 +1641,9 @@ struct Sim {
         id_rows = arr.size();
       }
       L_idt = il["id_trusted"].cast<py::array_t<bool, py::array::c_style>>().mutable_data();
+      if (il.contains("id_normal_x"))  // the tracker's estimated normal (estimate_normal)
+        for (const char * key : {"id_normal_x", "id_normal_y", "id_normal_z"})
+          L_id.push_back(il[key].cast<py::array_t<double, py::array::c_style>>().mutable_data());
     }
     if (k0 == 0) id_est_trusted = false;
     long j = j0;
@@ -1542,7 +1659,7 @@ struct Sim {
         plant.J = J;
         plant.p = p;
         plant.pdot = pdot;
-        plant.delta = plant.contact.force(p, pdot, plant.f, plant.ddot);
+        plant.delta = plant.contact_at(p, pdot, plant.f, plant.ddot);
       } else {
         plant.contact_force(q, v);
       }
@@ -1634,15 +1751,11 @@ struct Sim {
         pdl[j] = dk;
         psat[j] = sat;
         if (id_rec) {
-          if (j % ident.record_every == 0 || j == id_rows - 1 || !ident.have_est) {
-            ident.estimates(ident.est);
-            id_est_trusted = ident.trusted;
-            ident.have_est = true;
+          if (use_tracker) {
+            record(tracker, tracker.est_v, j, id_rows, L_id, L_idt);
+          } else {
+            record(ident, ident.est, j, id_rows, L_id, L_idt);
           }
-          for (int i = 0; i < 5; ++i) L_id[i][j] = ident.est[i];
-          L_idt[j] = id_est_trusted;
-          if (ident.trusted) L_id[5][j] = std::max(ident.force(ident.d_meas, ident.v_meas), 0.0);
-          L_id[6][j] = delta_c;
         }
         ++j;
       }
@@ -1652,7 +1765,7 @@ struct Sim {
         plant.M_shared = &M;
         plant.h_shared = &h;
       }
-      for (int s = 0; s < sub; ++s) plant.step(q, v, tau_c, hstep, rk4);
+      plant.advance(q, v, tau_c, hstep, sub, rk4);
       if (!(v.allFinite() && q.allFinite())) return py::make_tuple(2, t + dt, 0.0, j, q, v);
       const double vmax = v.cwiseAbs().maxCoeff();
       if (vmax > max_speed) return py::make_tuple(3, t + dt, vmax, j, q, v);
@@ -1689,7 +1802,7 @@ struct Sim {
       d["watchdog"] = w;
     }
     if (ident_on) {
-      d["identifier"] = ident.state();
+      d["identifier"] = use_tracker ? tracker.state() : ident.state();
       d["id_replaces_rho"] = id_replaces_rho;
       if (id_mode > 0) {
         py::dict l;
@@ -2044,7 +2157,7 @@ PYBIND11_MODULE(_ttcaf_pin_native, m) {
            })
       .def("advance",
            [](Sim & s, VectorXd q, VectorXd v, const VectorXd & tau, double h, int n, bool rk4) {
-             for (int i = 0; i < n; ++i) s.plant.step(q, v, tau, h, rk4);
+             s.plant.advance(q, v, tau, h, n, rk4);
              return py::make_tuple(q, v);
            })
       .def("terms",
@@ -2102,6 +2215,7 @@ PYBIND11_MODULE(_ttcaf_pin_native, m) {
              }
              return acc;
            })
+      .def("plant_time", [](const Sim & s) { return s.plant.m_t; })
       .def("state", &Sim::state);
   // bare Pinocchio reference for the benchmark: computeAllTerms-free crba... aba
   m.def("bench_bare", [](py::handle model_obj, const VectorXd & q, const VectorXd & v,

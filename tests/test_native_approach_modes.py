@@ -253,5 +253,7 @@ def test_what_the_compiled_approach_still_does_not_cover_names_itself():
     ctrl.reset(0.0, b["q0"], np.zeros(ctrl.robot.nv))
     assert native.controller_supports(ctrl) is None
     assert native.controller_supports(ctrl, per_step=True) is not None
-    ctrl.task.search = 0.01  # an unknown surface's search (with the tracker, in practice)
-    assert "unknown surface" in native.controller_supports(ctrl)
+    ctrl.task.search = 0.01  # an unknown surface's search: compiled (its re-anchoring)
+    assert native.controller_supports(ctrl) is None
+    ctrl.task.ramp_time = 0.0  # (the hand-over would fall on the detection's sample)
+    assert "shorter than 1 ns" in native.controller_supports(ctrl)

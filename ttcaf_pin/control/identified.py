@@ -184,10 +184,7 @@ class IdentifiedLaw:
             return f"identified law {type(self).__name__} overrides {', '.join(bad)}"
         if type(self.corr) is not NormalCorrection:
             return f"the reference correction {type(self.corr).__name__}"
-        ident = self.ident
-        if ident.surface_rate != 0.0 or ident.surface_accel != 0.0:
-            return f"identifier {ident.name!r}: a moving surface's rate"
-        return ident.native_support()
+        return self.ident.native_support()
 
     def native_spec(self, f_hat: np.ndarray, n_samples: int) -> dict:
         """The compiled loop's entries: the identifier's (``identifier``), the law's form

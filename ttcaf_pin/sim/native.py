@@ -31,17 +31,27 @@ not cover runs on the Python path: user plug-in controllers and estimators (a su
 of a built-in one that overrides its math: ``Controller.step``, a term's or the
 estimator's ``update``; one that changes only a rule or a parameter stays covered),
 contact models (any subclass), a surface other than the built-in plane, sphere,
-cylinder and mesh (``Surface.native_spec``; any subclass), an identifier other than
-the built-in fits (the moving-surface tracker, a plug-in; the built-in ``linear``,
-``hunt-crossley``, ``auto`` and the identified law are compiled), an approach phase
-searching an unknown surface (it comes with the tracker; the approach phase itself is
-compiled, with an outer force loop, online identification and any built-in force
-profile: ``ApproachReference.native_spec``), an engine other than the built-in
-``pinocchio`` one (MuJoCo, a user engine), a force profile other than
-the sine and the piecewise-linear one (a callable), a streaming joint reference
-longer than ``STREAM_TABLE_BYTES`` (a shorter one is tabulated, with an approach phase and
-identification too), a :class:`~ttcaf_pin.control.watchdog.Watchdog` of one's
+cylinder and mesh (``Surface.native_spec``; any subclass), a moving surface other than
+the plane (``[surface.motion]``: the compiled plant moves the built-in plane along its
+sine as :class:`~ttcaf_pin.sim.moving_plant.MovingPlant` does, at every integration
+stage's time, with its clock), a plug-in identifier (the built-in fits ``linear``,
+``hunt-crossley``, ``auto``, the surface tracker ``track`` with its normal estimator,
+``src/tracking.hpp``, and the identified law are compiled), an approach phase of one's
+own (a subclass, a belief other than the built-in laws; the built-in
+``ApproachReference.native_spec`` is compiled with an outer force loop, online
+identification, any built-in force profile and the re-anchoring on an unknown surface),
+an engine other than the built-in ``pinocchio`` one (MuJoCo, a user engine), a force
+profile other than the sine and the piecewise-linear one (a callable), a streaming joint
+reference longer than ``STREAM_TABLE_BYTES`` (a shorter one is tabulated, with an approach
+phase and identification too), a :class:`~ttcaf_pin.control.watchdog.Watchdog` of one's
 own (a subclass; the built-in one around a covered law is compiled with its holds).
+
+After an approach the tracking plan runs on its own clock (``t - t_track``), which the run
+decides: the compiled loop stops at the sample the approach hands over to tracking (its
+status 7), Python tabulates from that sample what its own path reads there (the force
+profile, the force loop's penetration, the identified law's tables:
+:func:`~ttcaf_pin.control.native_spec.tracking_spec`), and the loop resumes with them;
+the law's start (the ramp's end, moved by the re-anchoring's shift) is computed in C++.
 
 A robot loop's ``Controller.step`` runs the same compiled law and estimator one
 sample at a time (:mod:`ttcaf_pin.control.native_step`).
@@ -104,12 +114,13 @@ def controller_config(controller: Any, n_samples: int | None) -> dict:
 
 def supports(controller: Any, plant: Any, contact: Any, config: Any) -> str | None:
     """``None`` when the compiled loop covers this run, else what it does not cover."""
+    from .moving_plant import MovingPlant
     from .plant import Plant
 
     why = controller_supports(controller)
     if why is not None:
         return why
-    if not _builtin_pinocchio(config.engine) or type(plant) is not Plant:
+    if not _builtin_pinocchio(config.engine) or type(plant) not in (Plant, MovingPlant):
         return f"engine {config.engine!r}"
     if plant.contact is not contact:
         return "a plant whose contact is not the run's"
@@ -118,10 +129,18 @@ def supports(controller: Any, plant: Any, contact: Any, config: Any) -> str | No
 
 def plant_support(plant: Any) -> str | None:
     """``None`` when the compiled plant covers ``plant`` (a
-    :class:`~ttcaf_pin.sim.plant.Plant`: its surface, contact law and joint friction the
-    built-in ones), else what not."""
-    if surface_spec(plant.plane) is None:
-        shape = getattr(plant.plane, "name", "") or type(plant.plane).__name__
+    :class:`~ttcaf_pin.sim.plant.Plant`, or a
+    :class:`~ttcaf_pin.sim.moving_plant.MovingPlant` over the built-in plane: its surface,
+    contact law and joint friction the built-in ones), else what not."""
+    from ..surfaces.motion import MovingSurface
+
+    surface = plant.plane
+    if hasattr(plant, "set_clock"):  # a MovingPlant: the built-in plane along its sine only
+        if type(surface) is not MovingSurface or type(surface.base) is not Plane:
+            return "a moving surface other than the plane (the compiled loop moves a plane only)"
+        surface = surface.base
+    if surface_spec(surface) is None:
+        shape = getattr(surface, "name", "") or type(surface).__name__
         return f"surface {shape!r} (the compiled loop knows the built-in shapes only)"
     if plant.friction is not None and type(plant.friction) is not JointFriction:
         return f"plant joint friction {type(plant.friction).__name__}"
@@ -135,11 +154,17 @@ def plant_support(plant: Any) -> str | None:
 
 def plant_spec(plant: Any, robot: Any) -> dict:
     """What the compiled plant reads from a covered ``plant`` (:func:`plant_support`): the
-    contact point, the contact law (N/m, N s/m), the surface, the joint friction, and
+    contact point, the contact law (N/m, N s/m), the surface (a moving plane's sine and
+    clock: ``motion``), the joint friction, and
     whether its first RK4 stage may reuse the controller's terms (``robot`` is the
     controller's :class:`~ttcaf_pin.robot.Robot`: the same model and frame)."""
     contact = plant.contact
     fr = contact.friction
+    pl, motion = plant.plane, {}
+    if hasattr(plant, "set_clock"):  # a MovingPlant: the plane's sine (rad/s), its clock (s)
+        a, w = np.asarray(pl.amplitude, dtype=float), float(pl.angular_frequency)
+        motion = {"motion": {"amplitude": a, "w": w, "t": float(plant.time)}}
+        pl = pl.base
     return {
         "frame_id": int(plant.fid),
         "plain": bool(robot.all_plain),
@@ -152,7 +177,8 @@ def plant_spec(plant: Any, robot: Any) -> dict:
         "mu": 0.0 if fr is None else fr.mu,
         "viscous": 0.0 if fr is None else fr.viscous,
         "inv_eps": 0.0 if fr is None else 1.0 / fr.v_eps,
-        "surface": surface_spec(plant.plane),
+        "surface": surface_spec(pl),
+        **motion,
         **_joint_friction(plant.friction),
         # the plant simulates the controller's own model: the first RK4 stage
         # of a sample (same state, exact measurement) reuses the law's M and h
@@ -276,6 +302,10 @@ class NativeLoop:
         """The compiled plant surface's ``(delta, n)`` at ``p`` (as ``Surface.local``)."""
         return self._sim.surface_local(np.asarray(p, float))
 
+    def plant_time(self) -> float:
+        """The compiled plant's clock (s; a moving surface's, 0 on a still one)."""
+        return float(self._sim.plant_time())
+
     def measure(
         self, spec: dict | None, k: int, q: np.ndarray, v: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray]:
@@ -365,8 +395,11 @@ class NativeLoop:
             self._sim.set_tracking(spec)
 
     def _write_back(self) -> None:
-        """Leave the Python objects as the Python loop would (last sample's outputs)."""
+        """Leave the Python objects as the Python loop would (last sample's outputs; a
+        moving surface's plant at the clock the loop ended at)."""
         self.controller.native_write_back(self._sim.state())
+        if hasattr(self.plant, "set_clock"):
+            self.plant.set_clock(self.plant_time())
 
 
 def measurement_noise(config, n_samples: int, nv: int) -> np.ndarray | None:

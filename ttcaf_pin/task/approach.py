@@ -445,14 +445,12 @@ class ApproachReference:
     def native_support(self) -> str | None:
         """``None`` when ``simulate``'s compiled loop runs this state machine, else why not
         (a subclass, a belief other than the built-in spring, Kelvin-Voigt and Hunt-Crossley
-        laws, an unknown surface's search; the tracking task itself is checked by the
+        laws, a ramp shorter than 1 ns; the tracking task itself is checked by the
         controller)."""
         if type(self) is not ApproachReference or type(self.force) is not PhasedForce:
             return f"task {type(self).__name__} (a subclass of the approach phase)"
         if type(self.belief) not in self.NATIVE_BELIEFS:
             return f"an approach phase with the belief {type(self.belief).__name__}"
-        if self.search is not None:
-            return "an approach phase searching an unknown surface (its re-anchoring)"
         if not self.ramp_time >= 1e-9:  # (the hand-over to tracking comes a sample later)
             return "an approach phase with a ramp shorter than 1 ns"
         return None
@@ -460,10 +458,16 @@ class ApproachReference:
     def native_spec(self) -> dict:
         """What the compiled state machine reads after :meth:`reset`: the approach profile
         per sample, the approach line's joint samples, the rules' values, the belief and the
-        current state (phase, detection, ramp, reference point)."""
+        current state (phase, detection, ramp, reference point, the re-anchoring's shift;
+        with ``search`` the penetration of the threshold force, ``search_pen``)."""
         b = self.belief
         ramp = np.zeros(6) if self._ramp is None else np.array(self._ramp, dtype=float)
+        out = {} if self.search is None else {  # the re-anchoring (an unknown surface)
+            "search_pen": float(b.penetration_for(self.threshold))
+        }  # fmt: skip
         return {
+            **out,
+            "shift": float(self.shift),
             "S": np.asarray(self._S, dtype=float),
             "Sd": np.asarray(self._Sd, dtype=float),
             "Sdd": np.asarray(self._Sdd, dtype=float),
@@ -506,6 +510,7 @@ class ApproachReference:
             self._ramp = tuple(float(x) for x in state["ramp"])
         self._ramp_T = float(state["ramp_T"])
         self.p_ref = np.array(state["p_ref"], dtype=float)
+        self.shift = float(state["shift"])
 
     # ------------------------------------------------------------- results
     def phase_metrics(self, log: dict, window) -> tuple[tuple[float, float], dict, list[str]]:
