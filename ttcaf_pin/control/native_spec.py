@@ -89,6 +89,8 @@ def task_support(
             return why or f"task {type(task).__name__} (an approach phase)"
         if per_step:
             return "an approach phase (its state machine is compiled for simulate only)"
+        if getattr(task.track, "curved", False):
+            return "an approach phase onto a curved surface (its local normal after the hand-over)"
         task = task.track
     if type(task) is not TaskReference:
         return f"task {type(task).__name__} (an approach phase)"

@@ -79,6 +79,7 @@ import math
 
 import numpy as np
 import pinocchio as pin
+from numpy.typing import ArrayLike
 
 from ..contact import HuntCrossley, KelvinVoigt, Spring
 from ..exceptions import ConfigurationError, UnreachablePath
@@ -175,6 +176,8 @@ class ApproachReference:
                 raise ConfigurationError(f"{name} must be > 0, got {val!r}")
         self.robot, self.track, self.traj = robot, task, trajectory
         self.plane, self.path, self.belief = task.plane, task.path, task.belief
+        # on a curved surface the controller reads the local normal (normal(t)) each sample
+        self.curved = bool(getattr(task, "curved", False))
         self.force = PhasedForce(self)
         self.dt = trajectory.dt
         self.distance = float(distance)
@@ -433,7 +436,24 @@ class ApproachReference:
         return self.path.position(0.0) - n * s, -n * sd, -n * sdd
 
     def desired_force(self, t: float) -> np.ndarray:
-        return -self._n * self._force(t)[0]
+        return -self.normal(t) * self._force(t)[0]
+
+    def normal(self, t: float) -> np.ndarray:
+        """The outward normal the desired force acts along at ``t`` (3,): the approach's
+        (the believed normal at the path's start) before tracking, the tracking task's
+        (on a curved surface the local one at its point) from ``t_track`` on."""
+        if t >= self.t_track:
+            return self.track.normal(t - self.t_track)
+        return self._n
+
+    def normals(self, ts: ArrayLike) -> np.ndarray:
+        """:meth:`normal` at every time of ``ts`` (s), ``(len(ts), 3)``."""
+        ts = np.asarray(ts, dtype=float).reshape(-1)
+        out = np.tile(np.asarray(self._n, dtype=float), (len(ts), 1))
+        late = ts >= self.t_track
+        if np.any(late):
+            out[late] = self.track.normals(ts[late] - self.t_track)
+        return out
 
     def hints(self, duration: float, samples: int = 2001):
         return self.track.hints(duration, samples)
