@@ -77,14 +77,19 @@ def test_point_samples_equal_point_per_sample(belief):
         assert err <= 1e-14 * scale
     d, dd, ddd = task.penetration_samples(ts)
     pen = np.array([task.penetration(float(t)) for t in ts])
-    np.testing.assert_allclose(np.c_[d, dd, ddd], pen, rtol=1e-13, atol=1e-18)
+    # per column, to its scale: numpy's sin and power may differ from libm's in the last
+    # bit, and delta'' holds F'', a central difference of the believed stiffness with
+    # step 1e-4 delta, which turns that bit into ~1e-12 of delta'' (measured 3.5e-13)
+    err = np.abs(np.c_[d, dd, ddd] - pen).max(axis=0)
+    assert np.all(err <= np.array([1e-14, 1e-14, 1e-11]) * np.abs(pen).max(axis=0)), err
 
 
-def test_zero_force_gives_zero_penetration():
+@pytest.mark.parametrize("belief", [Spring(KF), HuntCrossley(2.0e4, 0.3, 1.5)])
+def test_zero_force_gives_zero_penetration(belief):
     """f_d dipping to 0 (offset = |amplitude|): point()'s f <= 0 branch, array and scalar."""
     task = TaskReference(WALL, CosinePath([1.2, 0, 1], [1.2, 0, 0], 20.0),
-                         ForceProfile(0.2, 0.2, 1.0), Spring(KF))  # fmt: skip
-    ts = np.array([0.75, 0.7500001, 0.3])
+                         ForceProfile(0.2, 0.2, 1.0), belief)  # fmt: skip
+    ts = np.array([0.75, 0.7500001, 0.3, 0.7499])
     d, dd, ddd = task.penetration_samples(ts)
     pen = np.array([task.penetration(float(t)) for t in ts])
     np.testing.assert_allclose(np.c_[d, dd, ddd], pen, rtol=1e-12, atol=1e-20)

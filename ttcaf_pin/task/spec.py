@@ -117,15 +117,17 @@ class TaskReference:
         (tested); any other profile or belief calls :meth:`penetration` per time.
         """
         ts = np.asarray(ts, dtype=float).reshape(-1)
-        from ..contact import KelvinVoigt, Spring
+        from ..contact import HuntCrossley, KelvinVoigt, Spring
 
         if (
             type(self).penetration is not TaskReference.penetration
             or type(self.force) is not ForceProfile
-            or type(self.belief) not in (Spring, KelvinVoigt)
+            or type(self.belief) not in (Spring, KelvinVoigt, HuntCrossley)
         ):
             rows = np.array([self.penetration(float(t)) for t in ts]).reshape(-1, 3)
             return rows[:, 0].copy(), rows[:, 1].copy(), rows[:, 2].copy()
+        if type(self.belief) is HuntCrossley and self.belief.n != 1.0:
+            return self._power_law_samples(ts)
         force, k = self.force, self.belief.k
         wf = 2.0 * math.pi * force.frequency
         s = np.sin(wf * ts)
@@ -133,6 +135,35 @@ class TaskReference:
         d = np.where(on, force.offset + force.amplitude * s, 0.0) / k
         dd = np.where(on, force.amplitude * wf * np.cos(wf * ts), 0.0) / k
         ddd = np.where(on, -force.amplitude * wf * wf * s, 0.0) / k  # constant k: F'' = 0
+        return d, dd, ddd
+
+    def _power_law_samples(self, ts: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`penetration_samples` for a Hunt-Crossley belief ``f = k delta^n`` (n != 1)
+        and the sine profile: :meth:`penetration`'s steps on arrays (its stiffness
+        ``n k delta^(n-1)``, the same central difference for ``F''``)."""
+        force, b = self.force, self.belief
+        k, n = b.k, b.n
+        wf = 2.0 * math.pi * force.frequency
+        s = np.sin(wf * ts)
+        f = force.offset + force.amplitude * s
+        fd = force.amplitude * wf * np.cos(wf * ts)
+        fdd = -force.amplitude * wf * wf * s
+        on = f > 0.0
+        d = np.zeros_like(ts)
+        d[on] = (f[on] / k) ** (1.0 / n)
+
+        def stiffness(x):
+            return n * k * np.maximum(x, 0.0) ** (n - 1.0)
+
+        kd = stiffness(d)
+        live = on & (kd > 0.0) & np.isfinite(kd)
+        dd, ddd = np.zeros_like(ts), np.zeros_like(ts)
+        dl, kl = d[live], kd[live]
+        dd[live] = fd[live] / kl
+        h = np.maximum(1e-9, 1e-4 * dl)
+        lo = np.maximum(dl - h, 0.0)
+        k2 = (stiffness(dl + h) - stiffness(lo)) / (dl + h - lo)
+        ddd[live] = (fdd[live] - k2 * dd[live] * dd[live]) / kl
         return d, dd, ddd
 
     def point_samples(self, ts: ArrayLike) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
