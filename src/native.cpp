@@ -1044,7 +1044,9 @@ struct Sim {
     if (c.contains("approach")) {
       appr.init(get<py::dict>(c, "approach"), Q.rows());
       a_d = VectorXd::Zero(nv);
-      trk_need = get<bool>(get<py::dict>(c, "approach"), "tabulated_force");
+      const py::dict ac = get<py::dict>(c, "approach");
+      trk_need = get<bool>(ac, "tabulated_force") ||
+                 (ac.contains("tabulated_normal") && get<bool>(ac, "tabulated_normal"));
     }
     ident_on = c.contains("identifier");
     if (ident_on) {
@@ -1121,6 +1123,7 @@ struct Sim {
       d_nom = get<VectorXd>(c, "d_nom");
       dd_nom = get<VectorXd>(c, "dd_nom");
     }
+    if (c.contains("normals")) normals = get<RowMat>(c, "normals");  // a curved surface's
     trk_ready = true;
   }
 
@@ -1535,8 +1538,7 @@ struct Sim {
       f_hat.setZero();
     }
     if (normals.rows() > 0) {  // the force acts along the local normal at t (Controller.step)
-      const long kn = std::min<long>(std::max<long>(ks, 0), normals.rows() - 1);
-      n = normals.row(kn).transpose();
+      n = normals.row(row(ks, normals.rows())).transpose();
     }
     B = 0.5 * Mdot;
     B += K;

@@ -89,8 +89,6 @@ def task_support(
             return why or f"task {type(task).__name__} (an approach phase)"
         if per_step:
             return "an approach phase (its state machine is compiled for simulate only)"
-        if getattr(task.track, "curved", False):
-            return "an approach phase onto a curved surface (its local normal after the hand-over)"
         task = task.track
     if type(task) is not TaskReference:
         return f"task {type(task).__name__} (an approach phase)"
@@ -111,13 +109,14 @@ def task_spec(task: Any, traj: Any, dt: float, n_samples: int | None) -> dict:
 
     A profile other than the sine is tabulated at the ``n_samples`` samples of a ``simulate``
     run (``f_d`` in N and its rate in N/s), so is a curved surface's local normal. After an
-    approach it is tabulated on the tracking clock when the approach hands over
-    (:func:`tracking_spec`; ``approach["tabulated_force"]``).
+    approach they are tabulated on the tracking clock when the approach hands over
+    (:func:`tracking_spec`; ``approach["tabulated_force"]``, ``["tabulated_normal"]``).
     """
     approach = task.native_spec() if _phased(task) else None
     if approach is not None:  # the tracking plan's own force profile, its clock in C++
         task = task.track
         approach["tabulated_force"] = not _sine(task.force)
+        approach["tabulated_normal"] = bool(getattr(task, "curved", False))
     force = task.force
     Q, V, A, P = (
         _stream_table(traj, n_samples)
@@ -141,7 +140,7 @@ def task_spec(task: Any, traj: Any, dt: float, n_samples: int | None) -> dict:
         cfg["fd_rates"] = np.array([force.rate(t) for t in ts], dtype=float)
     if approach is not None:
         cfg["approach"] = approach
-    if getattr(task, "curved", False):  # the local normal of each sample (Controller.step)
+    if approach is None and getattr(task, "curved", False):  # the local normal per sample
         cfg["normals"] = np.array([task.normal(k * dt) for k in range(n_samples)], dtype=float)
     return cfg
 
@@ -170,7 +169,9 @@ def tracking_spec(task: Any, dt: float, n_samples: int, *, loop: bool, law: Any)
     plan's :meth:`~ttcaf_pin.task.spec.TaskReference.penetration_samples`, equal to
     rounding, from ``t_track`` on); with ``law`` (an
     :class:`~.identified.IdentifiedLaw` in its position or force form), its tables
-    (:meth:`~.identified.IdentifiedLaw.native_tracking`).
+    (:meth:`~.identified.IdentifiedLaw.native_tracking`); on a curved surface ``normals``,
+    the unit normal the force acts along (``task.normal(t)``: the approach's before
+    ``t_track``, the tracking task's local one from it on).
     """
     t_track = float(task.t_track)
     k0 = max(int(math.floor((t_track - 1e-12) / dt)) - 1, 0)
@@ -192,4 +193,6 @@ def tracking_spec(task: Any, dt: float, n_samples: int, *, loop: bool, law: Any)
         out.update(d_nom=np.ascontiguousarray(d), dd_nom=np.ascontiguousarray(dd))
     if law is not None and law.mode != "loop":
         out.update(law.native_tracking(task, ts))
+    if getattr(task, "curved", False):  # the normal the force acts along (Controller.step)
+        out["normals"] = np.array([task.normal(t) for t in ts.tolist()], dtype=float)
     return out

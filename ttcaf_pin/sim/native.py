@@ -49,7 +49,8 @@ own (a subclass; the built-in one around a covered law is compiled with its hold
 After an approach the tracking plan runs on its own clock (``t - t_track``), which the run
 decides: the compiled loop stops at the sample the approach hands over to tracking (its
 status 7), Python tabulates from that sample what its own path reads there (the force
-profile, the force loop's penetration, the identified law's tables:
+profile, the force loop's penetration, the identified law's tables, a curved surface's
+local normal:
 :func:`~ttcaf_pin.control.native_spec.tracking_spec`), and the loop resumes with them;
 the law's start (the ramp's end, moved by the re-anchoring's shift) is computed in C++.
 
