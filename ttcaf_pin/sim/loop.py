@@ -173,6 +173,8 @@ def _set_up(robot, plane, contact, controller, config, q0, v0, plant_model, fric
     )
     if run.backend == "native":
         run.native_loop = native.NativeLoop(controller, plant, n_steps + 1)
+    elif config.backend != "python":  # the Python loop: its controller may step compiled
+        run.backend_reason = native.python_loop_reason(run.backend_reason, controller)
     return run
 
 
@@ -212,8 +214,10 @@ def _run_loop(run: _Run, controller: BaseController, config: SimulationConfig, b
     j = 0  # next log row
     # A diverging loop overflows before the checks below catch it: no numpy warnings.
     old_err = np.seterr(over="ignore", invalid="ignore")
-    # The Python loop is the reference end to end: its controller steps in Python too.
-    restore = native_step.python_steps(controller)
+    # backend = "python" is the reference end to end: its controller steps in Python too;
+    # otherwise the controller takes its own path (Controller.step_backend: compiled when
+    # its per-step form covers it, native.python_loop_reason says which in metrics.json).
+    restore = native_step.python_steps(controller) if config.backend == "python" else _noop
     try:
         for k in range(n_steps + 1):
             t = k * dt
@@ -271,6 +275,10 @@ def _run_loop(run: _Run, controller: BaseController, config: SimulationConfig, b
         np.seterr(**old_err)
         restore()  # the controller's own choice again
     run.q, run.v = q, v
+
+
+def _noop() -> None:
+    return None
 
 
 def _run_native(run: _Run, config: SimulationConfig) -> None:

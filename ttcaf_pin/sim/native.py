@@ -72,6 +72,7 @@ __all__ = [
     "supports",
     "controller_supports",
     "choose_backend",
+    "python_loop_reason",
     "controller_config",
     "NativeLoop",
     "measurement_noise",
@@ -164,6 +165,26 @@ def choose_backend(
             )
         return "python", f"not covered by the compiled loop: {why}"
     return "native", None
+
+
+def python_loop_reason(reason: str | None, controller: Any) -> str:
+    """``backend_reason`` of a run on the Python loop under ``backend = "auto"``: why the
+    loop is Python (``reason``, from :func:`choose_backend`) and where its controller
+    steps: compiled (its ``compiled_step``, :mod:`ttcaf_pin.control.native_step`, when
+    that covers it after ``reset``) or in Python (its ``step_backend_reason``).
+
+    The plant, the measurement and the loop itself stay in Python either way. Without
+    the extension (``reason`` says why) ``reason`` alone.
+    """
+    if not available():
+        return str(reason)
+    head = reason or "the Python loop"
+    if getattr(controller, "compiled_step", None) is not None:
+        return f"{head}; the controller steps compiled (Controller.step), the plant in Python"
+    why = getattr(controller, "step_backend_reason", None)
+    if why is None:
+        why = f"controller {type(controller).__name__} is not a built-in law"
+    return f"{head}; the controller steps in Python too ({why})"
 
 
 def surface_spec(surface: Any) -> dict | None:
