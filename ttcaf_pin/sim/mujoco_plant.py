@@ -381,7 +381,7 @@ class MujocoPlant(BasePlant):
             self._map_joints(m)
         self.xml = xml
         self.m = m
-        self.d = mj.MjData(m)
+        self.d = d = mj.MjData(m)
         self.site_id = m.site("contact").id
         self._gid = m.geom("tool").id
         self._jacp = np.zeros((3, m.nv))
@@ -390,6 +390,15 @@ class MujocoPlant(BasePlant):
         self._tau = np.zeros(m.nv)
         self._track = mode == "calibrated" and type(contact) not in (Spring, KelvinVoigt)
         self._geom = SurfaceGeom(m, plane, TOOL_RADIUS)
+        self._place = self._track or self._geom.moves  # the geom re-placed per sample
+        # the per-sample path's lookups done once: MuJoCo's functions, views into d's
+        # arrays (the same memory, as d.qpos etc. give each time), the Jacobian's order
+        self._fwd, self._kin, self._jac = mj.mj_forward, mj.mj_kinematics, mj.mj_jacSite
+        self._mj_step, self._cforce = mj.mj_step, mj.mj_contactForce
+        self._qpos, self._qvel, self._qfrc = d.qpos, d.qvel, d.qfrc_applied
+        self._xpos = d.site_xpos[self.site_id]
+        self._opt = m.opt
+        self._jorder = None if self._identity else np.argsort(self._iv)
         self._shift = shift
         if self._track:  # a nonlinear law: re-linearised at every control sample
             self._scale = (1.0 - CALIBRATED_IMPEDANCE) * self._info["calibration"]["A"]
@@ -556,63 +565,85 @@ class MujocoPlant(BasePlant):
         MuJoCo's constraint force (``mj_contactForce``) for ``calibrated`` and
         ``native``, the contact law for ``law``.
         """
-        mj, m, d = self._mj, self.m, self.d
-        self._set_state(q, v)
-        if self._track or self._geom.moves:
-            mj.mj_kinematics(m, d)
-            p = d.site_xpos[self.site_id]
+        m, d = self.m, self.d
+        if self._identity:
+            self._qpos[:] = q
+            self._qvel[:] = v
+        else:
+            self._set_state(q, v)
+        p = self._xpos  # (a view: MuJoCo's value after each call below)
+        if self._place:
+            self._kin(m, d)
             if self._track:
                 self._shift = self._relinearise(self.plane.penetration(p))
             self._geom.place(m, p, self._shift)
-        mj.mj_forward(m, d)
-        p = d.site_xpos[self.site_id]
+        self._fwd(m, d)
         self._p[:] = p
-        mj.mj_jacSite(m, d, self._jacp, None, self.site_id)
-        J = self._jacp if self._identity else self._jacp[:, self._dadr][:, np.argsort(self._iv)]
-        pdot = self._jacp @ d.qvel
+        jacp = self._jacp
+        self._jac(m, d, jacp, None, self.site_id)
+        J = jacp if self._identity else jacp[:, self._dadr][:, self._jorder]
+        pdot = jacp @ self._qvel
         plane = self.plane
-        delta, nx, ny, nz = plane.local(float(p[0]), float(p[1]), float(p[2]))
+        x, y, z = p.tolist()
+        delta, nx, ny, nz = plane.local(x, y, z)
         ddot = -float(pdot @ np.array((nx, ny, nz)))  # along the local normal
         if self.mode == "law":
             f, delta, ddot = self.contact.force(plane, p, pdot)
             return f, delta, ddot, J.copy()
         f = np.zeros(3)
-        for i in range(d.ncon):
-            c = d.contact[i]
-            if c.geom1 != self._gid and c.geom2 != self._gid:
-                continue
-            mj.mj_contactForce(m, d, i, self._f6)
-            world = c.frame.reshape(3, 3).T @ self._f6[:3]  # on geom2, from geom1
-            f += -world if c.geom2 == self._gid else world
+        ncon = d.ncon
+        if ncon:
+            con, gid, f6 = d.contact, self._gid, self._f6
+            geoms, frames = con.geom, con.frame
+            for i in range(ncon):
+                g1, g2 = geoms[i].tolist()
+                if g1 != gid and g2 != gid:
+                    continue
+                self._cforce(m, d, i, f6)
+                world = frames[i].reshape(3, 3).T @ f6[:3]  # on geom2, from geom1
+                if g2 == gid:
+                    f -= world
+                else:
+                    f += world
         return f, delta, ddot, J.copy()
 
     def _passive(self, m, d) -> None:
         """MuJoCo passive-force callback of ``"law"``: ``qfrc_passive -= J^T f``."""
-        self._mj.mj_jacSite(m, d, self._jacp, None, self.site_id)
+        jacp = self._jacp
+        self._jac(m, d, jacp, None, self.site_id)
         p = d.site_xpos[self.site_id]
-        f, delta, _ = self.contact.force(self.plane, p, self._jacp @ d.qvel)
+        f, delta, _ = self.contact.force(self.plane, p, jacp @ d.qvel)
         if delta > 0.0:
-            d.qfrc_passive[:] -= f @ self._jacp
+            d.qfrc_passive[:] -= f @ jacp
 
     def step(self, q, v, tau, h: float, integrator: str):
         return self.advance(q, v, tau, h, 1, integrator)
 
     def advance(self, q, v, tau, h: float, n: int, integrator: str):
         """``n`` MuJoCo steps of ``h`` seconds under constant ``tau`` (applied joint torque)."""
-        mj, m, d = self._mj, self.m, self.d
-        if m.opt.timestep != h:
-            m.opt.timestep = h
-        self._set_state(q, v)
-        d.qfrc_applied[:] = self._to_mj_dofs(tau)
+        m, d = self.m, self.d
+        opt = self._opt
+        if opt.timestep != h:
+            opt.timestep = h
+        if self._identity:
+            self._qpos[:] = q
+            self._qvel[:] = v
+            self._qfrc[:] = tau
+        else:
+            self._set_state(q, v)
+            self._qfrc[:] = self._to_mj_dofs(tau)
         if self.mode == "law":
+            mj = self._mj
             prev = mj.get_mjcb_passive()
             mj.set_mjcb_passive(self._cb)
             try:
-                mj.mj_step(m, d, n)
+                self._mj_step(m, d, n)
             finally:
                 mj.set_mjcb_passive(prev)
         else:
-            mj.mj_step(m, d, n)
+            self._mj_step(m, d, n)
+        if self._identity:
+            return self._qpos.copy(), self._qvel.copy()
         return self._get_state()
 
     def effective_mass(self, q) -> float:
