@@ -305,7 +305,8 @@ def paper_real_time_factor() -> dict:
     return out
 
 
-#: The modes the compiled loop does not cover yet (issue 25), on the paper preset.
+#: The modes the compiled loop did not cover (issue 25), on the paper preset; and the
+#: MuJoCo engine (the Python loop, its controller on the compiled step).
 MODES = {
     "identification": {
         "controller.type": "ttca",
@@ -313,6 +314,8 @@ MODES = {
         "identification": {"model": "auto"},
     },
     "approach": {"task.approach": 0.01},
+    "mujoco": {"simulation.engine": "mujoco"},
+    "mujoco_law": {"simulation.engine": "mujoco", "simulation.mujoco_contact": "law"},
 }
 
 
@@ -368,18 +371,25 @@ def examples_real_time_factor(rounds: int = 3) -> dict:
 
 def modes_real_time_factor(duration: float = 4.0) -> dict:
     """Real-time factor of ``simulate`` for each of :data:`MODES` on the paper preset
-    (``duration`` s), next to the plain preset in the same run, and the path it took
-    (``backend``, ``backend_reason``); and the joint reference's planning time on
+    (``duration`` s), next to the plain preset in the same run (``ratio``), and the path
+    it took (``backend``, ``backend_reason``); and the joint reference's planning time on
     each planner (20 s at 1 kHz)."""
     from ttcaf_pin.reference import plan_joint_reference
     from ttcaf_pin.scenario import paper_scenario
 
+    from importlib.util import find_spec
+
     out = {}
     for name, over in {"paper": {}, **MODES}.items():
+        if name.startswith("mujoco") and find_spec("mujoco") is None:
+            continue  # (the extra ttcaf-pin[mujoco])
         r = paper_scenario(**over).replace(duration=duration).run(check=False)
         m = r.metrics
         out[f"mode_{name}"] = {
             "real_time_factor": m["real_time_factor"],
+            "ratio": m["real_time_factor"] / out["mode_paper"]["real_time_factor"]
+            if name != "paper"
+            else 1.0,
             "backend": m["backend"],
             "backend_reason": m.get("backend_reason"),
         }
@@ -428,11 +438,14 @@ def markdown(out: dict) -> str:
             "compiled."
         )
     if "mode_paper" in out:
-        rows += ["", "| paper preset, mode | real time x | path |", "|---|---:|---|"]
+        rows += ["", "| paper preset, mode | real time x | / plain | path |", "|---|---:|---:|---|"]
         for k, v in out.items():
             if k.startswith("mode_"):
                 why = f" ({v['backend_reason']})" if v["backend_reason"] else ""
-                rows.append(f"| {k[5:]} | {v['real_time_factor']:.1f} | {v['backend']}{why} |")
+                rows.append(
+                    f"| {k[5:]} | {v['real_time_factor']:.1f} | {v['ratio']:.3f} | "
+                    f"{v['backend']}{why} |"
+                )
     if "example_paper" in out:
         rows += ["", "| example (20 s) | real time x | / paper preset | substeps | path |",
                  "|---|---:|---:|---:|---|"]  # fmt: skip

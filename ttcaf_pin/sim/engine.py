@@ -11,7 +11,8 @@ imported only when asked for). A user engine registers with :func:`register_engi
 (``tp.register_engine``); a scenario names it in ``[simulation] engine``, by its
 registered name or by an import path ``"package.module:Class"``. The compiled
 simulation loop runs the built-in ``"pinocchio"`` engine only: any other engine runs
-on the Python loop (``metrics.json`` ``backend_reason`` names it).
+on the Python loop, its controller on the compiled step when that covers it
+(``metrics.json`` ``backend_reason`` names both).
 """
 
 from __future__ import annotations
