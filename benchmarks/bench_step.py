@@ -374,10 +374,10 @@ def modes_real_time_factor(duration: float = 4.0) -> dict:
     (``duration`` s), next to the plain preset in the same run (``ratio``), and the path
     it took (``backend``, ``backend_reason``); and the joint reference's planning time on
     each planner (20 s at 1 kHz)."""
+    from importlib.util import find_spec
+
     from ttcaf_pin.reference import plan_joint_reference
     from ttcaf_pin.scenario import paper_scenario
-
-    from importlib.util import find_spec
 
     out = {}
     for name, over in {"paper": {}, **MODES}.items():
