@@ -6,6 +6,12 @@ is compiled against the Pinocchio of the ``pin`` wheel (its cmeel prefix: header
 ``pinocchio.Model`` the Python side holds) and is ``optional``: without a C++
 compiler or headers the install still succeeds, with the pure-Python path.
 Set ``TTCAF_PIN_BUILD_NATIVE=0`` to skip it on purpose.
+
+When the ``mujoco`` package is importable at build time (``pip install -e .
+--no-build-isolation`` in an environment with ``ttcaf-pin[mujoco]``), its headers
+give the compiled loop a MuJoCo plant (``src/mujoco_plant.hpp``): nothing links
+against MuJoCo, the run opens the library the ``mujoco`` package loaded and checks
+its version against the headers'. Without them MuJoCo runs take the Python loop.
 """
 
 from __future__ import annotations
@@ -23,6 +29,18 @@ def _cmeel_prefix() -> Path | None:
         if (cand / "include" / "pinocchio").is_dir():
             return cand
     return None
+
+
+def _mujoco_include() -> Path | None:
+    """MuJoCo's headers (``site-packages/mujoco/include``), or None."""
+    if os.environ.get("TTCAF_PIN_BUILD_MUJOCO", "1") == "0":
+        return None
+    try:
+        import mujoco
+    except ImportError:
+        return None
+    inc = Path(mujoco.__file__).parent / "include"
+    return inc if (inc / "mujoco" / "mujoco.h").is_file() else None
 
 
 def _extensions() -> list[Extension]:
@@ -44,6 +62,14 @@ def _extensions() -> list[Extension]:
     inc = prefix / "include"
     lib = prefix / "lib"
     py = f"{sys.version_info.major}{sys.version_info.minor}"
+    include_dirs = [pybind11.get_include(), str(inc), str(inc / "eigen3")]
+    macros = []
+    libraries = ["pinocchio_default", f"boost_python{py}"]
+    mj_inc = _mujoco_include()
+    if mj_inc is not None:  # the MuJoCo plant (headers only; dlopen at run time)
+        include_dirs.append(str(mj_inc))
+        macros.append(("TTCAF_PIN_MUJOCO", None))
+        libraries.append("dl")
     return [
         Extension(
             # a top-level module, not inside ttcaf_pin/: run from a source checkout
@@ -51,10 +77,11 @@ def _extensions() -> list[Extension]:
             # is still found
             "_ttcaf_pin_native",
             ["src/native.cpp", "src/reference.cpp"],
-            include_dirs=[pybind11.get_include(), str(inc), str(inc / "eigen3")],
+            include_dirs=include_dirs,
             library_dirs=[str(lib)],
-            libraries=["pinocchio_default", f"boost_python{py}"],
-            define_macros=[
+            libraries=libraries,
+            define_macros=macros
+            + [
                 ("PINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION", None),
                 ("BOOST_MPL_LIMIT_LIST_SIZE", "30"),
                 ("BOOST_MPL_LIMIT_VECTOR_SIZE", "30"),

@@ -30,6 +30,10 @@
 #include <string>
 #include <vector>
 
+#ifdef TTCAF_PIN_MUJOCO
+#include "mujoco_plant.hpp"  // MuJoCo as the plant (when its headers were found)
+#endif
+
 namespace py = pybind11;
 namespace bp = boost::python;
 namespace pin = pinocchio;
@@ -1013,6 +1017,33 @@ struct Sim {
       throw py::value_error("native: an approach with identification or a force loop");
   }
 
+#ifdef TTCAF_PIN_MUJOCO
+  MujocoPlant mj;  // on: MuJoCo is the plant (init_mujoco), the own plant its surface only
+#endif
+  // the plant's f, p, delta at (q, v): the own plant's or MuJoCo's
+  void plant_contact(const VectorXd & q, const VectorXd & v) {
+#ifdef TTCAF_PIN_MUJOCO
+    if (mj.on) {
+      mj.contact_force(q, v, plant.f, plant.p);
+      Vector3d nl;
+      plant.delta = plant.contact.surface.local(plant.p, nl);
+      return;
+    }
+#endif
+    plant.contact_force(q, v);
+  }
+  // n plant steps of h seconds under tau (q, v in place)
+  void plant_advance(VectorXd & q, VectorXd & v, const VectorXd & tau, double h, int n,
+                     bool rk4) {
+#ifdef TTCAF_PIN_MUJOCO
+    if (mj.on) {
+      mj.advance(q, v, tau, h, n);
+      return;
+    }
+#endif
+    for (int s = 0; s < n; ++s) plant.step(q, v, tau, h, rk4);
+  }
+
   void init_plant(py::handle plant_model, py::dict c) {
     plant.init(model_from(plant_model), get<int>(c, "frame_id"));
     plant.plain = get<bool>(c, "plain");
@@ -1479,7 +1510,7 @@ struct Sim {
         plant.pdot = pdot;
         plant.delta = plant.contact.force(p, pdot, plant.f, plant.ddot);
       } else {
-        plant.contact_force(q, v);
+        plant_contact(q, v);
       }
       plant.fresh = false;
       const Vector3d fk = plant.f, pk = plant.p;
@@ -1587,7 +1618,7 @@ struct Sim {
         plant.M_shared = &M;
         plant.h_shared = &h;
       }
-      for (int s = 0; s < sub; ++s) plant.step(q, v, tau_c, hstep, rk4);
+      plant_advance(q, v, tau_c, hstep, sub, rk4);
       if (!(v.allFinite() && q.allFinite())) return py::make_tuple(2, t + dt, 0.0, j, q, v);
       const double vmax = v.cwiseAbs().maxCoeff();
       if (vmax > max_speed) return py::make_tuple(3, t + dt, vmax, j, q, v);
@@ -1950,6 +1981,9 @@ PYBIND11_MODULE(_ttcaf_pin_native, m) {
   m.doc() = "ttcaf-pin compiled hot path (see ttcaf_pin.native)";
   register_reference(m);
   m.attr("PINOCCHIO_VERSION") = PINOCCHIO_VERSION;
+#ifdef TTCAF_PIN_MUJOCO
+  m.attr("MUJOCO_HEADER_VERSION") = mjVERSION_HEADER;  // the MuJoCo the plant needs
+#endif
   py::class_<Sim>(m, "Sim")
       .def(py::init<>())
       .def("init", &Sim::init)
@@ -1967,7 +2001,7 @@ PYBIND11_MODULE(_ttcaf_pin_native, m) {
           })
       .def("contact_force",
            [](Sim & s, const VectorXd & q, const VectorXd & v) {
-             s.plant.contact_force(q, v);
+             s.plant_contact(q, v);
              return py::make_tuple(Vector3d(s.plant.f), s.plant.delta, Vector3d(s.plant.p));
            })
       .def("surface_local",
@@ -1978,9 +2012,19 @@ PYBIND11_MODULE(_ttcaf_pin_native, m) {
            })
       .def("advance",
            [](Sim & s, VectorXd q, VectorXd v, const VectorXd & tau, double h, int n, bool rk4) {
-             for (int i = 0; i < n; ++i) s.plant.step(q, v, tau, h, rk4);
+             s.plant_advance(q, v, tau, h, n, rk4);
              return py::make_tuple(q, v);
            })
+#ifdef TTCAF_PIN_MUJOCO
+      .def("init_mujoco",
+           [](Sim & s, const py::dict & c) {
+             s.mj.init(get<std::string>(c, "library"), get<std::uintptr_t>(c, "model"),
+                       get<std::uintptr_t>(c, "data"), get<int>(c, "site"),
+                       get<int>(c, "tool_geom"));
+             s.share_terms = false;  // MuJoCo's state, not the controller's model
+           })
+#endif
+
       .def("terms",
            [](Sim & s, const VectorXd & q, const VectorXd & v) {
              s.compute(q, v);

@@ -1,11 +1,13 @@
-"""MuJoCo runs on the compiled controller step (issue "speed everywhere").
+"""MuJoCo runs on compiled code (issue "speed everywhere").
 
-A run with ``[simulation] engine = "mujoco"`` is not covered by the compiled loop (the
-plant is MuJoCo); under ``backend = "auto"`` its controller steps compiled
-(``Controller.compiled_step``) while MuJoCo and the loop stay in Python. Oracles: the
-pure-Python run (``backend = "python"``, the controller's Python step), sample by
-sample, over a run short enough that ``rho r`` has not amplified round-off yet; and
-``metrics.json``'s ``backend_reason`` saying where each part runs.
+A run with ``[simulation] engine = "mujoco"`` runs on the compiled loop with MuJoCo as
+its plant (``src/mujoco_plant.hpp``) when the extension has MuJoCo's headers and the
+plant needs no Python per sample (``MujocoPlant.native_support``); otherwise on the
+Python loop, whose controller steps compiled (``Controller.compiled_step``) under
+``backend = "auto"``. Oracles: the pure-Python run (``backend = "python"``), sample by
+sample, over a run short enough that ``rho r`` has not amplified round-off yet; the
+plant's pieces (contact force, steps) against the Python plant's on a twin plant; and
+``metrics.json``'s ``backend`` / ``backend_reason`` saying where each part runs.
 """
 
 from __future__ import annotations
@@ -15,10 +17,12 @@ import pytest
 
 pytest.importorskip("mujoco")
 
-from ttcaf_pin import native  # noqa: E402
+from ttcaf_pin import compiled, native  # noqa: E402
 from ttcaf_pin.scenario import paper_scenario  # noqa: E402
 
 pytestmark = pytest.mark.skipif(not native.available(), reason="no compiled extension")
+_MJ_LOOP = native.available() and hasattr(compiled.load(), "MUJOCO_HEADER_VERSION")
+needs_mujoco_loop = pytest.mark.skipif(not _MJ_LOOP, reason="extension without MuJoCo")
 
 _KEYS = ("q", "v", "tau", "f", "f_hat", "e", "edot", "p", "delta")
 
@@ -48,11 +52,11 @@ def _same_logs(py, fast, tol: float) -> None:
 @pytest.mark.parametrize(
     ("over", "duration"),
     [
-        ({}, 0.15),  # calibrated contact, fuzzy estimator
+        # a law applied per MuJoCo stage (Python): the Python loop, compiled controller;
         # the momentum observer amplifies round-off faster (so does the own plant's
         # compiled loop): 100 samples
         ({"simulation.mujoco_contact": "law", "estimator": {"type": "momentum"}}, 0.1),
-        ({"controller.type": "ttca", "estimator": {"type": "momentum"}}, 0.1),
+        ({"simulation.mujoco_contact": "law"}, 0.15),
     ],
 )
 def test_mujoco_run_steps_the_controller_compiled(over, duration):
@@ -60,7 +64,7 @@ def test_mujoco_run_steps_the_controller_compiled(over, duration):
     assert py.metrics["engine"] == fast.metrics["engine"] == "mujoco"
     assert py.metrics["backend"] == fast.metrics["backend"] == "python"  # the loop
     why = fast.metrics["backend_reason"]
-    assert "engine 'mujoco'" in why and "controller steps compiled" in why, why
+    assert 'mujoco_contact = "law"' in why and "controller steps compiled" in why, why
     assert py.metrics["backend_reason"] == "backend = 'python'"
     assert np.abs(py.f).max() > 0.1  # in contact
     # the compiled step equals the Python step per step to 1e-12; the closed loop grows
@@ -68,17 +72,79 @@ def test_mujoco_run_steps_the_controller_compiled(over, duration):
     _same_logs(py, fast, 1e-9)
 
 
+@needs_mujoco_loop
+@pytest.mark.parametrize(
+    ("over", "duration"),
+    [
+        ({}, 0.15),  # calibrated (Kelvin-Voigt) contact, fuzzy estimator
+        ({"controller.type": "ttca", "estimator": {"type": "momentum"}}, 0.1),
+        # condim 3: the measured force's friction (stick-slip) grows round-off faster
+        ({"environment.friction": 0.3, "estimator": {"type": "sensor"}}, 0.08),
+        ({"simulation.mujoco_contact": "native", "simulation.substeps": 3}, 0.1),
+    ],
+)
+def test_mujoco_run_on_the_compiled_loop(over, duration):
+    py, fast = _pair(duration, **over)
+    assert fast.metrics["engine"] == "mujoco"
+    assert fast.metrics["backend"] == "native" and "backend_reason" not in fast.metrics
+    assert np.abs(py.f).max() > 0.1  # in contact
+    _same_logs(py, fast, 1e-9)
+
+
+@needs_mujoco_loop
+def test_compiled_mujoco_plant_pieces_match_the_python_plant():
+    """Contact force and steps, on twin plants (MuJoCo warm-starts from its MjData)."""
+    from ttcaf_pin.sim.engine import make_plant
+
+    b = paper_scenario(**{"simulation.engine": "mujoco", "environment.friction": 0.3}).build()
+    args = (b["robot"], b["plane"], b["contact"], b["config"], b["controller"].task, b["q0"])
+    py, twin = make_plant(*args), make_plant(*args)
+    b["controller"].reset(0.0, b["q0"], np.zeros(b["robot"].nv))
+    nat = native.NativeLoop(b["controller"], twin, 10)
+    rng = np.random.default_rng(3)
+    q, v = b["q0"].copy(), np.zeros(b["robot"].nv)
+    touched = 0
+    for i in range(40):
+        tau = rng.normal(0.0, 2.0, b["robot"].nv)
+        f, delta, _, _ = py.contact_force(q, v)
+        fn, dn, pn = nat.contact_force(q, v)
+        touched += delta > 0
+        assert np.abs(f - fn).max() <= 1e-12 * max(np.abs(f).max(), 1.0), i
+        assert abs(delta - dn) <= 1e-15 and np.array_equal(py.point, pn)
+        qp, vp = py.advance(q, v, tau, 1e-3 / 3, 3, "rk4")
+        qn, vn = nat.advance(q, v, tau, 1e-3 / 3, 3, "rk4")
+        assert np.abs(qp - qn).max() <= 1e-13 and np.abs(vp - vn).max() <= 1e-11, i
+        q, v = qp, vp + rng.normal(0.0, 0.05, len(v))
+    assert touched > 5
+
+
+@needs_mujoco_loop
+def test_mujoco_plants_with_python_per_sample_stay_on_the_python_loop():
+    from pathlib import Path
+
+    from ttcaf_pin.scenario import Scenario
+
+    root = Path(__file__).resolve().parent.parent
+    sc = Scenario.from_toml(root / "examples" / "ur5_table.toml")  # Hunt-Crossley pad
+    m = sc.replace(duration=0.02, **{"simulation.engine": "mujoco"}).run(check=False).metrics
+    assert m["backend"] == "python"
+    assert 'mujoco_contact = "calibrated hunt-crossley"' in m["backend_reason"]
+    assert "controller steps compiled" in m["backend_reason"]
+
+
 def test_mujoco_run_with_an_uncovered_controller_says_so():
-    """A controller the compiled step does not cover (online identification) steps
-    in Python, and ``backend_reason`` says why."""
+    """On the Python loop (a law applied per MuJoCo stage), a controller the compiled
+    step does not cover (online identification) steps in Python: ``backend_reason``
+    says why."""
     sc = paper_scenario(
         duration=0.05,
         **{
             "simulation.engine": "mujoco",
+            "simulation.mujoco_contact": "law",
             "controller.type": "ttca",
             "estimator": {"type": "momentum"},
             "identification": {"model": "linear"},
         },
     )
     why = sc.run(check=False).metrics["backend_reason"]
-    assert "engine 'mujoco'" in why and "controller steps in Python too" in why, why
+    assert "identification" in why and "controller steps in Python too" in why, why

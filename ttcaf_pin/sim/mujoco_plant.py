@@ -540,6 +540,31 @@ class MujocoPlant(BasePlant):
         """Contact point (m, world) at the last :meth:`contact_force`."""
         return self._p
 
+    def native_support(self) -> str | None:
+        """``None`` when the compiled loop can step this plant (no per-sample Python:
+        an identity joint map, ``native`` or a linear ``calibrated`` law, a fixed geom)."""
+        if self.mode == "law" or self._track:
+            what = "law" if self.mode == "law" else f"calibrated {self.contact.name}"
+            return f'engine "mujoco" with mujoco_contact = "{what}" (Python per stage or sample)'
+        if self._geom.moves or not self._identity:
+            why = "a mesh geom moved per sample" if self._geom.moves else "a joint map"
+            return f'engine "mujoco" with {why} (Python per sample)'
+        return None
+
+    def native_spec(self) -> dict:
+        """What the compiled loop's MuJoCo plant reads: the library the ``mujoco`` package
+        loaded (``library``, a path or ``None``), ``MjModel``/``MjData`` addresses, ids."""
+        from pathlib import Path
+
+        libs = sorted(Path(self._mj.__file__).parent.glob("libmujoco.so.*"))
+        return {
+            "library": str(libs[0]) if len(libs) == 1 else None,
+            "model": int(self.m._address),
+            "data": int(self.d._address),
+            "site": int(self.site_id),
+            "tool_geom": int(self._gid),
+        }
+
     def info(self) -> dict:
         return self._info
 

@@ -105,18 +105,18 @@ def controller_config(controller: Any, n_samples: int | None) -> dict:
 
 def supports(controller: Any, plant: Any, contact: Any, config: Any) -> str | None:
     """``None`` when the compiled loop covers this run, else what it does not cover."""
-    from .plant import Plant
-
     why = controller_supports(controller)
     if why is not None:
         return why
-    if not _builtin_pinocchio(config.engine) or type(plant) is not Plant:
-        return f"engine {config.engine!r}"
+    why = _engine_support(config.engine, plant)
+    if why is not None:
+        return why
     if surface_spec(plant.plane) is None:
         shape = getattr(plant.plane, "name", "") or type(plant.plane).__name__
         return f"surface {shape!r} (the compiled loop knows the built-in shapes only)"
-    if plant.friction is not None and type(plant.friction) is not JointFriction:
-        return f"plant joint friction {type(plant.friction).__name__}"
+    friction = getattr(plant, "friction", None)  # (MuJoCo's plant has none)
+    if friction is not None and type(friction) is not JointFriction:
+        return f"plant joint friction {type(friction).__name__}"
     if type(contact) not in _CONTACTS:
         return f"contact model {getattr(contact, 'name', type(contact).__name__)!r}"
     if contact.friction is not None and type(contact.friction) is not Friction:
@@ -126,15 +126,46 @@ def supports(controller: Any, plant: Any, contact: Any, config: Any) -> str | No
     return None
 
 
-def _builtin_pinocchio(engine: Any) -> bool:
-    """Whether ``engine`` names the built-in pinocchio engine (not a user engine, not one
+def _builtin(engine: Any, cls: type) -> bool:
+    """Whether ``engine`` names the built-in engine ``cls`` (not a user engine, not one
     registered under its name with ``replace=True``)."""
-    from .engine import ENGINES, PinocchioEngine
+    from .engine import ENGINES
 
     try:
-        return ENGINES[engine] is PinocchioEngine
+        return ENGINES[engine] is cls
     except Exception:  # noqa: BLE001 - an unknown name or import path: not the built-in
         return False
+
+
+def _engine_support(engine: Any, plant: Any) -> str | None:
+    """``None`` when the compiled loop steps this run's plant: the own
+    :class:`~ttcaf_pin.sim.plant.Plant`, or MuJoCo's (``MujocoPlant.native_support``)
+    when the extension was built with MuJoCo's headers of the version installed."""
+    from .engine import MujocoEngine, PinocchioEngine
+    from .plant import Plant
+
+    if _builtin(engine, PinocchioEngine) and type(plant) is Plant:
+        return None
+    from .mujoco_plant import MujocoPlant
+
+    if not (_builtin(engine, MujocoEngine) and type(plant) is MujocoPlant):
+        return f"engine {engine!r}"
+    header = getattr(_load(), "MUJOCO_HEADER_VERSION", None)
+    if header is None:
+        return 'engine "mujoco" (the extension was built without MuJoCo\'s headers)'
+    version = _mujoco_version()
+    if version != header:
+        return f'engine "mujoco" (MuJoCo {version}; the extension was built for {header})'
+    why = plant.native_support()
+    if why is None and plant.native_spec()["library"] is None:
+        why = 'engine "mujoco" (its library file was not found)'
+    return why
+
+
+def _mujoco_version() -> int:
+    import mujoco
+
+    return int(mujoco.mj_version())
 
 
 def choose_backend(
@@ -243,12 +274,14 @@ class NativeLoop:
                 "viscous": 0.0 if fr is None else fr.viscous,
                 "inv_eps": 0.0 if fr is None else 1.0 / fr.v_eps,
                 "surface": surface_spec(pl),
-                **self._joint_friction(plant.friction),
+                **self._joint_friction(getattr(plant, "friction", None)),
                 # the plant simulates the controller's own model: the first RK4 stage
                 # of a sample (same state, exact measurement) reuses the law's M and h
                 "share_terms": plant.model is robot.model and int(plant.fid) == robot.frame_id,
             },
         )
+        if plant.engine == "mujoco":  # MuJoCo steps the plant (the own one: its surface)
+            self._sim.init_mujoco(plant.native_spec())
 
     @staticmethod
     def _joint_friction(fr) -> dict:

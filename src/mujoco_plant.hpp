@@ -1,0 +1,104 @@
+// MuJoCo as the compiled loop's plant (ttcaf_pin/sim/mujoco_plant.py, MujocoPlant).
+//
+// Compiled only when MuJoCo's headers were found at build time (setup.py defines
+// TTCAF_PIN_MUJOCO). Nothing links against libmujoco: the library the Python package
+// `mujoco` has loaded already is opened by its path (dlopen, RTLD_NOLOAD first) when a
+// run asks for it, and its version must equal the headers' (mjVERSION_HEADER), since
+// the structs are read directly. The plant's MjModel and MjData are the Python
+// objects' (their `._address`): the loop leaves MuJoCo's state as the Python loop does.
+//
+// Per sample, the same MuJoCo calls on the same MjData as MujocoPlant.contact_force and
+// MujocoPlant.advance (identity joint map; a contact mode without per-sample Python):
+// qpos, qvel set; mj_forward; the contact point site_xpos; the force on the tool from
+// mj_contactForce in each contact's frame (on geom[1] from geom[0]); then qpos, qvel,
+// qfrc_applied set, the timestep, n mj_step.
+#pragma once
+
+#include <dlfcn.h>
+#include <mujoco/mujoco.h>
+
+#include <Eigen/Dense>
+#include <cstdint>
+#include <stdexcept>
+#include <string>
+
+struct MujocoPlant {
+  bool on = false;
+  mjModel * m = nullptr;
+  mjData * d = nullptr;
+  int site = 0, tool = 0, nq = 0, nv = 0;
+  void (*forward)(const mjModel *, mjData *) = nullptr;
+  void (*step)(const mjModel *, mjData *) = nullptr;
+  void (*contact_force_fn)(const mjModel *, const mjData *, int, mjtNum *) = nullptr;
+  mjtNum f6[6] = {0, 0, 0, 0, 0, 0};
+
+  template <class T>
+  static T symbol(void * lib, const char * name) {
+    void * s = dlsym(lib, name);
+    if (s == nullptr) throw std::runtime_error(std::string("MuJoCo library lacks ") + name);
+    return reinterpret_cast<T>(s);
+  }
+
+  // library: the path of the libmujoco the Python package loaded; model, data: addresses
+  void init(const std::string & library, std::uintptr_t model, std::uintptr_t data, int site_id,
+            int tool_geom) {
+    void * lib = dlopen(library.c_str(), RTLD_NOW | RTLD_NOLOAD);
+    if (lib == nullptr) lib = dlopen(library.c_str(), RTLD_NOW);
+    if (lib == nullptr) throw std::runtime_error("cannot open " + library);
+    const int version = symbol<int (*)(void)>(lib, "mj_version")();
+    if (version != mjVERSION_HEADER)
+      throw std::runtime_error("MuJoCo " + std::to_string(version) + " is not the headers' " +
+                               std::to_string(mjVERSION_HEADER));
+    forward = symbol<void (*)(const mjModel *, mjData *)>(lib, "mj_forward");
+    step = symbol<void (*)(const mjModel *, mjData *)>(lib, "mj_step");
+    contact_force_fn =
+        symbol<void (*)(const mjModel *, const mjData *, int, mjtNum *)>(lib, "mj_contactForce");
+    m = reinterpret_cast<mjModel *>(model);
+    d = reinterpret_cast<mjData *>(data);
+    site = site_id;
+    tool = tool_geom;
+    nq = m->nq;
+    nv = m->nv;
+    on = true;
+  }
+
+  void set_state(const Eigen::VectorXd & q, const Eigen::VectorXd & v) {
+    for (int i = 0; i < nq; ++i) d->qpos[i] = q[i];
+    for (int i = 0; i < nv; ++i) d->qvel[i] = v[i];
+  }
+
+  // MujocoPlant.contact_force's f (N, world, by the robot on the environment) and p
+  void contact_force(const Eigen::VectorXd & q, const Eigen::VectorXd & v, Eigen::Vector3d & f,
+                     Eigen::Vector3d & p) {
+    set_state(q, v);
+    forward(m, d);
+    const mjtNum * x = d->site_xpos + 3 * site;
+    p = Eigen::Vector3d(x[0], x[1], x[2]);
+    f.setZero();
+    for (int i = 0; i < d->ncon; ++i) {
+      const mjContact & c = d->contact[i];
+      if (c.geom[0] != tool && c.geom[1] != tool) continue;
+      contact_force_fn(m, d, i, f6);
+      const mjtNum * F = c.frame;  // rows: normal, tangents (world)
+      const Eigen::Vector3d w(F[0] * f6[0] + F[3] * f6[1] + F[6] * f6[2],
+                              F[1] * f6[0] + F[4] * f6[1] + F[7] * f6[2],
+                              F[2] * f6[0] + F[5] * f6[1] + F[8] * f6[2]);
+      if (c.geom[1] == tool) {
+        f -= w;
+      } else {
+        f += w;
+      }
+    }
+  }
+
+  // MujocoPlant.advance: n steps of h seconds under tau; q, v updated in place
+  void advance(Eigen::VectorXd & q, Eigen::VectorXd & v, const Eigen::VectorXd & tau, double h,
+               int n) {
+    if (m->opt.timestep != h) m->opt.timestep = h;
+    set_state(q, v);
+    for (int i = 0; i < nv; ++i) d->qfrc_applied[i] = tau[i];
+    for (int s = 0; s < n; ++s) step(m, d);
+    for (int i = 0; i < nq; ++i) q[i] = d->qpos[i];
+    for (int i = 0; i < nv; ++i) v[i] = d->qvel[i];
+  }
+};
