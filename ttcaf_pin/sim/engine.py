@@ -10,9 +10,11 @@ on a moving surface) and ``"mujoco"`` (:class:`MujocoEngine`,
 imported only when asked for). A user engine registers with :func:`register_engine`
 (``tp.register_engine``); a scenario names it in ``[simulation] engine``, by its
 registered name or by an import path ``"package.module:Class"``. The compiled
-simulation loop runs the built-in ``"pinocchio"`` engine only: any other engine runs
-on the Python loop, its controller on the compiled step when that covers it
-(``metrics.json`` ``backend_reason`` names both).
+simulation loop runs the built-in ``"pinocchio"`` engine and the built-in
+``"mujoco"`` one when its plant needs no Python per sample
+(``MujocoPlant.native_support``); any other runs on the Python loop, its controller
+on the compiled step when that covers it (``metrics.json`` ``backend_reason`` names
+both).
 """
 
 from __future__ import annotations
