@@ -18,6 +18,8 @@
 #include <mujoco/mujoco.h>
 
 #include <Eigen/Dense>
+#include <algorithm>
+#include <cmath>
 #include <cstdint>
 #include <stdexcept>
 #include <string>
@@ -30,7 +32,15 @@ struct MujocoPlant {
   void (*forward)(const mjModel *, mjData *) = nullptr;
   void (*step)(const mjModel *, mjData *) = nullptr;
   void (*contact_force_fn)(const mjModel *, const mjData *, int, mjtNum *) = nullptr;
+  void (*kinematics)(const mjModel *, mjData *) = nullptr;
   mjtNum f6[6] = {0, 0, 0, 0, 0, 0};
+  // a calibrated Hunt-Crossley law re-linearised at every sample (MujocoPlant._relinearise)
+  // and the surface geom placed for it (SurfaceGeom.place: plane, sphere, cylinder)
+  bool track = false;
+  double hc_k = 0, hc_c15 = 0, hc_n = 1, delta_min = 0, scale = 0;
+  int place_kind = 0, geom = 0;  // 0: a plane's position, 1: a sphere's or cylinder's size
+  double tool_r = 0, radius = 0, rbound_extra = 0;
+  double point[3] = {0, 0, 0}, normal[3] = {0, 0, 0};
 
   template <class T>
   static T symbol(void * lib, const char * name) {
@@ -53,6 +63,7 @@ struct MujocoPlant {
     step = symbol<void (*)(const mjModel *, mjData *)>(lib, "mj_step");
     contact_force_fn =
         symbol<void (*)(const mjModel *, const mjData *, int, mjtNum *)>(lib, "mj_contactForce");
+    kinematics = symbol<void (*)(const mjModel *, mjData *)>(lib, "mj_kinematics");
     m = reinterpret_cast<mjModel *>(model);
     d = reinterpret_cast<mjData *>(data);
     site = site_id;
@@ -67,10 +78,48 @@ struct MujocoPlant {
     for (int i = 0; i < nv; ++i) d->qvel[i] = v[i];
   }
 
-  // MujocoPlant.contact_force's f (N, world, by the robot on the environment) and p
+  // MujocoPlant._relinearise: the law's tangent at max(delta, delta_min) into the pair's
+  // solref (HuntCrossley.normal_force, stiffness, damping as Python computes them);
+  // returns the plane shift
+  double relinearise(double delta) {
+    const double dl = std::max(delta, delta_min);
+    double F = dl <= 0.0 ? 0.0 : hc_k * std::pow(dl, hc_n) * (1.0 + hc_c15 * 0.0);
+    if (!(F > 0.0)) F = 0.0;
+    const double dd = std::max(dl, 0.0);
+    double K = hc_n == 1.0 ? hc_k : hc_n * hc_k * std::pow(dd, hc_n - 1.0);
+    double shift = K > 0 ? dl - F / K : 0.0;
+    if (shift < 0.0 || !(K > 0)) {  // softening: secant, no force before touching
+      K = F / dl;
+      shift = 0.0;
+    }
+    const double B = std::max(hc_c15 * hc_k * std::pow(dd, hc_n), 0.0);
+    m->pair_solref[0] = -K * scale;
+    m->pair_solref[1] = -B * scale;
+    return shift;
+  }
+  // SurfaceGeom.place for a plane, sphere or cylinder
+  void place(double shift) {
+    const double off = tool_r + shift;
+    if (place_kind == 0) {
+      for (int i = 0; i < 3; ++i) m->geom_pos[3 * geom + i] = point[i] - off * normal[i];
+    } else {
+      m->geom_size[3 * geom] = radius - off;
+      m->geom_rbound[geom] = radius - off + rbound_extra;
+    }
+  }
+
+  // MujocoPlant.contact_force's f (N, world, by the robot on the environment) and p;
+  // surface: the plant's (its penetration for a re-linearised law)
+  template <class Surf>
   void contact_force(const Eigen::VectorXd & q, const Eigen::VectorXd & v, Eigen::Vector3d & f,
-                     Eigen::Vector3d & p) {
+                     Eigen::Vector3d & p, Surf & surface) {
     set_state(q, v);
+    if (track) {
+      kinematics(m, d);
+      const mjtNum * x = d->site_xpos + 3 * site;
+      Eigen::Vector3d nl;
+      place(relinearise(surface.local(Eigen::Vector3d(x[0], x[1], x[2]), nl)));
+    }
     forward(m, d);
     const mjtNum * x = d->site_xpos + 3 * site;
     p = Eigen::Vector3d(x[0], x[1], x[2]);

@@ -1024,7 +1024,7 @@ struct Sim {
   void plant_contact(const VectorXd & q, const VectorXd & v) {
 #ifdef TTCAF_PIN_MUJOCO
     if (mj.on) {
-      mj.contact_force(q, v, plant.f, plant.p);
+      mj.contact_force(q, v, plant.f, plant.p, plant.contact.surface);
       Vector3d nl;
       plant.delta = plant.contact.surface.local(plant.p, nl);
       return;
@@ -2022,6 +2022,27 @@ PYBIND11_MODULE(_ttcaf_pin_native, m) {
                        get<std::uintptr_t>(c, "data"), get<int>(c, "site"),
                        get<int>(c, "tool_geom"));
              s.share_terms = false;  // MuJoCo's state, not the controller's model
+             MujocoPlant & mj = s.mj;
+             mj.track = !c["track"].is_none();
+             if (mj.track) {
+               const py::dict t = get<py::dict>(c, "track");
+               mj.hc_k = get<double>(t, "k");
+               mj.hc_c15 = get<double>(t, "c15");
+               mj.hc_n = get<double>(t, "exponent");
+               mj.delta_min = get<double>(t, "delta_min");
+               mj.scale = get<double>(t, "scale");
+               const py::dict g = get<py::dict>(c, "place");
+               mj.place_kind = get<int>(g, "kind");
+               mj.geom = get<int>(g, "geom");
+               mj.tool_r = get<double>(g, "tool_radius");
+               mj.radius = get<double>(g, "radius");
+               mj.rbound_extra = get<double>(g, "rbound_extra");
+               const Vector3d pt = get<Vector3d>(g, "point"), nm = get<Vector3d>(g, "normal");
+               for (int i = 0; i < 3; ++i) {
+                 mj.point[i] = pt[i];
+                 mj.normal[i] = nm[i];
+               }
+             }
            })
 #endif
 

@@ -119,17 +119,32 @@ def test_compiled_mujoco_plant_pieces_match_the_python_plant():
 
 
 @needs_mujoco_loop
-def test_mujoco_plants_with_python_per_sample_stay_on_the_python_loop():
+@pytest.mark.parametrize("shape", ["plane", "sphere"])
+def test_ur5_hunt_crossley_relinearised_on_the_compiled_loop(shape):
+    """The calibrated Hunt-Crossley law re-linearised at every sample (solref and the
+    surface geom moved in place) on the compiled loop: as the Python loop."""
+    import sys
     from pathlib import Path
 
     from ttcaf_pin.scenario import Scenario
 
-    root = Path(__file__).resolve().parent.parent
-    sc = Scenario.from_toml(root / "examples" / "ur5_table.toml")  # Hunt-Crossley pad
-    m = sc.replace(duration=0.02, **{"simulation.engine": "mujoco"}).run(check=False).metrics
-    assert m["backend"] == "python"
-    assert 'mujoco_contact = "calibrated hunt-crossley"' in m["backend_reason"]
-    assert "controller steps compiled" in m["backend_reason"]
+    here = Path(__file__).resolve().parent
+    if shape == "plane":
+        sc = Scenario.from_toml(here.parent / "examples" / "ur5_table.toml").replace(duration=0.15)
+    else:
+        sys.path.insert(0, str(here))
+        from surface_cases import case
+
+        sc = Scenario.from_dict(case("ur5", "sphere", "circle", 0.15))
+    out = {}
+    for backend in ("python", "auto"):
+        over = {"simulation.engine": "mujoco", "simulation.backend": backend}
+        out[backend] = sc.replace(**over).run(check=False)
+    py, fast = out["python"], out["auto"]
+    assert py.metrics["contact_model"] == "hunt-crossley"
+    assert fast.metrics["backend"] == "native", fast.metrics.get("backend_reason")
+    assert np.abs(py.f).max() > 0.1
+    _same_logs(py, fast, 1e-9)
 
 
 def test_mujoco_run_with_an_uncovered_controller_says_so():

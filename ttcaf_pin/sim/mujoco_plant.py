@@ -70,7 +70,7 @@ import math
 import numpy as np
 import pinocchio as pin
 
-from ..contact import ContactModel, KelvinVoigt, Plane, Spring
+from ..contact import ContactModel, HuntCrossley, KelvinVoigt, Plane, Spring
 from ..exceptions import ConfigurationError
 from ..robot import Robot
 from .mujoco_surfaces import SurfaceGeom, check_surface, surface_geom
@@ -543,7 +543,8 @@ class MujocoPlant(BasePlant):
     def native_support(self) -> str | None:
         """``None`` when the compiled loop can step this plant (no per-sample Python:
         an identity joint map, ``native`` or a linear ``calibrated`` law, a fixed geom)."""
-        if self.mode == "law" or self._track:
+        hc = type(self.contact) is HuntCrossley and self._geom.native_spec() is not None
+        if self.mode == "law" or (self._track and not hc):
             what = "law" if self.mode == "law" else f"calibrated {self.contact.name}"
             return f'engine "mujoco" with mujoco_contact = "{what}" (Python per stage or sample)'
         if self._geom.moves or not self._identity:
@@ -557,7 +558,13 @@ class MujocoPlant(BasePlant):
         from pathlib import Path
 
         libs = sorted(Path(self._mj.__file__).parent.glob("libmujoco.so.*"))
+        c, track = self.contact, None
+        if self._track:  # a Hunt-Crossley law (native_support), re-linearised per sample
+            track = {"k": c.k, "c15": 1.5 * c.c, "exponent": c.n, "delta_min": self._delta_min}
+            track["scale"] = self._scale
         return {
+            "track": track,
+            "place": self._geom.native_spec(),
             "library": str(libs[0]) if len(libs) == 1 else None,
             "model": int(self.m._address),
             "data": int(self.d._address),

@@ -176,6 +176,25 @@ class SurfaceGeom:
             )
         return pos
 
+    def native_spec(self) -> dict | None:
+        """What the compiled loop reads to :meth:`place` the geom (a plane's position, a
+        sphere's or cylinder's size), or ``None`` (a mesh: Python per sample)."""
+        from ..surfaces import Cylinder, Sphere
+
+        s, kind = self.surface, {Plane: 0, Sphere: 1, Cylinder: 1}.get(type(self.surface))
+        if kind is None:
+            return None
+        plane = kind == 0
+        return {
+            "kind": kind,
+            "geom": int(self.gid),
+            "tool_radius": float(self.r),
+            "radius": 0.0 if plane else float(s.radius),
+            "rbound_extra": CAPSULE_HALF_LENGTH if type(s) is Cylinder else 0.0,
+            "point": np.asarray(s.point if plane else np.zeros(3), dtype=float),
+            "normal": np.asarray(s.normal if plane else np.zeros(3), dtype=float),
+        }
+
     def place(self, m, p: np.ndarray, shift: float) -> None:
         """Set the geom so that MuJoCo's penetration near ``p`` is ``delta - shift``."""
         from ..surfaces import Cylinder, Sphere
