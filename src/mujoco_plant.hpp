@@ -23,6 +23,7 @@
 #include <cstdint>
 #include <stdexcept>
 #include <string>
+#include <vector>
 
 struct MujocoPlant {
   bool on = false;
@@ -41,6 +42,46 @@ struct MujocoPlant {
   int place_kind = 0, geom = 0;  // 0: a plane's position, 1: a sphere's or cylinder's size
   double tool_r = 0, radius = 0, rbound_extra = 0;
   double point[3] = {0, 0, 0}, normal[3] = {0, 0, 0};
+  // mujoco_contact = "law": the scenario's law (the compiled Contact, through law_fn)
+  // applied as -J^T f at every MuJoCo stage by a passive-force callback
+  // (MujocoPlant._passive), installed around the steps as MujocoPlant.advance does
+  bool law = false;
+  double (*law_fn)(void *, const Eigen::Vector3d &, const Eigen::Vector3d &,
+                   Eigen::Vector3d &) = nullptr;  // returns delta; f out
+  void * law_ctx = nullptr;
+  mjfGeneric * passive_slot = nullptr;  // &mjcb_passive
+  void (*jac_site)(const mjModel *, const mjData *, mjtNum *, mjtNum *, int) = nullptr;
+  std::vector<mjtNum> jacp;  // 3 x nv, row-major
+
+  static MujocoPlant *& active() {
+    static thread_local MujocoPlant * plant = nullptr;
+    return plant;
+  }
+  // p, pdot = J qvel of the contact site (after a kinematics pass); J in jacp
+  void site_motion(const mjModel * mm, const mjData * dd, Eigen::Vector3d & p,
+                   Eigen::Vector3d & pdot) {
+    jac_site(mm, dd, jacp.data(), nullptr, site);
+    const mjtNum * x = dd->site_xpos + 3 * site;
+    p = Eigen::Vector3d(x[0], x[1], x[2]);
+    for (int r = 0; r < 3; ++r) {
+      double acc = 0.0;
+      for (int j = 0; j < nv; ++j) acc += jacp[r * nv + j] * dd->qvel[j];
+      pdot[r] = acc;
+    }
+  }
+  static void passive(const mjModel * mm, mjData * dd) {
+    MujocoPlant * self = active();
+    if (self == nullptr) return;
+    Eigen::Vector3d p, pdot, f;
+    self->site_motion(mm, dd, p, pdot);
+    const double delta = self->law_fn(self->law_ctx, p, pdot, f);
+    if (delta > 0.0) {
+      const int n = self->nv;
+      const mjtNum * J = self->jacp.data();
+      for (int j = 0; j < n; ++j)
+        dd->qfrc_passive[j] -= f[0] * J[j] + f[1] * J[n + j] + f[2] * J[2 * n + j];
+    }
+  }
 
   template <class T>
   static T symbol(void * lib, const char * name) {
@@ -64,12 +105,16 @@ struct MujocoPlant {
     contact_force_fn =
         symbol<void (*)(const mjModel *, const mjData *, int, mjtNum *)>(lib, "mj_contactForce");
     kinematics = symbol<void (*)(const mjModel *, mjData *)>(lib, "mj_kinematics");
+    jac_site = symbol<void (*)(const mjModel *, const mjData *, mjtNum *, mjtNum *, int)>(
+        lib, "mj_jacSite");
+    passive_slot = symbol<mjfGeneric *>(lib, "mjcb_passive");
     m = reinterpret_cast<mjModel *>(model);
     d = reinterpret_cast<mjData *>(data);
     site = site_id;
     tool = tool_geom;
     nq = m->nq;
     nv = m->nv;
+    jacp.assign(3 * nv, 0.0);
     on = true;
   }
 
@@ -121,6 +166,12 @@ struct MujocoPlant {
       place(relinearise(surface.local(Eigen::Vector3d(x[0], x[1], x[2]), nl)));
     }
     forward(m, d);
+    if (law) {  // the law at the site's motion (MuJoCo's own contact is off)
+      Eigen::Vector3d pdot;
+      site_motion(m, d, p, pdot);
+      law_fn(law_ctx, p, pdot, f);
+      return;
+    }
     const mjtNum * x = d->site_xpos + 3 * site;
     p = Eigen::Vector3d(x[0], x[1], x[2]);
     f.setZero();
@@ -146,7 +197,17 @@ struct MujocoPlant {
     if (m->opt.timestep != h) m->opt.timestep = h;
     set_state(q, v);
     for (int i = 0; i < nv; ++i) d->qfrc_applied[i] = tau[i];
-    for (int s = 0; s < n; ++s) step(m, d);
+    if (law) {
+      const mjfGeneric prev = *passive_slot;
+      MujocoPlant * const before = active();
+      active() = this;
+      *passive_slot = &MujocoPlant::passive;
+      for (int s = 0; s < n; ++s) step(m, d);
+      *passive_slot = prev;
+      active() = before;
+    } else {
+      for (int s = 0; s < n; ++s) step(m, d);
+    }
     for (int i = 0; i < nq; ++i) q[i] = d->qpos[i];
     for (int i = 0; i < nv; ++i) v[i] = d->qvel[i];
   }

@@ -725,6 +725,15 @@ struct RefEnded {
 
 #include "measurement.hpp"
 
+#ifdef TTCAF_PIN_MUJOCO
+// MujocoPlant's law_fn: the compiled contact law (ctx: a Contact) at p, pdot; f out
+static double mujoco_contact_law(void * ctx, const Vector3d & p, const Vector3d & pdot,
+                                 Vector3d & f) {
+  double ddot = 0.0;
+  return static_cast<Contact *>(ctx)->force(p, pdot, f, ddot);
+}
+#endif
+
 struct Sim {
   // controller's model and terms
   pin::Model model;
@@ -2023,6 +2032,9 @@ PYBIND11_MODULE(_ttcaf_pin_native, m) {
                        get<int>(c, "tool_geom"));
              s.share_terms = false;  // MuJoCo's state, not the controller's model
              MujocoPlant & mj = s.mj;
+             mj.law = get<bool>(c, "law");
+             mj.law_fn = &mujoco_contact_law;
+             mj.law_ctx = &s.plant.contact;
              mj.track = !c["track"].is_none();
              if (mj.track) {
                const py::dict t = get<py::dict>(c, "track");

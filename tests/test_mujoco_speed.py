@@ -12,6 +12,8 @@ plant's pieces (contact force, steps) against the Python plant's on a twin plant
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -49,22 +51,43 @@ def _same_logs(py, fast, tol: float) -> None:
     assert np.array_equal(py.saturated, fast.saturated)
 
 
+def _user_law_pair(duration: float, **over):
+    """The paper preset on MuJoCo's ``law`` contact with a user's subclass of its law
+    (not compiled: the Python loop), on both backends."""
+    import copy
+
+    from ttcaf_pin.simulation import simulate
+
+    out = {}
+    for backend in ("python", "auto"):
+        sc = paper_scenario(
+            duration=duration,
+            **{"simulation.engine": "mujoco", "simulation.mujoco_contact": "law", **over},
+        )
+        b = sc.build()
+        law = copy.copy(b["contact"])
+        law.__class__ = type("UserLaw", (type(law),), {})  # the same law, a plug-in
+        cfg = replace(b["config"], backend=backend)
+        out[backend] = simulate(b["robot"], b["plane"], law, b["controller"], cfg, b["q0"])
+    return out["python"], out["auto"]
+
+
 @pytest.mark.parametrize(
     ("over", "duration"),
     [
-        # a law applied per MuJoCo stage (Python): the Python loop, compiled controller;
         # the momentum observer amplifies round-off faster (so does the own plant's
         # compiled loop): 100 samples
-        ({"simulation.mujoco_contact": "law", "estimator": {"type": "momentum"}}, 0.1),
-        ({"simulation.mujoco_contact": "law"}, 0.15),
+        ({"estimator": {"type": "momentum"}}, 0.1),
+        ({}, 0.15),
     ],
 )
-def test_mujoco_run_steps_the_controller_compiled(over, duration):
-    py, fast = _pair(duration, **over)
+def test_python_loop_steps_the_controller_compiled(over, duration):
+    py, fast = _user_law_pair(duration, **over)
     assert py.metrics["engine"] == fast.metrics["engine"] == "mujoco"
     assert py.metrics["backend"] == fast.metrics["backend"] == "python"  # the loop
     why = fast.metrics["backend_reason"]
-    assert 'mujoco_contact = "law"' in why and "controller steps compiled" in why, why
+    assert "not covered by the compiled loop" in why, why
+    assert "controller steps compiled" in why, why
     assert py.metrics["backend_reason"] == "backend = 'python'"
     assert np.abs(py.f).max() > 0.1  # in contact
     # the compiled step equals the Python step per step to 1e-12; the closed loop grows
@@ -81,6 +104,9 @@ def test_mujoco_run_steps_the_controller_compiled(over, duration):
         # condim 3: the measured force's friction (stick-slip) grows round-off faster
         ({"environment.friction": 0.3, "estimator": {"type": "sensor"}}, 0.08),
         ({"simulation.mujoco_contact": "native", "simulation.substeps": 3}, 0.1),
+        # the scenario's law applied at every MuJoCo stage (a passive-force callback)
+        ({"simulation.mujoco_contact": "law", "estimator": {"type": "momentum"}}, 0.1),
+        ({"simulation.mujoco_contact": "law", "environment.friction": 0.3}, 0.15),
     ],
 )
 def test_mujoco_run_on_the_compiled_loop(over, duration):
@@ -92,11 +118,13 @@ def test_mujoco_run_on_the_compiled_loop(over, duration):
 
 
 @needs_mujoco_loop
-def test_compiled_mujoco_plant_pieces_match_the_python_plant():
+@pytest.mark.parametrize("mode", ["calibrated", "law"])
+def test_compiled_mujoco_plant_pieces_match_the_python_plant(mode):
     """Contact force and steps, on twin plants (MuJoCo warm-starts from its MjData)."""
     from ttcaf_pin.sim.engine import make_plant
 
-    b = paper_scenario(**{"simulation.engine": "mujoco", "environment.friction": 0.3}).build()
+    over = {"simulation.engine": "mujoco", "simulation.mujoco_contact": mode}
+    b = paper_scenario(**over, **{"environment.friction": 0.3}).build()
     args = (b["robot"], b["plane"], b["contact"], b["config"], b["controller"].task, b["q0"])
     py, twin = make_plant(*args), make_plant(*args)
     b["controller"].reset(0.0, b["q0"], np.zeros(b["robot"].nv))
@@ -147,19 +175,10 @@ def test_ur5_hunt_crossley_relinearised_on_the_compiled_loop(shape):
     _same_logs(py, fast, 1e-9)
 
 
-def test_mujoco_run_with_an_uncovered_controller_says_so():
-    """On the Python loop (a law applied per MuJoCo stage), a controller the compiled
-    step does not cover (online identification) steps in Python: ``backend_reason``
-    says why."""
-    sc = paper_scenario(
-        duration=0.05,
-        **{
-            "simulation.engine": "mujoco",
-            "simulation.mujoco_contact": "law",
-            "controller.type": "ttca",
-            "estimator": {"type": "momentum"},
-            "identification": {"model": "linear"},
-        },
-    )
-    why = sc.run(check=False).metrics["backend_reason"]
+def test_python_loop_with_an_uncovered_controller_says_so():
+    """On the Python loop, a controller the compiled step does not cover (online
+    identification) steps in Python: ``backend_reason`` says why."""
+    over = {"controller.type": "ttca", "estimator": {"type": "momentum"}}
+    _, fast = _user_law_pair(0.05, **over, identification={"model": "linear"})
+    why = fast.metrics["backend_reason"]
     assert "identification" in why and "controller steps in Python too" in why, why

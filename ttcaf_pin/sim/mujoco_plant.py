@@ -66,6 +66,7 @@ world axes (the library's convention), read from MuJoCo's constraint solver
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
@@ -541,28 +542,27 @@ class MujocoPlant(BasePlant):
         return self._p
 
     def native_support(self) -> str | None:
-        """``None`` when the compiled loop can step this plant (no per-sample Python:
-        an identity joint map, ``native`` or a linear ``calibrated`` law, a fixed geom)."""
-        hc = type(self.contact) is HuntCrossley and self._geom.native_spec() is not None
-        if self.mode == "law" or (self._track and not hc):
-            what = "law" if self.mode == "law" else f"calibrated {self.contact.name}"
-            return f'engine "mujoco" with mujoco_contact = "{what}" (Python per stage or sample)'
+        """``None`` when the compiled loop can step this plant (no Python per sample: an
+        identity joint map, a plane, sphere or cylinder geom, a linear or Hunt-Crossley
+        calibrated law; ``supports`` checks the ``law`` contact's law)."""
         if self._geom.moves or not self._identity:
             why = "a mesh geom moved per sample" if self._geom.moves else "a joint map"
-            return f'engine "mujoco" with {why} (Python per sample)'
-        return None
+        elif self._track and type(self.contact) is not HuntCrossley:
+            why = f'mujoco_contact = "calibrated" {self.contact.name}'
+        else:
+            return None
+        return f'engine "mujoco" with {why} (Python per sample)'
 
     def native_spec(self) -> dict:
         """What the compiled loop's MuJoCo plant reads: the library the ``mujoco`` package
         loaded (``library``, a path or ``None``), ``MjModel``/``MjData`` addresses, ids."""
-        from pathlib import Path
-
         libs = sorted(Path(self._mj.__file__).parent.glob("libmujoco.so.*"))
         c, track = self.contact, None
         if self._track:  # a Hunt-Crossley law (native_support), re-linearised per sample
             track = {"k": c.k, "c15": 1.5 * c.c, "exponent": c.n, "delta_min": self._delta_min}
             track["scale"] = self._scale
         return {
+            "law": self.mode == "law",  # the compiled law (the contact's native form)
             "track": track,
             "place": self._geom.native_spec(),
             "library": str(libs[0]) if len(libs) == 1 else None,
