@@ -37,12 +37,12 @@ the built-in fits (the moving-surface tracker, a plug-in; the built-in ``linear`
 with an outer force loop, with online identification or with a force profile other
 than the sine (the approach phase itself is compiled: ``ApproachReference.native_spec``),
 a user engine, a MuJoCo plant
-that needs Python per sample (``MujocoPlant.native_support``: the ``law`` contact, a
-re-linearised nonlinear law, a mesh geom, a joint map; the built-in MuJoCo engine is
+that needs Python per sample (``MujocoPlant.native_support``: a mesh geom, a joint
+map, a contact law other than the built-in ones; the built-in MuJoCo engine is
 stepped by the compiled loop otherwise, ``src/mujoco_plant.hpp``, when the extension
-has MuJoCo's headers of the installed version) (on the Python loop, under ``"auto"``,
-the controller steps compiled when the robot loop's step covers it,
-:func:`python_loop_reason`), a force profile other than
+has MuJoCo's headers of the installed version: all three ``mujoco_contact`` modes)
+(on the Python loop, under ``"auto"``, the controller steps compiled when the robot
+loop's step covers it, :func:`python_loop_reason`), a force profile other than
 the sine and the piecewise-linear one (a callable), a streaming joint reference
 longer than ``STREAM_TABLE_BYTES`` or with an approach phase or identification (a
 shorter one is tabulated), a :class:`~ttcaf_pin.control.watchdog.Watchdog` of one's
