@@ -182,3 +182,29 @@ def test_python_loop_with_an_uncovered_controller_says_so():
     _, fast = _user_law_pair(0.05, **over, identification={"model": "linear"})
     why = fast.metrics["backend_reason"]
     assert "identification" in why and "controller steps in Python too" in why, why
+
+
+@needs_mujoco_loop
+def test_mujoco_loop_needs_the_headers_of_the_installed_version(monkeypatch):
+    """An extension built without MuJoCo's headers, or for another MuJoCo: the Python
+    loop, and ``backend_reason`` says why."""
+    import ttcaf_pin.sim.native as sim_native
+
+    sc = paper_scenario(duration=0.02, **{"simulation.engine": "mujoco"})
+    header = compiled.load().MUJOCO_HEADER_VERSION
+    monkeypatch.setattr(sim_native, "_mujoco_version", lambda: header + 1)
+    m = sc.run(check=False).metrics
+    assert m["backend"] == "python"
+    assert f"the extension was built for {header}" in m["backend_reason"], m["backend_reason"]
+    monkeypatch.undo()
+
+    class WithoutHeaders:  # the module as a build without MuJoCo's headers has it
+        def __getattr__(self, name):
+            if name == "MUJOCO_HEADER_VERSION":
+                raise AttributeError(name)
+            return getattr(compiled.load(), name)
+
+    monkeypatch.setattr(sim_native, "_load", WithoutHeaders)
+    m = sc.run(check=False).metrics
+    assert m["backend"] == "python" and "without MuJoCo's headers" in m["backend_reason"]
+    assert "controller steps compiled" in m["backend_reason"]
