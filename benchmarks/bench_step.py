@@ -306,7 +306,8 @@ def paper_real_time_factor() -> dict:
 
 
 #: The modes the compiled loop did not cover (issue 25), on the paper preset; and the
-#: MuJoCo engine (the Python loop, its controller on the compiled step).
+#: MuJoCo engine (compiled loop with MuJoCo stepped from C++ when the extension has
+#: MuJoCo's headers, else the Python loop with the compiled controller step).
 MODES = {
     "identification": {
         "controller.type": "ttca",
@@ -316,6 +317,7 @@ MODES = {
     "approach": {"task.approach": 0.01},
     "mujoco": {"simulation.engine": "mujoco"},
     "mujoco_law": {"simulation.engine": "mujoco", "simulation.mujoco_contact": "law"},
+    "mujoco_python_loop": {"simulation.engine": "mujoco", "simulation.backend": "python"},
 }
 
 
