@@ -37,11 +37,15 @@ struct MujocoPlant {
   mjtNum f6[6] = {0, 0, 0, 0, 0, 0};
   // a calibrated Hunt-Crossley law re-linearised at every sample (MujocoPlant._relinearise)
   // and the surface geom placed for it (SurfaceGeom.place: plane, sphere, cylinder)
-  bool track = false;
+  // (SurfaceGeom.place: plane, sphere, cylinder; a mesh's geom moved along the normal at
+  // the contact point at every sample, re-linearised or not)
+  bool track = false, moves = false;
   double hc_k = 0, hc_c15 = 0, hc_n = 1, delta_min = 0, scale = 0;
-  int place_kind = 0, geom = 0;  // 0: a plane's position, 1: a sphere's or cylinder's size
+  double shift = 0;  // MujocoPlant._shift: the calibration's, or the last re-linearisation's
+  // 0: a plane's position, 1: a sphere's or cylinder's size, 2: a mesh's position
+  int place_kind = 0, geom = 0;
   double tool_r = 0, radius = 0, rbound_extra = 0;
-  double point[3] = {0, 0, 0}, normal[3] = {0, 0, 0};
+  double point[3] = {0, 0, 0}, normal[3] = {0, 0, 0};  // plane; a mesh: point = pos0
   // mujoco_contact = "law": the scenario's law (the compiled Contact, through law_fn)
   // applied as -J^T f at every MuJoCo stage by a passive-force callback
   // (MujocoPlant._passive), installed around the steps as MujocoPlant.advance does
@@ -142,14 +146,26 @@ struct MujocoPlant {
     m->pair_solref[1] = -B * scale;
     return shift;
   }
-  // SurfaceGeom.place for a plane, sphere or cylinder
-  void place(double shift) {
-    const double off = tool_r + shift;
+  // SurfaceGeom.place; x: the contact point (a mesh's local normal and, when smooth, the
+  // smooth surface's height over the facets there)
+  template <class Surf>
+  void place(double sh, const Eigen::Vector3d & x, Surf & surface) {
+    double off = tool_r + sh;
     if (place_kind == 0) {
       for (int i = 0; i < 3; ++i) m->geom_pos[3 * geom + i] = point[i] - off * normal[i];
-    } else {
+    } else if (place_kind == 1) {
       m->geom_size[3 * geom] = radius - off;
       m->geom_rbound[geom] = radius - off + rbound_extra;
+    } else {
+      Eigen::Vector3d nl, nf;
+      const double delta = surface.local(x, nl);
+      if (surface.mesh.smooth) {  // Mesh.facet_local: the facets as they are
+        surface.mesh.smooth = false;
+        const double flat = surface.local(x, nf);
+        surface.mesh.smooth = true;
+        off -= delta - flat;
+      }
+      for (int i = 0; i < 3; ++i) m->geom_pos[3 * geom + i] = point[i] - off * nl[i];
     }
   }
 
@@ -159,11 +175,13 @@ struct MujocoPlant {
   void contact_force(const Eigen::VectorXd & q, const Eigen::VectorXd & v, Eigen::Vector3d & f,
                      Eigen::Vector3d & p, Surf & surface) {
     set_state(q, v);
-    if (track) {
+    if (track || moves) {
       kinematics(m, d);
-      const mjtNum * x = d->site_xpos + 3 * site;
+      const mjtNum * xp = d->site_xpos + 3 * site;
+      const Eigen::Vector3d x(xp[0], xp[1], xp[2]);
       Eigen::Vector3d nl;
-      place(relinearise(surface.local(Eigen::Vector3d(x[0], x[1], x[2]), nl)));
+      if (track) shift = relinearise(surface.local(x, nl));
+      place(shift, x, surface);
     }
     forward(m, d);
     if (law) {  // the law at the site's motion (MuJoCo's own contact is off)

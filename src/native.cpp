@@ -2036,6 +2036,7 @@ PYBIND11_MODULE(_ttcaf_pin_native, m) {
              mj.law_fn = &mujoco_contact_law;
              mj.law_ctx = &s.plant.contact;
              mj.track = !c["track"].is_none();
+             mj.shift = get<double>(c, "shift");
              if (mj.track) {
                const py::dict t = get<py::dict>(c, "track");
                mj.hc_k = get<double>(t, "k");
@@ -2043,6 +2044,8 @@ PYBIND11_MODULE(_ttcaf_pin_native, m) {
                mj.hc_n = get<double>(t, "exponent");
                mj.delta_min = get<double>(t, "delta_min");
                mj.scale = get<double>(t, "scale");
+             }
+             if (!c["place"].is_none()) {
                const py::dict g = get<py::dict>(c, "place");
                mj.place_kind = get<int>(g, "kind");
                mj.geom = get<int>(g, "geom");
@@ -2054,6 +2057,9 @@ PYBIND11_MODULE(_ttcaf_pin_native, m) {
                  mj.point[i] = pt[i];
                  mj.normal[i] = nm[i];
                }
+               mj.moves = mj.place_kind == 2;
+               if (mj.moves && s.plant.contact.surface.kind != 3)
+                 throw py::value_error("native: a mesh geom needs the plant's mesh surface");
              }
            })
 #endif

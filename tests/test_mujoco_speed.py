@@ -147,10 +147,11 @@ def test_compiled_mujoco_plant_pieces_match_the_python_plant(mode):
 
 
 @needs_mujoco_loop
-@pytest.mark.parametrize("shape", ["plane", "sphere"])
+@pytest.mark.parametrize("shape", ["plane", "sphere", "mesh"])
 def test_ur5_hunt_crossley_relinearised_on_the_compiled_loop(shape):
     """The calibrated Hunt-Crossley law re-linearised at every sample (solref and the
-    surface geom moved in place) on the compiled loop: as the Python loop."""
+    surface geom moved in place; a smooth mesh's geom along its local normal, by the
+    smooth surface's height over the facets) on the compiled loop: as the Python loop."""
     import sys
     from pathlib import Path
 
@@ -163,7 +164,7 @@ def test_ur5_hunt_crossley_relinearised_on_the_compiled_loop(shape):
         sys.path.insert(0, str(here))
         from surface_cases import case
 
-        sc = Scenario.from_dict(case("ur5", "sphere", "circle", 0.15))
+        sc = Scenario.from_dict(case("ur5", shape, "circle", 0.15))
     out = {}
     for backend in ("python", "auto"):
         over = {"simulation.engine": "mujoco", "simulation.backend": backend}

@@ -543,10 +543,10 @@ class MujocoPlant(BasePlant):
 
     def native_support(self) -> str | None:
         """``None`` when the compiled loop can step this plant (no Python per sample: an
-        identity joint map, a plane, sphere or cylinder geom, a linear or Hunt-Crossley
+        identity joint map, a built-in surface's geom, a linear or Hunt-Crossley
         calibrated law; ``supports`` checks the ``law`` contact's law)."""
-        if self._geom.moves or not self._identity:
-            why = "a mesh geom moved per sample" if self._geom.moves else "a joint map"
+        if not self._identity or self._geom.native_spec() is None:
+            why = "a joint map" if not self._identity else "a surface of its own"
         elif self._track and type(self.contact) is not HuntCrossley:
             why = f'mujoco_contact = "calibrated" {self.contact.name}'
         else:
@@ -554,8 +554,7 @@ class MujocoPlant(BasePlant):
         return f'engine "mujoco" with {why} (Python per sample)'
 
     def native_spec(self) -> dict:
-        """What the compiled loop's MuJoCo plant reads: the library the ``mujoco`` package
-        loaded (``library``, a path or ``None``), ``MjModel``/``MjData`` addresses, ids."""
+        """The compiled plant's input: the loaded library's path (or None), addresses, ids."""
         libs = sorted(Path(self._mj.__file__).parent.glob("libmujoco.so.*"))
         c, track = self.contact, None
         if self._track:  # a Hunt-Crossley law (native_support), re-linearised per sample
@@ -564,6 +563,7 @@ class MujocoPlant(BasePlant):
         return {
             "law": self.mode == "law",  # the compiled law (the contact's native form)
             "track": track,
+            "shift": float(self._shift),
             "place": self._geom.native_spec(),
             "library": str(libs[0]) if len(libs) == 1 else None,
             "model": int(self.m._address),

@@ -177,14 +177,26 @@ class SurfaceGeom:
         return pos
 
     def native_spec(self) -> dict | None:
-        """What the compiled loop reads to :meth:`place` the geom (a plane's position, a
-        sphere's or cylinder's size), or ``None`` (a mesh: Python per sample)."""
-        from ..surfaces import Cylinder, Sphere
+        """What the compiled loop reads to :meth:`place` the geom (``kind``: 0 a plane's
+        position, 1 a sphere's or cylinder's size, 2 a mesh's position from ``point``,
+        the geom's origin, along the local normal), or ``None`` (another shape)."""
+        from ..surfaces import Cylinder, Mesh, Sphere
 
-        s, kind = self.surface, {Plane: 0, Sphere: 1, Cylinder: 1}.get(type(self.surface))
+        s = self.surface
+        kind = {Plane: 0, Sphere: 1, Cylinder: 1, Mesh: 2}.get(type(s))
         if kind is None:
             return None
         plane = kind == 0
+        if kind == 2:  # (moves: _pos0 is the geom's origin)
+            return {
+                "kind": 2,
+                "geom": int(self.gid),
+                "tool_radius": float(self.r),
+                "radius": 0.0,
+                "rbound_extra": 0.0,
+                "point": np.asarray(self._pos0, dtype=float),
+                "normal": np.zeros(3),
+            }
         return {
             "kind": kind,
             "geom": int(self.gid),
