@@ -122,9 +122,46 @@ struct MujocoPlant {
     on = true;
   }
 
+  // the joint map Pinocchio q/v <-> MuJoCo qpos/qvel (MujocoPlant._map_joints) when it
+  // is not the identity: per joint, q and v indices, a continuous joint's (cos, sin)
+  // pair as one angle, MuJoCo's addresses
+  bool identity = true;
+  std::vector<long> map_iq, map_iv, map_qadr, map_dadr;
+  std::vector<bool> map_cont;
+
+  // MujocoPlant._set_state
   void set_state(const Eigen::VectorXd & q, const Eigen::VectorXd & v) {
-    for (int i = 0; i < nq; ++i) d->qpos[i] = q[i];
-    for (int i = 0; i < nv; ++i) d->qvel[i] = v[i];
+    if (identity) {
+      for (int i = 0; i < nq; ++i) d->qpos[i] = q[i];
+      for (int i = 0; i < nv; ++i) d->qvel[i] = v[i];
+      return;
+    }
+    for (size_t j = 0; j < map_iq.size(); ++j) {
+      const long iq = map_iq[j];
+      d->qpos[map_qadr[j]] = map_cont[j] ? std::atan2(q[iq + 1], q[iq]) : q[iq];
+      d->qvel[map_dadr[j]] = v[map_iv[j]];
+    }
+  }
+  // MujocoPlant._get_state (q, v of the Pinocchio sizes they have)
+  void get_state(Eigen::VectorXd & q, Eigen::VectorXd & v) const {
+    if (identity) {
+      for (int i = 0; i < nq; ++i) q[i] = d->qpos[i];
+      for (int i = 0; i < nv; ++i) v[i] = d->qvel[i];
+      return;
+    }
+    q.setZero();
+    v.setZero();
+    for (size_t j = 0; j < map_iq.size(); ++j) {
+      const long iq = map_iq[j];
+      const double a = d->qpos[map_qadr[j]];
+      if (map_cont[j]) {
+        q[iq] = std::cos(a);
+        q[iq + 1] = std::sin(a);
+      } else {
+        q[iq] = a;
+      }
+      v[map_iv[j]] = d->qvel[map_dadr[j]];
+    }
   }
 
   // MujocoPlant._relinearise: the law's tangent at max(delta, delta_min) into the pair's
@@ -214,7 +251,12 @@ struct MujocoPlant {
                int n) {
     if (m->opt.timestep != h) m->opt.timestep = h;
     set_state(q, v);
-    for (int i = 0; i < nv; ++i) d->qfrc_applied[i] = tau[i];
+    if (identity) {
+      for (int i = 0; i < nv; ++i) d->qfrc_applied[i] = tau[i];
+    } else {  // MujocoPlant._to_mj_dofs
+      for (int i = 0; i < nv; ++i) d->qfrc_applied[i] = 0.0;
+      for (size_t j = 0; j < map_iv.size(); ++j) d->qfrc_applied[map_dadr[j]] = tau[map_iv[j]];
+    }
     if (law) {
       const mjfGeneric prev = *passive_slot;
       MujocoPlant * const before = active();
@@ -226,7 +268,6 @@ struct MujocoPlant {
     } else {
       for (int s = 0; s < n; ++s) step(m, d);
     }
-    for (int i = 0; i < nq; ++i) q[i] = d->qpos[i];
-    for (int i = 0; i < nv; ++i) v[i] = d->qvel[i];
+    get_state(q, v);
   }
 };

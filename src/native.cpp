@@ -2032,6 +2032,15 @@ PYBIND11_MODULE(_ttcaf_pin_native, m) {
                        get<int>(c, "tool_geom"));
              s.share_terms = false;  // MuJoCo's state, not the controller's model
              MujocoPlant & mj = s.mj;
+             mj.identity = c["joint_map"].is_none();
+             if (!mj.identity) {
+               const py::dict jm = get<py::dict>(c, "joint_map");
+               mj.map_iq = get<std::vector<long>>(jm, "iq");
+               mj.map_iv = get<std::vector<long>>(jm, "iv");
+               mj.map_qadr = get<std::vector<long>>(jm, "qadr");
+               mj.map_dadr = get<std::vector<long>>(jm, "dadr");
+               mj.map_cont = get<std::vector<bool>>(jm, "cont");
+             }
              mj.law = get<bool>(c, "law");
              mj.law_fn = &mujoco_contact_law;
              mj.law_ctx = &s.plant.contact;

@@ -117,14 +117,36 @@ def test_mujoco_run_on_the_compiled_loop(over, duration):
     _same_logs(py, fast, 1e-9)
 
 
+def _kinova_sphere(**over):
+    """The Kinova (three continuous joints: a joint map) on the sphere case."""
+    import sys
+    from pathlib import Path
+
+    from ttcaf_pin.scenario import Scenario
+
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from surface_cases import case
+
+    d = case("kinova", "sphere", "circle", 0.15)
+    d["task"]["orientation"] = "keep"  # (the tool axis cannot follow the normal)
+    return Scenario.from_dict(d).replace(**over)
+
+
 @needs_mujoco_loop
-@pytest.mark.parametrize("mode", ["calibrated", "law"])
+@pytest.mark.parametrize("mode", ["calibrated", "law", "kinova"])
 def test_compiled_mujoco_plant_pieces_match_the_python_plant(mode):
     """Contact force and steps, on twin plants (MuJoCo warm-starts from its MjData)."""
     from ttcaf_pin.sim.engine import make_plant
 
-    over = {"simulation.engine": "mujoco", "simulation.mujoco_contact": mode}
-    b = paper_scenario(**over, **{"environment.friction": 0.3}).build()
+    over = {"simulation.engine": "mujoco"}
+    if mode == "kinova":
+        b = _kinova_sphere(**over).build()
+        assert not make_plant(
+            b["robot"], b["plane"], b["contact"], b["config"], b["controller"].task, b["q0"]
+        )._identity
+    else:
+        over["simulation.mujoco_contact"] = mode
+        b = paper_scenario(**over, **{"environment.friction": 0.3}).build()
     args = (b["robot"], b["plane"], b["contact"], b["config"], b["controller"].task, b["q0"])
     py, twin = make_plant(*args), make_plant(*args)
     b["controller"].reset(0.0, b["q0"], np.zeros(b["robot"].nv))
@@ -209,3 +231,19 @@ def test_mujoco_loop_needs_the_headers_of_the_installed_version(monkeypatch):
     m = sc.run(check=False).metrics
     assert m["backend"] == "python" and "without MuJoCo's headers" in m["backend_reason"]
     assert "controller steps compiled" in m["backend_reason"]
+
+
+@needs_mujoco_loop
+def test_kinova_joint_map_on_the_compiled_loop_diverges_as_the_python_loop():
+    """The Kinova's sphere case runs away on MuJoCo within 0.02 s (both loops): the
+    compiled loop, through the joint map, stops at the same sample with the same
+    message."""
+    from ttcaf_pin.exceptions import SimulationDiverged
+
+    msgs = {}
+    for backend in ("python", "native"):
+        sc = _kinova_sphere(**{"simulation.engine": "mujoco", "simulation.backend": backend})
+        with pytest.raises(SimulationDiverged) as exc:
+            sc.run(check=False)
+        msgs[backend] = str(exc.value)
+    assert msgs["python"] == msgs["native"], msgs

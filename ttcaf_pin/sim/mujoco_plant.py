@@ -542,11 +542,11 @@ class MujocoPlant(BasePlant):
         return self._p
 
     def native_support(self) -> str | None:
-        """``None`` when the compiled loop can step this plant (no Python per sample: an
-        identity joint map, a built-in surface's geom, a linear or Hunt-Crossley
-        calibrated law; ``supports`` checks the ``law`` contact's law)."""
-        if not self._identity or self._geom.native_spec() is None:
-            why = "a joint map" if not self._identity else "a surface of its own"
+        """``None`` when the compiled loop can step this plant (no Python per sample: a
+        built-in surface's geom, a linear or Hunt-Crossley calibrated law; ``supports``
+        checks the ``law`` contact's law)."""
+        if self._geom.native_spec() is None:
+            why = "a surface of its own"
         elif self._track and type(self.contact) is not HuntCrossley:
             why = f'mujoco_contact = "calibrated" {self.contact.name}'
         else:
@@ -556,6 +556,7 @@ class MujocoPlant(BasePlant):
     def native_spec(self) -> dict:
         """The compiled plant's input: the loaded library's path (or None), addresses, ids."""
         libs = sorted(Path(self._mj.__file__).parent.glob("libmujoco.so.*"))
+        jmap = {k: getattr(self, "_" + k).tolist() for k in ("iq", "iv", "qadr", "dadr", "cont")}
         c, track = self.contact, None
         if self._track:  # a Hunt-Crossley law (native_support), re-linearised per sample
             track = {"k": c.k, "c15": 1.5 * c.c, "exponent": c.n, "delta_min": self._delta_min}
@@ -564,6 +565,7 @@ class MujocoPlant(BasePlant):
             "law": self.mode == "law",  # the compiled law (the contact's native form)
             "track": track,
             "shift": float(self._shift),
+            "joint_map": None if self._identity else jmap,
             "place": self._geom.native_spec(),
             "library": str(libs[0]) if len(libs) == 1 else None,
             "model": int(self.m._address),
@@ -615,12 +617,10 @@ class MujocoPlant(BasePlant):
         self._jac(m, d, jacp, None, self.site_id)
         J = jacp if self._identity else jacp[:, self._dadr][:, self._jorder]
         pdot = jacp @ self._qvel
-        plane = self.plane
-        x, y, z = p.tolist()
-        delta, nx, ny, nz = plane.local(x, y, z)
+        delta, nx, ny, nz = self.plane.local(*p.tolist())
         ddot = -float(pdot @ np.array((nx, ny, nz)))  # along the local normal
         if self.mode == "law":
-            f, delta, ddot = self.contact.force(plane, p, pdot)
+            f, delta, ddot = self.contact.force(self.plane, p, pdot)
             return f, delta, ddot, J.copy()
         f = np.zeros(3)
         ncon = d.ncon
