@@ -37,8 +37,8 @@ the built-in fits (the moving-surface tracker, a plug-in; the built-in ``linear`
 with an outer force loop, with online identification or with a force profile other
 than the sine (the approach phase itself is compiled: ``ApproachReference.native_spec``),
 a user engine, a MuJoCo plant
-that needs Python per sample (``MujocoPlant.native_support``: a joint map, a
-contact law other than the built-in ones; the built-in MuJoCo engine is
+that needs Python per sample (``MujocoPlant.native_support``: a contact law other
+than the built-in ones; the built-in MuJoCo engine is
 stepped by the compiled loop otherwise, ``src/mujoco_plant.hpp``, when the extension
 has MuJoCo's headers of the installed version: all three ``mujoco_contact`` modes)
 (on the Python loop, under ``"auto"``, the controller steps compiled when the robot
