@@ -245,7 +245,8 @@ class NativeLoop:
 
     Args:
         controller: A covered controller after its ``reset`` (:func:`controller_supports`).
-        plant: The run's :class:`~ttcaf_pin.simulation.Plant`.
+        plant: The run's :class:`~ttcaf_pin.simulation.Plant`, or its ``MujocoPlant``
+            (stepped by MuJoCo from C++: ``MujocoPlant.native_spec``).
         n_samples: Number of control samples of the run (for per-sample tables).
     """
 
