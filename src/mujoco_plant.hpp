@@ -57,6 +57,37 @@ struct MujocoPlant {
   void (*jac_site)(const mjModel *, const mjData *, mjtNum *, mjtNum *, int) = nullptr;
   std::vector<mjtNum> jacp;  // 3 x nv, row-major
 
+  // mju_error's handler slot: MuJoCo's default handler exits the process (the Python
+  // bindings intercept it call by call); around the compiled calls it throws instead
+  // (a RuntimeError in Python), and the previous handler and callback come back
+  void (**user_error)(const char *) = nullptr;
+  static void raise_error(const char * msg) {
+    throw std::runtime_error(std::string("MuJoCo error: ") + msg);
+  }
+  struct Guard {
+    MujocoPlant & plant;
+    void (*prev_error)(const char *);
+    mjfGeneric prev_passive;
+    MujocoPlant * prev_active;
+    bool passive;
+    Guard(MujocoPlant & p, bool with_passive)
+        : plant(p), prev_error(*p.user_error), prev_passive(*p.passive_slot),
+          prev_active(active()), passive(with_passive) {
+      *p.user_error = &MujocoPlant::raise_error;
+      if (passive) {
+        active() = &p;
+        *p.passive_slot = &MujocoPlant::passive;
+      }
+    }
+    ~Guard() {
+      *plant.user_error = prev_error;
+      if (passive) {
+        *plant.passive_slot = prev_passive;
+        active() = prev_active;
+      }
+    }
+  };
+
   static MujocoPlant *& active() {
     static thread_local MujocoPlant * plant = nullptr;
     return plant;
@@ -112,6 +143,7 @@ struct MujocoPlant {
     jac_site = symbol<void (*)(const mjModel *, const mjData *, mjtNum *, mjtNum *, int)>(
         lib, "mj_jacSite");
     passive_slot = symbol<mjfGeneric *>(lib, "mjcb_passive");
+    user_error = symbol<void (**)(const char *)>(lib, "mju_user_error");
     m = reinterpret_cast<mjModel *>(model);
     d = reinterpret_cast<mjData *>(data);
     site = site_id;
@@ -211,6 +243,7 @@ struct MujocoPlant {
   template <class Surf>
   void contact_force(const Eigen::VectorXd & q, const Eigen::VectorXd & v, Eigen::Vector3d & f,
                      Eigen::Vector3d & p, Surf & surface) {
+    const Guard guard(*this, false);
     set_state(q, v);
     if (track || moves) {
       kinematics(m, d);
@@ -257,15 +290,8 @@ struct MujocoPlant {
       for (int i = 0; i < nv; ++i) d->qfrc_applied[i] = 0.0;
       for (size_t j = 0; j < map_iv.size(); ++j) d->qfrc_applied[map_dadr[j]] = tau[map_iv[j]];
     }
-    if (law) {
-      const mjfGeneric prev = *passive_slot;
-      MujocoPlant * const before = active();
-      active() = this;
-      *passive_slot = &MujocoPlant::passive;
-      for (int s = 0; s < n; ++s) step(m, d);
-      *passive_slot = prev;
-      active() = before;
-    } else {
+    {
+      const Guard guard(*this, law);  // law: the passive-force callback around the steps
       for (int s = 0; s < n; ++s) step(m, d);
     }
     get_state(q, v);

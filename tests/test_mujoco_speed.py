@@ -247,3 +247,31 @@ def test_kinova_joint_map_on_the_compiled_loop_diverges_as_the_python_loop():
             sc.run(check=False)
         msgs[backend] = str(exc.value)
     assert msgs["python"] == msgs["native"], msgs
+
+
+@needs_mujoco_loop
+def test_a_mujoco_error_in_the_compiled_plant_is_an_exception():
+    """MuJoCo's default error handler exits the process; around the compiled calls it
+    raises instead (the Python bindings raise ``FatalError``), and the law's callback
+    is uninstalled."""
+    import mujoco
+
+    from ttcaf_pin.sim.engine import make_plant
+
+    b = paper_scenario(
+        **{"simulation.engine": "mujoco", "simulation.mujoco_contact": "law"}
+    ).build()
+    args = (b["robot"], b["plane"], b["contact"], b["config"], b["controller"].task, b["q0"])
+    plant = make_plant(*args)
+    b["controller"].reset(0.0, b["q0"], np.zeros(b["robot"].nv))
+    nat = native.NativeLoop(b["controller"], plant, 10)
+    q, v, tau = b["q0"], np.zeros(b["robot"].nv), np.zeros(b["robot"].nv)
+    plant.m.opt.integrator = 99  # mj_step: "invalid integrator" (mju_error)
+    with pytest.raises(mujoco.FatalError, match="invalid integrator"):
+        plant.advance(q, v, tau, 1e-3, 1, "rk4")
+    with pytest.raises(RuntimeError, match="MuJoCo error: mj_step: invalid integrator"):
+        nat.advance(q, v, tau, 1e-3, 1, "rk4")
+    assert mujoco.get_mjcb_passive() is None
+    plant.m.opt.integrator = mujoco.mjtIntegrator.mjINT_RK4
+    qn, vn = nat.advance(q, v, tau, 1e-3, 1, "rk4")  # and it steps again
+    assert np.all(np.isfinite(qn)) and np.all(np.isfinite(vn))
