@@ -306,7 +306,9 @@ def paper_real_time_factor() -> dict:
 
 
 #: The modes timed next to the plain paper preset (issue 25 and after: each on the compiled
-#: loop now; ``backend`` and ``backend_reason`` in the output say which path it took).
+#: loop now; ``backend`` and ``backend_reason`` in the output say which path it took); and
+#: the MuJoCo engine (compiled loop with MuJoCo stepped from C++ when the extension has
+#: MuJoCo's headers, else the Python loop with the compiled controller step).
 MODES = {
     "identification": {
         "controller.type": "ttca",
@@ -321,6 +323,9 @@ MODES = {
         "estimator": {"type": "momentum"},
         "identification": {"model": "auto"},
     },
+    "mujoco": {"simulation.engine": "mujoco"},
+    "mujoco_law": {"simulation.engine": "mujoco", "simulation.mujoco_contact": "law"},
+    "mujoco_python_loop": {"simulation.engine": "mujoco", "simulation.backend": "python"},
 }
 
 
@@ -376,18 +381,25 @@ def examples_real_time_factor(rounds: int = 3) -> dict:
 
 def modes_real_time_factor(duration: float = 4.0) -> dict:
     """Real-time factor of ``simulate`` for each of :data:`MODES` on the paper preset
-    (``duration`` s), next to the plain preset in the same run, and the path it took
-    (``backend``, ``backend_reason``); and the joint reference's planning time on
+    (``duration`` s), next to the plain preset in the same run (``ratio``), and the path
+    it took (``backend``, ``backend_reason``); and the joint reference's planning time on
     each planner (20 s at 1 kHz)."""
+    from importlib.util import find_spec
+
     from ttcaf_pin.reference import plan_joint_reference
     from ttcaf_pin.scenario import paper_scenario
 
     out = {}
     for name, over in {"paper": {}, **MODES}.items():
+        if name.startswith("mujoco") and find_spec("mujoco") is None:
+            continue  # (the extra ttcaf-pin[mujoco])
         r = paper_scenario(**over).replace(duration=duration).run(check=False)
         m = r.metrics
         out[f"mode_{name}"] = {
             "real_time_factor": m["real_time_factor"],
+            "ratio": m["real_time_factor"] / out["mode_paper"]["real_time_factor"]
+            if name != "paper"
+            else 1.0,
             "backend": m["backend"],
             "backend_reason": m.get("backend_reason"),
         }
@@ -436,11 +448,14 @@ def markdown(out: dict) -> str:
             "compiled."
         )
     if "mode_paper" in out:
-        rows += ["", "| paper preset, mode | real time x | path |", "|---|---:|---|"]
+        rows += ["", "| paper preset, mode | real time x | / plain | path |", "|---|---:|---:|---|"]
         for k, v in out.items():
             if k.startswith("mode_"):
                 why = f" ({v['backend_reason']})" if v["backend_reason"] else ""
-                rows.append(f"| {k[5:]} | {v['real_time_factor']:.1f} | {v['backend']}{why} |")
+                rows.append(
+                    f"| {k[5:]} | {v['real_time_factor']:.1f} | {v['ratio']:.3f} | "
+                    f"{v['backend']}{why} |"
+                )
     if "example_paper" in out:
         rows += ["", "| example (20 s) | real time x | / paper preset | substeps | path |",
                  "|---|---:|---:|---:|---|"]  # fmt: skip

@@ -31,6 +31,10 @@
 #include <string>
 #include <vector>
 
+#ifdef TTCAF_PIN_MUJOCO
+#include "mujoco_plant.hpp"  // MuJoCo as the plant (when its headers were found)
+#endif
+
 namespace py = pybind11;
 namespace bp = boost::python;
 namespace pin = pinocchio;
@@ -793,6 +797,15 @@ void configure_plant(Plant & plant, py::handle plant_model, const py::dict & c) 
 
 #include "excitation.hpp"
 
+#ifdef TTCAF_PIN_MUJOCO
+// MujocoPlant's law_fn: the compiled contact law (ctx: a Contact) at p, pdot; f out
+static double mujoco_contact_law(void * ctx, const Vector3d & p, const Vector3d & pdot,
+                                 Vector3d & f) {
+  double ddot = 0.0;
+  return static_cast<Contact *>(ctx)->force(p, pdot, f, ddot);
+}
+#endif
+
 struct Sim {
   // controller's model and terms
   pin::Model model;
@@ -1135,6 +1148,33 @@ struct Sim {
   // a per-sample table's row of the run's sample ks (its first row: sample tab_k0)
   long row(long ks, long rows) const {
     return std::min<long>(std::max<long>(ks - tab_k0, 0), rows - 1);
+  }
+
+#ifdef TTCAF_PIN_MUJOCO
+  MujocoPlant mj;  // on: MuJoCo is the plant (init_mujoco), the own plant its surface only
+#endif
+  // the plant's f, p, delta at (q, v): the own plant's or MuJoCo's
+  void plant_contact(const VectorXd & q, const VectorXd & v) {
+#ifdef TTCAF_PIN_MUJOCO
+    if (mj.on) {
+      mj.contact_force(q, v, plant.f, plant.p, plant.contact.surface);
+      Vector3d nl;
+      plant.delta = plant.contact.surface.local(plant.p, nl);
+      return;
+    }
+#endif
+    plant.contact_force(q, v);
+  }
+  // n plant steps of h seconds under tau (q, v in place)
+  void plant_advance(VectorXd & q, VectorXd & v, const VectorXd & tau, double h, int n,
+                     bool rk4) {
+#ifdef TTCAF_PIN_MUJOCO
+    if (mj.on) {
+      mj.advance(q, v, tau, h, n);
+      return;
+    }
+#endif
+    plant.advance(q, v, tau, h, n, rk4);  // (a moving plane's clock with it)
   }
 
   void init_plant(py::handle plant_model, py::dict c) {
@@ -1663,7 +1703,7 @@ struct Sim {
         plant.pdot = pdot;
         plant.delta = plant.contact_at(p, pdot, plant.f, plant.ddot);
       } else {
-        plant.contact_force(q, v);
+        plant_contact(q, v);
       }
       plant.fresh = false;
       const Vector3d fk = plant.f, pk = plant.p;
@@ -1767,7 +1807,7 @@ struct Sim {
         plant.M_shared = &M;
         plant.h_shared = &h;
       }
-      plant.advance(q, v, tau_c, hstep, sub, rk4);
+      plant_advance(q, v, tau_c, hstep, sub, rk4);
       if (!(v.allFinite() && q.allFinite())) return py::make_tuple(2, t + dt, 0.0, j, q, v);
       const double vmax = v.cwiseAbs().maxCoeff();
       if (vmax > max_speed) return py::make_tuple(3, t + dt, vmax, j, q, v);
@@ -2131,6 +2171,9 @@ PYBIND11_MODULE(_ttcaf_pin_native, m) {
   m.doc() = "ttcaf-pin compiled hot path (see ttcaf_pin.native)";
   register_reference(m);
   m.attr("PINOCCHIO_VERSION") = PINOCCHIO_VERSION;
+#ifdef TTCAF_PIN_MUJOCO
+  m.attr("MUJOCO_HEADER_VERSION") = mjVERSION_HEADER;  // the MuJoCo the plant needs
+#endif
   py::class_<Sim>(m, "Sim")
       .def(py::init<>())
       .def("init", &Sim::init)
@@ -2148,7 +2191,7 @@ PYBIND11_MODULE(_ttcaf_pin_native, m) {
           })
       .def("contact_force",
            [](Sim & s, const VectorXd & q, const VectorXd & v) {
-             s.plant.contact_force(q, v);
+             s.plant_contact(q, v);
              return py::make_tuple(Vector3d(s.plant.f), s.plant.delta, Vector3d(s.plant.p));
            })
       .def("surface_local",
@@ -2159,9 +2202,58 @@ PYBIND11_MODULE(_ttcaf_pin_native, m) {
            })
       .def("advance",
            [](Sim & s, VectorXd q, VectorXd v, const VectorXd & tau, double h, int n, bool rk4) {
-             s.plant.advance(q, v, tau, h, n, rk4);
+             s.plant_advance(q, v, tau, h, n, rk4);
              return py::make_tuple(q, v);
            })
+#ifdef TTCAF_PIN_MUJOCO
+      .def("init_mujoco",
+           [](Sim & s, const py::dict & c) {
+             s.mj.init(get<std::string>(c, "library"), get<std::uintptr_t>(c, "model"),
+                       get<std::uintptr_t>(c, "data"), get<int>(c, "site"),
+                       get<int>(c, "tool_geom"));
+             s.share_terms = false;  // MuJoCo's state, not the controller's model
+             MujocoPlant & mj = s.mj;
+             mj.identity = c["joint_map"].is_none();
+             if (!mj.identity) {
+               const py::dict jm = get<py::dict>(c, "joint_map");
+               mj.map_iq = get<std::vector<long>>(jm, "iq");
+               mj.map_iv = get<std::vector<long>>(jm, "iv");
+               mj.map_qadr = get<std::vector<long>>(jm, "qadr");
+               mj.map_dadr = get<std::vector<long>>(jm, "dadr");
+               mj.map_cont = get<std::vector<bool>>(jm, "cont");
+             }
+             mj.law = get<bool>(c, "law");
+             mj.law_fn = &mujoco_contact_law;
+             mj.law_ctx = &s.plant.contact;
+             mj.track = !c["track"].is_none();
+             mj.shift = get<double>(c, "shift");
+             if (mj.track) {
+               const py::dict t = get<py::dict>(c, "track");
+               mj.hc_k = get<double>(t, "k");
+               mj.hc_c15 = get<double>(t, "c15");
+               mj.hc_n = get<double>(t, "exponent");
+               mj.delta_min = get<double>(t, "delta_min");
+               mj.scale = get<double>(t, "scale");
+             }
+             if (!c["place"].is_none()) {
+               const py::dict g = get<py::dict>(c, "place");
+               mj.place_kind = get<int>(g, "kind");
+               mj.geom = get<int>(g, "geom");
+               mj.tool_r = get<double>(g, "tool_radius");
+               mj.radius = get<double>(g, "radius");
+               mj.rbound_extra = get<double>(g, "rbound_extra");
+               const Vector3d pt = get<Vector3d>(g, "point"), nm = get<Vector3d>(g, "normal");
+               for (int i = 0; i < 3; ++i) {
+                 mj.point[i] = pt[i];
+                 mj.normal[i] = nm[i];
+               }
+               mj.moves = mj.place_kind == 2;
+               if (mj.moves && s.plant.contact.surface.kind != 3)
+                 throw py::value_error("native: a mesh geom needs the plant's mesh surface");
+             }
+           })
+#endif
+
       .def("terms",
            [](Sim & s, const VectorXd & q, const VectorXd & v) {
              s.compute(q, v);

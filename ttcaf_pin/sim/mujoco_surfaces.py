@@ -176,6 +176,37 @@ class SurfaceGeom:
             )
         return pos
 
+    def native_spec(self) -> dict | None:
+        """What the compiled loop reads to :meth:`place` the geom (``kind``: 0 a plane's
+        position, 1 a sphere's or cylinder's size, 2 a mesh's position from ``point``,
+        the geom's origin, along the local normal), or ``None`` (another shape)."""
+        from ..surfaces import Cylinder, Mesh, Sphere
+
+        s = self.surface
+        kind = {Plane: 0, Sphere: 1, Cylinder: 1, Mesh: 2}.get(type(s))
+        if kind is None:
+            return None
+        plane = kind == 0
+        if kind == 2:  # (moves: _pos0 is the geom's origin)
+            return {
+                "kind": 2,
+                "geom": int(self.gid),
+                "tool_radius": float(self.r),
+                "radius": 0.0,
+                "rbound_extra": 0.0,
+                "point": np.asarray(self._pos0, dtype=float),
+                "normal": np.zeros(3),
+            }
+        return {
+            "kind": kind,
+            "geom": int(self.gid),
+            "tool_radius": float(self.r),
+            "radius": 0.0 if plane else float(s.radius),
+            "rbound_extra": CAPSULE_HALF_LENGTH if type(s) is Cylinder else 0.0,
+            "point": np.asarray(s.point if plane else np.zeros(3), dtype=float),
+            "normal": np.asarray(s.normal if plane else np.zeros(3), dtype=float),
+        }
+
     def place(self, m, p: np.ndarray, shift: float) -> None:
         """Set the geom so that MuJoCo's penetration near ``p`` is ``delta - shift``."""
         from ..surfaces import Cylinder, Sphere

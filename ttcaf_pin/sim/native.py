@@ -39,8 +39,13 @@ stage's time, with its clock), a plug-in identifier (the built-in fits ``linear`
 ``src/tracking.hpp``, and the identified law are compiled), an approach phase of one's
 own (a subclass, a belief other than the built-in laws; the built-in
 ``ApproachReference.native_spec`` is compiled with an outer force loop, online
-identification, any built-in force profile and the re-anchoring on an unknown surface),
-an engine other than the built-in ``pinocchio`` one (MuJoCo, a user engine), a force
+identification, any built-in force profile, a curved surface and the re-anchoring on an
+unknown surface), a user engine, a MuJoCo plant that needs Python per sample
+(``MujocoPlant.native_support``: a contact law other than the built-in ones; the built-in
+MuJoCo engine is stepped by the compiled loop otherwise, ``src/mujoco_plant.hpp``, when
+the extension has MuJoCo's headers of the installed version: all three
+``mujoco_contact`` modes) (on the Python loop, under ``"auto"``, the controller steps
+compiled when the robot loop's step covers it, :func:`python_loop_reason`), a force
 profile other than the sine and the piecewise-linear one (a callable), a streaming joint
 reference longer than ``STREAM_TABLE_BYTES`` (a shorter one is tabulated, with an approach
 phase and identification too), a :class:`~ttcaf_pin.control.watchdog.Watchdog` of one's
@@ -83,6 +88,7 @@ __all__ = [
     "supports",
     "controller_supports",
     "choose_backend",
+    "python_loop_reason",
     "controller_config",
     "NativeLoop",
     "measurement_noise",
@@ -115,14 +121,12 @@ def controller_config(controller: Any, n_samples: int | None) -> dict:
 
 def supports(controller: Any, plant: Any, contact: Any, config: Any) -> str | None:
     """``None`` when the compiled loop covers this run, else what it does not cover."""
-    from .moving_plant import MovingPlant
-    from .plant import Plant
-
     why = controller_supports(controller)
     if why is not None:
         return why
-    if not _builtin_pinocchio(config.engine) or type(plant) not in (Plant, MovingPlant):
-        return f"engine {config.engine!r}"
+    why = _engine_support(config.engine, plant)
+    if why is not None:
+        return why
     if plant.contact is not contact:
         return "a plant whose contact is not the run's"
     return plant_support(plant)
@@ -130,9 +134,9 @@ def supports(controller: Any, plant: Any, contact: Any, config: Any) -> str | No
 
 def plant_support(plant: Any) -> str | None:
     """``None`` when the compiled plant covers ``plant`` (a
-    :class:`~ttcaf_pin.sim.plant.Plant`, or a
-    :class:`~ttcaf_pin.sim.moving_plant.MovingPlant` over the built-in plane: its surface,
-    contact law and joint friction the built-in ones), else what not."""
+    :class:`~ttcaf_pin.sim.plant.Plant`, a
+    :class:`~ttcaf_pin.sim.moving_plant.MovingPlant` over the built-in plane, or MuJoCo's
+    plant: its surface, contact law and joint friction the built-in ones), else what not."""
     from ..surfaces.motion import MovingSurface
 
     surface = plant.plane
@@ -143,8 +147,9 @@ def plant_support(plant: Any) -> str | None:
     if surface_spec(surface) is None:
         shape = getattr(surface, "name", "") or type(surface).__name__
         return f"surface {shape!r} (the compiled loop knows the built-in shapes only)"
-    if plant.friction is not None and type(plant.friction) is not JointFriction:
-        return f"plant joint friction {type(plant.friction).__name__}"
+    friction = getattr(plant, "friction", None)  # (MuJoCo's plant has none)
+    if friction is not None and type(friction) is not JointFriction:
+        return f"plant joint friction {type(friction).__name__}"
     contact = plant.contact
     if type(contact) not in _CONTACTS:
         return f"contact model {getattr(contact, 'name', type(contact).__name__)!r}"
@@ -180,7 +185,7 @@ def plant_spec(plant: Any, robot: Any) -> dict:
         "inv_eps": 0.0 if fr is None else 1.0 / fr.v_eps,
         "surface": surface_spec(pl),
         **motion,
-        **_joint_friction(plant.friction),
+        **_joint_friction(getattr(plant, "friction", None)),
         # the plant simulates the controller's own model: the first RK4 stage
         # of a sample (same state, exact measurement) reuses the law's M and h
         "share_terms": plant.model is robot.model and int(plant.fid) == robot.frame_id,
@@ -199,15 +204,47 @@ def _joint_friction(fr: Any) -> dict:
     }
 
 
-def _builtin_pinocchio(engine: Any) -> bool:
-    """Whether ``engine`` names the built-in pinocchio engine (not a user engine, not one
+def _builtin(engine: Any, cls: type) -> bool:
+    """Whether ``engine`` names the built-in engine ``cls`` (not a user engine, not one
     registered under its name with ``replace=True``)."""
-    from .engine import ENGINES, PinocchioEngine
+    from .engine import ENGINES
 
     try:
-        return ENGINES[engine] is PinocchioEngine
+        return ENGINES[engine] is cls
     except Exception:  # noqa: BLE001 - an unknown name or import path: not the built-in
         return False
+
+
+def _engine_support(engine: Any, plant: Any) -> str | None:
+    """``None`` when the compiled loop steps this run's plant: the own
+    :class:`~ttcaf_pin.sim.plant.Plant`, or MuJoCo's (``MujocoPlant.native_support``)
+    when the extension was built with MuJoCo's headers of the version installed."""
+    from .engine import MujocoEngine, PinocchioEngine
+    from .moving_plant import MovingPlant
+    from .plant import Plant
+
+    if _builtin(engine, PinocchioEngine) and type(plant) in (Plant, MovingPlant):
+        return None
+    from .mujoco_plant import MujocoPlant
+
+    if not (_builtin(engine, MujocoEngine) and type(plant) is MujocoPlant):
+        return f"engine {engine!r}"
+    header = getattr(_load(), "MUJOCO_HEADER_VERSION", None)
+    if header is None:
+        return 'engine "mujoco" (the extension was built without MuJoCo\'s headers)'
+    version = _mujoco_version()
+    if version != header:
+        return f'engine "mujoco" (MuJoCo {version}; the extension was built for {header})'
+    why = plant.native_support()
+    if why is None and plant.native_spec()["library"] is None:
+        why = 'engine "mujoco" (its library file was not found)'
+    return why
+
+
+def _mujoco_version() -> int:
+    import mujoco
+
+    return int(mujoco.mj_version())
 
 
 def choose_backend(
@@ -242,6 +279,26 @@ def choose_backend(
     return "native", None
 
 
+def python_loop_reason(reason: str | None, controller: Any) -> str:
+    """``backend_reason`` of a run on the Python loop under ``backend = "auto"``: why the
+    loop is Python (``reason``, from :func:`choose_backend`) and where its controller
+    steps: compiled (its ``compiled_step``, :mod:`ttcaf_pin.control.native_step`, when
+    that covers it after ``reset``) or in Python (its ``step_backend_reason``).
+
+    The plant, the measurement and the loop itself stay in Python either way. Without
+    the extension (``reason`` says why) ``reason`` alone.
+    """
+    if not available():
+        return str(reason)
+    head = reason or "the Python loop"
+    if getattr(controller, "compiled_step", None) is not None:
+        return f"{head}; the controller steps compiled (Controller.step), the plant in Python"
+    why = getattr(controller, "step_backend_reason", None)
+    if why is None:
+        why = f"controller {type(controller).__name__} is not a built-in law"
+    return f"{head}; the controller steps in Python too ({why})"
+
+
 def surface_spec(surface: Any) -> dict | None:
     """The compiled form of the plant's surface (``Surface.native_spec()``), or ``None``.
 
@@ -264,7 +321,8 @@ class NativeLoop:
 
     Args:
         controller: A covered controller after its ``reset`` (:func:`controller_supports`).
-        plant: The run's :class:`~ttcaf_pin.simulation.Plant`.
+        plant: The run's :class:`~ttcaf_pin.simulation.Plant`, or its ``MujocoPlant``
+            (stepped by MuJoCo from C++: ``MujocoPlant.native_spec``).
         n_samples: Number of control samples of the run (for per-sample tables).
     """
 
@@ -279,6 +337,8 @@ class NativeLoop:
         self._sim = mod.Sim()
         self._sim.init(controller.robot.model, controller.native_spec(n_samples))
         self._sim.init_plant(plant.model, plant_spec(plant, controller.robot))
+        if getattr(plant, "engine", None) == "mujoco":  # MuJoCo steps the plant
+            self._sim.init_mujoco(plant.native_spec())
 
     # ------------------------------------------------------------ pieces
     def step(self, k: int, q, v, f_measured) -> np.ndarray:
