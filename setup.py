@@ -7,8 +7,8 @@ is compiled against the Pinocchio of the ``pin`` wheel (its cmeel prefix: header
 compiler or headers the install still succeeds, with the pure-Python path.
 Set ``TTCAF_PIN_BUILD_NATIVE=0`` to skip it on purpose.
 
-When the ``mujoco`` package is importable at build time (``pip install -e .
---no-build-isolation`` in an environment with ``ttcaf-pin[mujoco]``), its headers
+When the ``mujoco`` package is importable at build time (a build requirement in
+``pyproject.toml``; with ``--no-build-isolation``, the environment's), its headers
 give the compiled loop a MuJoCo plant (``src/mujoco_plant.hpp``): nothing links
 against MuJoCo, the run opens the library the ``mujoco`` package loaded and checks
 its version against the headers'. Without them MuJoCo runs take the Python loop.
