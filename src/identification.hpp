@@ -10,6 +10,39 @@
 // short vectors); the state comes from BasisIdentifier.native_spec() and goes back through
 // BasisIdentifier.native_write_back(state).
 
+// MatchedMomentumSource.update (source.py): the identifier's own momentum observer, matched
+// to the controller's discretisation; the small products written out (sums in the order of
+// the inner index). The built-in fits' source and the surface tracker's (tracking.hpp).
+inline void matched_momentum_update(const MatrixXd & M, const MatrixXd & Mdot, const VectorXd & h,
+                                    const VectorXd & v, const VectorXd & tau_prev, double dt,
+                                    double gain, VectorXd & beta_new, VectorXd & s_beta,
+                                    VectorXd & p_hat, VectorXd & r, bool & s_first) {
+  const long nv = v.size();
+  const double *Mdd = Mdot.data(), *Md = M.data();  // column-major nv x nv
+  for (long i = 0; i < nv; ++i) {
+    double sm = 0.0;
+    for (long k = 0; k < nv; ++k) sm += Mdd[i + nv * k] * v[k];
+    beta_new[i] = h[i] - sm;
+  }
+  if (s_first) {
+    for (long i = 0; i < nv; ++i) {
+      double sm = 0.0;
+      for (long k = 0; k < nv; ++k) sm += Md[i + nv * k] * v[k];
+      p_hat[i] = sm;
+    }
+    r.setZero();
+    s_first = false;
+  } else {
+    for (long i = 0; i < nv; ++i) {
+      p_hat[i] += (((tau_prev[i] - 0.5 * (s_beta[i] + beta_new[i])) + r[i]) * dt);
+      double sm = 0.0;
+      for (long k = 0; k < nv; ++k) sm += Md[i + nv * k] * v[k];
+      r[i] = (sm - p_hat[i]) * gain;
+    }
+  }
+  s_beta = beta_new;
+}
+
 // Eigen's PartialPivLU<MatrixXd> on a small matrix (n <= 8), operation for operation: its
 // unblocked factorisation (the first largest pivot, row swaps, the column divided by the
 // pivot, the rank-1 update) and its triangular solves for one right-hand side (a single
@@ -517,31 +550,8 @@ struct Identifier {
     v_meas = dv;
     const long nv = v.size();
     if (source == 0) {
-      // MatchedMomentumSource.update
-      // the small products written out (sums in the order of the inner index)
-      const double *Mdd = Mdot.data(), *Md = M.data();  // column-major nv x nv
-      for (long i = 0; i < nv; ++i) {
-        double sm = 0.0;
-        for (long k = 0; k < nv; ++k) sm += Mdd[i + nv * k] * v[k];
-        beta_new[i] = h[i] - sm;
-      }
-      if (s_first) {
-        for (long i = 0; i < nv; ++i) {
-          double sm = 0.0;
-          for (long k = 0; k < nv; ++k) sm += Md[i + nv * k] * v[k];
-          p_hat[i] = sm;
-        }
-        r.setZero();
-        s_first = false;
-      } else {
-        for (long i = 0; i < nv; ++i) {
-          p_hat[i] += (((tau_prev[i] - 0.5 * (s_beta[i] + beta_new[i])) + r[i]) * dt);
-          double sm = 0.0;
-          for (long k = 0; k < nv; ++k) sm += Md[i + nv * k] * v[k];
-          r[i] = (sm - p_hat[i]) * gain;
-        }
-      }
-      s_beta = beta_new;
+      matched_momentum_update(M, Mdot, h, v, tau_prev, dt, gain, beta_new, s_beta, p_hat, r,
+                              s_first);
       // c^T = n^T (J J^T)^-1 J, the products written out
       Eigen::Matrix3d A3;
       const double * Jd = J.data();  // 3 x nv, column-major

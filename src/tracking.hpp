@@ -250,30 +250,8 @@ struct Tracker {
     d_meas = d;
     v_meas = dv;
     const long nv = v.size();
-    // MatchedMomentumSource.update (the small products written out)
-    const double *Mdd = Mdot.data(), *Md = M.data();  // column-major nv x nv
-    for (long i = 0; i < nv; ++i) {
-      double sm = 0.0;
-      for (long k = 0; k < nv; ++k) sm += Mdd[i + nv * k] * v[k];
-      beta_new[i] = h[i] - sm;
-    }
-    if (s_first) {
-      for (long i = 0; i < nv; ++i) {
-        double sm = 0.0;
-        for (long k = 0; k < nv; ++k) sm += Md[i + nv * k] * v[k];
-        p_hat[i] = sm;
-      }
-      r.setZero();
-      s_first = false;
-    } else {
-      for (long i = 0; i < nv; ++i) {
-        p_hat[i] += (((tau_prev[i] - 0.5 * (s_beta[i] + beta_new[i])) + r[i]) * dt);
-        double sm = 0.0;
-        for (long k = 0; k < nv; ++k) sm += Md[i + nv * k] * v[k];
-        r[i] = (sm - p_hat[i]) * gain;
-      }
-    }
-    s_beta = beta_new;
+    matched_momentum_update(M, Mdot, h, v, tau_prev, dt, gain, beta_new, s_beta, p_hat, r,
+                            s_first);
     // the mean contact torque of the period: (r - a r_prev) / (1 - a)
     for (long i = 0; i < nv; ++i) {
       tau[i] = (r_prev[i] * -a + r[i]) / (1.0 - a);
