@@ -225,6 +225,14 @@ struct IdFit {
 struct IdBelief {
   int kind = 0;  // 0 spring, 1 kelvin-voigt, 2 hunt-crossley
   double k = 0, b = 0, expo = 1, c15 = 0;
+  // from an identifier's native_spec (its belief_* entries)
+  void init(const py::dict & s) {
+    kind = get<int>(s, "belief_kind");
+    k = get<double>(s, "belief_k");
+    b = get<double>(s, "belief_b");
+    expo = get<double>(s, "belief_exponent");
+    c15 = get<double>(s, "belief_c15");
+  }
   double normal_force(double delta, double ddot) const {
     if (kind == 0) return delta > 0.0 ? k * delta : 0.0;
     if (delta <= 0.0) return 0.0;
@@ -297,11 +305,7 @@ struct Identifier {
     plane_d = get<double>(s, "plane_d");
     n = get<Vector3d>(s, "normal");
     pen_op = get<double>(s, "pen_op");
-    belief.kind = get<int>(s, "belief_kind");
-    belief.k = get<double>(s, "belief_k");
-    belief.b = get<double>(s, "belief_b");
-    belief.expo = get<double>(s, "belief_exponent");
-    belief.c15 = get<double>(s, "belief_c15");
+    belief.init(s);
     auto fl = get<py::list>(s, "fits");
     fits.clear();
     for (auto item : fl) {

@@ -142,11 +142,7 @@ struct Tracker {
     n = get<Vector3d>(s_, "normal");
     trust_after = get<long>(s_, "trust_after");
     record_every = get<long>(s_, "record_every");
-    belief.kind = get<int>(s_, "belief_kind");
-    belief.k = get<double>(s_, "belief_k");
-    belief.b = get<double>(s_, "belief_b");
-    belief.expo = get<double>(s_, "belief_exponent");
-    belief.c15 = get<double>(s_, "belief_c15");
+    belief.init(s_);
     estimate_normal = get<bool>(s_, "estimate_normal");
     if (estimate_normal) est.init(get<py::dict>(s_, "normal_estimator"));
     force_normal_ = estimate_normal ? est.normal : n;
