@@ -43,6 +43,21 @@ inline void matched_momentum_update(const MatrixXd & M, const MatrixXd & Mdot, c
   s_beta = beta_new;
 }
 
+// J J^T + 1e-9 I of the contact point's 3 x nv Jacobian, the products written out (sums in
+// the order of the inner index): the identifiers' and the tracker's c^T = n^T (J J^T)^-1 J
+inline void damped_gram3(const MatrixXd & J, Eigen::Matrix3d & A3) {
+  const long nv = J.cols();
+  const double * Jd = J.data();  // 3 x nv, column-major
+  for (int i = 0; i < 3; ++i)
+    for (int j = i; j < 3; ++j) {
+      double sij = 0.0;
+      for (long k = 0; k < nv; ++k) sij += Jd[i + 3 * k] * Jd[j + 3 * k];
+      A3(i, j) = sij;
+      A3(j, i) = sij;
+    }
+  A3.diagonal().array() += 1e-9;
+}
+
 // Eigen's PartialPivLU<MatrixXd> on a small matrix (n <= 8), operation for operation: its
 // unblocked factorisation (the first largest pivot, row swaps, the column divided by the
 // pivot, the rank-1 update) and its triangular solves for one right-hand side (a single
@@ -558,15 +573,8 @@ struct Identifier {
                               s_first);
       // c^T = n^T (J J^T)^-1 J, the products written out
       Eigen::Matrix3d A3;
+      damped_gram3(J, A3);
       const double * Jd = J.data();  // 3 x nv, column-major
-      for (int i = 0; i < 3; ++i)
-        for (int j = i; j < 3; ++j) {
-          double sij = 0.0;
-          for (long k = 0; k < nv; ++k) sij += Jd[i + 3 * k] * Jd[j + 3 * k];
-          A3(i, j) = sij;
-          A3(j, i) = sij;
-        }
-      A3.diagonal().array() += 1e-9;
       const Vector3d w = A3.partialPivLu().solve(n);
       for (long k = 0; k < nv; ++k)
         c[k] = Jd[3 * k] * w[0] + Jd[1 + 3 * k] * w[1] + Jd[2 + 3 * k] * w[2];

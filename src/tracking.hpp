@@ -254,15 +254,8 @@ struct Tracker {
       r_prev[i] = r[i];
     }
     Eigen::Matrix3d A3;
+    damped_gram3(J, A3);
     const double * Jd = J.data();  // 3 x nv, column-major
-    for (int i = 0; i < 3; ++i)
-      for (int j = i; j < 3; ++j) {
-        double sij = 0.0;
-        for (long k = 0; k < nv; ++k) sij += Jd[i + 3 * k] * Jd[j + 3 * k];
-        A3(i, j) = sij;
-        A3(j, i) = sij;
-      }
-    A3.diagonal().array() += 1e-9;
     Vector3d nn = n;
     if (estimate_normal) {  // the force along the estimated normal (tracking.py)
       const double rel = dv - s_dot;
